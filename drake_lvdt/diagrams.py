@@ -25,6 +25,7 @@ import pydot
 
 GENERIC_PORT = re.compile(r"^[uy]\d*$")
 DROPPED_CLASSES = ("VectorLogSink",)
+LOGGING_PREFIX = "log_"        # the loop's logging multiplexers (loop.LoopLog), dropped too
 # One input, one output, the same physical signal (limited, sampled or copied).
 SAME_SIGNAL_CLASSES = ("Saturation", "ZeroOrderHold", "PassThrough")
 
@@ -40,6 +41,13 @@ PORT_UNITS = {
     "frame_codes": "codes", "channel_amplitudes": "codes", "frame_valid": "0/1",
     "circuit_state": "A, V", "filter_output_voltages": "V",
     "spool_position_command": "in", "flapper_and_spool": "in",
+    "first_stage_at_update": "in, in/s, in; s", "first_stage_at_next_update": "in, in/s, in; s",
+}
+
+# Names for generic ports that no exported or connected port names (system name, side, index).
+SIGNAL_NAMES = {
+    ("first_stage_hold", "out", 0): "first_stage_at_update",
+    ("first_stage_step", "out", 0): "first_stage_at_next_update",
 }
 
 COLORS = {"continuous": "#e8f1fb", "discrete": "#fdf1e0", "mixed": "#eef7e8", "static": "#f4f4f4"}
@@ -50,7 +58,8 @@ COLORS = {"continuous": "#e8f1fb", "discrete": "#fdf1e0", "mixed": "#eef7e8", "s
 def _port_maps(diagram):
     """sources[(sys, in_idx)] = output port; sinks[(sys, out_idx)] = [input ports];
     exported input/output names by internal port."""
-    systems = [s for s in diagram.GetSystems() if type(s).__name__ not in DROPPED_CLASSES]
+    systems = [s for s in diagram.GetSystems() if type(s).__name__ not in DROPPED_CLASSES
+               and not s.get_name().startswith(LOGGING_PREFIX)]
     keep = {id(s) for s in systems}
     edges = []
     for (sink_sys, in_idx), (src_sys, out_idx) in diagram.connection_map().items():
@@ -88,6 +97,8 @@ def resolve_port_names(diagram):
             k = (id(s), int(p.get_index()))
             if not GENERIC_PORT.match(p.get_name()):
                 names[(side,) + k] = p.get_name()
+            elif (s.get_name(), side, int(p.get_index())) in SIGNAL_NAMES:
+                names[(side,) + k] = SIGNAL_NAMES[(s.get_name(), side, int(p.get_index()))]
             elif side == "in" and k in exported_in:
                 names[(side,) + k] = exported_in[k]
             elif side == "out" and k in exported_out:
@@ -281,8 +292,11 @@ def _actuator(first_stage: str):
         from drake_lvdt.actuator.servo_actuator import make_servo_actuator
 
         d = make_servo_actuator(first_stage=first_stage)
-        what = ("one 7-state SymbolicVectorSystem (default)" if first_stage == "continuous"
-                else "the dissertation's Tustin first stage (1e-5 s) driving the hydraulics")
+        what = {"continuous": "one 7-state SymbolicVectorSystem (the reference)",
+                "exact": "first stage solved in closed form between 2 ms current updates "
+                         "(the loop's default), hydraulics continuous",
+                "tustin": "the dissertation's Tustin first stage (1e-5 s) driving the "
+                          "hydraulics"}[first_stage]
         return d, f"servo-actuator, {what}"
     return build
 
@@ -292,6 +306,7 @@ DIAGRAMS = {
     "acquisition_chain": _acquisition("continuous"),
     "acquisition_chain_frame": _acquisition("frame"),
     "servo_actuator": _actuator("continuous"),
+    "servo_actuator_exact": _actuator("exact"),
     "servo_actuator_tustin": _actuator("tustin"),
 }
 

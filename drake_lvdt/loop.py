@@ -17,16 +17,17 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.interpolate import CubicHermiteSpline
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, PassThrough
+from pydrake.systems.primitives import LogVectorOutput, Multiplexer, PassThrough
 
 from drake_lvdt.acquisition import FRONT_ENDS, AcquisitionConfig, make_acquisition_chain
-from drake_lvdt.actuator.kinematics import SurfaceKinematics
 from drake_lvdt.actuator.servo_actuator import (
     ActuatorParams, make_servo_actuator, set_initial_state)
+from drake_lvdt.actuator.kinematics import surface_deg_from_rod_in
 from drake_lvdt.adc.converter import AdcParams
-from drake_lvdt.control.command import CommandProfile, SurfaceCommand, SurfaceToRodCommand
+from drake_lvdt.control.command import CommandProfile, SurfaceCommand
 from drake_lvdt.control.pid import DiscretePid, PidParams
 from drake_lvdt.demod.demodulator import ServoCurrentGate
 from drake_lvdt.demod.algorithms import ALGORITHMS, DemodParams
@@ -40,6 +41,11 @@ from drake_lvdt.validation import (check_choice, check_int_at_least, check_nonne
                                    check_positive, check_range)
 
 SENSORS = ("ideal", "acquisition")
+# RK3 target accuracy (absolute, on the state in its units: see servo_actuator's
+# HYDRAULIC_STATE_UNITS). Convergence study, 2 s ideal-sensor step against 1e-8 (max surface
+# difference / integrator steps): 1e-2 1.0e-3 deg / 2198, 1e-3 1.2e-4 / 2089,
+# 5e-4 5.7e-5 / 2129, 1e-4 8.1e-6 / 2355.
+ACCURACY = 5e-4
 TRANSIENT_FILTERS = ("simplified", "complete")
 QUANTIZERS = ("round", "ideal_lut", "nonideal_lut")
 
@@ -61,7 +67,7 @@ class LoopConfig:
     duration_s: float = 2.0
     command: CommandProfile = CommandProfile()
     front_end: str = "frame"
-    first_stage: str = "continuous"
+    first_stage: str = "exact"
     fault: FaultParams | None = None
     actuator: ActuatorParams = ActuatorParams()
     pid: PidParams = PidParams()
@@ -157,24 +163,78 @@ class LoopResult:
         return step_metrics(self.t, self.surface_deg, c.amplitude_deg, c.start_s)
 
 
-def build_loop(cfg: LoopConfig = LoopConfig()):
-    """The whole loop as one Diagram; returns (diagram, loggers)."""
-    builder = DiagramBuilder()
-    command = builder.AddNamedSystem("surface_command", SurfaceCommand(cfg.command))
-    to_rod = builder.AddNamedSystem("rod_command", SurfaceToRodCommand(
-        cfg.actuator.kinematics))
-    pid = builder.AddNamedSystem("pid", DiscretePid(cfg.pid))
-    actuator = builder.AddSystem(make_servo_actuator(cfg.actuator, cfg.first_stage))
-    actuator.set_name("servo_actuator")
-    kinematics = builder.AddNamedSystem("surface_kinematics", SurfaceKinematics(
-        cfg.actuator.kinematics))
+class LoopLog:
+    """The loop's logged signals on a ``log_period_s`` grid, without making the integrator stop
+    on that grid:
 
-    builder.Connect(command.GetOutputPort("surface_command"), to_rod.get_input_port())
-    builder.Connect(to_rod.get_output_port(), pid.GetInputPort("rod_position_command"))
+    * signals held between control instants (command, current, the demodulated position,
+      monitor status) are logged by one multiplexed ``VectorLogSink`` at the control period,
+      i.e. at instants where the simulator stops anyway; a log at t_k holds the value before
+      the updates at t_k, so grid time tau gets the sample at the first t_k >= tau;
+    * the rod position is logged at every integrator step with its velocity, and put on the
+      grid by cubic Hermite interpolation (the velocity is the rod's exact derivative: the
+      same interpolant as Drake's dense output, without its extra derivative evaluation per
+      step); the surface angle follows from eq. 4.6.
+
+    A 1 ms periodic logger would stop the integrator every 1 ms (measured: 2704 vs 2079 steps
+    for the 2 s ideal-sensor step). ``read(context)`` -> {name: (t, rows)} on the grid.
+    """
+
+    def __init__(self, builder, held: dict, rod, rod_velocity, control_period_s: float,
+                 log_period_s: float, kinematics, measured_is_rod: bool):
+        self._layout = [(name, port.size()) for name, port in held.items()]
+        mux = builder.AddNamedSystem("log_held_signals", Multiplexer([n for _, n in self._layout]))
+        for k, port in enumerate(held.values()):
+            builder.Connect(port, mux.get_input_port(k))
+        self._held = LogVectorOutput(mux.get_output_port(0), builder, control_period_s)
+        rod_mux = builder.AddNamedSystem("log_rod_motion", Multiplexer([1, 1]))
+        builder.Connect(rod, rod_mux.get_input_port(0))
+        builder.Connect(rod_velocity, rod_mux.get_input_port(1))
+        self._rod = LogVectorOutput(rod_mux.get_output_port(0), builder, 0.0)  # every step
+        self._period = log_period_s
+        self._kinematics = kinematics
+        self._measured_is_rod = measured_is_rod
+
+    def __contains__(self, name) -> bool:
+        return any(name == n for n, _ in self._layout)
+
+    def read(self, context) -> dict:
+        t_end = context.get_time()
+        grid = np.arange(int(np.floor(t_end / self._period + 1e-9)) + 1) * self._period
+        log = self._rod.FindLog(context)
+        t, x = log.sample_times(), log.data()
+        keep = np.append(np.diff(t) > 0.0, True)      # an event and a step end can coincide
+        rod = CubicHermiteSpline(t[keep], x[0, keep], x[1, keep])(np.minimum(grid, t[-1]))
+        log = self._held.FindLog(context)
+        times, data = log.sample_times(), log.data()
+        pick = np.minimum(np.searchsorted(times, grid - 1e-9), len(times) - 1)
+        out, row = {}, 0
+        for name, n in self._layout:
+            out[name] = (grid, data[row:row + n, pick])
+            row += n
+        out["rod"] = (grid, rod[None, :])
+        out["surface"] = (grid, surface_deg_from_rod_in(rod, self._kinematics)[None, :])
+        if self._measured_is_rod:
+            out["measured"] = out["rod"]
+        return out
+
+
+def build_loop(cfg: LoopConfig = LoopConfig()):
+    """The whole loop as one Diagram; returns (diagram, LoopLog)."""
+    builder = DiagramBuilder()
+    command = builder.AddNamedSystem("surface_command", SurfaceCommand(
+        cfg.command, cfg.pid.period_s, cfg.actuator.kinematics))
+    pid = builder.AddNamedSystem("pid", DiscretePid(cfg.pid))
+    # The surface angle (eq. 4.6) comes out of the actuator, which needs the kinematics anyway.
+    actuator = builder.AddSystem(make_servo_actuator(cfg.actuator, cfg.first_stage,
+                                                      cfg.pid.period_s))
+    actuator.set_name("servo_actuator")
+
+    builder.Connect(command.GetOutputPort("rod_position_command"),
+                    pid.GetInputPort("rod_position_command"))
     if cfg.monitors is None:
         builder.Connect(pid.GetOutputPort("servo_current"),
                         actuator.GetInputPort("servo_current"))
-    builder.Connect(actuator.GetOutputPort("rod_position"), kinematics.get_input_port())
     if cfg.sensor == "ideal":
         sensor = builder.AddNamedSystem("ideal_sensor", PassThrough(1))
         builder.Connect(actuator.GetOutputPort("rod_position"), sensor.get_input_port())
@@ -187,8 +247,10 @@ def build_loop(cfg: LoopConfig = LoopConfig()):
                         sensor.GetInputPort("rod_velocity"))
         measured = sensor.GetOutputPort("measured_rod_position")
     builder.Connect(measured, pid.GetInputPort("measured_rod_position"))
-    status_log = None
-    current_port = pid.GetOutputPort("servo_current")
+    held = {"command": command.GetOutputPort("surface_command"),
+            "current": pid.GetOutputPort("servo_current")}
+    if cfg.sensor != "ideal":
+        held["measured"] = measured
     if cfg.monitors is not None:
         # passivation: the servo current times the demodulator's servo_enable
         gate = builder.AddNamedSystem("passivation_gate", ServoCurrentGate())
@@ -196,20 +258,11 @@ def build_loop(cfg: LoopConfig = LoopConfig()):
         builder.Connect(sensor.GetOutputPort("servo_enable"), gate.GetInputPort("servo_enable"))
         builder.Connect(gate.GetOutputPort("gated_current"),
                         actuator.GetInputPort("servo_current"))
-        current_port = gate.GetOutputPort("gated_current")  # what reaches the actuator
-        status_log = LogVectorOutput(sensor.GetOutputPort("fault_status"), builder,
-                                     cfg.log_period_s)
-
-    period = cfg.log_period_s
-    logs = {
-        "surface": LogVectorOutput(kinematics.get_output_port(), builder, period),
-        "command": LogVectorOutput(command.GetOutputPort("surface_command"), builder, period),
-        "current": LogVectorOutput(current_port, builder, period),
-        "rod": LogVectorOutput(actuator.GetOutputPort("rod_position"), builder, period),
-        "measured": LogVectorOutput(measured, builder, period),
-    }
-    if status_log is not None:
-        logs["status"] = status_log
+        held["current"] = gate.GetOutputPort("gated_current")  # what reaches the actuator
+        held["status"] = sensor.GetOutputPort("fault_status")
+    logs = LoopLog(builder, held, actuator.GetOutputPort("rod_position"),
+                   actuator.GetOutputPort("rod_velocity"), cfg.pid.period_s, cfg.log_period_s,
+                   cfg.actuator.kinematics, measured_is_rod=cfg.sensor == "ideal")
     diagram = builder.Build()
     diagram.set_name("position_loop")
     return diagram, logs
@@ -226,9 +279,10 @@ def make_simulator(cfg: LoopConfig, diagram):
         # converged for the 3 kHz circuit (see tests/test_frame_front_end.py).
         ResetIntegratorFromFlags(simulator, "runge_kutta2", 1e-6)
     else:
-        # Error-controlled RK3; 1e-3 is converged (tests/test_loop.py compares it with 1e-6).
-        ResetIntegratorFromFlags(simulator, "runge_kutta3", 1e-3)
-        simulator.get_mutable_integrator().set_target_accuracy(1e-3)
+        # Error-controlled RK3, steps up to the 2 ms control period (events stop it there
+        # anyway); ACCURACY is converged (tests/test_loop.py compares it with 1e-7).
+        ResetIntegratorFromFlags(simulator, "runge_kutta3", cfg.pid.period_s)
+        simulator.get_mutable_integrator().set_target_accuracy(ACCURACY)
     simulator.Initialize()
     return simulator
 
@@ -243,22 +297,17 @@ def simulate(cfg: LoopConfig = LoopConfig(), progress: bool = False) -> LoopResu
     advance_with_progress(simulator, cfg.duration_s, progress, desc=_label(cfg))
     wall = time.perf_counter() - start
     ctx = simulator.get_context()
-
-    def series(name):
-        log = logs[name].FindLog(ctx)
-        return log.sample_times(), log.data()[0]
-
-    t, surface = series("surface")
+    series = logs.read(ctx)
+    t, surface = series["surface"]
     integ = simulator.get_integrator()
     status = {}
     if "status" in logs:
-        log = logs["status"].FindLog(ctx)
         sensor = diagram.GetSubsystemByName("acquisition_chain")
         final = sensor.GetOutputPort("fault_status").Eval(sensor.GetMyContextFromRoot(ctx))
-        status = dict(fault_status=np.array(final), status_t=log.sample_times(),
-                      status=log.data())
-    return LoopResult(cfg, t, surface, series("command")[1], series("current")[1],
-                      series("rod")[1], series("measured")[1],
+        status = dict(fault_status=np.array(final), status_t=series["status"][0],
+                      status=series["status"][1])
+    return LoopResult(cfg, t, surface[0], series["command"][1][0], series["current"][1][0],
+                      series["rod"][1][0], series["measured"][1][0],
                       integ.get_num_steps_taken(), simulator.get_num_discrete_updates()
                       + simulator.get_num_publishes() + simulator.get_num_unrestricted_updates(),
                       wall, **status)

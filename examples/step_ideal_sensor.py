@@ -1,6 +1,6 @@
 """30 deg surface step with an ideal position sensor (the dissertation's reference loop).
 
-    SurfaceCommand (500 Hz) -> SurfaceToRodCommand -> DiscretePid (2 ms) -> servo-actuator
+    SurfaceCommand (500 Hz, surface and rod command) -> DiscretePid (2 ms) -> servo-actuator
                                                             ^                    |
                                                             +---- rod_position --+
 
@@ -24,25 +24,24 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import VectorLogSink
 
 from drake_lvdt.actuator.servo_actuator import ActuatorParams, make_servo_actuator, set_initial_state
-from drake_lvdt.control.command import CommandProfile, SurfaceCommand, SurfaceToRodCommand
+from drake_lvdt.control.command import CommandProfile, SurfaceCommand
 from drake_lvdt.control.pid import DiscretePid, PidParams
 
 
 def run(first_stage="continuous", t_end=2.0, p=ActuatorParams(), profile=CommandProfile()):
     builder = DiagramBuilder()
     cmd = builder.AddSystem(SurfaceCommand(profile))
-    to_rod = builder.AddSystem(SurfaceToRodCommand(p.kinematics))
     pid = builder.AddSystem(DiscretePid(PidParams()))
     act = builder.AddSystem(make_servo_actuator(p, first_stage))
-    builder.Connect(cmd.get_output_port(), to_rod.get_input_port())
-    builder.Connect(to_rod.get_output_port(), pid.GetInputPort("rod_position_command"))
+    builder.Connect(cmd.GetOutputPort("rod_position_command"),
+                    pid.GetInputPort("rod_position_command"))
     builder.Connect(act.GetOutputPort("rod_position"), pid.GetInputPort("measured_rod_position"))
     builder.Connect(pid.GetOutputPort("servo_current"), act.GetInputPort("servo_current"))
     logs = {}
     for name, port in (("surface_deg", act.GetOutputPort("surface_angle")),
                        ("current_ma", pid.GetOutputPort("servo_current")),
                        ("rod_in", act.GetOutputPort("rod_position")),
-                       ("command_deg", cmd.get_output_port())):
+                       ("command_deg", cmd.GetOutputPort("surface_command"))):
         logs[name] = builder.AddSystem(VectorLogSink(port.size(), 1e-3))
         builder.Connect(port, logs[name].get_input_port())
     diagram = builder.Build()

@@ -15,7 +15,7 @@ from drake_lvdt.actuator.servo_actuator import (
     ActuatorParams, hydraulic_natural_frequency_hz, make_servo_actuator, set_initial_state)
 from drake_lvdt.actuator.tustin import (
     armature_flapper_tf, discrete_first_stage, first_stage_update, FIRST_STAGE_PERIOD_S)
-from drake_lvdt.control.command import SurfaceCommand, SurfaceToRodCommand
+from drake_lvdt.control.command import SurfaceCommand
 from drake_lvdt.control.pid import DiscretePid
 
 P = ActuatorParams()
@@ -168,14 +168,13 @@ def test_invalid_params_name_themselves():
 # --- Ideal-sensor closed loop (Section 3.5.2, Table 3.9) ---------------------------------------
 
 def _ideal_loop(p=P, first_stage="continuous", t_end=2.0, accuracy=ACCURACY):
-    """SurfaceCommand -> SurfaceToRodCommand -> DiscretePid -> actuator, rod fed back."""
+    """SurfaceCommand -> DiscretePid -> actuator, rod fed back."""
     builder = DiagramBuilder()
     cmd = builder.AddSystem(SurfaceCommand())
-    to_rod = builder.AddSystem(SurfaceToRodCommand(p.kinematics))
     pid = builder.AddSystem(DiscretePid())
     act = builder.AddSystem(make_servo_actuator(p, first_stage))
-    builder.Connect(cmd.get_output_port(), to_rod.get_input_port())
-    builder.Connect(to_rod.get_output_port(), pid.GetInputPort("rod_position_command"))
+    builder.Connect(cmd.GetOutputPort("rod_position_command"),
+                    pid.GetInputPort("rod_position_command"))
     builder.Connect(act.GetOutputPort("rod_position"), pid.GetInputPort("measured_rod_position"))
     builder.Connect(pid.GetOutputPort("servo_current"), act.GetInputPort("servo_current"))
     log = builder.AddSystem(VectorLogSink(1, 1e-3))

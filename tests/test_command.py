@@ -6,7 +6,7 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from drake_lvdt.control.command import (
-    CommandProfile, SurfaceCommand, SurfaceToRodCommand, command_deg)
+    CommandProfile, SurfaceCommand, command_deg)
 
 
 def test_default_is_dissertation_step():
@@ -45,23 +45,23 @@ def test_surface_command_samples_at_500_hz():
     sim = Simulator(sys)
     sim.AdvanceTo(0.0051)
     # Last sample at t = 0.004 s: 100 deg/s * 0.004 s = 0.4 deg, held until 0.006 s.
-    assert sys.get_output_port().Eval(sim.get_context())[0] == pytest.approx(0.4)
+    assert sys.GetOutputPort("surface_command").Eval(sim.get_context())[0] == pytest.approx(0.4)
 
 
 def test_step_reaches_output_at_0_202():
     sys = SurfaceCommand()
     sim = Simulator(sys)
     sim.AdvanceTo(0.2015)
-    assert sys.get_output_port().Eval(sim.get_context())[0] == 0.0
+    assert sys.GetOutputPort("surface_command").Eval(sim.get_context())[0] == 0.0
     sim.AdvanceTo(0.2025)
-    assert sys.get_output_port().Eval(sim.get_context())[0] == 30.0
+    assert sys.GetOutputPort("surface_command").Eval(sim.get_context())[0] == 30.0
 
 
-def test_surface_to_rod_command():
-    sys = SurfaceToRodCommand()
-    ctx = sys.CreateDefaultContext()
-    sys.GetInputPort("surface_command").FixValue(ctx, [30.0])
-    x = sys.GetOutputPort("rod_position_command").Eval(ctx)[0]
+def test_rod_position_command():
+    sys = SurfaceCommand()
+    sim = Simulator(sys)
+    sim.AdvanceTo(0.2025)
+    x = sys.GetOutputPort("rod_position_command").Eval(sim.get_context())[0]
     # Hand, eq. 4.5: L = sqrt(R^2 + C^2 - 2 R C cos(72.396 + 30 deg)) = 23.2822 in, x = L - 19.88.
     r, c = 6.81, 20.85
     length = math.sqrt(r * r + c * c - 2 * r * c * math.cos(math.radians(72.39617 + 30.0)))

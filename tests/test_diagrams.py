@@ -40,8 +40,7 @@ def _cells(text):
 def test_top_level_has_one_named_box_per_block_and_no_loggers(sources):
     text = sources["position_loop"]
     boxes = re.findall(r"^(\w+) \[label=<", text, flags=re.M)
-    assert boxes == ["surface_command", "rod_command", "pid", "servo_actuator",
-                     "surface_kinematics", "acquisition_chain"]
+    assert boxes == ["surface_command", "pid", "servo_actuator", "acquisition_chain"]
     assert "VectorLogSink" not in text
     for name in boxes:
         assert f"<B>{name}</B>" in text

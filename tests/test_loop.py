@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from drake_lvdt.control.command import CommandProfile
-from drake_lvdt.loop import LoopConfig, build_loop, make_simulator, simulate
+from drake_lvdt.loop import ACCURACY, LoopConfig, build_loop, make_simulator, simulate
 from drake_lvdt.sensor.frame_front_end import FaultParams
 
 
@@ -21,15 +21,16 @@ def test_ideal_sensor_step_in_calibration_band():
 
 
 def test_integrator_accuracy_is_converged():
-    # The loop's default accuracy (1e-3) against 1e-6: same surface angle to 1e-4 deg.
+    # The loop's default accuracy (loop.ACCURACY) against 1e-7: same surface angle to 1e-4 deg
+    # (the printed steady-state error has 0.001 % of 30 deg = 3e-4 deg).
     def surface(acc):
         cfg = LoopConfig(sensor="ideal", duration_s=1.0)
         diagram, logs = build_loop(cfg)
         sim = make_simulator(cfg, diagram)
         sim.get_mutable_integrator().set_target_accuracy(acc)
         sim.AdvanceTo(cfg.duration_s)
-        return logs["surface"].FindLog(sim.get_context()).data()[0]
-    assert np.max(np.abs(surface(1e-3) - surface(1e-6))) < 1e-4
+        return logs.read(sim.get_context())["surface"][1][0]
+    assert np.max(np.abs(surface(ACCURACY) - surface(1e-7))) < 1e-4
 
 
 @pytest.mark.parametrize("algorithm", ["peak_detector", "oversampling_averaging"])

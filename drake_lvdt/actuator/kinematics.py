@@ -80,10 +80,9 @@ def rod_in_from_surface_deg(theta_deg, p: KinematicsParams = KinematicsParams())
     """Rod displacement [in] giving surface deflection ``theta_deg``: eq. 4.5 solved for x_p."""
     r, l0, c = p.horn_radius_in, p.neutral_length_in, p.anchor_distance_in
     beta = (beta0_deg(p) + theta_deg) * (math.pi / 180.0)
-    length_sq = r * r + c * c - 2.0 * r * c * _cos(beta)
-    if isinstance(length_sq, np.ndarray) and length_sq.dtype != object:
-        return np.sqrt(length_sq) - l0
-    return dm.sqrt(length_sq) - l0
+    if isinstance(beta, float):     # the 500 Hz command path: plain math
+        return math.sqrt(r * r + c * c - 2.0 * r * c * math.cos(beta)) - l0
+    return _sqrt(r * r + c * c - 2.0 * r * c * _cos(beta)) - l0
 
 
 def moment_arm_in(x_in, p: KinematicsParams = KinematicsParams()):
@@ -105,6 +104,17 @@ def moment_arm_slope(x_in, p: KinematicsParams = KinematicsParams()):
     length, cos_beta = _length_and_cos_beta(x_in, p)
     arm = rc * _sqrt(1.0 - cos_beta * cos_beta) / length
     return rc * cos_beta / (length * arm) - arm / length
+
+
+def triangle_terms(x_in, p: KinematicsParams = KinematicsParams()):
+    """(L, g, q) at rod displacement ``x_in``: pin-to-pin length L = L0 + x, g = R^2 + C^2 - L^2
+    = 2 R C cos(beta) (eq. 4.3) and q = (2 R C)^2 - g^2 = (2 R C sin(beta))^2, so that the
+    moment arm is sqrt(q) / (2 L). Polynomials only: the symbolic actuator builds its reflected
+    load from these few small pieces (Drake evaluates a repeated subexpression every time)."""
+    r, l0, c = p.horn_radius_in, p.neutral_length_in, p.anchor_distance_in
+    length = l0 + x_in
+    g = r * r + c * c - length * length
+    return length, g, 4.0 * r * r * c * c - g * g
 
 
 def _length_and_cos_beta(x_in, p: KinematicsParams):

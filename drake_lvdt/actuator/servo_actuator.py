@@ -6,7 +6,7 @@ Inch-pound-second units throughout (in, lbf, psi, in^3/s, lbf s^2/in); current i
     torque motor      T = Kt i - K_fw x_s                      (feedback wire closes the loop)
     armature/flapper  J x_f'' + B x_f' + K x_f = T             (eq. 3.40: x_f/T = (1/K)/(J/K s^2 + B/K s + 1))
     spool             A_s x_s' = K_f x_f                        (eq. 3.42: x_s/Q = 1/(A_s s))
-    second stage      critically centred 4-way valve, Q = Kv w f(dp),  w = sat(x_s, spool travel)
+    second stage      critically centred 4-way valve, Q = Kv w f(dp),  w = sat(x_s, max opening)
     chambers          V_i/beta P_i' = Q_i -+ C_l (P1 - P2) -+ A v, V_{1,2} = V0 +- A x
     rod + surface     M(x) v' + M'(x) v^2/2 = A (P1 - P2) - b v - F_c tanh(v/v_s)
                                               - (K_h theta + B_h theta') / r(x) + F_stops
@@ -14,7 +14,12 @@ Inch-pound-second units throughout (in, lbf, psi, in^3/s, lbf s^2/in); current i
 
 f(dp) = dp / (dp^2 + dp_t^2)^(1/4) is sqrt(dp) for dp >> dp_t and laminar (linear) near zero,
 so the orifice conductance stays finite and explicit integrators are not stiff near dp = 0.
-At steady state the feedback wire gives x_s = Kt i / K_fw (a flow-control servovalve).
+At steady state the feedback wire gives x_s = Kt i / K_fw (a flow-control servovalve). The
+valve saturates in its metering area: the opening w stops growing at the rated-flow opening
+(0.0150 in) while the spool follows the feedback-wire balance (0.0185 in at 10 mA). So the
+first stage is linear, which lets ``exact_first_stage`` solve it in closed form between PID
+samples. (An earlier spool end stop, a stiff restoring rate beyond 0.0150 in, changed the
+30 deg step by < 1e-3 deg and its metrics not at all, and made the first stage nonlinear.)
 
 The continuous dynamics are written once with generic arithmetic and pydrake.math functions,
 then turned into a SymbolicVectorSystem: C++ evaluation, and AutoDiff for Linearize.
@@ -64,10 +69,10 @@ import numpy as np
 import pydrake.math as dm
 from pydrake.symbolic import Variable
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Demultiplexer, SymbolicVectorSystem
+from pydrake.systems.primitives import Demultiplexer, Multiplexer, SymbolicVectorSystem
 
 from drake_lvdt.actuator.kinematics import (
-    KinematicsParams, moment_arm_in, moment_arm_slope, surface_deg_from_rod_in)
+    KinematicsParams, beta0_deg, moment_arm_in, surface_deg_from_rod_in, triangle_terms)
 from drake_lvdt.validation import check_choice, check_nonnegative, check_positive
 
 GRAVITY_IN_PER_S2 = 386.088   # converts lb (mass) to lbf s^2/in
@@ -103,15 +108,10 @@ class ActuatorParams:
     spool_end_area_in2: float = 0.026                        # eq. 3.42 (B15)
     # Rated flow at rated current, no load (B15). With the flow gain below it fixes the maximum
     # port opening, 4 gpm / 1030 in^3/s/in = 0.0150 in, less than the feedback-wire balance
-    # at 10 mA (Kt i / K_fw = 0.0185 in): the spool reaches its stops at about 8.1 mA.
+    # at 10 mA (Kt i / K_fw = 0.0185 in): the ports are fully open from about 8.1 mA on.
     rated_flow_gpm: float = 4.0
     # EHSV second stage: no-load flow gain (B15); the orifice coefficient Kv follows from it.
     no_load_flow_gain_in3_per_s_per_in: float = 1030.0
-    # Spool end stops. The spool is a massless integrator, so a stop is a fast restoring rate
-    # beyond the travel (numerical, not physical: 12x the 837 rad/s spool loop; overshoot at
-    # saturation Q_f / (A_s k) ~ 3e-4 in), while the port opening is clipped at the travel,
-    # as an integrator with limits would do.
-    spool_stop_rate_per_s: float = 1e4
     # Critically centred lands with a small radial clearance, equivalent to an opening of
     # 1e-5 in (0.07 % of travel) per land at null: null leakage Kv e sqrt((Ps - Pr)/2) =
     # 0.01 in^3/s. Practical critical-centre valves leak through this clearance (Merritt,
@@ -170,7 +170,7 @@ class ActuatorParams:
                      "armature_stiffness_inlb_per_in", "armature_damping_inlb_s_per_in",
                      "armature_inertia_inlb_s2_per_in", "feedback_wire_stiffness_inlb_per_in",
                      "first_stage_flow_gain_in3_per_s_per_in", "spool_end_area_in2",
-                     "rated_flow_gpm", "no_load_flow_gain_in3_per_s_per_in", "spool_stop_rate_per_s",
+                     "rated_flow_gpm", "no_load_flow_gain_in3_per_s_per_in",
                      "null_clearance_in",
                      "laminar_transition_psi", "piston_area_in2", "chamber_volume_in3",
                      "bulk_modulus_psi", "piston_mass_lb", "friction_velocity_in_per_s",
@@ -240,16 +240,14 @@ def _clamp(x, lo, hi):
 
 def first_stage_derivatives(flapper, flapper_rate, spool, current_ma, p: ActuatorParams):
     """Torque motor, armature-flapper (eq. 3.40) and spool (eq. 3.42), with the amplifier
-    saturation, the feedback-wire torque and the spool end stops."""
+    saturation and the feedback-wire torque. Linear in the state: the valve's saturation is
+    the port opening (``hydraulic_derivatives``), not a spool stop."""
     i = _clamp(current_ma, -p.current_limit_ma, p.current_limit_ma)
     torque = (p.torque_motor_gain_inlb_per_ma * i
               - p.feedback_wire_stiffness_inlb_per_in * spool)
     flapper_acc = (torque - p.armature_damping_inlb_s_per_in * flapper_rate
                    - p.armature_stiffness_inlb_per_in * flapper) / p.armature_inertia_inlb_s2_per_in
-    lim = p.spool_travel_limit_in
-    beyond = dm.max(spool - lim, 0.0) - dm.max(-lim - spool, 0.0)
-    spool_rate = (p.first_stage_flow_gain_in3_per_s_per_in * flapper / p.spool_end_area_in2
-                  - p.spool_stop_rate_per_s * beyond)
+    spool_rate = p.first_stage_flow_gain_in3_per_s_per_in * flapper / p.spool_end_area_in2
     return [flapper_rate, flapper_acc, spool_rate]
 
 
@@ -273,13 +271,17 @@ def hydraulic_derivatives(p1, p2, rod, rod_rate, spool, p: ActuatorParams):
     p1_rate = p.bulk_modulus_psi / v1 * (q1 - q_leak - a * rod_rate)
     p2_rate = p.bulk_modulus_psi / v2 * (q2 + q_leak + a * rod_rate)
 
-    # Surface rigidly tied to the rod through the RLC triangle: theta(x), arm r = dx/dtheta.
+    # Surface rigidly tied to the rod through the RLC triangle: theta(x), arm r = dx/dtheta
+    # = sqrt(q) / (2 L) (kinematics.triangle_terms), so 1/r = 2 L / sqrt(q), 1/r^2 = 4 L^2 / q.
     k = p.kinematics
-    arm = moment_arm_in(rod, k)
-    theta = surface_deg_from_rod_in(rod, k) * (math.pi / 180.0)
-    theta_rate = rod_rate / arm
-    hinge_moment = (p.hinge_stiffness_inlb_per_rad * theta
-                    + p.hinge_damping_inlb_s_per_rad * theta_rate)
+    length, g, q = triangle_terms(rod, k)
+    rc2 = 2.0 * k.horn_radius_in * k.anchor_distance_in
+    theta = dm.acos(g / rc2) - math.radians(beta0_deg(k))                # eqs. 4.5-4.6
+    inv_arm = 2.0 * length / dm.sqrt(q)
+    inv_arm_sq = 4.0 * length * length / q
+    # Hinge moment K_h theta + B_h theta', theta' = v / r, reflected to the rod: / r.
+    hinge_force = (p.hinge_stiffness_inlb_per_rad * theta * inv_arm
+                   + p.hinge_damping_inlb_s_per_rad * rod_rate * inv_arm_sq)
     # Hunt-Crossley stops: force k d (1 + c v_in), never pulling.
     s = k.stroke_in
     pen_ext = dm.max(rod - s, 0.0)
@@ -289,10 +291,12 @@ def hydraulic_derivatives(p1, p2, rod, rod_rate, spool, p: ActuatorParams):
                      - pen_ext * dm.max(1.0 + c_s * rod_rate, 0.0))
     force = (a * (p1 - p2) - p.rod_damping_lbf_s_per_in * rod_rate
              - p.coulomb_friction_lbf * dm.tanh(rod_rate / p.friction_velocity_in_per_s)
-             - hinge_moment / arm + f_stops)
-    # Lagrange with T = M(x) v^2 / 2: M v' = F - M'(x) v^2 / 2, M' = -2 J r' / r^3.
-    mass = p.piston_mass_lbf_s2_per_in + p.surface_inertia_lbf_in_s2 / (arm * arm)
-    dmass = -2.0 * p.surface_inertia_lbf_in_s2 * moment_arm_slope(rod, k) / (arm * arm * arm)
+             - hinge_force + f_stops)
+    # Lagrange with T = M(x) v^2 / 2: M v' = F - M'(x) v^2 / 2, M = m + J / r^2 = m + 4 J L^2/q.
+    # With dq/dx = 4 g L: M' = -8 J L (2 g L^2 - q) / q^2 (= -2 J r' / r^3).
+    j_s = p.surface_inertia_lbf_in_s2
+    mass = p.piston_mass_lbf_s2_per_in + j_s * inv_arm_sq
+    dmass = -8.0 * j_s * length * (2.0 * g * length * length - q) / (q * q)
     rod_acc = (force - 0.5 * dmass * rod_rate * rod_rate) / mass
     return [p1_rate, p2_rate, rod_rate, rod_acc]
 
@@ -351,18 +355,37 @@ _MECHANICAL_LAYOUT = [("rod_position", 1), ("rod_velocity", 1), ("chamber_pressu
                       ("surface_angle", 1)]
 
 
-def make_servo_actuator(p: ActuatorParams = ActuatorParams(), first_stage: str = "continuous"):
+FIRST_STAGES = ("continuous", "exact", "tustin")
+# Units of the hydraulics' state [P1, P2, rod, rod velocity] ("exact", "tustin"): psi x 1000,
+# in, in/s. Drake's error control is an absolute, unit-weighted infinity norm of the state
+# error (IntegratorBase::CalcStateChangeNorm; pydrake does not expose the weights), so in psi
+# a 1e-3 accuracy would ask for 1e-3 psi (2e-3 lbf on the piston) and the pressures would set
+# every step. In kpsi one unit is ~2300 lbf on the piston, so the states weigh alike.
+HYDRAULIC_STATE_UNITS = (1000.0, 1000.0, 1.0, 1.0)
+
+
+def make_servo_actuator(p: ActuatorParams = ActuatorParams(), first_stage: str = "continuous",
+                        current_hold_period_s: float = 0.002):
     """The actuator as a Diagram.
 
-    Input ``servo_current`` [mA]; outputs (all state-only, no direct feedthrough)
-    ``rod_position`` [in], ``rod_velocity`` [in/s], ``spool_position`` [in],
-    ``chamber_pressures`` [psi, 2] and ``surface_angle`` [deg].
+    Input ``servo_current`` [mA]; outputs ``rod_position`` [in], ``rod_velocity`` [in/s],
+    ``spool_position`` [in], ``chamber_pressures`` [psi, 2] and ``surface_angle`` [deg], all
+    state-only (no direct feedthrough), except with ``"exact"``, where the single output
+    vector of the hydraulics includes the closed-form spool position and so depends on the
+    held current (no algebraic loop: the PID's output is its state).
 
-    ``first_stage="continuous"``: one 7-state SymbolicVectorSystem. ``"tustin"``: the
-    dissertation's discretised first stage (eqs. 3.41, 3.43, 1e-5 s, unit delay in the
-    feedback wire; see ``tustin.py``) driving the continuous hydraulics.
+    ``first_stage``:
+
+    * ``"continuous"``: one 7-state SymbolicVectorSystem (the reference, and what
+      ``analysis.linearize`` linearises);
+    * ``"exact"``: the first stage solved in closed form between current updates every
+      ``current_hold_period_s`` (``exact_first_stage``), the hydraulics continuous. Same
+      model, several times faster; only valid when the current changes at those instants
+      (the PID's zero-order-hold output does);
+    * ``"tustin"``: the dissertation's discretised first stage (eqs. 3.41, 3.43, 1e-5 s,
+      unit delay in the feedback wire; see ``tustin.py``) driving the continuous hydraulics.
     """
-    check_choice("first_stage", first_stage, ("continuous", "tustin"))
+    check_choice("first_stage", first_stage, FIRST_STAGES)
     builder = DiagramBuilder()
     if first_stage == "continuous":
         x = [Variable(n) for n in STATE_NAMES]
@@ -375,6 +398,29 @@ def make_servo_actuator(p: ActuatorParams = ActuatorParams(), first_stage: str =
         builder.ExportInput(plant.get_input_port(0), "servo_current")
         _export_outputs(builder, _demux(builder, "outputs", plant.get_output_port(0),
                                         [("spool_position", 1)] + _MECHANICAL_LAYOUT))
+    elif first_stage == "exact":
+        from drake_lvdt.actuator import exact_first_stage as efs   # it imports us
+        solution = efs.held_current_solution(p, current_hold_period_s)
+        amp, held = efs.add_exact_first_stage(builder, p, solution)
+        builder.ExportInput(amp.get_input_port(), "servo_current")
+        t = Variable("t")
+        u = [Variable(n) for n in ("flapper_k", "flapper_rate_k", "spool_k", "t_k_plus_period",
+                                   "servo_current_held")]
+        tau = t - u[3] + solution.period_s
+        spool = efs.spool_between_updates(tau, u[:3], u[4], solution)
+        hyd = builder.AddSystem(make_hydraulics(p))
+        # Drake evaluates a repeated subexpression every time, and the opening uses the spool
+        # eight times: so the closed form is a block of its own, evaluated once per step
+        # stage. (It carries one constant state: drake 1.51.1 aborts on a stateless
+        # SymbolicVectorSystem beside continuous state.)
+        unused = Variable("unused")
+        spool_sys = builder.AddNamedSystem("spool_between_updates", SymbolicVectorSystem(
+            time=t, state=[unused], input=u, dynamics=[0.0 * unused], output=[spool]))
+        builder.Connect(held.get_output_port(0), spool_sys.get_input_port(0))
+        builder.Connect(spool_sys.get_output_port(0), hyd.get_input_port(0))
+        ports = _demux(builder, "outputs", hyd.get_output_port(0), _MECHANICAL_LAYOUT)
+        ports["spool_position"] = spool_sys.get_output_port(0)
+        _export_outputs(builder, ports)
     else:
         from drake_lvdt.actuator.tustin import add_tustin_first_stage   # tustin imports us
         spool_port, current_port = add_tustin_first_stage(builder, p)
@@ -390,24 +436,35 @@ def make_servo_actuator(p: ActuatorParams = ActuatorParams(), first_stage: str =
 
 
 def make_hydraulics(p: ActuatorParams = ActuatorParams()) -> SymbolicVectorSystem:
-    """Continuous second stage + rod + surface. Input spool position [in]; output
-    [rod in, rod velocity in/s, P1 psi, P2 psi, surface deg], state only."""
-    names = STATE_NAMES[FIRST_STAGE_STATES:]
-    x = [Variable(n) for n in names]
+    """Continuous second stage + rod + surface, state in ``HYDRAULIC_STATE_UNITS``. Input: the
+    spool position [in]. Output [rod in, rod velocity in/s, P1 psi, P2 psi, surface deg],
+    state only."""
+    z = [Variable(n) for n in STATE_NAMES[FIRST_STAGE_STATES:]]
+    x = [zi * unit for zi, unit in zip(z, HYDRAULIC_STATE_UNITS)]
     spool = Variable("spool_position_in")
-    sys = SymbolicVectorSystem(
-        state=x, input=[spool], dynamics=hydraulic_derivatives(*x, spool, p),
-        output=_mechanical_outputs(*x, p))
+    rates = [r / unit for r, unit in zip(hydraulic_derivatives(*x, spool, p),
+                                         HYDRAULIC_STATE_UNITS)]
+    sys = SymbolicVectorSystem(state=z, input=[spool], dynamics=rates,
+                               output=_mechanical_outputs(*x, p))
     sys.set_name("hydraulics")
     return sys
 
 
 def set_initial_state(actuator_context, p: ActuatorParams = ActuatorParams(),
                       rod_in: float = 0.0, x0=None) -> None:
-    """Put the actuator at rest (``initial_state``), or in ``x0`` (7-vector), in its own
-    context (e.g. ``actuator.GetMyMutableContextFromRoot(root_context)``). The SymbolicVector
-    System's default state is all zeros, i.e. empty chambers: always call this. For
-    'tustin' only the 4 hydraulic states are continuous; its first stage starts at rest."""
+    """Put the actuator at rest (``initial_state``), or in ``x0`` (7-vector, physical units),
+    in its own context (e.g. ``actuator.GetMyMutableContextFromRoot(root_context)``). The
+    SymbolicVectorSystem's default state is all zeros, i.e. empty chambers: always call this.
+    'exact' and 'tustin' start their (discrete) first stage at rest."""
     x0 = initial_state(p, rod_in) if x0 is None else np.asarray(x0, dtype=float)
     n = actuator_context.get_continuous_state_vector().size()
-    actuator_context.SetContinuousState(x0 if n == 7 else x0[FIRST_STAGE_STATES:])
+    if n == 7:
+        actuator_context.SetContinuousState(x0)
+        return
+    hyd = np.zeros(n)        # hydraulics first; 'exact' adds the spool block's unused state
+    hyd[:4] = x0[FIRST_STAGE_STATES:] / np.array(HYDRAULIC_STATE_UNITS)
+    actuator_context.SetContinuousState(hyd)
+    if n == 5 and np.any(x0[:FIRST_STAGE_STATES] != 0.0):
+        raise ValueError("first_stage='exact' starts from rest (zero first-stage state and "
+                         "current before t = 0): use first_stage='continuous' for x0 = "
+                         f"{x0[:FIRST_STAGE_STATES]}")

@@ -1,4 +1,4 @@
-"""Surface command (Section 3.5, block 1 of Fig. 3.36) and its conversion to rod command.
+"""Surface command (Section 3.5, block 1 of Fig. 3.36) and the rod command it implies.
 
 Ballesteros' command generator, modified in the dissertation to update at the control-law
 rate (500 Hz). Profiles are pure functions of time; the Drake system samples them.
@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import LeafSystem
 
 from drake_lvdt.actuator.kinematics import KinematicsParams, rod_in_from_surface_deg
 from drake_lvdt.validation import check_choice, check_nonnegative, check_positive, check_range
@@ -68,40 +68,35 @@ def command_deg(t: float, profile: CommandProfile = CommandProfile()) -> float:
 
 
 class SurfaceCommand(LeafSystem):
-    """Samples ``command_deg`` every ``period_s`` (offset 0) into discrete state.
+    """Samples ``command_deg`` every ``period_s`` (offset 0) into discrete state, with the rod
+    travel it needs (eq. 4.5 solved for x_p), so that the PID compares rod positions.
 
-    Output ``surface_command`` [deg] is that state. A consumer updated at the same instant
-    (the PID) sees the value held since the previous tick, so a step at 0.202 s reaches the
-    current command at 0.204 s: one frame of transport delay, as in a latched command bus.
+    Outputs ``surface_command`` [deg] and ``rod_position_command`` [in], both that state. A
+    consumer updated at the same instant (the PID) sees the value held since the previous
+    tick, so a step at 0.202 s reaches the current command at 0.204 s: one frame of transport
+    delay, as in a latched command bus.
     """
 
-    def __init__(self, profile: CommandProfile = CommandProfile(), period_s: float = 0.002):
+    def __init__(self, profile: CommandProfile = CommandProfile(), period_s: float = 0.002,
+                 kinematics: KinematicsParams = KinematicsParams()):
         super().__init__()
         check_positive("period_s", period_s, "s")
         self._profile = profile
-        state = self.DeclareDiscreteState([command_deg(0.0, profile)])
-        self.DeclareStateOutputPort("surface_command", state)
+        self._kinematics = kinematics
+        surface = self.DeclareDiscreteState([command_deg(0.0, profile)])
+        rod = self.DeclareDiscreteState([self._rod_in(command_deg(0.0, profile))])
+        self.DeclareStateOutputPort("surface_command", surface)
+        self.DeclareStateOutputPort("rod_position_command", rod)
         self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
 
     @property
     def profile(self) -> CommandProfile:
         return self._profile
 
+    def _rod_in(self, theta_deg: float) -> float:
+        return float(rod_in_from_surface_deg(theta_deg, self._kinematics))
+
     def _update(self, context, discrete_state):
-        discrete_state.get_mutable_vector(0).SetAtIndex(
-            0, command_deg(context.get_time(), self._profile))
-
-
-class SurfaceToRodCommand(LeafSystem):
-    """Input ``surface_command`` [deg] -> output ``rod_position_command`` [in] (inverse of
-    eq. 4.6), so that the PID compares rod positions."""
-
-    def __init__(self, p: KinematicsParams = KinematicsParams()):
-        super().__init__()
-        self._p = p
-        self.DeclareVectorInputPort("surface_command", 1)
-        self.DeclareVectorOutputPort("rod_position_command", 1, self._calc)
-
-    def _calc(self, context, output: BasicVector):
-        theta = self.get_input_port(0).Eval(context)[0]
-        output.SetAtIndex(0, float(rod_in_from_surface_deg(float(theta), self._p)))
+        theta = command_deg(context.get_time(), self._profile)
+        discrete_state.get_mutable_vector(0).SetAtIndex(0, theta)
+        discrete_state.get_mutable_vector(1).SetAtIndex(0, self._rod_in(theta))

@@ -28,11 +28,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import LinearSystem, Multiplexer, Saturation, ZeroOrderHold
 
 from drake_lvdt.validation import check_nonnegative, check_positive
 
-# Discrete state layout used by pid_step and DiscretePid.
+# State layout of pid_step (and of DiscretePid's LinearSystem).
 _I, _E_PREV, _D_PREV, _EXCESS_PREV = range(4)
 PID_STATE_SIZE = 4
 
@@ -86,49 +87,79 @@ def pid_step(state, error_in: float, params: PidParams = PidParams()):
     ``state`` is [integrator mA, previous error in, previous derivative term mA, previous
     saturation excess u_sat - u mA].
     """
-    ts, n = params.period_s, params.derivative_filter_n
-    integ, e_prev, d_prev, excess_prev = (float(v) for v in state)
-    e = float(error_in)
-    # Tustin integral, plus back-calculation of last sample's excess.
-    integ = (integ + params.ki * ts / 2.0 * (e + e_prev)
-             + params.back_calculation_gain * ts * excess_prev)
-    # Tustin-filtered derivative, eq. 3.45.
-    a = n * ts / 2.0
-    d = ((1.0 - a) * d_prev + params.kd * n * (e - e_prev)) / (1.0 + a)
-    u = params.kp_ma_per_in * e + integ + d
-    lim = params.current_limit_ma
-    u_sat = min(max(u, -lim), lim)
-    return np.array([integ, e, d, u_sat - u]), u_sat
+    *new_state, u_sat = _PidCoefficients(params).step(*(float(v) for v in state),
+                                                      float(error_in))
+    return np.array(new_state), u_sat
 
 
-class DiscretePid(LeafSystem):
-    """Eq. 3.45 sampled every ``period_s`` (offset 0).
+class _PidCoefficients:
+    """eq. 3.45's constants, and one sample on plain floats (the 2 ms event stays cheap)."""
+
+    def __init__(self, params: PidParams):
+        ts, n = params.period_s, params.derivative_filter_n
+        a = n * ts / 2.0
+        self.kp = params.kp_ma_per_in
+        self.ki_half = params.ki * ts / 2.0
+        self.kb_ts = params.back_calculation_gain * ts
+        self.d_pole = (1.0 - a) / (1.0 + a)
+        self.d_gain = params.kd * n / (1.0 + a)
+        self.lim = params.current_limit_ma
+
+    def step(self, integ, e_prev, d_prev, excess_prev, e):
+        # Tustin integral, plus back-calculation of last sample's excess.
+        integ = integ + self.ki_half * (e + e_prev) + self.kb_ts * excess_prev
+        # Tustin-filtered derivative, eq. 3.45: (1+a) d[k] = (1-a) d[k-1] + Kd N (e[k]-e[k-1]).
+        d = self.d_pole * d_prev + self.d_gain * (e - e_prev)
+        u = self.kp * e + integ + d
+        u_sat = min(max(u, -self.lim), self.lim)
+        return integ, e, d, u_sat - u, u_sat
+
+
+class DiscretePid(Diagram):
+    """Eq. 3.45 sampled every ``period_s`` (offset 0), built from Drake's C++ blocks so the
+    500 Hz event costs no Python.
 
     Inputs ``rod_position_command`` [in] and ``measured_rod_position`` [in]; output
-    ``servo_current`` [mA], a state output held between samples (zero-order hold), so it has
-    no direct feedthrough and Drake caches it. The update at t reads the inputs as they are at
-    t: continuous signals at t, upstream discrete outputs before their own updates at t
-    (Drake's simultaneous-event semantics).
+    ``servo_current`` [mA], held between samples by a ZeroOrderHold (no direct feedthrough).
+    The update at t_k reads the inputs as they are at t_k: continuous signals at t_k, upstream
+    discrete outputs before their own updates (Drake's simultaneous-event semantics).
+
+    ``pid_step`` as blocks. A discrete LinearSystem holds x = [integrator, e[k-1], d[k-1],
+    u[k-1]] (the unsaturated output) and reads [r[k], y[k], u_sat[k-1]], the last from the
+    hold, so the back-calculation term u_sat[k-1] - u[k-1] needs no algebraic loop:
+
+        u[k] = C x + D [r, y, u_sat[k-1]]  ->  saturation  ->  hold (the servo current)
+        x    <- A x + B [r, y, u_sat[k-1]]
     """
 
     def __init__(self, params: PidParams = PidParams()):
         super().__init__()
         self._params = params
-        self.DeclareVectorInputPort("rod_position_command", 1)
-        self.DeclareVectorInputPort("measured_rod_position", 1)
-        self._internal = self.DeclareDiscreteState(PID_STATE_SIZE)
-        self._current = self.DeclareDiscreteState(1)
-        self.DeclareStateOutputPort("servo_current", self._current)
-        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, 0.0, self._update)
+        c = _PidCoefficients(params)
+        # Rows over x = [integ, e_prev, d_prev, u_prev] and v = [r, y, u_sat_prev], e = r - y.
+        integ_x = np.array([1.0, c.ki_half, 0.0, -c.kb_ts])
+        integ_v = np.array([c.ki_half, -c.ki_half, c.kb_ts])
+        d_x = np.array([0.0, -c.d_gain, c.d_pole, 0.0])
+        d_v = np.array([c.d_gain, -c.d_gain, 0.0])
+        u_x = integ_x + d_x
+        u_v = integ_v + d_v + np.array([c.kp, -c.kp, 0.0])
+        a = np.vstack([integ_x, np.zeros(4), d_x, u_x])
+        b = np.vstack([integ_v, [1.0, -1.0, 0.0], d_v, u_v])
+        ts, lim = params.period_s, params.current_limit_ma
+        builder = DiagramBuilder()
+        inputs = builder.AddNamedSystem("pid_inputs", Multiplexer([1, 1, 1]))
+        law = builder.AddNamedSystem("pid_law", LinearSystem(a, b, u_x[None, :], u_v[None, :], ts))
+        limit = builder.AddNamedSystem("current_limit", Saturation([-lim], [lim]))
+        hold = builder.AddNamedSystem("servo_current_hold", ZeroOrderHold(ts, 1))
+        builder.ExportInput(inputs.get_input_port(0), "rod_position_command")
+        builder.ExportInput(inputs.get_input_port(1), "measured_rod_position")
+        builder.Connect(hold.get_output_port(), inputs.get_input_port(2))
+        builder.Connect(inputs.get_output_port(0), law.get_input_port())
+        builder.Connect(law.get_output_port(), limit.get_input_port())
+        builder.Connect(limit.get_output_port(), hold.get_input_port())
+        builder.ExportOutput(hold.get_output_port(), "servo_current")
+        builder.BuildInto(self)
 
     @property
     def params(self) -> PidParams:
         return self._params
-
-    def _update(self, context, discrete_state):
-        cmd = self.get_input_port(0).Eval(context)[0]
-        meas = self.get_input_port(1).Eval(context)[0]
-        state = context.get_discrete_state(self._internal).get_value()
-        new_state, u = pid_step(state, cmd - meas, self._params)
-        discrete_state.get_mutable_vector(self._internal).SetFromVector(new_state)
-        discrete_state.get_mutable_vector(self._current).SetAtIndex(0, u)

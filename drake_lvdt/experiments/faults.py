@@ -144,10 +144,10 @@ def run_case(case: Case) -> dict:
             frames.append((k * frame, np.asarray(v).reshape(2, -1)[0].copy()))
     simulator.AdvanceTo(cfg.duration_s)
     ctx = simulator.get_context()
+    logged = logs.read(ctx)
 
     def series(name):
-        log = logs[name].FindLog(ctx)
-        return log.sample_times(), log.data()
+        return logged[name]
 
     t, surface = series("surface")
     out = dict(name=case.name, event=case.event, channel=case.channel, time_s=case.time_s,

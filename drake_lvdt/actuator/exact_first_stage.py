@@ -1,0 +1,136 @@
+"""The EHSV first stage solved exactly between servo-current updates.
+
+Torque motor, armature-flapper (eq. 3.40) and spool (eq. 3.42) are linear in
+z = [x_f, x_f', x_s] with the amplifier-limited current i as input:
+
+    z' = A z + b i,     A = [[0, 1, 0], [-K/J, -B/J, -K_fw/J], [K_f/A_s, 0, 0]],  b = [0, Kt/J, 0]
+
+and in the loop the current is held by the PID between its samples (every T = 2 ms). Between
+t_k and t_k + T the solution is therefore closed-form,
+
+    z(t_k + tau) = z_inf + e^{A tau} (z_k - z_inf),      z_inf = -A^-1 b i_k,
+
+so the first stage needs no integration:
+
+* C++ blocks step z_k -> z_{k+1} = Phi z_k + Gamma i_k at the update instants
+  (Phi = e^{A T}, Gamma = A^-1 (Phi - I) b) and hold it, with t_k (``add_exact_first_stage``);
+* a symbolic block evaluates x_s(t) from (z_k, t_k, i_k) with the modal form of e^{A tau}:
+  x_s = x_s,inf + e^{sigma tau} (alpha cos(omega tau) + beta sin(omega tau)) + gamma e^{lambda tau}
+  (the armature pair sigma +- j omega, 732 Hz, and the spool pole lambda), where
+  [alpha, beta, gamma] = M (z_k - z_inf).
+
+Why: the armature pair (|s| = 4300 1/s) is what limits an explicit integrator of the 7-state
+actuator to ~0.3 ms steps; solved exactly, the integrator only sees the hydraulics. This is the
+same model as ``first_stage="continuous"`` (tests compare them), valid as long as the current
+changes only at the update instants, which is what a sampled controller's output does, and
+starting from rest (zero current and first stage before t = 0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pydrake.math as dm
+from pydrake.systems.primitives import AffineSystem, Multiplexer, Saturation, ZeroOrderHold
+from scipy.linalg import expm
+
+from drake_lvdt.validation import check_positive
+
+from drake_lvdt.actuator.servo_actuator import ActuatorParams
+
+
+def first_stage_matrices(p: ActuatorParams = ActuatorParams()):
+    """(A, b) of z' = A z + b i, z = [flapper in, flapper rate in/s, spool in], i in mA."""
+    j = p.armature_inertia_inlb_s2_per_in
+    a = np.array([
+        [0.0, 1.0, 0.0],
+        [-p.armature_stiffness_inlb_per_in / j, -p.armature_damping_inlb_s_per_in / j,
+         -p.feedback_wire_stiffness_inlb_per_in / j],
+        [p.first_stage_flow_gain_in3_per_s_per_in / p.spool_end_area_in2, 0.0, 0.0]])
+    b = np.array([0.0, p.torque_motor_gain_inlb_per_ma / j, 0.0])
+    return a, b
+
+
+@dataclass(frozen=True)
+class HeldCurrentSolution:
+    """Everything the closed form needs, computed once from the parameters."""
+
+    period_s: float
+    phi: np.ndarray            # e^{A T}
+    gamma: np.ndarray          # A^-1 (e^{A T} - I) b
+    z_per_ma: np.ndarray       # z_inf / i = -A^-1 b   (spool entry: Kt / K_fw)
+    sigma: float               # armature pair sigma +- j omega [1/s]
+    omega: float
+    spool_pole: float          # real pole [1/s]
+    modal: np.ndarray          # M: [alpha, beta, gamma] = M (z_k - z_inf)
+
+
+def held_current_solution(p: ActuatorParams = ActuatorParams(),
+                          period_s: float = 0.002) -> HeldCurrentSolution:
+    check_positive("period_s", period_s, "s")
+    a, b = first_stage_matrices(p)
+    lam, vec = np.linalg.eig(a)
+    pairs = [k for k in range(3) if lam[k].imag > 0]
+    reals = [k for k in range(3) if lam[k].imag == 0]
+    if len(pairs) != 1 or len(reals) != 1:
+        raise ValueError(
+            "exact first stage needs an underdamped armature (one complex pole pair); the "
+            f"parameters give poles {np.round(lam, 1)}: use first_stage='continuous'")
+    inv = np.linalg.inv(vec)
+    e_spool = vec[2, :]                     # x_s = row 2 of V e^{Lambda tau} V^-1 w
+    kp, kr = pairs[0], reals[0]
+    pair_row = e_spool[kp] * inv[kp, :]     # conj pair adds its conjugate: 2 Re(.)
+    modal = np.array([2.0 * pair_row.real, -2.0 * pair_row.imag,
+                      (e_spool[kr] * inv[kr, :]).real])
+    phi = expm(a * period_s)
+    gamma = np.linalg.solve(a, (phi - np.eye(3)) @ b)
+    return HeldCurrentSolution(period_s, phi, gamma, -np.linalg.solve(a, b),
+                               float(lam[kp].real), float(lam[kp].imag), float(lam[kr].real),
+                               modal)
+
+
+def spool_between_updates(tau, z_k, current_ma, s: HeldCurrentSolution):
+    """Spool position [in] at ``tau`` s after an update, from the state ``z_k`` at the update
+    and the (amplifier-limited) current held since. Generic arithmetic: floats, AutoDiffXd,
+    symbolic.Expression."""
+    w = [z_k[n] - s.z_per_ma[n] * current_ma for n in range(3)]
+    alpha, beta, gamma = (sum(s.modal[r, n] * w[n] for n in range(3)) for r in range(3))
+    decay = dm.exp(s.sigma * tau)
+    return (s.z_per_ma[2] * current_ma
+            + decay * (alpha * dm.cos(s.omega * tau) + beta * dm.sin(s.omega * tau))
+            + gamma * dm.exp(s.spool_pole * tau))
+
+
+def add_exact_first_stage(builder, p: ActuatorParams, s: HeldCurrentSolution):
+    """Servo amplifier and the sampled first stage, as C++ blocks:
+
+        servo_amplifier (saturation) -> i
+        first_stage_hold (ZeroOrderHold, T) holds h = [z_k (3), t_k + T]
+        held_first_stage (Multiplexer) = [h, i]  -> read by the closed-form spool
+        first_stage_step (stateless AffineSystem): [h, i] -> [Phi z_k + Gamma i, t_k + 2T]
+
+    The hold samples the step at t_{k+1}, when [h, i] still hold the interval just ended
+    (Drake's updates read pre-update values): so it reproduces the continuous first stage
+    exactly at the update instants. Holding t_k + T (not t_k) makes the hold's zero default
+    the rest state before the update at t = 0. The hold's output is a state output, so the
+    integrator's many evaluations of the spool do not recompute it.
+
+    Returns ``(amplifier, held_first_stage)``.
+    """
+    lim = p.current_limit_ma
+    amp = builder.AddNamedSystem("servo_amplifier", Saturation([-lim], [lim]))
+    hold = builder.AddNamedSystem("first_stage_hold", ZeroOrderHold(s.period_s, 4))
+    held = builder.AddNamedSystem("held_first_stage", Multiplexer([4, 1]))
+    d = np.zeros((4, 5))
+    d[:3, :3] = s.phi
+    d[:3, 4] = s.gamma
+    d[3, 3] = 1.0
+    step = builder.AddNamedSystem("first_stage_step", AffineSystem(
+        np.zeros((0, 0)), np.zeros((0, 5)), np.zeros(0), np.zeros((4, 0)), d,
+        np.array([0.0, 0.0, 0.0, s.period_s])))
+    builder.Connect(hold.get_output_port(), held.get_input_port(0))
+    builder.Connect(amp.get_output_port(), held.get_input_port(1))
+    builder.Connect(held.get_output_port(0), step.get_input_port())
+    builder.Connect(step.get_output_port(), hold.get_input_port())
+    return amp, held
