@@ -5,12 +5,16 @@ machine is shared and absolute timings drift:
 
 * ``floor``: Drake's bare cost of the dissertation's sampling: a 5-state C++ ``LinearSystem``
   driven by a ``Sine`` and sampled by a 2-wide ``ZeroOrderHold`` at 1 MHz, nothing else;
-* ``ideal_loop``: the closed loop with the ideal sensor;
+* ``ideal_loop``: the closed loop with the ideal sensor (all C++ in the loop: closed-form
+  first stage, PID and command as Drake primitives, symbolic hydraulics);
+* ``ideal_loop_plain``: the same with the plain 7-state continuous actuator
+  (``first_stage="continuous"``), i.e. the formulation the fast one is checked against;
 * ``full_loop``: the closed loop through the acquisition chain, no injected noise;
 * ``full_loop_noise``: the same with 0.238 Vrms injected noise and the non-ideal quantizer;
 * ``full_loop_continuous``: the reference formulation (LVDT and filter integrated by Drake,
   1 MSPS sample-and-hold), i.e. the cost before the frame-exact front end;
-* the wall time of ``drake-lvdt reproduce`` for the chapter-4 tables with ``--jobs 2``.
+* the wall time of ``drake-lvdt reproduce`` for the chapter-4 tables with ``--jobs 2``;
+* with ``--scaling``: wall time against simulated duration, ADC rate and parallel jobs.
 
 Each figure is the median of ``repeats`` runs (at least 3).
 """
@@ -69,23 +73,28 @@ def _median(fn, repeats: int):
             "events": runs[0][2], "all_s_per_s": [r[0] for r in runs]}
 
 
-def reproduce_wall_s(jobs: int = 2) -> float:
-    """Wall time of the chapter-4 part of ``drake-lvdt reproduce --jobs N``."""
+CHAPTER4_TABLES = "4.5,4.7,4.8,4.9,4.10,4.11,A.1"
+
+
+def reproduce_wall_s(jobs: int = 2, only: str = CHAPTER4_TABLES) -> float:
+    """Wall time of ``drake-lvdt reproduce --only ONLY --jobs N`` (default: chapter 4)."""
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "drake_lvdt.cli", "reproduce", "--only",
-                        "4.5,4.7,4.8,4.9,4.10,4.11,A.1", "--jobs", str(jobs), "--out", out],
-                       check=True, stdout=subprocess.DEVNULL)
+        subprocess.run([sys.executable, "-m", "drake_lvdt.cli", "reproduce", "--only", only,
+                        "--jobs", str(jobs), "--out", out],
+                       check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         return time.perf_counter() - start
 
 
-def run_bench(repeats: int = 3, with_reproduce: bool = True, scaling: bool = False,
+def run_bench(repeats: int = 5, with_reproduce: bool = True, scaling: bool = False,
               progress=print) -> dict:
     check_int_at_least("repeats", repeats, 3)
     results = {}
     plan = [
         ("floor", lambda: _floor_once(0.1)),
         ("ideal_loop", lambda: _loop_once(LoopConfig(sensor="ideal", duration_s=2.0))),
+        ("ideal_loop_plain", lambda: _loop_once(LoopConfig(sensor="ideal", duration_s=2.0,
+                                                           first_stage="continuous"))),
         ("full_loop", lambda: _loop_once(LoopConfig(duration_s=1.0))),
         ("full_loop_noise", lambda: _loop_once(LoopConfig(duration_s=1.0, noise_vrms=0.238,
                                                           quantizer="nonideal_lut"))),
@@ -120,15 +129,19 @@ def run_bench(repeats: int = 3, with_reproduce: bool = True, scaling: bool = Fal
 
 
 def cost_scaling() -> dict:
-    """Wall time against simulated duration and ADC sample rate (full loop, 0.238 Vrms)."""
+    """Wall time against simulated duration and ADC sample rate (full loop, 0.238 Vrms; the
+    ideal loop by duration too), and of table 4.7's four independent runs against --jobs."""
     base = LoopConfig(noise_vrms=0.238)
-    duration = {}
+    duration, ideal = {}, {}
     for d in (0.5, 1.0, 2.0, 4.0):
         duration[str(d)] = _loop_once(replace(base, duration_s=d))[0] * d
+        ideal[str(d)] = _loop_once(LoopConfig(sensor="ideal", duration_s=d))[0] * d
     rate = {}
     for hz in (125e3, 250e3, 500e3, 1e6):
         rate[str(int(hz))] = _loop_once(replace(base, duration_s=1.0, adc_sample_rate_hz=hz))[0]
-    return {"wall_s_by_duration_s": duration, "s_per_s_by_adc_rate_hz": rate}
+    jobs = {str(n): reproduce_wall_s(n, only="4.7") for n in (1, 2, 4)}
+    return {"wall_s_by_duration_s": duration, "ideal_loop_wall_s_by_duration_s": ideal,
+            "s_per_s_by_adc_rate_hz": rate, "table_4_7_wall_s_by_jobs": jobs}
 
 
 def format_table(r: dict) -> str:

@@ -20,7 +20,7 @@ def _step_config(args):
                       noise_vrms=args.noise_vrms, seed=args.seed, duration_s=args.duration,
                       command=CommandProfile(amplitude_deg=args.amplitude,
                                              start_s=args.step_time),
-                      front_end=args.front_end)
+                      front_end=args.front_end, first_stage=args.first_stage)
 
 
 def cmd_step(args) -> int:
@@ -255,6 +255,8 @@ def main(argv=None) -> int:
     p.add_argument("--step-time", type=float, default=0.202, help="[s]")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--front-end", default="frame", help="frame | continuous (reference)")
+    p.add_argument("--first-stage", default="exact",
+                   help="exact | continuous (reference) | tustin (the EHSV first stage)")
     p.add_argument("--plot", default=None, help="write a PNG of the response")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.set_defaults(func=cmd_step)
@@ -268,10 +270,10 @@ def main(argv=None) -> int:
     p = sub.add_parser("bench", help="wall seconds per simulated second, as ratios to Drake's "
                                      "floor measured in the same run")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--repeats", type=int, default=5, help="median of this many (>= 3)")
     p.add_argument("--quick", action="store_true", help="skip the reproduce timing")
     p.add_argument("--scaling", action="store_true",
-                   help="also time duration and ADC-rate scaling")
+                   help="also time duration, ADC-rate and --jobs scaling")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("diagram", help="block diagrams (.dot, .svg, .png) of the model")

@@ -20,11 +20,11 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, Multiplexer, PassThrough
+from pydrake.systems.primitives import LogVectorOutput, Multiplexer
 
 from drake_lvdt.acquisition import FRONT_ENDS, AcquisitionConfig, make_acquisition_chain
 from drake_lvdt.actuator.servo_actuator import (
-    ActuatorParams, make_servo_actuator, set_initial_state)
+    FIRST_STAGES, ActuatorParams, make_servo_actuator, set_initial_state)
 from drake_lvdt.actuator.kinematics import surface_deg_from_rod_in
 from drake_lvdt.adc.converter import AdcParams
 from drake_lvdt.control.command import CommandProfile, SurfaceCommand
@@ -91,6 +91,7 @@ class LoopConfig:
         check_int_at_least("seed", self.seed, 0)
         check_positive("duration_s", self.duration_s, "s")
         check_choice("front_end", self.front_end, FRONT_ENDS)
+        check_choice("first_stage", self.first_stage, FIRST_STAGES)
         check_positive("log_period_s", self.log_period_s, "s")
         check_positive("noise_update_period_s", self.noise_update_period_s, "s")
         if self.command.kind == "step" and self.duration_s <= self.command.start_s:
@@ -223,7 +224,7 @@ def build_loop(cfg: LoopConfig = LoopConfig()):
     """The whole loop as one Diagram; returns (diagram, LoopLog)."""
     builder = DiagramBuilder()
     command = builder.AddNamedSystem("surface_command", SurfaceCommand(
-        cfg.command, cfg.pid.period_s, cfg.actuator.kinematics))
+        cfg.command, cfg.pid.period_s, cfg.actuator.kinematics, cfg.duration_s))
     pid = builder.AddNamedSystem("pid", DiscretePid(cfg.pid))
     # The surface angle (eq. 4.6) comes out of the actuator, which needs the kinematics anyway.
     actuator = builder.AddSystem(make_servo_actuator(cfg.actuator, cfg.first_stage,
@@ -235,10 +236,8 @@ def build_loop(cfg: LoopConfig = LoopConfig()):
     if cfg.monitors is None:
         builder.Connect(pid.GetOutputPort("servo_current"),
                         actuator.GetInputPort("servo_current"))
-    if cfg.sensor == "ideal":
-        sensor = builder.AddNamedSystem("ideal_sensor", PassThrough(1))
-        builder.Connect(actuator.GetOutputPort("rod_position"), sensor.get_input_port())
-        measured = sensor.get_output_port()
+    if cfg.sensor == "ideal":    # the dissertation's original path: the true rod position
+        measured = actuator.GetOutputPort("rod_position")
     else:
         sensor = builder.AddSystem(make_acquisition_chain(cfg.acquisition()))
         builder.Connect(actuator.GetOutputPort("rod_position"),

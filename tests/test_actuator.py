@@ -233,3 +233,79 @@ def test_tustin_first_stage_reproduces_continuous_loop(ideal_step):
     n = len(t2)
     np.testing.assert_allclose(t2, t[:n])
     assert np.max(np.abs(y2 - y[:n])) < 0.01     # measured: 4e-4 deg
+
+
+# --- Exact first stage between current updates (exact_first_stage.py) ---------------------------
+
+def test_closed_form_spool_matches_matrix_exponential():
+    from scipy.linalg import expm
+
+    from drake_lvdt.actuator.exact_first_stage import (
+        first_stage_matrices, held_current_solution, spool_between_updates)
+    s = held_current_solution(P, 0.002)
+    a, b = first_stage_matrices(P)
+    # Armature pair at sqrt(K/J) = 4597 rad/s (732 Hz) with zeta ~0.3, spool pole ~ -950 1/s.
+    assert math.hypot(s.sigma, s.omega) / (2 * math.pi) == pytest.approx(686, abs=10)
+    assert s.z_per_ma[2] == pytest.approx(0.025 / 13.5, rel=1e-12)   # Kt / K_fw per mA
+    z0, i = np.array([2e-4, -0.4, 0.006]), 7.5
+    for tau in (0.0, 3e-5, 4e-4, 1.3e-3, 0.002):
+        z_inf = s.z_per_ma * i
+        expected = (z_inf + expm(a * tau) @ (z0 - z_inf))[2]
+        assert spool_between_updates(tau, z0, i, s) == pytest.approx(expected, rel=1e-10,
+                                                                      abs=1e-15)
+    np.testing.assert_allclose(s.phi @ z0 + s.gamma * i,
+                               s.z_per_ma * i + expm(a * 0.002) @ (z0 - s.z_per_ma * i),
+                               rtol=1e-10, atol=1e-15)
+
+
+def _held_current_run(first_stage, currents, accuracy):
+    """Actuator driven by a current held for 2 ms at a time (a ZeroOrderHold, like the PID)."""
+    from pydrake.systems.primitives import TrajectorySource, ZeroOrderHold
+    from pydrake.trajectories import PiecewisePolynomial
+
+    ts = 0.002
+    breaks = np.concatenate([[0.0], (np.arange(1, len(currents)) - 0.5) * ts,
+                             [len(currents) * ts]])
+    values = np.concatenate([currents, currents[-1:]])[None, :]
+    builder = DiagramBuilder()
+    src = builder.AddSystem(TrajectorySource(PiecewisePolynomial.ZeroOrderHold(breaks, values)))
+    hold = builder.AddSystem(ZeroOrderHold(ts, 1))
+    act = builder.AddSystem(make_servo_actuator(P, first_stage))
+    builder.Connect(src.get_output_port(), hold.get_input_port())
+    builder.Connect(hold.get_output_port(), act.GetInputPort("servo_current"))
+    logs = {}
+    for name in ("rod_position", "spool_position", "chamber_pressures"):
+        port = act.GetOutputPort(name)
+        logs[name] = builder.AddSystem(VectorLogSink(port.size(), 1e-4))
+        builder.Connect(port, logs[name].get_input_port())
+    sim = Simulator(builder.Build())
+    sim.get_mutable_integrator().set_target_accuracy(accuracy)
+    set_initial_state(act.GetMyMutableContextFromRoot(sim.get_mutable_context()), P)
+    sim.AdvanceTo(len(currents) * ts)
+    return {k: v.FindLog(sim.get_context()).data() for k, v in logs.items()}
+
+
+def test_exact_first_stage_is_the_continuous_model():
+    # Same physics, two formulations: the 7-state ODE integrated by Drake (tight accuracy)
+    # against the closed-form first stage + hydraulics, for currents held 2 ms each that
+    # saturate the amplifier and the port opening both ways, reverse, and dither near zero.
+    rng = np.random.default_rng(7)
+    currents = np.concatenate([[12.0] * 20, [-12.0] * 30, rng.normal(0.0, 4.0, 50),
+                               rng.normal(0.0, 0.2, 50)])
+    ref = _held_current_run("continuous", currents, 1e-9)
+    fast = _held_current_run("exact", currents, 1e-6)
+    assert np.max(np.abs(ref["spool_position"])) > 0.0175          # beyond the 0.0150 opening
+    np.testing.assert_allclose(fast["spool_position"], ref["spool_position"], rtol=0,
+                               atol=1e-8)                              # 0.07 % of the travel
+    np.testing.assert_allclose(fast["rod_position"], ref["rod_position"], rtol=0, atol=2e-6)
+    np.testing.assert_allclose(fast["chamber_pressures"], ref["chamber_pressures"], rtol=0,
+                               atol=0.05)
+
+
+def test_exact_first_stage_starts_from_rest_only():
+    act = make_servo_actuator(P, "exact")
+    ctx = act.CreateDefaultContext()
+    x0 = np.zeros(7)
+    x0[2] = 0.001       # spool off-centre
+    with pytest.raises(ValueError, match="first_stage='continuous'"):
+        set_initial_state(ctx, P, x0=x0)

@@ -63,3 +63,60 @@ def test_short_to_ground_drives_hardover():
 def test_bad_input_names_the_parameter(kwargs, name):
     with pytest.raises(ValueError, match=name):
         LoopConfig(**kwargs)
+
+
+def test_loop_log_grid_matches_a_periodic_logger():
+    # LoopLog puts held signals (logged at the control instants) and the rod (logged per step,
+    # Hermite-interpolated) on the 1 ms grid. Against Drake's own 1 ms periodic loggers on the
+    # same ports of the same diagram: held signals identical, rod within 1e-6 in.
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LogVectorOutput
+
+    from drake_lvdt.actuator.servo_actuator import make_servo_actuator, set_initial_state
+    from drake_lvdt.control.command import SurfaceCommand
+    from drake_lvdt.control.pid import DiscretePid
+    from drake_lvdt.loop import LoopLog
+
+    cfg = LoopConfig(sensor="ideal", duration_s=0.6)
+    b = DiagramBuilder()
+    cmd = b.AddSystem(SurfaceCommand(cfg.command, end_s=cfg.duration_s))
+    pid = b.AddSystem(DiscretePid())
+    act = b.AddSystem(make_servo_actuator(cfg.actuator, "exact"))
+    b.Connect(cmd.GetOutputPort("rod_position_command"), pid.GetInputPort("rod_position_command"))
+    b.Connect(act.GetOutputPort("rod_position"), pid.GetInputPort("measured_rod_position"))
+    b.Connect(pid.GetOutputPort("servo_current"), act.GetInputPort("servo_current"))
+    held = {"command": cmd.GetOutputPort("surface_command"),
+            "current": pid.GetOutputPort("servo_current")}
+    log = LoopLog(b, held, act.GetOutputPort("rod_position"), act.GetOutputPort("rod_velocity"),
+                  0.002, 1e-3, cfg.actuator.kinematics, measured_is_rod=True)
+    periodic = {name: LogVectorOutput(port, b, 1e-3) for name, port in
+                [("command", held["command"]), ("current", held["current"]),
+                 ("rod", act.GetOutputPort("rod_position"))]}
+    sim = Simulator(b.Build())
+    set_initial_state(act.GetMyMutableContextFromRoot(sim.get_mutable_context()), cfg.actuator)
+    sim.AdvanceTo(cfg.duration_s)
+    ctx = sim.get_context()
+    got = log.read(ctx)
+    for name, sink in periodic.items():
+        ref = sink.FindLog(ctx)
+        np.testing.assert_allclose(got[name][0], ref.sample_times(), rtol=0, atol=1e-12)
+        tol = 1e-6 if name == "rod" else 0.0
+        np.testing.assert_allclose(got[name][1], ref.data(), rtol=0, atol=tol, err_msg=name)
+
+
+def test_fast_formulation_matches_the_plain_one():
+    # Issue 5: the default loop (closed-form first stage, C++ PID and command, loop log) against
+    # the plain formulation (7-state continuous actuator): same step metrics at their printed
+    # precision (settling to the ms, errors to 0.001 %), surface within 1e-3 deg, for the ideal
+    # sensor and for the acquisition chain with noise and the non-ideal quantizer.
+    for cfg in (LoopConfig(sensor="ideal"),
+                LoopConfig(noise_vrms=0.238, decimation=2)):
+        fast = simulate(cfg)
+        plain = simulate(dataclasses.replace(cfg, first_stage="continuous"))
+        mf, mp = fast.step_metrics(), plain.step_metrics()
+        assert round(mf.settling_time_s, 3) == round(mp.settling_time_s, 3)
+        assert round(mf.steady_state_error_pct, 3) == round(mp.steady_state_error_pct, 3)
+        assert abs(mf.overshoot_pct - mp.overshoot_pct) < 1e-3
+        assert np.max(np.abs(fast.surface_deg - plain.surface_deg)) < 1e-3
+        assert plain.steps > 2 * fast.steps        # what it saves

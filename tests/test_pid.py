@@ -99,3 +99,35 @@ def test_invalid_params_name_themselves():
         PidParams(period_s=0.0)
     with pytest.raises(ValueError, match="derivative_filter_n"):
         PidParams(derivative_filter_n=1000.0)   # N Ts = 2: filter pole at z = -1
+
+
+def test_discrete_pid_blocks_reproduce_pid_step_through_saturation():
+    # The C++-block PID against the plain-float pid_step (itself checked by hand above), on a
+    # sequence that saturates both ways, with a back-calculation gain large enough to matter.
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import TrajectorySource, VectorLogSink
+    from pydrake.trajectories import PiecewisePolynomial
+
+    p = PidParams(back_calculation_gain_per_s=20.0)
+    rng = np.random.default_rng(3)
+    errors = np.concatenate([rng.normal(0.0, 0.3, 60), rng.normal(0.0, 0.01, 60)])
+    ts = p.period_s
+    # Command = error, measured = 0; the command changes half-way between samples.
+    breaks = np.concatenate([[0.0], (np.arange(1, len(errors)) - 0.5) * ts, [len(errors) * ts]])
+    values = np.concatenate([errors, errors[-1:]])[None, :]
+    builder = DiagramBuilder()
+    cmd = builder.AddSystem(TrajectorySource(PiecewisePolynomial.ZeroOrderHold(breaks, values)))
+    zero = builder.AddSystem(TrajectorySource(PiecewisePolynomial(np.zeros((1, 1)))))
+    pid = builder.AddSystem(DiscretePid(p))
+    log = builder.AddSystem(VectorLogSink(1, ts))
+    builder.Connect(cmd.get_output_port(), pid.GetInputPort("rod_position_command"))
+    builder.Connect(zero.get_output_port(), pid.GetInputPort("measured_rod_position"))
+    builder.Connect(pid.GetOutputPort("servo_current"), log.get_input_port())
+    sim = Simulator(builder.Build())
+    sim.AdvanceTo(len(errors) * ts)
+    # The log at t_k holds the value before the update at t_k: the output of sample k - 1.
+    drake_u = log.FindLog(sim.get_context()).data()[0][1:]
+    expected, _ = run(errors, p)
+    assert np.sum(np.abs(expected) == 10.0) > 10          # the limits were exercised
+    np.testing.assert_allclose(drake_u, expected, rtol=0, atol=1e-9)

@@ -9,7 +9,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from pydrake.systems.framework import LeafSystem
+import numpy as np
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import Demultiplexer, TrajectorySource, ZeroOrderHold
+from pydrake.trajectories import PiecewisePolynomial
 
 from drake_lvdt.actuator.kinematics import KinematicsParams, rod_in_from_surface_deg
 from drake_lvdt.validation import check_choice, check_nonnegative, check_positive, check_range
@@ -67,36 +70,44 @@ def command_deg(t: float, profile: CommandProfile = CommandProfile()) -> float:
     return 0.0
 
 
-class SurfaceCommand(LeafSystem):
-    """Samples ``command_deg`` every ``period_s`` (offset 0) into discrete state, with the rod
-    travel it needs (eq. 4.5 solved for x_p), so that the PID compares rod positions.
+class SurfaceCommand(Diagram):
+    """Samples ``command_deg`` every ``period_s`` (offset 0) and holds it, with the rod travel
+    it needs (eq. 4.5 solved for x_p), so that the PID compares rod positions.
 
-    Outputs ``surface_command`` [deg] and ``rod_position_command`` [in], both that state. A
-    consumer updated at the same instant (the PID) sees the value held since the previous
-    tick, so a step at 0.202 s reaches the current command at 0.204 s: one frame of transport
-    delay, as in a latched command bus.
+    Outputs ``surface_command`` [deg] and ``rod_position_command`` [in]. A consumer updated
+    at the same instant (the PID) sees the value held since the previous tick, so a step at
+    0.202 s reaches the current command at 0.204 s: one frame of transport delay, as in a
+    latched command bus.
+
+    C++ blocks, so the 500 Hz event costs no Python: the profile and its rod travel at the
+    sample instants t_k = k T, as a piecewise-constant trajectory that changes half-way
+    between samples (so the hold never samples it at a break), and a ZeroOrderHold at T.
+    Samples run to ``end_s``; a longer simulation holds the last one. Before the first
+    sample (the PID's update at t = 0) the outputs are zero.
     """
 
     def __init__(self, profile: CommandProfile = CommandProfile(), period_s: float = 0.002,
-                 kinematics: KinematicsParams = KinematicsParams()):
+                 kinematics: KinematicsParams = KinematicsParams(), end_s: float = 10.0):
         super().__init__()
         check_positive("period_s", period_s, "s")
+        check_positive("end_s", end_s, "s")
         self._profile = profile
-        self._kinematics = kinematics
-        surface = self.DeclareDiscreteState([command_deg(0.0, profile)])
-        rod = self.DeclareDiscreteState([self._rod_in(command_deg(0.0, profile))])
-        self.DeclareStateOutputPort("surface_command", surface)
-        self.DeclareStateOutputPort("rod_position_command", rod)
-        self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
+        t = np.arange(int(np.ceil(end_s / period_s)) + 2) * period_s
+        surface = np.array([command_deg(tk, profile) for tk in t])
+        rod = rod_in_from_surface_deg(surface, kinematics)
+        breaks = np.concatenate([[0.0], t[1:] - 0.5 * period_s, [t[-1] + period_s]])
+        values = np.vstack([surface, rod])
+        samples = PiecewisePolynomial.ZeroOrderHold(breaks, np.hstack([values, values[:, -1:]]))
+        builder = DiagramBuilder()
+        source = builder.AddNamedSystem("profile_samples", TrajectorySource(samples))
+        hold = builder.AddNamedSystem("command_hold", ZeroOrderHold(period_s, 2))
+        split = builder.AddNamedSystem("commands", Demultiplexer([1, 1]))
+        builder.Connect(source.get_output_port(), hold.get_input_port())
+        builder.Connect(hold.get_output_port(), split.get_input_port(0))
+        builder.ExportOutput(split.get_output_port(0), "surface_command")
+        builder.ExportOutput(split.get_output_port(1), "rod_position_command")
+        builder.BuildInto(self)
 
     @property
     def profile(self) -> CommandProfile:
         return self._profile
-
-    def _rod_in(self, theta_deg: float) -> float:
-        return float(rod_in_from_surface_deg(theta_deg, self._kinematics))
-
-    def _update(self, context, discrete_state):
-        theta = command_deg(context.get_time(), self._profile)
-        discrete_state.get_mutable_vector(0).SetAtIndex(0, theta)
-        discrete_state.get_mutable_vector(1).SetAtIndex(0, self._rod_in(theta))
