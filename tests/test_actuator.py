@@ -87,13 +87,14 @@ def _open_loop(p, current_ma, t_end, first_stage="continuous"):
 
 
 def test_servovalve_steady_spool_is_kt_i_over_kfw():
-    # Feedback-wire balance: x_s = Kt i / K_fw = 0.025 * 5 / 13.5 = 9.259e-3 in (below the stop).
+    # Feedback-wire balance: x_s = Kt i / K_fw = 0.025 * 5 / 13.5 = 9.259e-3 in (the ports
+    # open fully at 0.0150 in).
     out = _open_loop(NO_LOAD, 5.0, 0.03)
     assert out["spool_position"][0] == pytest.approx(0.025 * 5.0 / 13.5, rel=1e-4)
 
 
 def test_no_load_rod_velocity_at_rated_current():
-    # 10 mA drives the spool onto its stop: opening 4 gpm / 1030 = 0.014951 in. Hand
+    # 10 mA drives the spool past the full port opening, 4 gpm / 1030 = 0.014951 in. Hand
     # calculation of the steady rate, with 150 lbf friction, 1 lbf s/in damping, 1e-4 leakage:
     #   dP_L = (150 + v) / 2.328,  Q = 27.285 * 0.014951 * sqrt((2850 - dP_L) / 2),
     #   v = (Q - 1e-4 dP_L) / 2.328, iterated: v = 6.534 in/s (6.615 in/s with no losses).
