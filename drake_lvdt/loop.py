@@ -166,32 +166,29 @@ class LoopResult:
 
 class LoopLog:
     """The loop's logged signals on a ``log_period_s`` grid, without making the integrator stop
-    on that grid:
+    on that grid: one multiplexed ``VectorLogSink`` records the rod position and velocity and
+    the signals held between control instants (command, current, demodulated position,
+    monitor status) at the end of every integrator step.
 
-    * signals held between control instants (command, current, the demodulated position,
-      monitor status) are logged by one multiplexed ``VectorLogSink`` at the control period,
-      i.e. at instants where the simulator stops anyway; a log at t_k holds the value before
-      the updates at t_k, so grid time tau gets the sample at the first t_k >= tau;
-    * the rod position is logged at every integrator step with its velocity, and put on the
-      grid by cubic Hermite interpolation (the velocity is the rod's exact derivative: the
-      same interpolant as Drake's dense output, without its extra derivative evaluation per
-      step); the surface angle follows from eq. 4.6.
+    * The rod goes on the grid by cubic Hermite interpolation (the velocity is its exact
+      derivative: the interpolant of Drake's dense output, without its extra derivative
+      evaluation per step); the surface angle follows from eq. 4.6.
+    * Held signals change only at control instants, which always end a step, and a step end
+      at t_k logs the value from before the updates at t_k: grid time tau gets the first log
+      at or after tau (what a periodic logger at tau would have recorded).
 
     A 1 ms periodic logger would stop the integrator every 1 ms (measured: 2704 vs 2079 steps
     for the 2 s ideal-sensor step). ``read(context)`` -> {name: (t, rows)} on the grid.
     """
 
-    def __init__(self, builder, held: dict, rod, rod_velocity, control_period_s: float,
-                 log_period_s: float, kinematics, measured_is_rod: bool):
-        self._layout = [(name, port.size()) for name, port in held.items()]
-        mux = builder.AddNamedSystem("log_held_signals", Multiplexer([n for _, n in self._layout]))
-        for k, port in enumerate(held.values()):
+    def __init__(self, builder, held: dict, rod, rod_velocity, log_period_s: float,
+                 kinematics, measured_is_rod: bool):
+        ports = {"rod": rod, "rod_velocity": rod_velocity, **held}
+        self._layout = [(name, port.size()) for name, port in ports.items()]
+        mux = builder.AddNamedSystem("log_signals", Multiplexer([n for _, n in self._layout]))
+        for k, port in enumerate(ports.values()):
             builder.Connect(port, mux.get_input_port(k))
-        self._held = LogVectorOutput(mux.get_output_port(0), builder, control_period_s)
-        rod_mux = builder.AddNamedSystem("log_rod_motion", Multiplexer([1, 1]))
-        builder.Connect(rod, rod_mux.get_input_port(0))
-        builder.Connect(rod_velocity, rod_mux.get_input_port(1))
-        self._rod = LogVectorOutput(rod_mux.get_output_port(0), builder, 0.0)  # every step
+        self._sink = LogVectorOutput(mux.get_output_port(0), builder, 0.0)  # every step
         self._period = log_period_s
         self._kinematics = kinematics
         self._measured_is_rod = measured_is_rod
@@ -202,17 +199,17 @@ class LoopLog:
     def read(self, context) -> dict:
         t_end = context.get_time()
         grid = np.arange(int(np.floor(t_end / self._period + 1e-9)) + 1) * self._period
-        log = self._rod.FindLog(context)
-        t, x = log.sample_times(), log.data()
-        keep = np.append(np.diff(t) > 0.0, True)      # an event and a step end can coincide
-        rod = CubicHermiteSpline(t[keep], x[0, keep], x[1, keep])(np.minimum(grid, t[-1]))
-        log = self._held.FindLog(context)
-        times, data = log.sample_times(), log.data()
-        pick = np.minimum(np.searchsorted(times, grid - 1e-9), len(times) - 1)
-        out, row = {}, 0
+        log = self._sink.FindLog(context)
+        t, data = log.sample_times(), log.data()
+        rows, row = {}, 0
         for name, n in self._layout:
-            out[name] = (grid, data[row:row + n, pick])
+            rows[name] = data[row:row + n]
             row += n
+        last = np.append(np.diff(t) > 0.0, True)      # an event and a step end can coincide
+        rod = CubicHermiteSpline(t[last], rows["rod"][0, last],
+                                 rows["rod_velocity"][0, last])(np.minimum(grid, t[-1]))
+        pick = np.minimum(np.searchsorted(t, grid - 1e-9), len(t) - 1)
+        out = {name: (grid, rows[name][:, pick]) for name, _ in self._layout[2:]}
         out["rod"] = (grid, rod[None, :])
         out["surface"] = (grid, surface_deg_from_rod_in(rod, self._kinematics)[None, :])
         if self._measured_is_rod:
@@ -260,7 +257,7 @@ def build_loop(cfg: LoopConfig = LoopConfig()):
         held["current"] = gate.GetOutputPort("gated_current")  # what reaches the actuator
         held["status"] = sensor.GetOutputPort("fault_status")
     logs = LoopLog(builder, held, actuator.GetOutputPort("rod_position"),
-                   actuator.GetOutputPort("rod_velocity"), cfg.pid.period_s, cfg.log_period_s,
+                   actuator.GetOutputPort("rod_velocity"), cfg.log_period_s,
                    cfg.actuator.kinematics, measured_is_rod=cfg.sensor == "ideal")
     diagram = builder.Build()
     diagram.set_name("position_loop")

@@ -66,8 +66,8 @@ def test_bad_input_names_the_parameter(kwargs, name):
 
 
 def test_loop_log_grid_matches_a_periodic_logger():
-    # LoopLog puts held signals (logged at the control instants) and the rod (logged per step,
-    # Hermite-interpolated) on the 1 ms grid. Against Drake's own 1 ms periodic loggers on the
+    # LoopLog logs at every step and puts held signals (the first log at or after each grid
+    # time) and the rod (Hermite-interpolated) on the 1 ms grid. Against Drake's own 1 ms periodic loggers on the
     # same ports of the same diagram: held signals identical, rod within 1e-6 in.
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
@@ -89,7 +89,7 @@ def test_loop_log_grid_matches_a_periodic_logger():
     held = {"command": cmd.GetOutputPort("surface_command"),
             "current": pid.GetOutputPort("servo_current")}
     log = LoopLog(b, held, act.GetOutputPort("rod_position"), act.GetOutputPort("rod_velocity"),
-                  0.002, 1e-3, cfg.actuator.kinematics, measured_is_rod=True)
+                  1e-3, cfg.actuator.kinematics, measured_is_rod=True)
     periodic = {name: LogVectorOutput(port, b, 1e-3) for name, port in
                 [("command", held["command"]), ("current", held["current"]),
                  ("rod", act.GetOutputPort("rod_position"))]}
