@@ -148,7 +148,7 @@ def format_table(r: dict) -> str:
     lines = ["| case | wall s / sim s | ratio to floor | integrator steps | events |",
              "|---|---|---|---|---|"]
     for name, d in r["details"].items():
-        lines.append(f"| {name} | {d['s_per_s']:.3f} | {d['ratio_to_floor']:.2f} | "
+        lines.append(f"| {name} | {d['s_per_s']:.3f} | {d['ratio_to_floor']:.3g} | "
                      f"{d['integrator_steps']} | {d['events']} |")
     lines.append(f"\nideal loop real-time factor: {r['ideal_loop_realtime_factor']:.1f} "
                  "simulated seconds per wall second")
