@@ -92,6 +92,13 @@ class LoopConfig:
         check_positive("duration_s", self.duration_s, "s")
         check_choice("front_end", self.front_end, FRONT_ENDS)
         check_choice("first_stage", self.first_stage, FIRST_STAGES)
+        if (self.first_stage == "exact" and self.monitors is not None
+                and self.pid.period_s != AdcSchedule().frame_period_s):
+            # the passivation gate switches the current at frame instants, not PID instants
+            raise ValueError(
+                f"first_stage='exact' with monitors needs pid.period_s = "
+                f"{AdcSchedule().frame_period_s} s (the frame period), got {self.pid.period_s} s: "
+                "use first_stage='continuous'")
         check_positive("log_period_s", self.log_period_s, "s")
         check_positive("noise_update_period_s", self.noise_update_period_s, "s")
         if self.command.kind == "step" and self.duration_s <= self.command.start_s:

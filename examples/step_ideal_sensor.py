@@ -6,9 +6,11 @@
 
 Prints settling time (1 % of peak error, from 0.202 s), overshoot, steady-state error (mean of
 the last 0.3 s) and 10-90 % rise, and saves results/step_ideal_sensor.png. With
-``--first-stage both`` it overlays the dissertation's Tustin first stage (Figs. 3.42-3.43).
+``--first-stage all`` it overlays the three first-stage formulations: the 7-state continuous
+reference, the closed form between PID samples (the loop's default, several times faster) and
+the dissertation's Tustin discretisation (Figs. 3.42-3.43).
 
-    .venv/bin/python examples/step_ideal_sensor.py [--first-stage continuous|tustin|both]
+    .venv/bin/python examples/step_ideal_sensor.py [--first-stage continuous|exact|tustin|all]
 """
 
 import argparse
@@ -70,11 +72,12 @@ def step_metrics(t, y, command_deg=30.0, t_step=0.202):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--first-stage", choices=("continuous", "tustin", "both"),
+    parser.add_argument("--first-stage", choices=("continuous", "exact", "tustin", "all"),
                         default="continuous")
     parser.add_argument("--out", default="results/step_ideal_sensor.png")
     args = parser.parse_args()
-    variants = ("continuous", "tustin") if args.first_stage == "both" else (args.first_stage,)
+    variants = (("continuous", "exact", "tustin") if args.first_stage == "all"
+                else (args.first_stage,))
 
     fig, (ax_s, ax_i) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
     for first_stage in variants:
