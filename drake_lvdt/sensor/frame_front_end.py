@@ -395,14 +395,11 @@ class FrameFrontEnd(LeafSystem):
             # Phi_p^(sub-1-m) Gamma_p (p = the noise update period).
             phi_p, gamma_p = discretize(a, b, self._h / sub)
             noisy = self.noise.rms_v > 0.0
-            cols, phi = [gamma_p], phi_p
-            for _ in range(sub - 1):
-                if noisy:
-                    cols.insert(0, phi @ gamma_p)
-                phi = phi_p @ phi
+            powers = _matrix_powers(phi_p, sub)       # by doubling: 80 sub-steps at 125 kSPS
+            phi = powers[sub]
             j0 = blk * per_block
-            forced = (np.hstack(cols) @ noise[:, j0:j0 + per_block] if noisy
-                      else np.zeros((a.shape[0], per_block)))
+            forced = (np.hstack(list(powers[sub - 1::-1] @ gamma_p)) @ noise[:, j0:j0 + per_block]
+                      if noisy else np.zeros((a.shape[0], per_block)))
             for lo, hi, nonlinear in self._segments(g_frame + j0, per_block):
                 if nonlinear:
                     t_lo = t0 + (j0 + lo) * self._h
