@@ -14,7 +14,7 @@ pre-update state (data ready -> demodulate frame k-1, PID uses the previous posi
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline

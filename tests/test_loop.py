@@ -6,7 +6,6 @@ import dataclasses
 import numpy as np
 import pytest
 
-from drake_lvdt.control.command import CommandProfile
 from drake_lvdt.loop import ACCURACY, LoopConfig, build_loop, make_simulator, simulate
 from drake_lvdt.sensor.frame_front_end import FaultParams
 

@@ -35,9 +35,8 @@ import pydrake.math as dm
 from pydrake.systems.primitives import AffineSystem, Multiplexer, Saturation, ZeroOrderHold
 from scipy.linalg import expm
 
-from drake_lvdt.validation import check_positive
-
 from drake_lvdt.actuator.servo_actuator import ActuatorParams
+from drake_lvdt.validation import check_positive
 
 
 def first_stage_matrices(p: ActuatorParams = ActuatorParams()):

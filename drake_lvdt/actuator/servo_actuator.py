@@ -69,7 +69,7 @@ import numpy as np
 import pydrake.math as dm
 from pydrake.symbolic import Variable
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Demultiplexer, Multiplexer, SymbolicVectorSystem
+from pydrake.systems.primitives import Demultiplexer, SymbolicVectorSystem
 
 from drake_lvdt.actuator.kinematics import (
     KinematicsParams, beta0_deg, moment_arm_in, surface_deg_from_rod_in, triangle_terms)

@@ -26,7 +26,6 @@ ports hold their initial values and nothing else changes.
 
 from __future__ import annotations
 
-import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from drake_lvdt.adc.controller import AdcSchedule

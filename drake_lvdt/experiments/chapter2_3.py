@@ -555,7 +555,6 @@ def table_3_4(duration_s: float = 1e-3, converter: RangeConverterParams = RangeC
     simulator = Simulator(builder.Build())
     simulator.AdvanceTo(duration_s)
     ctx = simulator.get_context()
-    t = log_out.FindLog(ctx).sample_times()
     vout = log_out.FindLog(ctx).data()[0]
     vin_log = log_in.FindLog(ctx).data()[0]
     m_fit, b_fit = np.polyfit(vin_log, vout, 1)
