@@ -8,7 +8,7 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.symbolic import Expression, Variable
 
 from drake_lvdt.actuator.kinematics import (
-    KinematicsParams, SurfaceKinematics, beta0_deg, moment_arm_in, moment_arm_slope,
+    KinematicsParams, beta0_deg, moment_arm_in,
     rod_in_from_surface_deg, surface_deg_from_rod_in)
 
 P = KinematicsParams()
@@ -49,11 +49,22 @@ def test_moment_arm_is_derivative_of_inverse():
     assert moment_arm_in(0.0, P) == pytest.approx(6.808, abs=1e-3)
 
 
-def test_moment_arm_slope_is_derivative_of_arm():
+def test_reflected_inertia_and_its_slope():
+    # M = m + J / r^2 with the arm from moment_arm_in (independent formula: R C sin(beta) / L),
+    # and dM/dx against a central difference of that M.
+    from drake_lvdt.actuator.servo_actuator import ActuatorParams, reflected_inertia
+    a = ActuatorParams()
+    m, j = a.piston_mass_lbf_s2_per_in, a.surface_inertia_lbf_in_s2
+
+    def mass(x):
+        return m + j / moment_arm_in(x, P) ** 2
     h = 1e-5
     for x in (-3.0, 0.0, 2.0):
-        fd = (moment_arm_in(x + h, P) - moment_arm_in(x - h, P)) / (2 * h)
-        assert moment_arm_slope(x, P) == pytest.approx(fd, rel=1e-6)
+        got, slope = reflected_inertia(x, a)
+        assert got == pytest.approx(mass(x), rel=1e-12)
+        assert slope == pytest.approx((mass(x + h) - mass(x - h)) / (2 * h), rel=1e-6)
+    # At neutral, hand: 2.14 / 386.09 + 88.5 / 6.808^2 = 1.915 lbf s^2/in.
+    assert reflected_inertia(0.0, a)[0] == pytest.approx(1.915, abs=1e-3)
 
 
 def test_accepts_drake_scalar_types():
@@ -62,13 +73,6 @@ def test_accepts_drake_scalar_types():
     # d theta/dx = 1 / arm [rad/in], in deg/in.
     assert ad.derivatives()[0] == pytest.approx(math.degrees(1.0 / moment_arm_in(1.0, P)),
                                                 rel=1e-9)
-
-
-def test_surface_kinematics_system():
-    sys = SurfaceKinematics(P)
-    ctx = sys.CreateDefaultContext()
-    sys.GetInputPort("rod_position").FixValue(ctx, [3.74])
-    assert sys.GetOutputPort("surface_angle").Eval(ctx)[0] == pytest.approx(33.29, abs=0.01)
 
 
 def test_invalid_geometry_names_parameter():

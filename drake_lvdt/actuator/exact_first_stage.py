@@ -32,7 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import pydrake.math as dm
-from pydrake.systems.primitives import AffineSystem, Multiplexer, Saturation, ZeroOrderHold
+from pydrake.symbolic import Variable
+from pydrake.systems.primitives import (
+    AffineSystem, Multiplexer, Saturation, SymbolicVectorSystem, ZeroOrderHold)
 from scipy.linalg import expm
 
 from drake_lvdt.actuator.servo_actuator import ActuatorParams
@@ -102,20 +104,24 @@ def spool_between_updates(tau, z_k, current_ma, s: HeldCurrentSolution):
 
 
 def add_exact_first_stage(builder, p: ActuatorParams, s: HeldCurrentSolution):
-    """Servo amplifier and the sampled first stage, as C++ blocks:
+    """Servo amplifier, the sampled first stage and the closed-form spool:
 
         servo_amplifier (saturation) -> i
         first_stage_hold (ZeroOrderHold, T) holds h = [z_k (3), t_k + T]
-        held_first_stage (Multiplexer) = [h, i]  -> read by the closed-form spool
+        held_first_stage (Multiplexer) = [h, i]
         first_stage_step (stateless AffineSystem): [h, i] -> [Phi z_k + Gamma i, t_k + 2T]
+        spool_between_updates (SymbolicVectorSystem): [h, i], t -> x_s(t)
 
     The hold samples the step at t_{k+1}, when [h, i] still hold the interval just ended
     (Drake's updates read pre-update values): so it reproduces the continuous first stage
     exactly at the update instants. Holding t_k + T (not t_k) makes the hold's zero default
     the rest state before the update at t = 0. The hold's output is a state output, so the
-    integrator's many evaluations of the spool do not recompute it.
+    integrator's many evaluations of the spool do not recompute it. The spool is a block of
+    its own because Drake evaluates a repeated subexpression every time and the valve uses
+    the spool eight times; it carries one unused constant state, since drake 1.51.1 aborts on
+    a stateless SymbolicVectorSystem beside continuous state.
 
-    Returns ``(amplifier, held_first_stage)``.
+    Returns ``(spool_position_output_port, servo_current_input_port)``.
     """
     lim = p.current_limit_ma
     amp = builder.AddNamedSystem("servo_amplifier", Saturation([-lim], [lim]))
@@ -128,8 +134,16 @@ def add_exact_first_stage(builder, p: ActuatorParams, s: HeldCurrentSolution):
     step = builder.AddNamedSystem("first_stage_step", AffineSystem(
         np.zeros((0, 0)), np.zeros((0, 5)), np.zeros(0), np.zeros((4, 0)), d,
         np.array([0.0, 0.0, 0.0, s.period_s])))
+    t = Variable("t")
+    u = [Variable(n) for n in ("flapper_k", "flapper_rate_k", "spool_k", "t_k_plus_period",
+                               "servo_current_held")]
+    unused = Variable("unused")
+    spool = builder.AddNamedSystem("spool_between_updates", SymbolicVectorSystem(
+        time=t, state=[unused], input=u, dynamics=[0.0 * unused],
+        output=[spool_between_updates(t - u[3] + s.period_s, u[:3], u[4], s)]))
     builder.Connect(hold.get_output_port(), held.get_input_port(0))
     builder.Connect(amp.get_output_port(), held.get_input_port(1))
     builder.Connect(held.get_output_port(0), step.get_input_port())
     builder.Connect(step.get_output_port(), hold.get_input_port())
-    return amp, held
+    builder.Connect(held.get_output_port(0), spool.get_input_port(0))
+    return spool.get_output_port(0), amp.get_input_port()

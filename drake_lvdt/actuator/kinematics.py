@@ -16,7 +16,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pydrake.math as dm
-from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_lvdt.validation import check_positive
 
@@ -95,17 +94,6 @@ def moment_arm_in(x_in, p: KinematicsParams = KinematicsParams()):
     return p.horn_radius_in * p.anchor_distance_in * _sqrt(1.0 - cos_beta * cos_beta) / length
 
 
-def moment_arm_slope(x_in, p: KinematicsParams = KinematicsParams()):
-    """d(moment_arm)/dx [in/in], needed for the velocity-squared term of the reflected inertia.
-
-    With a = R C sin(beta) / L and dbeta/dx = 1/a: da/dx = R C cos(beta) / (L a) - a / L.
-    """
-    rc = p.horn_radius_in * p.anchor_distance_in
-    length, cos_beta = _length_and_cos_beta(x_in, p)
-    arm = rc * _sqrt(1.0 - cos_beta * cos_beta) / length
-    return rc * cos_beta / (length * arm) - arm / length
-
-
 def triangle_terms(x_in, p: KinematicsParams = KinematicsParams()):
     """(L, g, q) at rod displacement ``x_in``: pin-to-pin length L = L0 + x, g = R^2 + C^2 - L^2
     = 2 R C cos(beta) (eq. 4.3) and q = (2 R C)^2 - g^2 = (2 R C sin(beta))^2, so that the
@@ -123,17 +111,3 @@ def _length_and_cos_beta(x_in, p: KinematicsParams):
     r, l0, c = p.horn_radius_in, p.neutral_length_in, p.anchor_distance_in
     length = l0 + x_in
     return length, (r * r + c * c - length * length) / (2.0 * r * c)
-
-
-class SurfaceKinematics(LeafSystem):
-    """Input ``rod_position`` [in] -> output ``surface_angle`` [deg] (eq. 4.6), for logging."""
-
-    def __init__(self, p: KinematicsParams = KinematicsParams()):
-        super().__init__()
-        self._p = p
-        self.DeclareVectorInputPort("rod_position", 1)
-        self.DeclareVectorOutputPort("surface_angle", 1, self._calc)
-
-    def _calc(self, context, output: BasicVector):
-        x = self.get_input_port(0).Eval(context)[0]
-        output.SetAtIndex(0, surface_deg_from_rod_in(float(x), self._p))

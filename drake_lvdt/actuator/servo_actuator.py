@@ -292,13 +292,21 @@ def hydraulic_derivatives(p1, p2, rod, rod_rate, spool, p: ActuatorParams):
     force = (a * (p1 - p2) - p.rod_damping_lbf_s_per_in * rod_rate
              - p.coulomb_friction_lbf * dm.tanh(rod_rate / p.friction_velocity_in_per_s)
              - hinge_force + f_stops)
-    # Lagrange with T = M(x) v^2 / 2: M v' = F - M'(x) v^2 / 2, M = m + J / r^2 = m + 4 J L^2/q.
-    # With dq/dx = 4 g L: M' = -8 J L (2 g L^2 - q) / q^2 (= -2 J r' / r^3).
-    j_s = p.surface_inertia_lbf_in_s2
-    mass = p.piston_mass_lbf_s2_per_in + j_s * inv_arm_sq
-    dmass = -8.0 * j_s * length * (2.0 * g * length * length - q) / (q * q)
+    # Lagrange with T = M(x) v^2 / 2: M v' = F - M'(x) v^2 / 2.
+    mass, dmass = reflected_inertia(rod, p)
     rod_acc = (force - 0.5 * dmass * rod_rate * rod_rate) / mass
     return [p1_rate, p2_rate, rod_rate, rod_acc]
+
+
+def reflected_inertia(rod, p: ActuatorParams):
+    """(M, dM/dx) [lbf s^2/in, lbf s^2/in^2]: rod mass plus surface inertia reflected through
+    the horn, M = m + J / r^2 = m + 4 J L^2 / q (``kinematics.triangle_terms``); with
+    dq/dx = 4 g L, M' = -8 J L (2 g L^2 - q) / q^2 (= -2 J r' / r^3). Generic arithmetic."""
+    length, g, q = triangle_terms(rod, p.kinematics)
+    j_s = p.surface_inertia_lbf_in_s2
+    mass = p.piston_mass_lbf_s2_per_in + j_s * 4.0 * length * length / q
+    dmass = -8.0 * j_s * length * (2.0 * g * length * length - q) / (q * q)
+    return mass, dmass
 
 
 def actuator_derivatives(state, current_ma, p: ActuatorParams = ActuatorParams()):
@@ -370,9 +378,8 @@ def make_servo_actuator(p: ActuatorParams = ActuatorParams(), first_stage: str =
 
     Input ``servo_current`` [mA]; outputs ``rod_position`` [in], ``rod_velocity`` [in/s],
     ``spool_position`` [in], ``chamber_pressures`` [psi, 2] and ``surface_angle`` [deg], all
-    state-only (no direct feedthrough), except with ``"exact"``, where the single output
-    vector of the hydraulics includes the closed-form spool position and so depends on the
-    held current (no algebraic loop: the PID's output is its state).
+    state-only (no direct feedthrough), except ``spool_position`` with ``"exact"``: the
+    closed form between updates depends on the current held since the last one.
 
     ``first_stage``:
 
@@ -401,25 +408,12 @@ def make_servo_actuator(p: ActuatorParams = ActuatorParams(), first_stage: str =
     elif first_stage == "exact":
         from drake_lvdt.actuator import exact_first_stage as efs   # it imports us
         solution = efs.held_current_solution(p, current_hold_period_s)
-        amp, held = efs.add_exact_first_stage(builder, p, solution)
-        builder.ExportInput(amp.get_input_port(), "servo_current")
-        t = Variable("t")
-        u = [Variable(n) for n in ("flapper_k", "flapper_rate_k", "spool_k", "t_k_plus_period",
-                                   "servo_current_held")]
-        tau = t - u[3] + solution.period_s
-        spool = efs.spool_between_updates(tau, u[:3], u[4], solution)
-        hyd = builder.AddSystem(make_hydraulics(p))
-        # Drake evaluates a repeated subexpression every time, and the opening uses the spool
-        # eight times: so the closed form is a block of its own, evaluated once per step
-        # stage. (It carries one constant state: drake 1.51.1 aborts on a stateless
-        # SymbolicVectorSystem beside continuous state.)
-        unused = Variable("unused")
-        spool_sys = builder.AddNamedSystem("spool_between_updates", SymbolicVectorSystem(
-            time=t, state=[unused], input=u, dynamics=[0.0 * unused], output=[spool]))
-        builder.Connect(held.get_output_port(0), spool_sys.get_input_port(0))
-        builder.Connect(spool_sys.get_output_port(0), hyd.get_input_port(0))
+        hyd = builder.AddSystem(make_hydraulics(p))   # first: set_initial_state's layout
+        spool_port, current_port = efs.add_exact_first_stage(builder, p, solution)
+        builder.ExportInput(current_port, "servo_current")
+        builder.Connect(spool_port, hyd.get_input_port(0))
         ports = _demux(builder, "outputs", hyd.get_output_port(0), _MECHANICAL_LAYOUT)
-        ports["spool_position"] = spool_sys.get_output_port(0)
+        ports["spool_position"] = spool_port
         _export_outputs(builder, ports)
     else:
         from drake_lvdt.actuator.tustin import add_tustin_first_stage   # tustin imports us

@@ -93,7 +93,7 @@ def pid_step(state, error_in: float, params: PidParams = PidParams()):
 
 
 class _PidCoefficients:
-    """eq. 3.45's constants, and one sample on plain floats (the 2 ms event stays cheap)."""
+    """eq. 3.45's constants (shared by ``pid_step`` and ``DiscretePid``), and one sample."""
 
     def __init__(self, params: PidParams):
         ts, n = params.period_s, params.derivative_filter_n
