@@ -304,7 +304,7 @@ def reflected_inertia(rod, p: ActuatorParams):
     dq/dx = 4 g L, M' = -8 J L (2 g L^2 - q) / q^2 (= -2 J r' / r^3). Generic arithmetic."""
     length, g, q = triangle_terms(rod, p.kinematics)
     j_s = p.surface_inertia_lbf_in_s2
-    mass = p.piston_mass_lbf_s2_per_in + j_s * 4.0 * length * length / q
+    mass = p.piston_mass_lbf_s2_per_in + j_s * (4.0 * length * length / q)
     dmass = -8.0 * j_s * length * (2.0 * g * length * length - q) / (q * q)
     return mass, dmass
 
