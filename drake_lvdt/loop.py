@@ -185,17 +185,22 @@ class LoopLog:
       at or after tau (what a periodic logger at tau would have recorded).
 
     A 1 ms periodic logger would stop the integrator every 1 ms (measured: 2704 vs 2079 steps
-    for the 2 s ideal-sensor step). ``read(context)`` -> {name: (t, rows)} on the grid.
+    for the 2 s ideal-sensor step). With ``per_step=False`` (for the continuous front end,
+    whose 1 us samples stop the integrator anyway) it logs on the grid instead.
+    ``read(context)`` -> {name: (t, rows)} on the grid.
     """
 
     def __init__(self, builder, held: dict, rod, rod_velocity, log_period_s: float,
-                 kinematics, measured_is_rod: bool):
+                 kinematics, measured_is_rod: bool, per_step: bool = True):
         ports = {"rod": rod, "rod_velocity": rod_velocity, **held}
         self._layout = [(name, port.size()) for name, port in ports.items()]
         mux = builder.AddNamedSystem("log_signals", Multiplexer([n for _, n in self._layout]))
         for k, port in enumerate(ports.values()):
             builder.Connect(port, mux.get_input_port(k))
-        self._sink = LogVectorOutput(mux.get_output_port(0), builder, 0.0)  # every step
+        # every step; or, when the simulator stops every microsecond anyway (continuous front
+        # end), on the grid itself: the same read() applies to both
+        self._sink = LogVectorOutput(mux.get_output_port(0), builder,
+                                     0.0 if per_step else log_period_s)
         self._period = log_period_s
         self._kinematics = kinematics
         self._measured_is_rod = measured_is_rod
@@ -265,7 +270,8 @@ def build_loop(cfg: LoopConfig = LoopConfig()):
         held["status"] = sensor.GetOutputPort("fault_status")
     logs = LoopLog(builder, held, actuator.GetOutputPort("rod_position"),
                    actuator.GetOutputPort("rod_velocity"), cfg.log_period_s,
-                   cfg.actuator.kinematics, measured_is_rod=cfg.sensor == "ideal")
+                   cfg.actuator.kinematics, measured_is_rod=cfg.sensor == "ideal",
+                   per_step=not (cfg.sensor == "acquisition" and cfg.front_end == "continuous"))
     diagram = builder.Build()
     diagram.set_name("position_loop")
     return diagram, logs
