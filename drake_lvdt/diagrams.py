@@ -31,7 +31,7 @@ SAME_SIGNAL_CLASSES = ("Saturation", "ZeroOrderHold", "PassThrough")
 
 # Units of the physical signals, by port name (inch-pound-second actuator, SI circuit).
 PORT_UNITS = {
-    "surface_command": "deg", "rod_position_command": "in", "measured_rod_position": "in",
+    "rod_position_command": "in", "measured_rod_position": "in",
     "servo_current": "mA", "rod_position": "in", "rod_velocity": "in/s",
     "spool_position": "in", "chamber_pressures": "psi", "surface_angle": "deg",
     "core_position": "1 = 5 in", "core_velocity": "1/s", "excitation_voltage": "V",
@@ -46,8 +46,7 @@ PORT_UNITS = {
 
 # Names for generic ports that no exported or connected port names (system name, side, index).
 SIGNAL_NAMES = {
-    ("first_stage_hold", "out", 0): "first_stage_at_update",
-    ("first_stage_step", "out", 0): "first_stage_at_next_update",
+    ("first_stage_step", "out", 0): "first_stage_and_current",
 }
 
 COLORS = {"continuous": "#e8f1fb", "discrete": "#fdf1e0", "mixed": "#eef7e8", "static": "#f4f4f4"}

@@ -174,8 +174,9 @@ class LoopResult:
 class LoopLog:
     """The loop's logged signals on a ``log_period_s`` grid, without making the integrator stop
     on that grid: one multiplexed ``VectorLogSink`` records the rod position and velocity and
-    the signals held between control instants (command, current, demodulated position,
-    monitor status) at the end of every integrator step.
+    the signals held between control instants (current, demodulated position, monitor status)
+    at the end of every integrator step. The surface command is a known function of time:
+    it comes from ``command.held_surface_deg`` on the grid, as a logger would have seen it.
 
     * The rod goes on the grid by cubic Hermite interpolation (the velocity is its exact
       derivative: the interpolant of Drake's dense output, without its extra derivative
@@ -190,8 +191,8 @@ class LoopLog:
     ``read(context)`` -> {name: (t, rows)} on the grid.
     """
 
-    def __init__(self, builder, held: dict, rod, rod_velocity, log_period_s: float,
-                 kinematics, measured_is_rod: bool, per_step: bool = True):
+    def __init__(self, builder, command: SurfaceCommand, held: dict, rod, rod_velocity,
+                 log_period_s: float, kinematics, measured_is_rod: bool, per_step: bool = True):
         ports = {"rod": rod, "rod_velocity": rod_velocity, **held}
         self._layout = [(name, port.size()) for name, port in ports.items()]
         mux = builder.AddNamedSystem("log_signals", Multiplexer([n for _, n in self._layout]))
@@ -202,11 +203,12 @@ class LoopLog:
         self._sink = LogVectorOutput(mux.get_output_port(0), builder,
                                      0.0 if per_step else log_period_s)
         self._period = log_period_s
+        self._command = command
         self._kinematics = kinematics
         self._measured_is_rod = measured_is_rod
 
     def __contains__(self, name) -> bool:
-        return any(name == n for n, _ in self._layout)
+        return name == "command" or any(name == n for n, _ in self._layout)
 
     def read(self, context) -> dict:
         t_end = context.get_time()
@@ -223,6 +225,7 @@ class LoopLog:
         pick = np.minimum(np.searchsorted(t, grid - 1e-9), len(t) - 1)
         out = {name: (grid, rows[name][:, pick]) for name, _ in self._layout[2:]}
         out["rod"] = (grid, rod[None, :])
+        out["command"] = (grid, self._command.held_surface_deg(grid)[None, :])
         out["surface"] = (grid, surface_deg_from_rod_in(rod, self._kinematics)[None, :])
         if self._measured_is_rod:
             out["measured"] = out["rod"]
@@ -255,8 +258,7 @@ def build_loop(cfg: LoopConfig = LoopConfig()):
                         sensor.GetInputPort("rod_velocity"))
         measured = sensor.GetOutputPort("measured_rod_position")
     builder.Connect(measured, pid.GetInputPort("measured_rod_position"))
-    held = {"command": command.GetOutputPort("surface_command"),
-            "current": pid.GetOutputPort("servo_current")}
+    held = {"current": pid.GetOutputPort("servo_current")}
     if cfg.sensor != "ideal":
         held["measured"] = measured
     if cfg.monitors is not None:
@@ -268,7 +270,7 @@ def build_loop(cfg: LoopConfig = LoopConfig()):
                         actuator.GetInputPort("servo_current"))
         held["current"] = gate.GetOutputPort("gated_current")  # what reaches the actuator
         held["status"] = sensor.GetOutputPort("fault_status")
-    logs = LoopLog(builder, held, actuator.GetOutputPort("rod_position"),
+    logs = LoopLog(builder, command, held, actuator.GetOutputPort("rod_position"),
                    actuator.GetOutputPort("rod_velocity"), cfg.log_period_s,
                    cfg.actuator.kinematics, measured_is_rod=cfg.sensor == "ideal",
                    per_step=not (cfg.sensor == "acquisition" and cfg.front_end == "continuous"))

@@ -1,6 +1,6 @@
 """30 deg surface step with an ideal position sensor (the dissertation's reference loop).
 
-    SurfaceCommand (500 Hz, surface and rod command) -> DiscretePid (2 ms) -> servo-actuator
+    SurfaceCommand (500 Hz rod command) -> DiscretePid (2 ms) -> servo-actuator
                                                             ^                    |
                                                             +---- rod_position --+
 
@@ -42,8 +42,7 @@ def run(first_stage="continuous", t_end=2.0, p=ActuatorParams(), profile=Command
     logs = {}
     for name, port in (("surface_deg", act.GetOutputPort("surface_angle")),
                        ("current_ma", pid.GetOutputPort("servo_current")),
-                       ("rod_in", act.GetOutputPort("rod_position")),
-                       ("command_deg", cmd.GetOutputPort("surface_command"))):
+                       ("rod_in", act.GetOutputPort("rod_position"))):
         logs[name] = builder.AddSystem(VectorLogSink(port.size(), 1e-3))
         builder.Connect(port, logs[name].get_input_port())
     diagram = builder.Build()
@@ -55,7 +54,9 @@ def run(first_stage="continuous", t_end=2.0, p=ActuatorParams(), profile=Command
     wall = time.perf_counter() - start
     ctx = sim.get_context()
     t = logs["surface_deg"].FindLog(ctx).sample_times()
-    return t, {k: v.FindLog(ctx).data()[0] for k, v in logs.items()}, wall
+    series = {k: v.FindLog(ctx).data()[0] for k, v in logs.items()}
+    series["command_deg"] = cmd.held_surface_deg(t)   # the command is a function of time
+    return t, series, wall
 
 
 def step_metrics(t, y, command_deg=30.0, t_step=0.202):

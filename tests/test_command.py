@@ -3,8 +3,7 @@
 import math
 
 import pytest
-from pydrake.systems.analysis import Simulator
-
+from drake_lvdt.actuator.kinematics import rod_in_from_surface_deg
 from drake_lvdt.control.command import (
     CommandProfile, SurfaceCommand, command_deg)
 
@@ -37,31 +36,38 @@ def test_invalid_profiles_name_the_parameter():
         CommandProfile(kind="ramp", rate_deg_per_s=0.0)
 
 
+def _rod_command_at(sys, t):
+    ctx = sys.CreateDefaultContext()
+    ctx.SetTime(t)
+    return sys.GetOutputPort("rod_position_command").Eval(ctx)[0]
+
+
 def test_surface_command_samples_at_500_hz():
-    sys = SurfaceCommand(CommandProfile(kind="ramp", amplitude_deg=30.0, start_s=0.0,
-                                        rate_deg_per_s=100.0))
-    timing = sys.GetUniquePeriodicDiscreteUpdateAttribute()
-    assert timing.period_sec() == 0.002 and timing.offset_sec() == 0.0
-    sim = Simulator(sys)
-    sim.AdvanceTo(0.0051)
-    # Last sample at t = 0.004 s: 100 deg/s * 0.004 s = 0.4 deg, held until 0.006 s.
-    assert sys.GetOutputPort("surface_command").Eval(sim.get_context())[0] == pytest.approx(0.4)
+    p = CommandProfile(kind="ramp", amplitude_deg=30.0, start_s=0.0, rate_deg_per_s=100.0)
+    sys = SurfaceCommand(p, end_s=0.1)
+    # A reader at t_k = k 2 ms (the PID) sees the sample of t_(k-1): 100 deg/s * 2 ms (k - 1).
+    for k in range(1, 40):
+        t = 0.002 * k
+        assert _rod_command_at(sys, t) == pytest.approx(
+            rod_in_from_surface_deg(0.2 * (k - 1)), abs=1e-12)
+        assert sys.held_surface_deg(t) == pytest.approx(0.2 * (k - 1))
+        assert sys.held_surface_deg(t + 0.0011) == pytest.approx(0.2 * k)   # held after t_k
+    assert _rod_command_at(sys, 0.0) == 0.0 and sys.held_surface_deg(0.0) == 0.0
+    # Past end_s the last sample is held.
+    assert _rod_command_at(sys, 5.0) == _rod_command_at(sys, 0.2)
+    assert sys.held_surface_deg(5.0) == sys.held_surface_deg(0.2)
 
 
 def test_step_reaches_output_at_0_202():
     sys = SurfaceCommand()
-    sim = Simulator(sys)
-    sim.AdvanceTo(0.2015)
-    assert sys.GetOutputPort("surface_command").Eval(sim.get_context())[0] == 0.0
-    sim.AdvanceTo(0.2025)
-    assert sys.GetOutputPort("surface_command").Eval(sim.get_context())[0] == 30.0
+    assert sys.held_surface_deg(0.202) == 0.0          # the reader at 0.202 s: before the step
+    assert sys.held_surface_deg(0.2021) == 30.0        # sampled at 0.202 s, held
+    assert _rod_command_at(sys, 0.202) == 0.0
+    assert _rod_command_at(sys, 0.204) > 3.0            # the PID's first read of it
 
 
 def test_rod_position_command():
-    sys = SurfaceCommand()
-    sim = Simulator(sys)
-    sim.AdvanceTo(0.2025)
-    x = sys.GetOutputPort("rod_position_command").Eval(sim.get_context())[0]
+    x = _rod_command_at(SurfaceCommand(), 0.204)
     # Hand, eq. 4.5: L = sqrt(R^2 + C^2 - 2 R C cos(72.396 + 30 deg)) = 23.2822 in, x = L - 19.88.
     r, c = 6.81, 20.85
     length = math.sqrt(r * r + c * c - 2 * r * c * math.cos(math.radians(72.39617 + 30.0)))

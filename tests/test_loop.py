@@ -73,7 +73,8 @@ def test_loop_log_grid_matches_a_periodic_logger():
     from pydrake.systems.primitives import LogVectorOutput
 
     from drake_lvdt.actuator.servo_actuator import make_servo_actuator, set_initial_state
-    from drake_lvdt.control.command import SurfaceCommand
+    from drake_lvdt.actuator.kinematics import rod_in_from_surface_deg
+    from drake_lvdt.control.command import SurfaceCommand, command_deg
     from drake_lvdt.control.pid import DiscretePid
     from drake_lvdt.loop import LoopLog
 
@@ -85,13 +86,12 @@ def test_loop_log_grid_matches_a_periodic_logger():
     b.Connect(cmd.GetOutputPort("rod_position_command"), pid.GetInputPort("rod_position_command"))
     b.Connect(act.GetOutputPort("rod_position"), pid.GetInputPort("measured_rod_position"))
     b.Connect(pid.GetOutputPort("servo_current"), act.GetInputPort("servo_current"))
-    held = {"command": cmd.GetOutputPort("surface_command"),
-            "current": pid.GetOutputPort("servo_current")}
-    log = LoopLog(b, held, act.GetOutputPort("rod_position"), act.GetOutputPort("rod_velocity"),
+    held = {"current": pid.GetOutputPort("servo_current")}
+    log = LoopLog(b, cmd, held, act.GetOutputPort("rod_position"), act.GetOutputPort("rod_velocity"),
                   1e-3, cfg.actuator.kinematics, measured_is_rod=True)
     periodic = {name: LogVectorOutput(port, b, 1e-3) for name, port in
-                [("command", held["command"]), ("current", held["current"]),
-                 ("rod", act.GetOutputPort("rod_position"))]}
+                [("current", held["current"]), ("rod", act.GetOutputPort("rod_position"))]}
+    pid_reads = LogVectorOutput(cmd.GetOutputPort("rod_position_command"), b, 2e-3)
     sim = Simulator(b.Build())
     set_initial_state(act.GetMyMutableContextFromRoot(sim.get_mutable_context()), cfg.actuator)
     sim.AdvanceTo(cfg.duration_s)
@@ -102,6 +102,15 @@ def test_loop_log_grid_matches_a_periodic_logger():
         np.testing.assert_allclose(got[name][0], ref.sample_times(), rtol=0, atol=1e-12)
         tol = 1e-6 if name == "rod" else 0.0
         np.testing.assert_allclose(got[name][1], ref.data(), rtol=0, atol=tol, err_msg=name)
+    # The command: by hand, a reader at tau sees the 500 Hz sample of the last t_k < tau ...
+    grid, logged = got["command"][0], got["command"][1][0]
+    k = np.ceil(grid / 2e-3 - 1e-9).astype(int) - 1
+    hand = [command_deg(2e-3 * j, cfg.command) if j >= 0 else 0.0 for j in k]
+    np.testing.assert_array_equal(logged, hand)
+    # ... which is what the PID read at its updates (every other grid point).
+    reads = pid_reads.FindLog(ctx)
+    np.testing.assert_allclose(reads.data()[0], rod_in_from_surface_deg(
+        logged[::2][:reads.data().shape[1]], cfg.actuator.kinematics), rtol=0, atol=1e-12)
 
 
 def test_fast_formulation_matches_the_plain_one():

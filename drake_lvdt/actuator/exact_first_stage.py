@@ -12,8 +12,8 @@ t_k and t_k + T the solution is therefore closed-form,
 
 so the first stage needs no integration:
 
-* C++ blocks step z_k -> z_{k+1} = Phi z_k + Gamma i_k at the update instants
-  (Phi = e^{A T}, Gamma = A^-1 (Phi - I) b) and hold it, with t_k (``add_exact_first_stage``);
+* a discrete C++ block steps z_k -> z_{k+1} = Phi z_k + Gamma i_k at the update instants
+  (Phi = e^{A T}, Gamma = A^-1 (Phi - I) b) and holds it, with t_k (``add_exact_first_stage``);
 * a symbolic block evaluates x_s(t) from (z_k, t_k, i_k) with the modal form of e^{A tau}:
   x_s = x_s,inf + e^{sigma tau} (alpha cos(omega tau) + beta sin(omega tau)) + gamma e^{lambda tau}
   (the armature pair sigma +- j omega, 732 Hz, and the spool pole lambda), where
@@ -33,8 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 import pydrake.math as dm
 from pydrake.symbolic import Variable
-from pydrake.systems.primitives import (
-    AffineSystem, Multiplexer, Saturation, SymbolicVectorSystem, ZeroOrderHold)
+from pydrake.systems.primitives import AffineSystem, Saturation, SymbolicVectorSystem
 from scipy.linalg import expm
 
 from drake_lvdt.actuator.servo_actuator import ActuatorParams
@@ -107,33 +106,30 @@ def add_exact_first_stage(builder, p: ActuatorParams, s: HeldCurrentSolution):
     """Servo amplifier, the sampled first stage and the closed-form spool:
 
         servo_amplifier (saturation) -> i
-        first_stage_hold (ZeroOrderHold, T) holds h = [z_k (3), t_k + T]
-        held_first_stage (Multiplexer) = [h, i]
-        first_stage_step (stateless AffineSystem): [h, i] -> [Phi z_k + Gamma i, t_k + 2T]
+        first_stage_step (discrete AffineSystem, period T): state h = [z_k (3), t_k + T],
+            h <- [Phi z_k + Gamma i, t_k + 2T], output [h, i]
         spool_between_updates (SymbolicVectorSystem): [h, i], t -> x_s(t)
 
-    The hold samples the step at t_{k+1}, when [h, i] still hold the interval just ended
-    (Drake's updates read pre-update values): so it reproduces the continuous first stage
-    exactly at the update instants. Holding t_k + T (not t_k) makes the hold's zero default
-    the rest state before the update at t = 0. The hold's output is a state output, so the
-    integrator's many evaluations of the spool do not recompute it. The spool is a block of
-    its own because Drake evaluates a repeated subexpression every time and the valve uses
-    the spool eight times; it carries one unused constant state, since drake 1.51.1 aborts on
-    a stateless SymbolicVectorSystem beside continuous state.
+    The update at t_(k+1) reads the current held over the interval just ended (Drake's updates
+    read pre-update values), so it reproduces the continuous first stage exactly at the update
+    instants, while the output passes the current held from t_k on. Holding t_k + T (not t_k)
+    makes the zero default state the rest state before the update at t = 0. The spool is a
+    block of its own because Drake evaluates a repeated subexpression every time and the valve
+    uses the spool eight times; it carries one unused constant state, since drake 1.51.1 aborts
+    on a SymbolicVectorSystem without continuous state in a continuous diagram.
 
     Returns ``(spool_position_output_port, servo_current_input_port)``.
     """
     lim = p.current_limit_ma
     amp = builder.AddNamedSystem("servo_amplifier", Saturation([-lim], [lim]))
-    hold = builder.AddNamedSystem("first_stage_hold", ZeroOrderHold(s.period_s, 4))
-    held = builder.AddNamedSystem("held_first_stage", Multiplexer([4, 1]))
-    d = np.zeros((4, 5))
-    d[:3, :3] = s.phi
-    d[:3, 4] = s.gamma
-    d[3, 3] = 1.0
+    a = np.eye(4)
+    a[:3, :3] = s.phi
+    b = np.zeros((4, 1))
+    b[:3, 0] = s.gamma
+    d = np.zeros((5, 1))
+    d[4, 0] = 1.0
     step = builder.AddNamedSystem("first_stage_step", AffineSystem(
-        np.zeros((0, 0)), np.zeros((0, 5)), np.zeros(0), np.zeros((4, 0)), d,
-        np.array([0.0, 0.0, 0.0, s.period_s])))
+        a, b, np.array([0.0, 0.0, 0.0, s.period_s]), np.eye(5, 4), d, np.zeros(5), s.period_s))
     t = Variable("t")
     u = [Variable(n) for n in ("flapper_k", "flapper_rate_k", "spool_k", "t_k_plus_period",
                                "servo_current_held")]
@@ -141,9 +137,6 @@ def add_exact_first_stage(builder, p: ActuatorParams, s: HeldCurrentSolution):
     spool = builder.AddNamedSystem("spool_between_updates", SymbolicVectorSystem(
         time=t, state=[unused], input=u, dynamics=[0.0 * unused],
         output=[spool_between_updates(t - u[3] + s.period_s, u[:3], u[4], s)]))
-    builder.Connect(hold.get_output_port(), held.get_input_port(0))
-    builder.Connect(amp.get_output_port(), held.get_input_port(1))
-    builder.Connect(held.get_output_port(0), step.get_input_port())
-    builder.Connect(step.get_output_port(), hold.get_input_port())
-    builder.Connect(held.get_output_port(0), spool.get_input_port(0))
+    builder.Connect(amp.get_output_port(), step.get_input_port())
+    builder.Connect(step.get_output_port(), spool.get_input_port(0))
     return spool.get_output_port(0), amp.get_input_port()

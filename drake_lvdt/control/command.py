@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Demultiplexer, TrajectorySource, ZeroOrderHold
+from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_lvdt.actuator.kinematics import KinematicsParams, rod_in_from_surface_deg
@@ -71,19 +71,19 @@ def command_deg(t: float, profile: CommandProfile = CommandProfile()) -> float:
 
 
 class SurfaceCommand(Diagram):
-    """Samples ``command_deg`` every ``period_s`` (offset 0) and holds it, with the rod travel
-    it needs (eq. 4.5 solved for x_p), so that the PID compares rod positions.
+    """Samples ``command_deg`` every ``period_s`` (offset 0) and holds it, as the rod travel it
+    needs (eq. 4.5 solved for x_p), so that the PID compares rod positions.
 
-    Outputs ``surface_command`` [deg] and ``rod_position_command`` [in]. A consumer updated
-    at the same instant (the PID) sees the value held since the previous tick, so a step at
-    0.202 s reaches the current command at 0.204 s: one frame of transport delay, as in a
-    latched command bus.
+    Output ``rod_position_command`` [in]. A consumer updated at a sample instant t_k (the PID)
+    sees the sample of t_(k-1), held since the previous tick, so a step at 0.202 s reaches
+    the current command at 0.204 s: one frame of transport delay, as in a latched command
+    bus. Before t = T the output is zero.
 
-    C++ blocks, so the 500 Hz event costs no Python: the profile and its rod travel at the
-    sample instants t_k = k T, as a piecewise-constant trajectory that changes half-way
-    between samples (so the hold never samples it at a break), and a ZeroOrderHold at T.
-    Samples run to ``end_s``; a longer simulation holds the last one. Before the first
-    sample (the PID's update at t = 0) the outputs are zero.
+    One C++ block, so the 500 Hz command costs no Python and no event: a TrajectorySource of
+    the samples as a piecewise-constant trajectory that takes the sample of t_(k-1) half-way
+    into the interval before t_k (readers at t_k never sit on a break). Samples run to
+    ``end_s``; a longer simulation holds the last one. ``held_surface_deg(t)`` gives the
+    surface command [deg] a reader at ``t`` sees (what the loop logs as ``command``).
     """
 
     def __init__(self, profile: CommandProfile = CommandProfile(), period_s: float = 0.002,
@@ -92,21 +92,25 @@ class SurfaceCommand(Diagram):
         check_positive("period_s", period_s, "s")
         check_positive("end_s", end_s, "s")
         self._profile = profile
+        self._period = period_s
         t = np.arange(int(np.ceil(end_s / period_s)) + 2) * period_s
-        surface = np.array([command_deg(tk, profile) for tk in t])
-        rod = rod_in_from_surface_deg(surface, kinematics)
+        self._surface = np.array([command_deg(tk, profile) for tk in t])
+        rod = rod_in_from_surface_deg(self._surface, kinematics)
+        # [0, T/2): nothing sampled yet; [t_k - T/2, t_k + T/2) for k >= 1: sample k - 1.
         breaks = np.concatenate([[0.0], t[1:] - 0.5 * period_s, [t[-1] + period_s]])
-        values = np.vstack([surface, rod])
-        samples = PiecewisePolynomial.ZeroOrderHold(breaks, np.hstack([values, values[:, -1:]]))
+        values = np.concatenate([[0.0], rod[:-1], rod[-2:-1]])[None, :]
+        samples = PiecewisePolynomial.ZeroOrderHold(breaks, values)
         builder = DiagramBuilder()
         source = builder.AddNamedSystem("profile_samples", TrajectorySource(samples))
-        hold = builder.AddNamedSystem("command_hold", ZeroOrderHold(period_s, 2))
-        split = builder.AddNamedSystem("commands", Demultiplexer([1, 1]))
-        builder.Connect(source.get_output_port(), hold.get_input_port())
-        builder.Connect(hold.get_output_port(), split.get_input_port(0))
-        builder.ExportOutput(split.get_output_port(0), "surface_command")
-        builder.ExportOutput(split.get_output_port(1), "rod_position_command")
+        builder.ExportOutput(source.get_output_port(), "rod_position_command")
         builder.BuildInto(self)
+
+    def held_surface_deg(self, t):
+        """Surface command [deg] seen by a reader at time(s) ``t`` [s]: the sample of the last
+        instant t_k < t (zero before the first), held to the end of the samples."""
+        k = np.ceil(np.asarray(t, dtype=float) / self._period - 1e-9).astype(int) - 1
+        k = np.minimum(k, len(self._surface) - 2)      # the trajectory's last sample
+        return np.where(k >= 0, self._surface[np.maximum(k, 0)], 0.0)
 
     @property
     def profile(self) -> CommandProfile:
