@@ -90,8 +90,9 @@ def test_discrete_pid_system_is_state_output_at_2ms():
     pid.GetInputPort("measured_rod_position").FixValue(ctx, [0.001])
     assert pid.get_output_port().Eval(ctx)[0] == 0.0
     update = pid.EvalUniquePeriodicDiscreteUpdate(ctx)
-    # First sample, e = 2 mm: 60 * 0.002 + 50 * 0.002 / 1.1 = 0.2109091 mA.
-    assert update.get_vector(1).GetAtIndex(0) == pytest.approx(0.2109091, abs=1e-7)
+    ctx.SetDiscreteState(update.value())
+    # First sample, e = 2 mm: 60 * 0.002 + 50 * 0.002 / 1.1 = 0.2109091 mA, held after it.
+    assert pid.get_output_port().Eval(ctx)[0] == pytest.approx(0.2109091, abs=1e-7)
 
 
 def test_invalid_params_name_themselves():

@@ -306,8 +306,7 @@ def surface_angle_rad(rod, k: KinematicsParams):
     stiff mode). Generic arithmetic."""
     rc2 = 2.0 * k.horn_radius_in * k.anchor_distance_in
     c0 = (k.horn_radius_in ** 2 + k.anchor_distance_in ** 2 - k.neutral_length_in ** 2) / rc2
-    d = -rod * (2.0 * k.neutral_length_in + rod) / rc2
-    return dm.acos(c0 + d) - math.acos(c0)
+    return dm.acos(c0 - rod * (2.0 * k.neutral_length_in + rod) / rc2) - math.acos(c0)
 
 
 def reflected_inertia(rod, p: ActuatorParams):

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import LinearSystem, Multiplexer, Saturation, ZeroOrderHold
+from pydrake.systems.primitives import LinearSystem, Multiplexer, Saturation
 
 from drake_lvdt.validation import check_nonnegative, check_positive
 
@@ -120,16 +120,18 @@ class DiscretePid(Diagram):
     500 Hz event costs no Python.
 
     Inputs ``rod_position_command`` [in] and ``measured_rod_position`` [in]; output
-    ``servo_current`` [mA], held between samples by a ZeroOrderHold (no direct feedthrough).
-    The update at t_k reads the inputs as they are at t_k: continuous signals at t_k, upstream
-    discrete outputs before their own updates (Drake's simultaneous-event semantics).
+    ``servo_current`` [mA], held between samples (no direct feedthrough). The update at t_k
+    reads the inputs as they are at t_k: continuous signals at t_k, upstream discrete outputs
+    before their own updates (Drake's simultaneous-event semantics).
 
     ``pid_step`` as blocks. A discrete LinearSystem holds x = [integrator, e[k-1], d[k-1],
-    u[k-1]] (the unsaturated output) and reads [r[k], y[k], u_sat[k-1]], the last from the
-    hold, so the back-calculation term u_sat[k-1] - u[k-1] needs no algebraic loop:
+    u[k-1]] (u the unsaturated output) and reads v = [r[k], y[k], u_sat[k-1]]:
 
-        u[k] = C x + D [r, y, u_sat[k-1]]  ->  saturation  ->  hold (the servo current)
-        x    <- A x + B [r, y, u_sat[k-1]]
+        x <- A x + B v,    servo current = sat(u) from the new x, held until the next update
+
+    Its output is the state's u (no feedthrough), so the saturation after it is the held
+    current, and feeding that back as u_sat[k-1] closes the back-calculation term
+    u_sat[k-1] - u[k-1] without an algebraic loop or a separate hold.
     """
 
     def __init__(self, params: PidParams = PidParams()):
@@ -148,16 +150,15 @@ class DiscretePid(Diagram):
         ts, lim = params.period_s, params.current_limit_ma
         builder = DiagramBuilder()
         inputs = builder.AddNamedSystem("pid_inputs", Multiplexer([1, 1, 1]))
-        law = builder.AddNamedSystem("pid_law", LinearSystem(a, b, u_x[None, :], u_v[None, :], ts))
+        law = builder.AddNamedSystem("pid_law", LinearSystem(
+            a, b, np.array([[0.0, 0.0, 0.0, 1.0]]), np.zeros((1, 3)), ts))
         limit = builder.AddNamedSystem("current_limit", Saturation([-lim], [lim]))
-        hold = builder.AddNamedSystem("servo_current_hold", ZeroOrderHold(ts, 1))
         builder.ExportInput(inputs.get_input_port(0), "rod_position_command")
         builder.ExportInput(inputs.get_input_port(1), "measured_rod_position")
-        builder.Connect(hold.get_output_port(), inputs.get_input_port(2))
+        builder.Connect(limit.get_output_port(), inputs.get_input_port(2))
         builder.Connect(inputs.get_output_port(0), law.get_input_port())
         builder.Connect(law.get_output_port(), limit.get_input_port())
-        builder.Connect(limit.get_output_port(), hold.get_input_port())
-        builder.ExportOutput(hold.get_output_port(), "servo_current")
+        builder.ExportOutput(limit.get_output_port(), "servo_current")
         builder.BuildInto(self)
 
     @property
