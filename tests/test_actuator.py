@@ -242,7 +242,8 @@ def test_closed_form_spool_matches_matrix_exponential():
     from scipy.linalg import expm
 
     from drake_lvdt.actuator.exact_first_stage import (
-        first_stage_matrices, held_current_solution, spool_between_updates)
+        first_stage_matrices, held_current_solution, modal_coefficients, modal_output_matrices,
+        spool_between_updates)
     s = held_current_solution(P, 0.002)
     a, b = first_stage_matrices(P)
     # Armature pair at sqrt(K/J) = 4597 rad/s (732 Hz) with zeta ~0.3, spool pole ~ -950 1/s.
@@ -257,6 +258,10 @@ def test_closed_form_spool_matches_matrix_exponential():
     np.testing.assert_allclose(s.phi @ z0 + s.gamma * i,
                                s.z_per_ma * i + expm(a * 0.002) @ (z0 - s.z_per_ma * i),
                                rtol=1e-10, atol=1e-15)
+    # The C++ block's output matrices give the same modal coefficients (and pass t_k + T).
+    c, d = modal_output_matrices(s)
+    np.testing.assert_allclose(c @ np.append(z0, 0.123) + d[:, 0] * i,
+                               modal_coefficients(z0, i, s) + [0.123], rtol=1e-14, atol=1e-18)
 
 
 def _held_current_run(first_stage, currents, accuracy):
