@@ -46,7 +46,7 @@ PORT_UNITS = {
 
 # Names for generic ports that no exported or connected port names (system name, side, index).
 SIGNAL_NAMES = {
-    ("first_stage_step", "out", 0): "first_stage_and_current",
+    ("first_stage_step", "out", 0): "spool_modal_coefficients",
 }
 
 COLORS = {"continuous": "#e8f1fb", "discrete": "#fdf1e0", "mixed": "#eef7e8", "static": "#f4f4f4"}
