@@ -8,7 +8,8 @@ are process-wide system ids, so the text changes with whatever was built before 
 process, (b) it draws the loggers as anonymous ``VectorLogSink`` boxes, and (c) primitives
 (Gain, Sine, Multiplexer, ZeroOrderHold ...) show generic port names (u0, y0). Here the
 diagram is walked instead (``GetSystems``, ``connection_map``, the exported-port locators):
-one box per subsystem named by its system name, with its class and rate; loggers dropped;
+one box per subsystem named by its system name, with its class and rate (blocks named
+"group/block", as the loop's PID and actuator blocks, inside a box "group"); loggers dropped;
 each generic port named after the physical signal it carries (the port it connects to, the
 exported port, or the list of a (de)multiplexer's signals); units from ``PORT_UNITS``. The
 output is deterministic, so ``tests/test_diagrams.py`` can compare the committed ``.dot``
@@ -26,13 +27,15 @@ import pydot
 GENERIC_PORT = re.compile(r"^[uy]\d*$")
 DROPPED_CLASSES = ("VectorLogSink",)
 LOGGING_PREFIX = "log_"        # the loop's logging multiplexers (loop.LoopLog), dropped too
+# Blocks named "group/block" (the loop's PID and actuator blocks) are drawn in a box "group".
+GROUP_SEPARATOR = "/"
 # One input, one output, the same physical signal (limited, sampled or copied).
 SAME_SIGNAL_CLASSES = ("Saturation", "ZeroOrderHold", "PassThrough")
 
 # Units of the physical signals, by port name (inch-pound-second actuator, SI circuit).
 PORT_UNITS = {
     "rod_position_command": "in", "measured_rod_position": "in",
-    "servo_current": "mA", "rod_position": "in", "rod_velocity": "in/s",
+    "servo_current": "mA", "current_command": "mA", "rod_position": "in", "rod_velocity": "in/s",
     "spool_position": "in", "chamber_pressures": "psi", "surface_angle": "deg",
     "core_position": "1 = 5 in", "core_velocity": "1/s", "excitation_voltage": "V",
     "secondary_voltages": "V", "secondary_currents": "A", "primary_current": "A",
@@ -41,12 +44,17 @@ PORT_UNITS = {
     "frame_codes": "codes", "channel_amplitudes": "codes", "frame_valid": "0/1",
     "circuit_state": "A, V", "filter_output_voltages": "V",
     "spool_position_command": "in", "flapper_and_spool": "in",
-    "first_stage_at_update": "in, in/s, in; s", "first_stage_at_next_update": "in, in/s, in; s",
 }
 
-# Names for generic ports that no exported or connected port names (system name, side, index).
+# Names for generic ports that no exported or connected port names (block name without its
+# group, side, index).
 SIGNAL_NAMES = {
+    ("surface_command", "out", 0): "rod_position_command",
+    ("law", "out", 0): "current_command",
+    ("current_limit", "out", 0): "servo_current",
     ("first_stage_step", "out", 0): "spool_modal_coefficients",
+    ("spool_between_updates", "out", 0): "spool_position",
+    ("hydraulics", "out", 0): "[rod_position, rod_velocity, chamber_pressures, surface_angle]",
 }
 
 COLORS = {"continuous": "#e8f1fb", "discrete": "#fdf1e0", "mixed": "#eef7e8", "static": "#f4f4f4"}
@@ -75,6 +83,10 @@ def _port_maps(diagram):
     return systems, edges, exported_in, exported_out
 
 
+def _short_name(system) -> str:
+    return system.get_name().rpartition(GROUP_SEPARATOR)[2]
+
+
 def resolve_port_names(diagram):
     """Physical name of every port of the kept subsystems: its own name unless generic, then
     (in order) the exported port's name, the connected port's name, the other side's name for
@@ -96,8 +108,8 @@ def resolve_port_names(diagram):
             k = (id(s), int(p.get_index()))
             if not GENERIC_PORT.match(p.get_name()):
                 names[(side,) + k] = p.get_name()
-            elif (s.get_name(), side, int(p.get_index())) in SIGNAL_NAMES:
-                names[(side,) + k] = SIGNAL_NAMES[(s.get_name(), side, int(p.get_index()))]
+            elif (_short_name(s), side, int(p.get_index())) in SIGNAL_NAMES:
+                names[(side,) + k] = SIGNAL_NAMES[(_short_name(s), side, int(p.get_index()))]
             elif side == "in" and k in exported_in:
                 names[(side,) + k] = exported_in[k]
             elif side == "out" and k in exported_out:
@@ -200,7 +212,7 @@ def _node_label(system, names, connected) -> tuple[str, str]:
     ins = _visible_ports(system, "in", names, connected)
     outs = _visible_ports(system, "out", names, connected)
     cls = type(system).__name__
-    rows = [f'<TR><TD COLSPAN="2" BGCOLOR="{COLORS[kind]}"><B>{html.escape(system.get_name())}'
+    rows = [f'<TR><TD COLSPAN="2" BGCOLOR="{COLORS[kind]}"><B>{html.escape(_short_name(system))}'
             f'</B><BR/><FONT POINT-SIZE="9">{html.escape(cls)} | {html.escape(rate)}'
             f'</FONT></TD></TR>']
     for r in range(max(len(ins), len(outs), 1)):
@@ -231,9 +243,16 @@ def diagram_to_dot(diagram, title: str) -> pydot.Dot:
                       fontname="Helvetica", nodesep="0.3", ranksep="0.6")
     graph.set_node_defaults(shape="plaintext", fontname="Helvetica", fontsize="10")
     graph.set_edge_defaults(fontname="Helvetica", fontsize="9", arrowsize="0.7")
+    clusters = {}
     for s in systems:
         label, _ = _node_label(s, names, connected)
-        graph.add_node(pydot.Node(_node_id(s), label=label))
+        group, _, _ = s.get_name().rpartition(GROUP_SEPARATOR)
+        if group and group not in clusters:
+            clusters[group] = pydot.Cluster(_node_id_str(group), label=html.escape(group),
+                                            style="rounded", color="#888888", fontsize="12",
+                                            fontname="Helvetica")
+            graph.add_subgraph(clusters[group])
+        (clusters[group] if group else graph).add_node(pydot.Node(_node_id(s), label=label))
     index = {id(s): k for k, s in enumerate(systems)}
 
     def sort_key(edge):

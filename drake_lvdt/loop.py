@@ -24,11 +24,11 @@ from pydrake.systems.primitives import LogVectorOutput, Multiplexer
 
 from drake_lvdt.acquisition import FRONT_ENDS, AcquisitionConfig, make_acquisition_chain
 from drake_lvdt.actuator.servo_actuator import (
-    FIRST_STAGES, ActuatorParams, make_servo_actuator, set_initial_state)
+    FIRST_STAGES, STATE_BLOCK, ActuatorParams, add_servo_actuator, set_initial_state)
 from drake_lvdt.actuator.kinematics import surface_deg_from_rod_in
 from drake_lvdt.adc.converter import AdcParams
-from drake_lvdt.control.command import CommandProfile, SurfaceCommand
-from drake_lvdt.control.pid import DiscretePid, PidParams
+from drake_lvdt.control.command import CommandProfile, CommandSamples, add_surface_command
+from drake_lvdt.control.pid import PidParams, add_discrete_pid
 from drake_lvdt.demod.demodulator import ServoCurrentGate
 from drake_lvdt.demod.algorithms import ALGORITHMS, DemodParams
 from drake_lvdt.metrics import StepMetrics, step_metrics
@@ -191,7 +191,7 @@ class LoopLog:
     ``read(context)`` -> {name: (t, rows)} on the grid.
     """
 
-    def __init__(self, builder, command: SurfaceCommand, held: dict, rod, rod_velocity,
+    def __init__(self, builder, command: CommandSamples, held: dict, rod, rod_velocity,
                  log_period_s: float, kinematics, measured_is_rod: bool, per_step: bool = True):
         ports = {"rod": rod, "rod_velocity": rod_velocity, **held}
         self._layout = [(name, port.size()) for name, port in ports.items()]
@@ -232,46 +232,45 @@ class LoopLog:
         return out
 
 
+# Name prefixes of the loop's blocks: the PID's and the actuator's blocks go into the loop
+# diagram itself, not as nested Diagrams (each nesting level costs every integrator stage:
+# three of them were ~15 % of the ideal loop); the drawings group them by these prefixes.
+PID, ACTUATOR = "pid/", "servo_actuator/"
+
+
 def build_loop(cfg: LoopConfig = LoopConfig()):
     """The whole loop as one Diagram; returns (diagram, LoopLog)."""
     builder = DiagramBuilder()
-    command = builder.AddNamedSystem("surface_command", SurfaceCommand(
-        cfg.command, cfg.pid.period_s, cfg.actuator.kinematics, cfg.duration_s))
-    pid = builder.AddNamedSystem("pid", DiscretePid(cfg.pid))
+    command = CommandSamples(cfg.command, cfg.pid.period_s, cfg.actuator.kinematics,
+                             cfg.duration_s)
+    pid = add_discrete_pid(builder, cfg.pid, PID)
     # The surface angle (eq. 4.6) comes out of the actuator, which needs the kinematics anyway.
-    actuator = builder.AddSystem(make_servo_actuator(cfg.actuator, cfg.first_stage,
-                                                      cfg.pid.period_s))
-    actuator.set_name("servo_actuator")
-
-    builder.Connect(command.GetOutputPort("rod_position_command"),
-                    pid.GetInputPort("rod_position_command"))
+    actuator = add_servo_actuator(builder, cfg.actuator, cfg.first_stage, cfg.pid.period_s,
+                                  ACTUATOR)
+    builder.Connect(add_surface_command(builder, command), pid["rod_position_command"])
     if cfg.monitors is None:
-        builder.Connect(pid.GetOutputPort("servo_current"),
-                        actuator.GetInputPort("servo_current"))
+        builder.Connect(pid["servo_current"], actuator["servo_current"])
     if cfg.sensor == "ideal":    # the dissertation's original path: the true rod position
-        measured = actuator.GetOutputPort("rod_position")
+        measured = actuator["rod_position"]
     else:
         sensor = builder.AddSystem(make_acquisition_chain(cfg.acquisition()))
-        builder.Connect(actuator.GetOutputPort("rod_position"),
-                        sensor.GetInputPort("rod_position"))
-        builder.Connect(actuator.GetOutputPort("rod_velocity"),
-                        sensor.GetInputPort("rod_velocity"))
+        builder.Connect(actuator["rod_position"], sensor.GetInputPort("rod_position"))
+        builder.Connect(actuator["rod_velocity"], sensor.GetInputPort("rod_velocity"))
         measured = sensor.GetOutputPort("measured_rod_position")
-    builder.Connect(measured, pid.GetInputPort("measured_rod_position"))
-    held = {"current": pid.GetOutputPort("servo_current")}
+    builder.Connect(measured, pid["measured_rod_position"])
+    held = {"current": pid["servo_current"]}
     if cfg.sensor != "ideal":
         held["measured"] = measured
     if cfg.monitors is not None:
         # passivation: the servo current times the demodulator's servo_enable
         gate = builder.AddNamedSystem("passivation_gate", ServoCurrentGate())
-        builder.Connect(pid.GetOutputPort("servo_current"), gate.GetInputPort("servo_current"))
+        builder.Connect(pid["servo_current"], gate.GetInputPort("servo_current"))
         builder.Connect(sensor.GetOutputPort("servo_enable"), gate.GetInputPort("servo_enable"))
-        builder.Connect(gate.GetOutputPort("gated_current"),
-                        actuator.GetInputPort("servo_current"))
+        builder.Connect(gate.GetOutputPort("gated_current"), actuator["servo_current"])
         held["current"] = gate.GetOutputPort("gated_current")  # what reaches the actuator
         held["status"] = sensor.GetOutputPort("fault_status")
-    logs = LoopLog(builder, command, held, actuator.GetOutputPort("rod_position"),
-                   actuator.GetOutputPort("rod_velocity"), cfg.log_period_s,
+    logs = LoopLog(builder, command, held, actuator["rod_position"],
+                   actuator["rod_velocity"], cfg.log_period_s,
                    cfg.actuator.kinematics, measured_is_rod=cfg.sensor == "ideal",
                    per_step=not (cfg.sensor == "acquisition" and cfg.front_end == "continuous"))
     diagram = builder.Build()
@@ -283,8 +282,8 @@ def make_simulator(cfg: LoopConfig, diagram):
     """Simulator with the loop's initial state and an integrator suited to the front end."""
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
-    actuator = diagram.GetSubsystemByName("servo_actuator")
-    set_initial_state(actuator.GetMyMutableContextFromRoot(context), cfg.actuator, 0.0)
+    state = diagram.GetSubsystemByName(ACTUATOR + STATE_BLOCK[cfg.first_stage])
+    set_initial_state(state.GetMyMutableContextFromRoot(context), cfg.actuator, 0.0)
     if cfg.sensor == "acquisition" and cfg.front_end == "continuous":
         # Every 1 us sample stops the integrator anyway: a fixed RK2 step of 1 us is
         # converged for the 3 kHz circuit (see tests/test_frame_front_end.py).

@@ -38,11 +38,19 @@ def _cells(text):
 
 
 def test_top_level_has_one_named_box_per_block_and_no_loggers(sources):
+    # The loop's PID and actuator blocks sit in the loop diagram itself (loop.PID, ACTUATOR
+    # prefixes), drawn grouped in a box per concept; the command and the chain are one box.
     text = sources["position_loop"]
+    groups = re.findall(r"^subgraph cluster_(\w+) \{", text, flags=re.M)
+    assert groups == ["pid", "servo_actuator"]
     boxes = re.findall(r"^(\w+) \[label=<", text, flags=re.M)
-    assert boxes == ["surface_command", "pid", "servo_actuator", "acquisition_chain"]
+    assert boxes == ["pid_inputs", "pid_law", "pid_current_limit", "servo_actuator_hydraulics",
+                     "servo_actuator_servo_amplifier", "servo_actuator_first_stage_step",
+                     "servo_actuator_spool_between_updates", "servo_actuator_outputs",
+                     "surface_command", "acquisition_chain"]
     assert "VectorLogSink" not in text
-    for name in boxes:
+    for name in ("inputs", "law", "current_limit", "hydraulics", "first_stage_step",
+                 "surface_command", "acquisition_chain"):
         assert f"<B>{name}</B>" in text
     assert "servo_current [mA]" in _cells(text)
     assert "measured_rod_position [in]" in _cells(text)

@@ -125,7 +125,7 @@ def spool_from_modal(tau, coefficients, s: HeldCurrentSolution):
             + gamma * dm.exp(s.spool_pole * tau))
 
 
-def add_exact_first_stage(builder, p: ActuatorParams, s: HeldCurrentSolution):
+def add_exact_first_stage(builder, p: ActuatorParams, s: HeldCurrentSolution, prefix: str = ""):
     """Servo amplifier, the sampled first stage and the closed-form spool:
 
         servo_amplifier (saturation) -> i
@@ -144,21 +144,22 @@ def add_exact_first_stage(builder, p: ActuatorParams, s: HeldCurrentSolution):
     the modal coefficients from the C++ block, rather than the symbolic one, make the ideal
     loop ~10 % faster.)
 
-    Returns ``(spool_position_output_port, servo_current_input_port)``.
+    Block names are prefixed by ``prefix``. Returns ``(spool_position_output_port,
+    servo_current_input_port)``.
     """
     lim = p.current_limit_ma
-    amp = builder.AddNamedSystem("servo_amplifier", Saturation([-lim], [lim]))
+    amp = builder.AddNamedSystem(prefix + "servo_amplifier", Saturation([-lim], [lim]))
     a = np.eye(4)
     a[:3, :3] = s.phi
     b = np.zeros((4, 1))
     b[:3, 0] = s.gamma
     c, d = modal_output_matrices(s)
-    step = builder.AddNamedSystem("first_stage_step", AffineSystem(
+    step = builder.AddNamedSystem(prefix + "first_stage_step", AffineSystem(
         a, b, np.array([0.0, 0.0, 0.0, s.period_s]), c, d, np.zeros(5), s.period_s))
     t = Variable("t")
     u = [Variable(n) for n in ("alpha", "beta", "gamma", "spool_final", "t_k_plus_period")]
     unused = Variable("unused")
-    spool = builder.AddNamedSystem("spool_between_updates", SymbolicVectorSystem(
+    spool = builder.AddNamedSystem(prefix + "spool_between_updates", SymbolicVectorSystem(
         time=t, state=[unused], input=u, dynamics=[0.0 * unused],
         output=[spool_from_modal(t - u[4] + s.period_s, u[:4], s)]))
     builder.Connect(amp.get_output_port(), step.get_input_port())

@@ -353,12 +353,6 @@ OUTPUT_PORTS = ("rod_position", "rod_velocity", "spool_position", "chamber_press
                 "surface_angle")
 
 
-def _export_outputs(builder, ports: dict):
-    """Export ``{name: port}`` in the canonical order, so both variants number alike."""
-    for name in OUTPUT_PORTS:
-        builder.ExportOutput(ports[name], name)
-
-
 def _demux(builder, name, source_port, layout):
     """Split ``source_port`` into named pieces; ``layout`` is [(name, size), ...]."""
     demux = builder.AddNamedSystem(name, Demultiplexer([n for _, n in layout]))
@@ -381,16 +375,22 @@ FIRST_STAGES = ("continuous", "exact", "tustin")
 # a 1e-3 accuracy would ask for 1e-3 psi (2e-3 lbf on the piston) and the pressures would set
 # every step. In kpsi one unit is ~2300 lbf on the piston, so the states weigh alike.
 HYDRAULIC_STATE_UNITS = (1000.0, 1000.0, 1.0, 1.0)
+# The block that holds the mechanical state, by first stage (see set_initial_state).
+STATE_BLOCK = {"continuous": "servo_actuator_dynamics", "exact": "hydraulics",
+               "tustin": "hydraulics"}
 
 
-def make_servo_actuator(p: ActuatorParams = ActuatorParams(), first_stage: str = "continuous",
-                        current_hold_period_s: float = 0.002):
-    """The actuator as a Diagram.
-
-    Input ``servo_current`` [mA]; outputs ``rod_position`` [in], ``rod_velocity`` [in/s],
+def add_servo_actuator(builder, p: ActuatorParams = ActuatorParams(),
+                       first_stage: str = "continuous", current_hold_period_s: float = 0.002,
+                       prefix: str = "") -> dict:
+    """The actuator's blocks, added to ``builder`` with names prefixed by ``prefix`` (the loop
+    adds them to its own diagram: every nested Diagram costs each integrator stage, measured
+    ~15 % of the ideal loop for three of them). Returns the ports by name: input
+    ``servo_current`` [mA]; outputs ``rod_position`` [in], ``rod_velocity`` [in/s],
     ``spool_position`` [in], ``chamber_pressures`` [psi, 2] and ``surface_angle`` [deg], all
-    state-only (no direct feedthrough), except ``spool_position`` with ``"exact"``: the
-    closed form between updates depends on the current held since the last one.
+    state-only (no direct feedthrough), except ``spool_position`` with ``"exact"``: the closed
+    form between updates depends on the current held since the last one. The block
+    ``prefix + STATE_BLOCK[first_stage]`` holds the mechanical state (``set_initial_state``).
 
     ``first_stage``:
 
@@ -399,42 +399,45 @@ def make_servo_actuator(p: ActuatorParams = ActuatorParams(), first_stage: str =
     * ``"exact"``: the first stage solved in closed form between current updates every
       ``current_hold_period_s`` (``exact_first_stage``), the hydraulics continuous. Same
       model, several times faster; only valid when the current changes at those instants
-      (the PID's zero-order-hold output does);
+      (the PID's held output does);
     * ``"tustin"``: the dissertation's discretised first stage (eqs. 3.41, 3.43, 1e-5 s,
       unit delay in the feedback wire; see ``tustin.py``) driving the continuous hydraulics.
     """
     check_choice("first_stage", first_stage, FIRST_STAGES)
-    builder = DiagramBuilder()
     if first_stage == "continuous":
         x = [Variable(n) for n in STATE_NAMES]
         i = Variable("servo_current")
-        plant = SymbolicVectorSystem(
+        plant = builder.AddNamedSystem(prefix + STATE_BLOCK[first_stage], SymbolicVectorSystem(
             state=x, input=[i], dynamics=actuator_derivatives(x, i, p),
-            output=[x[SPOOL]] + _mechanical_outputs(x[P1], x[P2], x[ROD], x[ROD_RATE], p))
-        plant.set_name("servo_actuator_dynamics")
-        builder.AddSystem(plant)
-        builder.ExportInput(plant.get_input_port(0), "servo_current")
-        _export_outputs(builder, _demux(builder, "outputs", plant.get_output_port(0),
-                                        [("spool_position", 1)] + _MECHANICAL_LAYOUT))
-    elif first_stage == "exact":
+            output=[x[SPOOL]] + _mechanical_outputs(x[P1], x[P2], x[ROD], x[ROD_RATE], p)))
+        ports = _demux(builder, prefix + "outputs", plant.get_output_port(0),
+                       [("spool_position", 1)] + _MECHANICAL_LAYOUT)
+        ports["servo_current"] = plant.get_input_port(0)
+        return ports
+    hyd = builder.AddNamedSystem(prefix + STATE_BLOCK[first_stage], make_hydraulics(p))
+    if first_stage == "exact":
         from drake_lvdt.actuator import exact_first_stage as efs   # it imports us
         solution = efs.held_current_solution(p, current_hold_period_s)
-        hyd = builder.AddSystem(make_hydraulics(p))   # first: set_initial_state's layout
-        spool_port, current_port = efs.add_exact_first_stage(builder, p, solution)
-        builder.ExportInput(current_port, "servo_current")
-        builder.Connect(spool_port, hyd.get_input_port(0))
-        ports = _demux(builder, "outputs", hyd.get_output_port(0), _MECHANICAL_LAYOUT)
-        ports["spool_position"] = spool_port
-        _export_outputs(builder, ports)
+        spool_port, current_port = efs.add_exact_first_stage(builder, p, solution, prefix)
     else:
         from drake_lvdt.actuator.tustin import add_tustin_first_stage   # tustin imports us
-        spool_port, current_port = add_tustin_first_stage(builder, p)
-        builder.ExportInput(current_port, "servo_current")
-        hyd = builder.AddSystem(make_hydraulics(p))
-        builder.Connect(spool_port, hyd.get_input_port(0))
-        ports = _demux(builder, "outputs", hyd.get_output_port(0), _MECHANICAL_LAYOUT)
-        ports["spool_position"] = spool_port
-        _export_outputs(builder, ports)
+        spool_port, current_port = add_tustin_first_stage(builder, p, prefix=prefix)
+    builder.Connect(spool_port, hyd.get_input_port(0))
+    ports = _demux(builder, prefix + "outputs", hyd.get_output_port(0), _MECHANICAL_LAYOUT)
+    ports["spool_position"] = spool_port
+    ports["servo_current"] = current_port
+    return ports
+
+
+def make_servo_actuator(p: ActuatorParams = ActuatorParams(), first_stage: str = "continuous",
+                        current_hold_period_s: float = 0.002):
+    """``add_servo_actuator`` as a Diagram with those ports (named
+    ``servo_actuator_{first_stage}``)."""
+    builder = DiagramBuilder()
+    ports = add_servo_actuator(builder, p, first_stage, current_hold_period_s)
+    builder.ExportInput(ports["servo_current"], "servo_current")
+    for name in OUTPUT_PORTS:      # the canonical order, so the variants number alike
+        builder.ExportOutput(ports[name], name)
     diagram = builder.Build()
     diagram.set_name(f"servo_actuator_{first_stage}")
     return diagram
@@ -449,16 +452,15 @@ def make_hydraulics(p: ActuatorParams = ActuatorParams()) -> SymbolicVectorSyste
     spool = Variable("spool_position_in")
     rates = [r / unit for r, unit in zip(hydraulic_derivatives(*x, spool, p),
                                          HYDRAULIC_STATE_UNITS)]
-    sys = SymbolicVectorSystem(state=z, input=[spool], dynamics=rates,
-                               output=_mechanical_outputs(*x, p))
-    sys.set_name("hydraulics")
-    return sys
+    return SymbolicVectorSystem(state=z, input=[spool], dynamics=rates,
+                                output=_mechanical_outputs(*x, p))
 
 
 def set_initial_state(actuator_context, p: ActuatorParams = ActuatorParams(),
                       rod_in: float = 0.0, x0=None) -> None:
     """Put the actuator at rest (``initial_state``), or in ``x0`` (7-vector, physical units),
-    in its own context (e.g. ``actuator.GetMyMutableContextFromRoot(root_context)``). The
+    in its own context: the actuator Diagram's (``actuator.GetMyMutableContextFromRoot``), or
+    in a diagram built with ``add_servo_actuator`` its ``STATE_BLOCK``'s. The
     SymbolicVectorSystem's default state is all zeros, i.e. empty chambers: always call this.
     'exact' and 'tustin' start their (discrete) first stage at rest."""
     x0 = initial_state(p, rod_in) if x0 is None else np.asarray(x0, dtype=float)
@@ -466,10 +468,10 @@ def set_initial_state(actuator_context, p: ActuatorParams = ActuatorParams(),
     if n == 7:
         actuator_context.SetContinuousState(x0)
         return
+    if np.any(x0[:FIRST_STAGE_STATES] != 0.0):
+        raise ValueError("first_stage='exact' and 'tustin' start from rest (zero first-stage "
+                         "state and current before t = 0): use first_stage='continuous' for "
+                         f"x0 = {x0[:FIRST_STAGE_STATES]}")
     hyd = np.zeros(n)        # hydraulics first; 'exact' adds the spool block's unused state
     hyd[:4] = x0[FIRST_STAGE_STATES:] / np.array(HYDRAULIC_STATE_UNITS)
     actuator_context.SetContinuousState(hyd)
-    if n == 5 and np.any(x0[:FIRST_STAGE_STATES] != 0.0):
-        raise ValueError("first_stage='exact' starts from rest (zero first-stage state and "
-                         "current before t = 0): use first_stage='continuous' for x0 = "
-                         f"{x0[:FIRST_STAGE_STATES]}")

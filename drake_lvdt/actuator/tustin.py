@@ -131,7 +131,7 @@ def first_stage_linear_part(p: ActuatorParams = ActuatorParams(),
 
 
 def add_tustin_first_stage(builder, p: ActuatorParams = ActuatorParams(),
-                           dt: float = FIRST_STAGE_PERIOD_S):
+                           dt: float = FIRST_STAGE_PERIOD_S, prefix: str = ""):
     """Add the discrete first stage (C++ blocks, updated every ``dt``) to ``builder``:
 
         servo_amplifier (saturation) -> linear part (armature-flapper_d, Tustin spool sum)
@@ -150,13 +150,13 @@ def add_tustin_first_stage(builder, p: ActuatorParams = ActuatorParams(),
     """
     check_positive("dt", dt, "s")
     lim_i, lim = p.current_limit_ma, p.spool_travel_limit_in
-    amp = builder.AddNamedSystem("servo_amplifier", Saturation([-lim_i], [lim_i]))
+    amp = builder.AddNamedSystem(prefix + "servo_amplifier", Saturation([-lim_i], [lim_i]))
     a, b, c, d = first_stage_linear_part(p, dt)
-    linear = builder.AddNamedSystem("armature_flapper_and_spool_tustin",
+    linear = builder.AddNamedSystem(prefix + "armature_flapper_and_spool_tustin",
                                     LinearSystem(a, b, c, d, dt))
-    travel = builder.AddNamedSystem("spool_travel", Saturation([-lim], [lim]))
-    delay = builder.AddNamedSystem("spool_sample", ZeroOrderHold(dt, 1))
-    inputs = builder.AddNamedSystem("first_stage_inputs", Multiplexer([1, 1]))
+    travel = builder.AddNamedSystem(prefix + "spool_travel", Saturation([-lim], [lim]))
+    delay = builder.AddNamedSystem(prefix + "spool_sample", ZeroOrderHold(dt, 1))
+    inputs = builder.AddNamedSystem(prefix + "first_stage_inputs", Multiplexer([1, 1]))
     builder.Connect(amp.get_output_port(), inputs.get_input_port(0))
     builder.Connect(delay.get_output_port(), inputs.get_input_port(1))
     builder.Connect(inputs.get_output_port(0), linear.get_input_port())

@@ -70,48 +70,69 @@ def command_deg(t: float, profile: CommandProfile = CommandProfile()) -> float:
     return 0.0
 
 
-class SurfaceCommand(Diagram):
-    """Samples ``command_deg`` every ``period_s`` (offset 0) and holds it, as the rod travel it
-    needs (eq. 4.5 solved for x_p), so that the PID compares rod positions.
+class CommandSamples:
+    """``command_deg`` sampled every ``period_s`` (offset 0) up to ``end_s``, and the rod travel
+    each sample needs (eq. 4.5 solved for x_p), so that the PID compares rod positions. Plain
+    numpy; ``add_surface_command`` puts it in a diagram.
 
-    Output ``rod_position_command`` [in]. A consumer updated at a sample instant t_k (the PID)
-    sees the sample of t_(k-1), held since the previous tick, so a step at 0.202 s reaches
-    the current command at 0.204 s: one frame of transport delay, as in a latched command
-    bus. Before t = T the output is zero.
-
-    One C++ block, so the 500 Hz command costs no Python and no event: a TrajectorySource of
-    the samples as a piecewise-constant trajectory that takes the sample of t_(k-1) half-way
-    into the interval before t_k (readers at t_k never sit on a break). Samples run to
-    ``end_s``; a longer simulation holds the last one. ``held_surface_deg(t)`` gives the
-    surface command [deg] a reader at ``t`` sees (what the loop logs as ``command``).
+    A reader at a sample instant t_k (the PID) sees the sample of t_(k-1), held since the
+    previous tick, so a step at 0.202 s reaches the current command at 0.204 s: one frame of
+    transport delay, as in a latched command bus. Before t = T it sees zero; after the last
+    sample, the last one.
     """
 
     def __init__(self, profile: CommandProfile = CommandProfile(), period_s: float = 0.002,
                  kinematics: KinematicsParams = KinematicsParams(), end_s: float = 10.0):
-        super().__init__()
         check_positive("period_s", period_s, "s")
         check_positive("end_s", end_s, "s")
-        self._profile = profile
-        self._period = period_s
-        t = np.arange(int(np.ceil(end_s / period_s)) + 2) * period_s
-        self._surface = np.array([command_deg(tk, profile) for tk in t])
-        rod = rod_in_from_surface_deg(self._surface, kinematics)
-        # [0, T/2): nothing sampled yet; [t_k - T/2, t_k + T/2) for k >= 1: sample k - 1.
-        breaks = np.concatenate([[0.0], t[1:] - 0.5 * period_s, [t[-1] + period_s]])
-        values = np.concatenate([[0.0], rod[:-1], rod[-2:-1]])[None, :]
-        samples = PiecewisePolynomial.ZeroOrderHold(breaks, values)
-        builder = DiagramBuilder()
-        source = builder.AddNamedSystem("profile_samples", TrajectorySource(samples))
-        builder.ExportOutput(source.get_output_port(), "rod_position_command")
-        builder.BuildInto(self)
+        self.profile = profile
+        self.period_s = period_s
+        self.times_s = np.arange(int(np.ceil(end_s / period_s)) + 2) * period_s
+        self.surface_deg = np.array([command_deg(tk, profile) for tk in self.times_s])
+        self.rod_in = rod_in_from_surface_deg(self.surface_deg, kinematics)
+
+    def rod_trajectory(self) -> PiecewisePolynomial:
+        """The rod command as a piecewise-constant trajectory that takes the sample of t_(k-1)
+        half-way into the interval before t_k, so readers at t_k never sit on a break:
+        [0, T/2) zero, [t_k - T/2, t_k + T/2) sample k - 1."""
+        t, half = self.times_s, 0.5 * self.period_s
+        breaks = np.concatenate([[0.0], t[1:] - half, [t[-1] + self.period_s]])
+        values = np.concatenate([[0.0], self.rod_in[:-1], self.rod_in[-2:-1]])[None, :]
+        return PiecewisePolynomial.ZeroOrderHold(breaks, values)
 
     def held_surface_deg(self, t):
         """Surface command [deg] seen by a reader at time(s) ``t`` [s]: the sample of the last
         instant t_k < t (zero before the first), held to the end of the samples."""
-        k = np.ceil(np.asarray(t, dtype=float) / self._period - 1e-9).astype(int) - 1
-        k = np.minimum(k, len(self._surface) - 2)      # the trajectory's last sample
-        return np.where(k >= 0, self._surface[np.maximum(k, 0)], 0.0)
+        k = np.ceil(np.asarray(t, dtype=float) / self.period_s - 1e-9).astype(int) - 1
+        k = np.minimum(k, len(self.surface_deg) - 2)      # the trajectory's last sample
+        return np.where(k >= 0, self.surface_deg[np.maximum(k, 0)], 0.0)
+
+
+def add_surface_command(builder, samples: CommandSamples, name: str = "surface_command"):
+    """The 500 Hz rod command as one C++ block (a TrajectorySource of
+    ``samples.rod_trajectory()``: no Python and no event at 500 Hz). Returns its output port,
+    the rod command [in]."""
+    return builder.AddNamedSystem(name, TrajectorySource(samples.rod_trajectory())) \
+        .get_output_port()
+
+
+class SurfaceCommand(Diagram):
+    """``CommandSamples`` as a Diagram with output ``rod_position_command`` [in] (the loop adds
+    the block itself, ``add_surface_command``). ``held_surface_deg(t)`` gives the surface
+    command [deg] a reader at ``t`` sees."""
+
+    def __init__(self, profile: CommandProfile = CommandProfile(), period_s: float = 0.002,
+                 kinematics: KinematicsParams = KinematicsParams(), end_s: float = 10.0):
+        super().__init__()
+        self._samples = CommandSamples(profile, period_s, kinematics, end_s)
+        builder = DiagramBuilder()
+        builder.ExportOutput(add_surface_command(builder, self._samples, "profile_samples"),
+                             "rod_position_command")
+        builder.BuildInto(self)
+
+    def held_surface_deg(self, t):
+        return self._samples.held_surface_deg(t)
 
     @property
     def profile(self) -> CommandProfile:
-        return self._profile
+        return self._samples.profile

@@ -115,14 +115,15 @@ class _PidCoefficients:
         return integ, e, d, u_sat - u, u_sat
 
 
-class DiscretePid(Diagram):
-    """Eq. 3.45 sampled every ``period_s`` (offset 0), built from Drake's C++ blocks so the
-    500 Hz event costs no Python.
+def add_discrete_pid(builder, params: PidParams = PidParams(), prefix: str = "") -> dict:
+    """Eq. 3.45 sampled every ``period_s`` (offset 0), as Drake C++ blocks added to
+    ``builder`` (names prefixed by ``prefix``), so the 500 Hz event costs no Python.
 
-    Inputs ``rod_position_command`` [in] and ``measured_rod_position`` [in]; output
-    ``servo_current`` [mA], held between samples (no direct feedthrough). The update at t_k
-    reads the inputs as they are at t_k: continuous signals at t_k, upstream discrete outputs
-    before their own updates (Drake's simultaneous-event semantics).
+    Returns the ports ``{"rod_position_command": in [in], "measured_rod_position": in [in],
+    "servo_current": out [mA]}``; the current is held between samples (no direct
+    feedthrough). The update at t_k reads the inputs as they are at t_k: continuous signals
+    at t_k, upstream discrete outputs before their own updates (Drake's simultaneous-event
+    semantics).
 
     ``pid_step`` as blocks. A discrete LinearSystem holds x = [integrator, e[k-1], d[k-1],
     u[k-1]] (u the unsaturated output) and reads v = [r[k], y[k], u_sat[k-1]]:
@@ -133,32 +134,40 @@ class DiscretePid(Diagram):
     current, and feeding that back as u_sat[k-1] closes the back-calculation term
     u_sat[k-1] - u[k-1] without an algebraic loop or a separate hold.
     """
+    c = _PidCoefficients(params)
+    # Rows over x = [integ, e_prev, d_prev, u_prev] and v = [r, y, u_sat_prev], e = r - y.
+    integ_x = np.array([1.0, c.ki_half, 0.0, -c.kb_ts])
+    integ_v = np.array([c.ki_half, -c.ki_half, c.kb_ts])
+    d_x = np.array([0.0, -c.d_gain, c.d_pole, 0.0])
+    d_v = np.array([c.d_gain, -c.d_gain, 0.0])
+    u_x = integ_x + d_x
+    u_v = integ_v + d_v + np.array([c.kp, -c.kp, 0.0])
+    a = np.vstack([integ_x, np.zeros(4), d_x, u_x])
+    b = np.vstack([integ_v, [1.0, -1.0, 0.0], d_v, u_v])
+    ts, lim = params.period_s, params.current_limit_ma
+    inputs = builder.AddNamedSystem(prefix + "inputs", Multiplexer([1, 1, 1]))
+    law = builder.AddNamedSystem(prefix + "law", LinearSystem(
+        a, b, np.array([[0.0, 0.0, 0.0, 1.0]]), np.zeros((1, 3)), ts))
+    limit = builder.AddNamedSystem(prefix + "current_limit", Saturation([-lim], [lim]))
+    builder.Connect(limit.get_output_port(), inputs.get_input_port(2))
+    builder.Connect(inputs.get_output_port(0), law.get_input_port())
+    builder.Connect(law.get_output_port(), limit.get_input_port())
+    return {"rod_position_command": inputs.get_input_port(0),
+            "measured_rod_position": inputs.get_input_port(1),
+            "servo_current": limit.get_output_port()}
+
+
+class DiscretePid(Diagram):
+    """``add_discrete_pid`` as a Diagram with those ports (the loop adds the blocks itself)."""
 
     def __init__(self, params: PidParams = PidParams()):
         super().__init__()
         self._params = params
-        c = _PidCoefficients(params)
-        # Rows over x = [integ, e_prev, d_prev, u_prev] and v = [r, y, u_sat_prev], e = r - y.
-        integ_x = np.array([1.0, c.ki_half, 0.0, -c.kb_ts])
-        integ_v = np.array([c.ki_half, -c.ki_half, c.kb_ts])
-        d_x = np.array([0.0, -c.d_gain, c.d_pole, 0.0])
-        d_v = np.array([c.d_gain, -c.d_gain, 0.0])
-        u_x = integ_x + d_x
-        u_v = integ_v + d_v + np.array([c.kp, -c.kp, 0.0])
-        a = np.vstack([integ_x, np.zeros(4), d_x, u_x])
-        b = np.vstack([integ_v, [1.0, -1.0, 0.0], d_v, u_v])
-        ts, lim = params.period_s, params.current_limit_ma
         builder = DiagramBuilder()
-        inputs = builder.AddNamedSystem("pid_inputs", Multiplexer([1, 1, 1]))
-        law = builder.AddNamedSystem("pid_law", LinearSystem(
-            a, b, np.array([[0.0, 0.0, 0.0, 1.0]]), np.zeros((1, 3)), ts))
-        limit = builder.AddNamedSystem("current_limit", Saturation([-lim], [lim]))
-        builder.ExportInput(inputs.get_input_port(0), "rod_position_command")
-        builder.ExportInput(inputs.get_input_port(1), "measured_rod_position")
-        builder.Connect(limit.get_output_port(), inputs.get_input_port(2))
-        builder.Connect(inputs.get_output_port(0), law.get_input_port())
-        builder.Connect(law.get_output_port(), limit.get_input_port())
-        builder.ExportOutput(limit.get_output_port(), "servo_current")
+        ports = add_discrete_pid(builder, params)
+        for name in ("rod_position_command", "measured_rod_position"):
+            builder.ExportInput(ports[name], name)
+        builder.ExportOutput(ports["servo_current"], "servo_current")
         builder.BuildInto(self)
 
     @property
