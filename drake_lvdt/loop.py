@@ -14,6 +14,7 @@ pre-update state (data ready -> demodulate frame k-1, PID uses the previous posi
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,6 +100,9 @@ class LoopConfig:
                 f"first_stage='exact' with monitors needs pid.period_s = "
                 f"{AdcSchedule().frame_period_s} s (the frame period), got {self.pid.period_s} s: "
                 "use first_stage='continuous'")
+        if abs(self.pid.period_s * 1e6 - round(self.pid.period_s * 1e6)) > 1e-6:
+            raise ValueError(f"pid.period_s = {self.pid.period_s} s must be a whole number of "
+                             "microseconds (the loop's events share a 1 us time base)")
         check_positive("log_period_s", self.log_period_s, "s")
         check_positive("noise_update_period_s", self.noise_update_period_s, "s")
         if self.command.kind == "step" and self.duration_s <= self.command.start_s:
@@ -173,35 +177,36 @@ class LoopResult:
 
 class LoopLog:
     """The loop's logged signals on a ``log_period_s`` grid, without making the integrator stop
-    on that grid: one multiplexed ``VectorLogSink`` records the rod position and velocity and
-    the signals held between control instants (current, demodulated position, monitor status)
-    at the end of every integrator step. The surface command is a known function of time:
-    it comes from ``command.held_surface_deg`` on the grid, as a logger would have seen it.
+    on that grid:
 
-    * The rod goes on the grid by cubic Hermite interpolation (the velocity is its exact
-      derivative: the interpolant of Drake's dense output, without its extra derivative
-      evaluation per step); the surface angle follows from eq. 4.6.
-    * Held signals change only at control instants, which always end a step, and a step end
-      at t_k logs the value from before the updates at t_k: grid time tau gets the first log
-      at or after tau (what a periodic logger at tau would have recorded).
+    * The rod goes on the grid by cubic Hermite interpolation of a log taken at the end of
+      every integrator step, straight from the actuator's ``mechanical_outputs`` (rod position
+      and velocity first; the velocity is the rod's exact derivative: the interpolant of
+      Drake's dense output, without its extra derivative evaluation per step). The surface
+      angle follows from eq. 4.6.
+    * The signals held between control instants (current, demodulated position, monitor
+      status) change only at multiples of ``held_period_s``, where the simulator stops anyway:
+      one logger there, which records the values from before the updates at its instants, so
+      grid time tau gets the first log at or after tau (what a periodic logger at tau would
+      have recorded).
+    * The surface command is a known function of time: ``command.held_surface_deg``.
 
     A 1 ms periodic logger would stop the integrator every 1 ms (measured: 2704 vs 2079 steps
     for the 2 s ideal-sensor step). With ``per_step=False`` (for the continuous front end,
-    whose 1 us samples stop the integrator anyway) it logs on the grid instead.
+    whose 1 us samples stop the integrator anyway) the rod is logged on the grid instead.
     ``read(context)`` -> {name: (t, rows)} on the grid.
     """
 
-    def __init__(self, builder, command: CommandSamples, held: dict, rod, rod_velocity,
-                 log_period_s: float, kinematics, measured_is_rod: bool, per_step: bool = True):
-        ports = {"rod": rod, "rod_velocity": rod_velocity, **held}
-        self._layout = [(name, port.size()) for name, port in ports.items()]
-        mux = builder.AddNamedSystem("log_signals", Multiplexer([n for _, n in self._layout]))
-        for k, port in enumerate(ports.values()):
+    def __init__(self, builder, command: CommandSamples, held: dict, mechanical_outputs,
+                 held_period_s: float, log_period_s: float, kinematics, measured_is_rod: bool,
+                 per_step: bool = True):
+        self._layout = [(name, port.size()) for name, port in held.items()]
+        mux = builder.AddNamedSystem("log_held", Multiplexer([n for _, n in self._layout]))
+        for k, port in enumerate(held.values()):
             builder.Connect(port, mux.get_input_port(k))
-        # every step; or, when the simulator stops every microsecond anyway (continuous front
-        # end), on the grid itself: the same read() applies to both
-        self._sink = LogVectorOutput(mux.get_output_port(0), builder,
-                                     0.0 if per_step else log_period_s)
+        self._held = LogVectorOutput(mux.get_output_port(0), builder, held_period_s)
+        self._rod = LogVectorOutput(mechanical_outputs, builder,
+                                    0.0 if per_step else log_period_s)
         self._period = log_period_s
         self._command = command
         self._kinematics = kinematics
@@ -213,23 +218,31 @@ class LoopLog:
     def read(self, context) -> dict:
         t_end = context.get_time()
         grid = np.arange(int(np.floor(t_end / self._period + 1e-9)) + 1) * self._period
-        log = self._sink.FindLog(context)
+        log = self._rod.FindLog(context)
         t, data = log.sample_times(), log.data()
-        rows, row = {}, 0
-        for name, n in self._layout:
-            rows[name] = data[row:row + n]
-            row += n
         last = np.append(np.diff(t) > 0.0, True)      # an event and a step end can coincide
-        rod = CubicHermiteSpline(t[last], rows["rod"][0, last],
-                                 rows["rod_velocity"][0, last])(np.minimum(grid, t[-1]))
+        rod = CubicHermiteSpline(t[last], data[0, last], data[1, last])(np.minimum(grid, t[-1]))
+        log = self._held.FindLog(context)
+        t, data = log.sample_times(), log.data()
         pick = np.minimum(np.searchsorted(t, grid - 1e-9), len(t) - 1)
-        out = {name: (grid, rows[name][:, pick]) for name, _ in self._layout[2:]}
+        out, row = {}, 0
+        for name, n in self._layout:
+            out[name] = (grid, data[row:row + n, pick])
+            row += n
         out["rod"] = (grid, rod[None, :])
         out["command"] = (grid, self._command.held_surface_deg(grid)[None, :])
         out["surface"] = (grid, surface_deg_from_rod_in(rod, self._kinematics)[None, :])
         if self._measured_is_rod:
             out["measured"] = out["rod"]
         return out
+
+
+def control_instants_period_s(cfg: "LoopConfig") -> float:
+    """Period whose multiples include every instant a held loop signal can change: the PID's
+    and, through the acquisition chain, the frame's (both whole microseconds)."""
+    periods = [cfg.pid.period_s] + ([AdcSchedule().frame_period_s]
+                                    if cfg.sensor == "acquisition" else [])
+    return math.gcd(*(int(round(p * 1e6)) for p in periods)) * 1e-6
 
 
 # Name prefixes of the loop's blocks: the PID's and the actuator's blocks go into the loop
@@ -269,8 +282,8 @@ def build_loop(cfg: LoopConfig = LoopConfig()):
         builder.Connect(gate.GetOutputPort("gated_current"), actuator["servo_current"])
         held["current"] = gate.GetOutputPort("gated_current")  # what reaches the actuator
         held["status"] = sensor.GetOutputPort("fault_status")
-    logs = LoopLog(builder, command, held, actuator["rod_position"],
-                   actuator["rod_velocity"], cfg.log_period_s,
+    logs = LoopLog(builder, command, held, actuator["mechanical_outputs"],
+                   control_instants_period_s(cfg), cfg.log_period_s,
                    cfg.actuator.kinematics, measured_is_rod=cfg.sensor == "ideal",
                    per_step=not (cfg.sensor == "acquisition" and cfg.front_end == "continuous"))
     diagram = builder.Build()

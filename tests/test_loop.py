@@ -65,14 +65,15 @@ def test_bad_input_names_the_parameter(kwargs, name):
 
 
 def test_loop_log_grid_matches_a_periodic_logger():
-    # LoopLog logs at every step and puts held signals (the first log at or after each grid
-    # time) and the rod (Hermite-interpolated) on the 1 ms grid. Against Drake's own 1 ms periodic loggers on the
-    # same ports of the same diagram: held signals identical, rod within 1e-6 in.
+    # LoopLog logs the rod at every step (Hermite-interpolated onto the 1 ms grid) and the held
+    # signals every 2 ms (the first log at or after each grid time). Against Drake's own 1 ms
+    # periodic loggers on the same ports of the same diagram: held signals identical, rod
+    # within 1e-6 in.
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
-    from drake_lvdt.actuator.servo_actuator import make_servo_actuator, set_initial_state
+    from drake_lvdt.actuator.servo_actuator import add_servo_actuator, set_initial_state
     from drake_lvdt.actuator.kinematics import rod_in_from_surface_deg
     from drake_lvdt.control.command import SurfaceCommand, command_deg
     from drake_lvdt.control.pid import DiscretePid
@@ -82,18 +83,20 @@ def test_loop_log_grid_matches_a_periodic_logger():
     b = DiagramBuilder()
     cmd = b.AddSystem(SurfaceCommand(cfg.command, end_s=cfg.duration_s))
     pid = b.AddSystem(DiscretePid())
-    act = b.AddSystem(make_servo_actuator(cfg.actuator, "exact"))
+    act = add_servo_actuator(b, cfg.actuator, "exact")
     b.Connect(cmd.GetOutputPort("rod_position_command"), pid.GetInputPort("rod_position_command"))
-    b.Connect(act.GetOutputPort("rod_position"), pid.GetInputPort("measured_rod_position"))
-    b.Connect(pid.GetOutputPort("servo_current"), act.GetInputPort("servo_current"))
+    b.Connect(act["rod_position"], pid.GetInputPort("measured_rod_position"))
+    b.Connect(pid.GetOutputPort("servo_current"), act["servo_current"])
     held = {"current": pid.GetOutputPort("servo_current")}
-    log = LoopLog(b, cmd, held, act.GetOutputPort("rod_position"), act.GetOutputPort("rod_velocity"),
-                  1e-3, cfg.actuator.kinematics, measured_is_rod=True)
+    log = LoopLog(b, cmd, held, act["mechanical_outputs"], 2e-3, 1e-3, cfg.actuator.kinematics,
+                  measured_is_rod=True)
     periodic = {name: LogVectorOutput(port, b, 1e-3) for name, port in
-                [("current", held["current"]), ("rod", act.GetOutputPort("rod_position"))]}
+                [("current", held["current"]), ("rod", act["rod_position"])]}
     pid_reads = LogVectorOutput(cmd.GetOutputPort("rod_position_command"), b, 2e-3)
     sim = Simulator(b.Build())
-    set_initial_state(act.GetMyMutableContextFromRoot(sim.get_mutable_context()), cfg.actuator)
+    hydraulics = sim.get_system().GetSubsystemByName("hydraulics")
+    set_initial_state(hydraulics.GetMyMutableContextFromRoot(sim.get_mutable_context()),
+                      cfg.actuator)
     sim.AdvanceTo(cfg.duration_s)
     ctx = sim.get_context()
     got = log.read(ctx)

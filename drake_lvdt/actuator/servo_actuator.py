@@ -389,7 +389,9 @@ def add_servo_actuator(builder, p: ActuatorParams = ActuatorParams(),
     ``servo_current`` [mA]; outputs ``rod_position`` [in], ``rod_velocity`` [in/s],
     ``spool_position`` [in], ``chamber_pressures`` [psi, 2] and ``surface_angle`` [deg], all
     state-only (no direct feedthrough), except ``spool_position`` with ``"exact"``: the closed
-    form between updates depends on the current held since the last one. The block
+    form between updates depends on the current held since the last one; and
+    ``mechanical_outputs``, the state block's own output [rod position, rod velocity, P1, P2,
+    surface angle (, spool position)], which a logger can read without the split. The block
     ``prefix + STATE_BLOCK[first_stage]`` holds the mechanical state (``set_initial_state``).
 
     ``first_stage``:
@@ -409,10 +411,11 @@ def add_servo_actuator(builder, p: ActuatorParams = ActuatorParams(),
         i = Variable("servo_current")
         plant = builder.AddNamedSystem(prefix + STATE_BLOCK[first_stage], SymbolicVectorSystem(
             state=x, input=[i], dynamics=actuator_derivatives(x, i, p),
-            output=[x[SPOOL]] + _mechanical_outputs(x[P1], x[P2], x[ROD], x[ROD_RATE], p)))
+            output=_mechanical_outputs(x[P1], x[P2], x[ROD], x[ROD_RATE], p) + [x[SPOOL]]))
         ports = _demux(builder, prefix + "outputs", plant.get_output_port(0),
-                       [("spool_position", 1)] + _MECHANICAL_LAYOUT)
+                       _MECHANICAL_LAYOUT + [("spool_position", 1)])
         ports["servo_current"] = plant.get_input_port(0)
+        ports["mechanical_outputs"] = plant.get_output_port(0)
         return ports
     hyd = builder.AddNamedSystem(prefix + STATE_BLOCK[first_stage], make_hydraulics(p))
     if first_stage == "exact":
@@ -426,6 +429,7 @@ def add_servo_actuator(builder, p: ActuatorParams = ActuatorParams(),
     ports = _demux(builder, prefix + "outputs", hyd.get_output_port(0), _MECHANICAL_LAYOUT)
     ports["spool_position"] = spool_port
     ports["servo_current"] = current_port
+    ports["mechanical_outputs"] = hyd.get_output_port(0)
     return ports
 
 

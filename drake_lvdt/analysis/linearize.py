@@ -44,8 +44,8 @@ from drake_lvdt.validation import check_choice, check_positive
 
 FRICTION_TREATMENTS = ("none", "smoothed", "describing_function")
 TRIM_POINTS_DEG = (-30.0, -15.0, 0.0, 15.0, 30.0)
-# Rows of the servo_actuator_dynamics output [spool, rod, rod rate, P1, P2, surface].
-_ROD_ROW, _SURFACE_ROW = 1, 5
+# Rows of the servo_actuator_dynamics output [rod, rod rate, P1, P2, surface, spool].
+_ROD_ROW, _SURFACE_ROW = 0, 4
 OUTPUT_NAMES = ("rod_position_in", "surface_angle_deg")
 
 
