@@ -201,10 +201,13 @@ class LoopLog:
                  held_period_s: float, log_period_s: float, kinematics, measured_is_rod: bool,
                  per_step: bool = True):
         self._layout = [(name, port.size()) for name, port in held.items()]
-        mux = builder.AddNamedSystem("log_held", Multiplexer([n for _, n in self._layout]))
-        for k, port in enumerate(held.values()):
-            builder.Connect(port, mux.get_input_port(k))
-        self._held = LogVectorOutput(mux.get_output_port(0), builder, held_period_s)
+        source = next(iter(held.values()))
+        if len(held) > 1:
+            mux = builder.AddNamedSystem("log_held", Multiplexer([n for _, n in self._layout]))
+            for k, port in enumerate(held.values()):
+                builder.Connect(port, mux.get_input_port(k))
+            source = mux.get_output_port(0)
+        self._held = LogVectorOutput(source, builder, held_period_s)
         self._rod = LogVectorOutput(mechanical_outputs, builder,
                                     0.0 if per_step else log_period_s)
         self._period = log_period_s
