@@ -26,8 +26,8 @@ plant:
 3. PID. eq. 3.45 as ``pid.pid_step`` implements it, written as a 3-state discrete system
    (``pid_state_space``): Tustin integrator, Tustin-filtered derivative with direct
    feedthrough. Saturation and back-calculation are inactive in the small-signal regime.
-4. Command. ``SurfaceCommand`` latches the command at t_k; the PID at t_k reads the value
-   latched at t_{k-1}: a unit delay z^-1, and the rod command is the surface command times
+4. Command. ``CommandSamples`` samples the command at t_k; the PID at t_k reads the sample
+   of t_{k-1}: a unit delay z^-1, and the rod command is the surface command times
    the slope of the inverse kinematics at the trim.
 
 Assembly. Even a diagram of discrete ``LinearSystem``s that all share the period T is
