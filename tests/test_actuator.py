@@ -315,3 +315,26 @@ def test_exact_first_stage_starts_from_rest_only():
     x0[2] = 0.001       # spool off-centre
     with pytest.raises(ValueError, match="first_stage='continuous'"):
         set_initial_state(ctx, P, x0=x0)
+
+
+def test_rest_is_an_exact_equilibrium():
+    # Issue 5: at the rest state every derivative is exactly 0.0, in floats and in the C++
+    # symbolic hydraulics, so the integrator takes its longest steps before the command moves
+    # (with acos(g / 2RC) - radians(beta0) the rod acceleration was 5.9e-13 in/s^2).
+    from drake_lvdt.actuator.servo_actuator import (
+        HYDRAULIC_STATE_UNITS, hydraulic_derivatives, initial_state, make_hydraulics,
+        surface_angle_rad)
+    from drake_lvdt.actuator.kinematics import surface_deg_from_rod_in
+
+    assert surface_angle_rad(0.0, P.kinematics) == 0.0
+    x0 = initial_state(P)
+    assert [float(d) for d in hydraulic_derivatives(*x0[3:], 0.0, P)] == [0.0] * 4
+    hyd = make_hydraulics(P)
+    ctx = hyd.CreateDefaultContext()
+    ctx.SetContinuousState(x0[3:] / np.array(HYDRAULIC_STATE_UNITS))
+    hyd.get_input_port(0).FixValue(ctx, [0.0])
+    assert list(hyd.EvalTimeDerivatives(ctx).CopyToVector()) == [0.0] * 4
+    # ... and the rewritten angle is eq. 4.6 across the stroke (kinematics' own formula).
+    for x in np.linspace(-3.7, 3.7, 15):
+        assert math.degrees(surface_angle_rad(x, P.kinematics)) == pytest.approx(
+            surface_deg_from_rod_in(x, P.kinematics), abs=1e-10)

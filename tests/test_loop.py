@@ -6,6 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from drake_lvdt.control.pid import PidParams
 from drake_lvdt.loop import ACCURACY, LoopConfig, build_loop, make_simulator, simulate
 from drake_lvdt.sensor.frame_front_end import FaultParams
 
@@ -131,3 +132,17 @@ def test_fast_formulation_matches_the_plain_one():
         assert abs(mf.overshoot_pct - mp.overshoot_pct) < 1e-3
         assert np.max(np.abs(fast.surface_deg - plain.surface_deg)) < 1e-3
         assert plain.steps > 2 * fast.steps        # what it saves
+
+
+def test_held_signals_are_logged_at_every_control_instant():
+    # The held-signal logger runs at the gcd of the PID and frame periods (by hand: 3 ms and
+    # 2 ms -> 1 ms; the ideal sensor has no frames), and a PID period off the loop's 1 us
+    # time base is refused by name.
+    from drake_lvdt.loop import control_instants_period_s
+
+    assert control_instants_period_s(LoopConfig(sensor="ideal")) == pytest.approx(2e-3)
+    slow = PidParams(period_s=3e-3)
+    assert control_instants_period_s(LoopConfig(sensor="ideal", pid=slow)) == pytest.approx(3e-3)
+    assert control_instants_period_s(LoopConfig(pid=slow)) == pytest.approx(1e-3)
+    with pytest.raises(ValueError, match="pid.period_s"):
+        LoopConfig(pid=PidParams(period_s=1.0 / 3000.0))
