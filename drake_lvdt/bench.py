@@ -16,7 +16,9 @@ machine is shared and absolute timings drift:
 * the wall time of ``drake-lvdt reproduce`` for the chapter-4 tables with ``--jobs 2``;
 * with ``--scaling``: wall time against simulated duration, ADC rate and parallel jobs.
 
-Each figure is the median of ``repeats`` runs (at least 3).
+Each figure is the median of ``repeats`` runs (at least 3). The details also give the CPU time
+of the simulating thread per simulated second, which a loaded machine inflates less than the
+wall time.
 """
 
 from __future__ import annotations
@@ -49,28 +51,30 @@ def _floor_once(span_s: float):
     builder.Connect(plant.get_output_port(), zoh.get_input_port())
     simulator = Simulator(builder.Build())
     simulator.Initialize()
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.thread_time()
     simulator.AdvanceTo(span_s)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.thread_time() - cpu
     return wall / span_s, simulator.get_integrator().get_num_steps_taken(), \
-        simulator.get_num_discrete_updates()
+        simulator.get_num_discrete_updates(), cpu / span_s
 
 
 def _loop_once(cfg: LoopConfig):
     diagram, _ = build_loop(cfg)
     simulator = make_simulator(cfg, diagram)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.thread_time()
     simulator.AdvanceTo(cfg.duration_s)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.thread_time() - cpu
     events = (simulator.get_num_discrete_updates() + simulator.get_num_publishes()
               + simulator.get_num_unrestricted_updates())
-    return wall / cfg.duration_s, simulator.get_integrator().get_num_steps_taken(), events
+    return (wall / cfg.duration_s, simulator.get_integrator().get_num_steps_taken(), events,
+            cpu / cfg.duration_s)
 
 
 def _median(fn, repeats: int):
     runs = [fn() for _ in range(repeats)]
     return {"s_per_s": statistics.median(r[0] for r in runs), "steps": runs[0][1],
-            "events": runs[0][2], "all_s_per_s": [r[0] for r in runs]}
+            "events": runs[0][2], "all_s_per_s": [r[0] for r in runs],
+            "cpu_s_per_s": statistics.median(r[3] for r in runs)}
 
 
 CHAPTER4_TABLES = "4.5,4.7,4.8,4.9,4.10,4.11,A.1"
@@ -117,7 +121,8 @@ def run_bench(repeats: int = 5, with_reproduce: bool = True, scaling: bool = Fal
         "full_loop_continuous_s_per_s": results["full_loop_continuous"]["s_per_s"],
         "details": {k: {"s_per_s": v["s_per_s"], "ratio_to_floor": v["s_per_s"] / floor,
                         "integrator_steps": v["steps"], "events": v["events"],
-                        "repeats_s_per_s": v["all_s_per_s"]} for k, v in results.items()},
+                        "repeats_s_per_s": v["all_s_per_s"],
+                        "cpu_s_per_s": v["cpu_s_per_s"]} for k, v in results.items()},
     }
     if scaling:
         progress("bench: cost scaling (duration, ADC rate)")
@@ -145,13 +150,15 @@ def cost_scaling() -> dict:
 
 
 def format_table(r: dict) -> str:
-    lines = ["| case | wall s / sim s | ratio to floor | integrator steps | events |",
-             "|---|---|---|---|---|"]
+    lines = ["| case | wall s / sim s | ratio to floor | CPU s / sim s | integrator steps | "
+             "events |", "|---|---|---|---|---|---|"]
     for name, d in r["details"].items():
         lines.append(f"| {name} | {d['s_per_s']:.3f} | {d['ratio_to_floor']:.3g} | "
-                     f"{d['integrator_steps']} | {d['events']} |")
+                     f"{d['cpu_s_per_s']:.3f} | {d['integrator_steps']} | {d['events']} |")
+    cpu = 1.0 / r["details"]["ideal_loop"]["cpu_s_per_s"]
     lines.append(f"\nideal loop real-time factor: {r['ideal_loop_realtime_factor']:.1f} "
-                 "simulated seconds per wall second")
+                 f"simulated seconds per wall second ({cpu:.1f} per CPU second of the "
+                 "simulating thread)")
     if "reproduce_chapter4_jobs2_wall_s" in r:
         lines.append(f"drake-lvdt reproduce (chapter 4, --jobs 2): "
                      f"{r['reproduce_chapter4_jobs2_wall_s']:.0f} s")
