@@ -251,19 +251,19 @@ def _matrix_powers(phi: np.ndarray, count: int) -> np.ndarray:
     return powers[:count + 1]
 
 
-def _propagate_block(phi: np.ndarray, z0: np.ndarray, forced: np.ndarray,
+def _propagate_block(phi: np.ndarray, z0: np.ndarray, m: int, forced=None,
                      rows: tuple = (3, 4)):
-    """z[j+1] = Phi z[j] + forced[j] for j < M, vectorised.
+    """z[j+1] = Phi z[j] + forced[j] for j < M = ``m``, vectorised (``forced`` (M, n), or None
+    for no noise).
 
     Returns the filter-output voltages (state ``rows``) at the M sample instants (2, M)
     (z[0] .. z[M-1]) and z[M]. The forced part is a convolution with the impulse response
     Phi^m, done by FFT."""
-    m = forced.shape[0]
     if m == 0:
         return np.empty((2, 0)), z0
     powers = _matrix_powers(phi, m)                      # (M + 1, n, n)
     out = powers[:m][:, list(rows), :]                   # rows of the output voltages
-    if not forced.any():  # no noise: the free response alone (the convolution would add 0)
+    if forced is None:  # no noise: the free response alone
         return (out @ z0).T, powers[m] @ z0
     # vc[j] = C Phi^j z0 + sum_{l < j} C Phi^(j-1-l) forced[l]; the sum by FFT convolution
     size = 2 * m
@@ -376,9 +376,11 @@ class FrameFrontEnd(LeafSystem):
         nc = self._nc
         z = np.concatenate([z0, [np.sin(w * t0), np.cos(w * t0), 1.0]])
         sub = self._noise_sub
+        noisy = self.noise.rms_v > 0.0
         # noise[:, j*sub + m] is held over the m-th sub-interval of sample interval j
-        raw = noise_frame(self.noise, frame_index, self._n * sub)
-        noise = raw.reshape(2, self._n, sub).transpose(1, 2, 0).reshape(self._n, 2 * sub).T
+        raw = noise_frame(self.noise, frame_index, self._n * sub) if noisy else None
+        if noisy:
+            noise = raw.reshape(2, self._n, sub).transpose(1, 2, 0).reshape(self._n, 2 * sub).T
         vc = np.empty((2, self._n))
         per_block = self._n // self._blocks
         g_frame = int(round(t0 / self._h))  # global index of the frame's first sample
@@ -394,24 +396,24 @@ class FrameFrontEnd(LeafSystem):
             # Over one sample: Phi = Phi_p^sub and the m-th noise sub-interval enters through
             # Phi_p^(sub-1-m) Gamma_p (p = the noise update period).
             phi_p, gamma_p = discretize(a, b, self._h / sub)
-            noisy = self.noise.rms_v > 0.0
             powers = _matrix_powers(phi_p, sub)       # by doubling: 80 sub-steps at 125 kSPS
             phi = powers[sub]
             j0 = blk * per_block
             forced = (np.hstack(list(powers[sub - 1::-1] @ gamma_p)) @ noise[:, j0:j0 + per_block]
-                      if noisy else np.zeros((a.shape[0], per_block)))
+                      if noisy else None)
             for lo, hi, nonlinear in self._segments(g_frame + j0, per_block):
                 if nonlinear:
                     t_lo = t0 + (j0 + lo) * self._h
                     vout, z_nl, _ = self._window.run(
                         t_lo, z[:nc], np.full(hi - lo, xc), xdot,
-                        raw[:, (j0 + lo) * sub:(j0 + hi) * sub], hi - lo)
+                        raw[:, (j0 + lo) * sub:(j0 + hi) * sub] if noisy
+                        else np.zeros((2, (hi - lo) * sub)), hi - lo)
                     vc[:, j0 + lo:j0 + hi] = vout
                     t_hi = t0 + (j0 + hi) * self._h
                     z = np.concatenate([z_nl, [np.sin(w * t_hi), np.cos(w * t_hi), 1.0]])
                 else:
                     vc[:, j0 + lo:j0 + hi], z = _propagate_block(
-                        phi, z, forced[:, lo:hi].T, rows)
+                        phi, z, hi - lo, None if forced is None else forced[:, lo:hi].T, rows)
         return vc, z[:nc]
 
     def _segments(self, g_block: int, count: int):
