@@ -488,19 +488,18 @@ def write_figures(runs, rows, bench, fig_dir: Path) -> list[str]:
 
     # Time histories: Appendix A with and without monitors, and one case per fault kind
     picks = [r for r in runs if r["name"].startswith("appendix_a")]
-    fig, ax = plt.subplots(2, 1, figsize=(9, 7), sharex=True) if picks else (None, None)
-    for r in picks:
-        lab = "monitors on" if r["monitors"] else "monitors off (Fig. A.1)"
-        ax[0].plot(r["t"], r["surface_deg"], label=lab)
-        ax[1].plot(r["t"], r["measured_rod_in"], label=lab)
-    for a in (ax if picks else ()):
-        a.axvline(0.75, color="r", lw=0.8)
-        a.legend(fontsize=8)
     if picks:
+        fig, ax = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+        for r in picks:
+            lab = "monitors on" if r["monitors"] else "monitors off (Fig. A.1)"
+            ax[0].plot(r["t"], r["surface_deg"], label=lab)
+            ax[1].plot(r["t"], r["measured_rod_in"], label=lab)
+        for a in ax:
+            a.axvline(0.75, color="r", lw=0.8)
+            a.legend(fontsize=8)
         ax[0].set_ylabel("surface [deg]")
         ax[1].set_ylabel("demodulated rod position [in]")
         ax[1].set_xlabel("t [s]")
-    if picks:
         ax[0].set_title("Appendix A: channel A shorted to ground at 0.75 s (O/A)")
         save(fig, "fig_A1_hardover_and_monitored.png")
 
