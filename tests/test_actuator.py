@@ -321,10 +321,9 @@ def test_rest_is_an_exact_equilibrium():
     # Issue 5: at the rest state every derivative is exactly 0.0, in floats and in the C++
     # symbolic hydraulics, so the integrator takes its longest steps before the command moves
     # (with acos(g / 2RC) - radians(beta0) the rod acceleration was 5.9e-13 in/s^2).
+    from drake_lvdt.actuator.kinematics import surface_angle_rad, surface_deg_from_rod_in
     from drake_lvdt.actuator.servo_actuator import (
-        HYDRAULIC_STATE_UNITS, hydraulic_derivatives, initial_state, make_hydraulics,
-        surface_angle_rad)
-    from drake_lvdt.actuator.kinematics import surface_deg_from_rod_in
+        HYDRAULIC_STATE_UNITS, hydraulic_derivatives, initial_state, make_hydraulics)
 
     assert surface_angle_rad(0.0, P.kinematics) == 0.0
     x0 = initial_state(P)

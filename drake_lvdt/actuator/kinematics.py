@@ -75,6 +75,18 @@ def surface_deg_from_rod_in(x_in, p: KinematicsParams = KinematicsParams()):
     return beta * (180.0 / math.pi) - beta0_deg(p)
 
 
+def surface_angle_rad(rod, k: KinematicsParams = KinematicsParams()):
+    """Surface angle theta(x) = beta(x) - beta0 [rad] (eqs. 4.5-4.6), written as
+    acos(c0 + d) - acos(c0) with c0 = cos(beta0) and d = (g(x) - g(0)) / 2RC = -x (2 L0 + x) / 2RC,
+    so that it is exactly 0.0 at x = 0 in floating point: the rest state is then an exact
+    equilibrium and the integrator takes its longest steps until the command moves (with
+    acos(g / 2RC) - radians(beta0) it is 5.9e-13 in/s^2 off, enough to excite the friction's
+    stiff mode; the symbolic actuator uses it). Generic arithmetic."""
+    rc2 = 2.0 * k.horn_radius_in * k.anchor_distance_in
+    c0 = (k.horn_radius_in ** 2 + k.anchor_distance_in ** 2 - k.neutral_length_in ** 2) / rc2
+    return dm.acos(c0 - rod * (2.0 * k.neutral_length_in + rod) / rc2) - math.acos(c0)
+
+
 def rod_in_from_surface_deg(theta_deg, p: KinematicsParams = KinematicsParams()):
     """Rod displacement [in] giving surface deflection ``theta_deg``: eq. 4.5 solved for x_p."""
     r, l0, c = p.horn_radius_in, p.neutral_length_in, p.anchor_distance_in

@@ -72,7 +72,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer, SymbolicVectorSystem
 
 from drake_lvdt.actuator.kinematics import (
-    KinematicsParams, moment_arm_in, surface_deg_from_rod_in, triangle_terms)
+    KinematicsParams, moment_arm_in, surface_angle_rad, surface_deg_from_rod_in,
+    triangle_terms)
 from drake_lvdt.validation import check_choice, check_nonnegative, check_positive
 
 GRAVITY_IN_PER_S2 = 386.088   # converts lb (mass) to lbf s^2/in
@@ -295,18 +296,6 @@ def hydraulic_derivatives(p1, p2, rod, rod_rate, spool, p: ActuatorParams):
     mass, dmass = reflected_inertia(rod, p)
     rod_acc = (force - 0.5 * dmass * rod_rate * rod_rate) / mass
     return [p1_rate, p2_rate, rod_rate, rod_acc]
-
-
-def surface_angle_rad(rod, k: KinematicsParams):
-    """Surface angle theta(x) = beta(x) - beta0 [rad] (eqs. 4.5-4.6), written as
-    acos(c0 + d) - acos(c0) with c0 = cos(beta0) and d = (g(x) - g(0)) / 2RC = -x (2 L0 + x) / 2RC,
-    so that it is exactly 0.0 at x = 0 in floating point: the rest state is then an exact
-    equilibrium and the integrator takes its longest steps until the command moves (with
-    acos(g / 2RC) - radians(beta0) it is 5.9e-13 in/s^2 off, enough to excite the friction's
-    stiff mode). Generic arithmetic."""
-    rc2 = 2.0 * k.horn_radius_in * k.anchor_distance_in
-    c0 = (k.horn_radius_in ** 2 + k.anchor_distance_in ** 2 - k.neutral_length_in ** 2) / rc2
-    return dm.acos(c0 - rod * (2.0 * k.neutral_length_in + rod) / rc2) - math.acos(c0)
 
 
 def reflected_inertia(rod, p: ActuatorParams):
