@@ -17,8 +17,8 @@ machine is shared and absolute timings drift:
 * with ``--scaling``: wall time against simulated duration, ADC rate and parallel jobs.
 
 Each figure is the median of ``repeats`` runs (at least 3). The details also give the CPU time
-of the simulating thread per simulated second, which a loaded machine inflates less than the
-wall time.
+of the simulating thread per simulated second: equal to the wall time unless the process was
+descheduled (on this machine, load makes both grow alike).
 """
 
 from __future__ import annotations
