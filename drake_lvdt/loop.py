@@ -44,8 +44,8 @@ from drake_lvdt.validation import (check_choice, check_int_at_least, check_nonne
 SENSORS = ("ideal", "acquisition")
 # RK3 target accuracy (absolute, on the state in its units: see servo_actuator's
 # HYDRAULIC_STATE_UNITS). Convergence study, 2 s ideal-sensor step against 1e-8 (max surface
-# difference / integrator steps): 1e-2 1.0e-3 deg / 2198, 1e-3 1.2e-4 / 2089,
-# 5e-4 5.7e-5 / 2129, 1e-4 8.1e-6 / 2355.
+# difference / integrator steps): 1e-2 1.0e-3 deg / 1915, 1e-3 1.2e-4 / 1857,
+# 5e-4 5.7e-5 / 1833, 1e-4 7.5e-6 / 2125 (docs/performance.md).
 ACCURACY = 5e-4
 TRANSIENT_FILTERS = ("simplified", "complete")
 QUANTIZERS = ("round", "ideal_lut", "nonideal_lut")
@@ -260,7 +260,6 @@ def build_loop(cfg: LoopConfig = LoopConfig()):
     command = CommandSamples(cfg.command, cfg.pid.period_s, cfg.actuator.kinematics,
                              cfg.duration_s)
     pid = add_discrete_pid(builder, cfg.pid, PID)
-    # The surface angle (eq. 4.6) comes out of the actuator, which needs the kinematics anyway.
     actuator = add_servo_actuator(builder, cfg.actuator, cfg.first_stage, cfg.pid.period_s,
                                   ACTUATOR)
     builder.Connect(add_surface_command(builder, command), pid["rod_position_command"])
