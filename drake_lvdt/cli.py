@@ -441,6 +441,45 @@ def cmd_demod_study(args) -> int:
     return 0
 
 
+def _temperature_range(text):
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ParameterError("--temperature-range", text, "is invalid: give LO,HI in degC, "
+                             "e.g. -55,125") from None
+    return lo, hi
+
+
+def cmd_montecarlo(args) -> int:
+    """Tolerance and temperature stack-up (Monte Carlo, RSS or worst case) on Dask."""
+    from drake_lvdt.studies.montecarlo import make_study, run_study
+    from drake_lvdt.studies.montecarlo_report import report_markdown
+
+    if args.temperature_c is not None and args.temperature_range is not None:
+        raise ParameterError("--temperature-c", args.temperature_c, "is invalid together "
+                             "with --temperature-range: give one")
+    base = _finish_config(_base_config(args), args, [])
+    if args.dump_config:
+        from drake_lvdt.config import dump_toml
+        print(dump_toml(base), end="")
+        return 0
+    study = make_study(method=args.method, samples=args.samples, seed=args.seed,
+                       loop=args.loop, algorithms=args.algorithm,
+                       temperature_c=args.temperature_c,
+                       temperature_range_c=_temperature_range(args.temperature_range)
+                       if args.temperature_range else None,
+                       tolerances=args.tolerances, base=base, noise_rms_v=args.noise_vrms)
+    if args.workers is not None:
+        from drake_lvdt.validation import check_int_at_least
+        check_int_at_least("--workers", args.workers, 1)
+    out = writable_dir("--out", args.out)
+    summary = run_study(study, out, scheduler=args.scheduler, workers=args.workers)
+    print(report_markdown(study, summary))
+    print(f"wrote {out / 'samples.parquet'}, {out / 'summary.json'}, {out / 'report.md'} and "
+          "the figures")
+    return 0
+
+
 def cmd_faults(args) -> int:
     """Wiring faults and DO-160 lightning: the catalogue with and without monitors."""
     from drake_lvdt.studies.faults import (DEFAULT_TIMES, format_bench, format_false_trips,
@@ -658,6 +697,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=2, help="parallel processes")
     p.add_argument("--quick", action="store_true", help="a fifth of the points")
     p.set_defaults(func=cmd_demod_study)
+
+    p = sub.add_parser("montecarlo", help="tolerance and temperature stack-up: Monte Carlo, "
+                       "RSS or worst case, on Dask", formatter_class=HelpFormatter)
+    p.add_argument("--samples", type=int, default=100, help="Monte Carlo samples")
+    p.add_argument("--method", choices=("mc", "rss", "wc"), default="mc",
+                   help="Monte Carlo, root-sum-square of sensitivities, or worst case")
+    p.add_argument("--out", default="results/montecarlo",
+                   help="output folder (a run into the same folder resumes)")
+    p.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="an existing Dask scheduler, e.g. tcp://HOST:8786 (default: a "
+                        "LocalCluster on this machine)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="LocalCluster worker processes (default: the CPUs)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the samples")
+    p.add_argument("--temperature-c", type=float, default=None,
+                   help="one temperature for every sample [degC]")
+    p.add_argument("--temperature-range", default=None, metavar="LO,HI",
+                   help="temperatures drawn uniformly (mc) or their ends and 25 degC (rss, "
+                        "wc) [degC] (default -55,125)")
+    p.add_argument("--loop", choices=("open", "closed"), default="open",
+                   help="open: the chain with the rod held over the stroke; closed: the "
+                        "2 s, 30 deg step")
+    p.add_argument("--algorithm", action="append", choices=DEMODULATORS.names(),
+                   default=None, help="demodulator (repeatable; default: all)")
+    p.add_argument("--tolerances", default=None, metavar="FILE",
+                   help="tolerance table (CSV; default drake_lvdt/tolerance/tolerances.csv)")
+    p.add_argument("--noise-vrms", type=float, default=0.238,
+                   help="noise of the chain [Vrms]")
+    _config_options(p)
+    p.set_defaults(func=cmd_montecarlo)
 
     p = sub.add_parser("faults", help="wiring faults and DO-160 lightning, with and without "
                                       "monitors", formatter_class=HelpFormatter)

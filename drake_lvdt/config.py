@@ -194,7 +194,11 @@ class AcquisitionConfig:
     the simplified filter, the re-designed one for the complete filter); ``frame_windows`` is
     the ADC schedule, ((channel, duration_s), ...), whose sum is the frame period;
     ``full_scale_ratio`` is eq. 4.9's r_max (the dissertation's 0.5: the modelled LVDT's own
-    ratio is 0.50070); ``dummy_channel_v`` the level of the schedule's dummy channels.
+    ratio is 0.50070); ``dummy_channel_v`` the level of the schedule's dummy channels;
+    ``firmware_carrier_hz`` and ``firmware_offset_code``: the constants the demodulator was
+    built with, None for this configuration's own (the excitation frequency and eq. 4.8's
+    offset of this converter); the tolerance study fixes them at the nominal design's while
+    the parts vary.
     """
 
     lvdt: LvdtParams = LvdtParams()
@@ -212,6 +216,8 @@ class AcquisitionConfig:
     bias_network: BiasParams | None = None
     injection: InjectionParams | None = None
     dummy_channel_v: float = 0.0
+    firmware_carrier_hz: float | None = None
+    firmware_offset_code: float | None = None
 
     def __post_init__(self):
         for name, kinds in (("lvdt", LvdtParams), ("noise", NoiseParams)):
@@ -230,6 +236,11 @@ class AcquisitionConfig:
                                  "converters' AdcParams (A, B)")
         check_positive("full_scale_ratio", self.full_scale_ratio)
         check_range("dummy_channel_v", self.dummy_channel_v, -1e3, 1e3, "V")
+        if self.firmware_carrier_hz is not None:
+            check_positive("firmware_carrier_hz", self.firmware_carrier_hz, "Hz")
+        if self.firmware_offset_code is not None:
+            check_range("firmware_offset_code", self.firmware_offset_code, 0.0,
+                        float(self.adc[0].max_code), "codes")
         check_acquisition(self)
 
     @property
@@ -254,9 +265,12 @@ class AcquisitionConfig:
         """What the demodulator and the monitors know of the frame."""
         from drake_lvdt.demod.system import digital_offset_code
 
-        return FrameSpec(carrier_hz=self.lvdt.excitation_hz,
+        carrier = self.firmware_carrier_hz
+        offset = self.firmware_offset_code
+        return FrameSpec(carrier_hz=self.lvdt.excitation_hz if carrier is None else carrier,
                          sample_rate_hz=self.adc[0].sample_rate_hz,
-                         offset_code=digital_offset_code(self.range_converter, self.adc[0]),
+                         offset_code=digital_offset_code(self.range_converter, self.adc[0])
+                         if offset is None else offset,
                          r_max=self.full_scale_ratio, stroke_in=self.lvdt.stroke_in,
                          full_scale_code=self.adc[0].max_code)
 
@@ -430,7 +444,8 @@ def _as_lists(value):
 
 
 def get_path(cfg, path: str):
-    """The value at ``path`` (dotted; an index selects one of the two ADCs)."""
+    """The value at ``path`` (dotted; an index selects one of the two ADCs; a part that is
+    None for a derived design, such as ``acquisition.converter``, reads as that design)."""
     obj = cfg
     parts = path.split(".")
     for i, part in enumerate(parts):
@@ -438,7 +453,8 @@ def get_path(cfg, path: str):
         if isinstance(obj, tuple) and part.isdigit() and int(part) < len(obj):
             obj = obj[int(part)]
         elif dataclasses.is_dataclass(obj) and part in obj.__dataclass_fields__:
-            obj = getattr(obj, part)
+            # a part left None for a derived design (the converter) is read as that design
+            obj = obj.resolved(part) if hasattr(obj, "resolved") else getattr(obj, part)
         else:
             raise ParameterError(here, None, "is not a parameter" + _choices(obj))
     return obj

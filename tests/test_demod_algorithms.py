@@ -246,7 +246,7 @@ def test_peak_and_averaging_biased_upward_growing_with_noise():
 
 def test_noise_sweep_position_errors():
     res = noise_sweep((0.0, 20.0, 50.0, 100.0), position_in=4.0, n_frames=80, seed=3)
-    assert res.bias_in.shape == (3, 4) and np.all(res.valid_fraction == 1.0)
+    assert res.bias_in.shape == (len(res.algorithms), 4) and np.all(res.valid_fraction == 1.0)
     i_pd, i_oa, i_sy = (res.algorithms.index(a) for a in ALGORITHMS)
     # Additive upward amplitude bias shrinks |r|: the PD/OA positions read low, more so with
     # noise; the synchronous one is unbiased within its sampling error.

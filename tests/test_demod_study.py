@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from drake_lvdt.cli import main
+from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.frame import FrameSpec, demodulate
 from drake_lvdt.demod.synchronous import Synchronous
 from drake_lvdt.frontends.frame import adc_noise_covariance
@@ -68,7 +69,7 @@ def test_demod_study_quick_writes_the_issue_keys(tmp_path):
     keys = {"bias_pct_fs_max", "linearity_pct_fs", "noise_std_in", "crb_std_in", "noise_vrms",
             "bandwidth_hz", "group_delay_ms", "phase_sensitivity_pct_fs_per_deg",
             "us_per_frame"}
-    assert set(data["algorithms"]) == {"peak_detector", "oversampling_averaging", "synchronous"}
+    assert set(data["algorithms"]) == set(DEMODULATORS.names())
     for a in data["algorithms"].values():
         assert keys <= set(a)
     sync = data["algorithms"]["synchronous"]

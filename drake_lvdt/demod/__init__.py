@@ -13,4 +13,4 @@ from drake_lvdt.registry import Registry
 DEMODULATORS = Registry("demodulator", requires=("amplitudes",))
 
 # Registration order is the order of the tables' columns and the command line's choices.
-from drake_lvdt.demod import peak_detector, oversampling_averaging, synchronous  # noqa: E402,F401
+from drake_lvdt.demod import peak_detector, oversampling_averaging, synchronous, tracking_loop  # noqa: E402,F401,E501

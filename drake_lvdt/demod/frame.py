@@ -174,3 +174,43 @@ def demodulate(codes_a, codes_b, spec: FrameSpec, params) -> DemodResult:
     va, vb = entry.amplitudes(a, b, spec, params)
     x = ratio_to_position_in(va, vb, spec.r_max, spec.stroke_in)
     return DemodResult(x, va, vb, bool(np.isfinite(x)))
+
+
+def tracks(params) -> bool:
+    """Whether the estimator of ``params`` carries a state from frame to frame (its entry
+    provides ``initial_state`` and ``track``, e.g. ``tracking_loop``)."""
+    from drake_lvdt.demod import DEMODULATORS
+
+    return "track" in DEMODULATORS.of(params).functions
+
+
+def track_frame(state, codes_a, codes_b, spec: FrameSpec, params, frame_period_s: float):
+    """(new state, ``DemodResult``) of one frame for an estimator that tracks (``tracks``);
+    for the others the state is passed through and the result is :func:`demodulate`'s."""
+    from drake_lvdt.demod import DEMODULATORS
+
+    if not tracks(params):
+        return state, demodulate(codes_a, codes_b, spec, params)
+    decimation = getattr(params, "decimation", 1)
+    a = decimate(as_codes("codes_a", codes_a), decimation)
+    b = decimate(as_codes("codes_b", codes_b), decimation)
+    state, va, vb = DEMODULATORS.of(params).track(state, a, b, spec, params, frame_period_s)
+    x = ratio_to_position_in(va, vb, spec.r_max, spec.stroke_in)
+    return state, DemodResult(x, va, vb, bool(np.isfinite(x)))
+
+
+def demodulate_frames(frames, spec: FrameSpec, params, frame_period_s: float,
+                      initial_position_in: float = 0.0) -> np.ndarray:
+    """Positions [in] of consecutive frames ``(frames, 2, window)`` (NaN where invalid), the
+    state of a tracking estimator carried from each frame to the next."""
+    from drake_lvdt.demod import DEMODULATORS
+
+    state = None
+    if tracks(params):
+        state = DEMODULATORS.of(params).initial_state(
+            params, initial_position_in / spec.stroke_in * spec.r_max)
+    out = np.empty(len(frames))
+    for k, (a, b) in enumerate(frames):
+        state, res = track_frame(state, a, b, spec, params, frame_period_s)
+        out[k] = res.position_in
+    return out

@@ -33,7 +33,7 @@ from scipy.signal import lfilter_zi
 
 from drake_lvdt.adc.controller import AdcSchedule
 from drake_lvdt.adc.converter import AdcParams
-from drake_lvdt.demod.frame import FrameSpec, demodulate
+from drake_lvdt.demod.frame import FrameSpec, demodulate, track_frame, tracks
 from drake_lvdt.demod.monitors import (PASSIVATED, MonitorParams, frame_monitors,
                                        initial_status, passivation_step)
 from drake_lvdt.demod.oversampling_averaging import OversamplingAveraging
@@ -87,6 +87,11 @@ class Demodulator(LeafSystem):
         self._window = schedule.window_slice(0)
         self._input = self.DeclareVectorInputPort("frame_codes", 2 * n)
         position = self.DeclareDiscreteState([initial_position_in])
+        self._tracker = None
+        if tracks(params):                 # the estimator's own state (e.g. a tracking loop)
+            from drake_lvdt.demod import DEMODULATORS
+            self._tracker = self.DeclareDiscreteState(DEMODULATORS.of(params).initial_state(
+                params, initial_position_in / spec.stroke_in * spec.r_max))
         if self._filter is not None:
             b, a = self._filter
             # direct form II transposed, at rest at the initial position
@@ -109,7 +114,13 @@ class Demodulator(LeafSystem):
         if context.get_time() < 0.5 * self.schedule.frame_period_s:
             return  # no complete frame yet
         codes = self._input.Eval(context).reshape(2, self._n)[:, self._window]
-        x, va, vb, ok = demodulate(codes[0], codes[1], self.spec, self.params)
+        if self._tracker is None:
+            x, va, vb, ok = demodulate(codes[0], codes[1], self.spec, self.params)
+        else:
+            state = context.get_discrete_state(self._tracker).get_value()
+            state, (x, va, vb, ok) = track_frame(state, codes[0], codes[1], self.spec,
+                                                 self.params, self.schedule.frame_period_s)
+            discrete_state.get_mutable_vector(self._tracker).SetFromVector(state)
         position, amplitudes, valid = self._groups
         discrete_state.get_mutable_vector(amplitudes).SetFromVector([va, vb])
         discrete_state.get_mutable_vector(valid).SetAtIndex(0, 1.0 if ok else 0.0)

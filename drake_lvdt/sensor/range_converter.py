@@ -24,12 +24,14 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import AffineSystem, Demultiplexer, Saturation
 
-from drake_lvdt.validation import ParameterError, check_positive
+from drake_lvdt.validation import ParameterError, check_positive, check_range
 
 
 @dataclass(frozen=True)
 class OpAmpParams:
-    """Table 3.3."""
+    """Table 3.3; ``offset_voltage_v`` (in series with the + input) and ``bias_current_a``
+    (into each input) are zero there (an ideal DC op-amp) and are the tolerance study's
+    (``tolerance/tolerances.csv``)."""
 
     open_loop_gain: float = 1e4
     input_resistance_ohm: float = 1e6
@@ -37,11 +39,15 @@ class OpAmpParams:
     output_min_v: float = -12.0
     output_max_v: float = 12.0
     slew_rate_v_per_us: float = 10.0
+    offset_voltage_v: float = 0.0
+    bias_current_a: float = 0.0
 
     def __post_init__(self):
         for name in ("open_loop_gain", "input_resistance_ohm", "output_resistance_ohm",
                      "slew_rate_v_per_us"):
             check_positive(name, getattr(self, name))
+        check_range("offset_voltage_v", self.offset_voltage_v, -0.1, 0.1, "V")
+        check_range("bias_current_a", self.bias_current_a, -1e-6, 1e-6, "A")
         if not self.output_min_v < self.output_max_v:
             raise ParameterError("output_min_v", self.output_min_v,
                                  f"is invalid: must be below output_max_v = "
@@ -84,7 +90,8 @@ def transfer_coefficients(p: RangeConverterParams = RangeConverterParams()):
     """Affine DC/AC transfer of the loaded op-amp stage, before the rails.
 
     Returns (m, b, g, i0): V_out = m V_in + b and i_in = g V_in + i0 (current drawn from the
-    filter node). Nodal analysis of (+), (-) and the output node.
+    filter node). Nodal analysis of (+), (-) and the output node; the op-amp's output source
+    is A (v+ - v- + V_os), its bias current I_b leaves both input nodes.
     """
     def solve(vin: float):
         a = p.opamp
@@ -97,7 +104,9 @@ def transfer_coefficients(p: RangeConverterParams = RangeConverterParams()):
             [-gin, gin + gf + gg, -gf],
             [-a.open_loop_gain * gout, a.open_loop_gain * gout - gf, gout + gf + gl],
         ])
-        rhs = np.array([g1 * vin + g2 * p.reference_v, 0.0, 0.0])
+        vos, ib = a.offset_voltage_v, a.bias_current_a
+        rhs = np.array([g1 * vin + g2 * p.reference_v - ib, -ib,
+                        a.open_loop_gain * gout * vos])
         vp, _, vo = np.linalg.solve(m, rhs)
         return vo, (vin - vp) * g1
 

@@ -39,7 +39,7 @@ from scipy.linalg import cho_factor, cho_solve, toeplitz
 
 from drake_lvdt.config import configure
 from drake_lvdt.demod import DEMODULATORS
-from drake_lvdt.demod.frame import demodulate
+from drake_lvdt.demod.frame import demodulate_frames
 from drake_lvdt.frontends.frame import adc_noise_covariance
 from drake_lvdt.sensor.lvdt import LvdtParams
 from drake_lvdt.studies.chapter4 import READINGS
@@ -66,16 +66,20 @@ def base_acquisition(noise_rms_v: float = 0.0, **paths):
                      **READINGS["text"].paths("synchronous"), **paths).acquisition
 
 
-def _estimates(codes, spec, names=None) -> dict:
+def _estimates(codes, spec, x0_in: float, names=None) -> dict:
+    """Each estimator's positions of consecutive frames (a tracking one carries its state
+    from frame to frame, starting locked at ``x0_in``)."""
     names = DEMODULATORS.names() if names is None else names
-    return {n: np.array([demodulate(a, b, spec, DEMODULATORS.default(n)).position_in
-                         for a, b in codes]) for n in names}
+    period = base_acquisition().frame_period_s
+    return {n: demodulate_frames(codes, spec, DEMODULATORS.default(n), period, x0_in)
+            for n in names}
 
 
 def static_point(position_in: float) -> dict:
     acq = base_acquisition()
     codes, _ = chain_codes(acq, position_in, 6)
-    return {n: float(np.mean(e)) for n, e in _estimates(codes, acq.frame_spec()).items()}
+    return {n: float(np.mean(e)) for n, e in _estimates(codes, acq.frame_spec(),
+                                                         position_in).items()}
 
 
 def noise_point(level_v: float, frames: int = 60) -> dict:
@@ -83,7 +87,7 @@ def noise_point(level_v: float, frames: int = 60) -> dict:
     clean, _ = chain_codes(acq_clean, NOISE_POSITION_IN, frames)
     noisy, _ = chain_codes(acq, NOISE_POSITION_IN, frames)
     spec = acq.frame_spec()
-    est = _estimates(noisy, spec)
+    est = _estimates(noisy, spec, NOISE_POSITION_IN)
     out = {"noise_vrms": level_v,
            "adc_noise_codes_rms": float(np.sqrt(np.mean((noisy - clean) ** 2))),
            "std_in": {n: float(np.nanstd(e)) for n, e in est.items()},
@@ -158,7 +162,7 @@ def sine_point(freq_hz: float) -> dict:
            * SINE_AMPLITUDE_IN * np.cos(2.0 * math.pi * freq_hz * t))[None, :])
     codes, times = chain_codes(acq, traj, frames)
     keep = times >= 0.05
-    est = _estimates(codes[keep], acq.frame_spec())
+    est = {n: e[keep] for n, e in _estimates(codes, acq.frame_spec(), 0.0).items()}
     tk = times[keep]
     m = np.column_stack([np.sin(2 * math.pi * freq_hz * tk), np.cos(2 * math.pi * freq_hz * tk),
                          np.ones_like(tk)])
@@ -183,8 +187,8 @@ def sensitivity_point(item) -> dict:
         for k, tk in enumerate(times):
             tw = window_times(nominal, tk)
             codes[k] += amp * np.cos(2.0 * math.pi * spec.carrier_hz * tw)
-    return {"label": label, **{n: float(np.mean(e)) for n, e in _estimates(codes,
-                                                                           spec).items()}}
+    return {"label": label, **{n: float(np.mean(e)) for n, e in _estimates(
+        codes, spec, NOISE_POSITION_IN).items()}}
 
 
 SENSITIVITIES = (
@@ -207,8 +211,7 @@ def cost_us_per_frame(repeats: int = 3) -> dict:
         best = math.inf
         for _ in range(repeats):
             start = time.perf_counter()
-            for a, b in codes:
-                demodulate(a, b, spec, params)
+            demodulate_frames(codes, spec, params, acq.frame_period_s, NOISE_POSITION_IN)
             best = min(best, (time.perf_counter() - start) / len(codes))
         out[name] = 1e6 * best
     return out

@@ -1,0 +1,140 @@
+"""Many independent samples on Dask, streamed into one Parquet table, resumable.
+
+``run_samples(fn, tasks, out_dir)`` evaluates ``fn(task)`` for every task whose ``"sample"``
+is not yet in ``out_dir/samples.parquet``:
+
+* on an embedded ``distributed.LocalCluster`` (one single-threaded worker process per
+  ``workers``, default: the machine's CPUs), or on an existing cluster given by its
+  scheduler address (``tcp://HOST:8786``), with no other change;
+* each task carries its own seed (fixed by the study), so the rows do not depend on the
+  number of workers or on the order they finish in;
+* finished rows are written every ``flush_rows`` rows (or ``flush_s`` seconds) to
+  ``out_dir/parts/``; at the end the parts and any earlier table are merged into
+  ``samples.parquet`` (sorted by sample, written to a temporary file and renamed). A run that
+  stops half-way keeps its parts: the next run into the same folder reads them and computes
+  only what is missing;
+* a task that raises is retried (``retries``), and Dask reschedules the tasks of a worker
+  that dies; a task that keeps failing stops the run after the rows already finished are
+  written;
+* a tqdm bar counts samples.
+
+``fn`` must be a module-level function returning a flat dict of scalars (one table row).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+from drake_lvdt.validation import ParameterError, check_int_at_least
+
+TABLE = "samples.parquet"
+PARTS = "parts"
+
+
+def _read(paths) -> list[dict]:
+    import pyarrow.parquet as pq
+
+    rows = []
+    for p in paths:
+        rows += pq.read_table(p).to_pylist()
+    return rows
+
+
+def finished_rows(out_dir) -> list[dict]:
+    """The rows already in ``out_dir`` (the table and any parts), one per sample."""
+    out = Path(out_dir)
+    paths = sorted((out / PARTS).glob("*.parquet"))
+    if (out / TABLE).is_file():
+        paths.insert(0, out / TABLE)
+    by_sample = {r["sample"]: r for r in _read(paths)}
+    return [by_sample[k] for k in sorted(by_sample)]
+
+
+def _write(rows, path: Path) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    tmp = path.with_name(path.name + ".tmp")
+    pq.write_table(pa.Table.from_pylist(rows), tmp)
+    os.replace(tmp, path)
+
+
+def _consolidate(out: Path) -> list[dict]:
+    rows = finished_rows(out)
+    if rows:
+        _write(rows, out / TABLE)
+    for p in (out / PARTS).glob("*.parquet"):
+        p.unlink()
+    return rows
+
+
+def client_for(scheduler: str | None, workers: int | None):
+    """A ``distributed.Client``: on ``scheduler`` (an address) or on a new LocalCluster of
+    ``workers`` single-threaded processes."""
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        return Client(scheduler)
+    n = (os.cpu_count() or 1) if workers is None else workers
+    check_int_at_least("workers", n, 1)
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                           dashboard_address=None)
+    return Client(cluster)
+
+
+def run_samples(fn, tasks, out_dir, scheduler: str | None = None, workers: int | None = None,
+                progress: bool = True, retries: int = 2, flush_rows: int = 20,
+                flush_s: float = 30.0, desc: str = "samples") -> tuple[list[dict], int]:
+    """(all rows of ``out_dir`` sorted by sample, number computed in this call)."""
+    out = Path(out_dir)
+    (out / PARTS).mkdir(parents=True, exist_ok=True)
+    done = {r["sample"] for r in finished_rows(out)}
+    todo = [t for t in tasks if t["sample"] not in done]
+    if len({t["sample"] for t in tasks}) != len(tasks):
+        raise ParameterError("tasks", len(tasks), "is invalid: two tasks share a sample")
+    computed = 0
+    if todo:
+        computed = _compute(fn, todo, out, scheduler, workers, progress, retries, flush_rows,
+                            flush_s, desc, len(tasks) - len(todo), len(tasks))
+    return _consolidate(out), computed
+
+
+def _compute(fn, todo, out, scheduler, workers, progress, retries, flush_rows, flush_s, desc,
+             already, total) -> int:
+    from distributed import as_completed
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=total, initial=already, desc=desc, unit="sample")
+    buffer, last, computed = [], time.monotonic(), 0
+
+    def flush():
+        nonlocal buffer, last
+        if buffer:
+            first = min(r["sample"] for r in buffer)
+            _write(buffer, out / PARTS / f"{first:09d}-{time.time_ns()}.parquet")
+            buffer, last = [], time.monotonic()
+
+    client = client_for(scheduler, workers)
+    try:
+        futures = client.map(fn, todo, pure=False, retries=retries,
+                             key=[f"{desc}-{t['sample']}-{time.time_ns()}" for t in todo])
+        for future in as_completed(futures):
+            buffer.append(future.result())
+            computed += 1
+            if bar is not None:
+                bar.update(1)
+            if len(buffer) >= flush_rows or time.monotonic() - last > flush_s:
+                flush()
+    finally:
+        flush()
+        if bar is not None:
+            bar.close()
+        cluster = getattr(client, "cluster", None)
+        client.close()
+        if cluster is not None and not scheduler:
+            cluster.close()
+    return computed

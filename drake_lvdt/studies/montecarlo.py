@@ -1,0 +1,420 @@
+"""``drake-lvdt montecarlo``: the error budget of the chain over tolerances and temperature.
+
+The parts vary as the tolerance table says (``tolerance.model``); the demodulator's constants
+stay those of the nominal design. Each sample is one set of parts at one temperature, and is
+evaluated for every demodulator asked for (the same parts for all: their differences are not
+sampling noise):
+
+* ``open`` loop: the real chain (``open_loop.chain_codes``: front end, filter, range
+  converter, both ADCs, the configuration's noise) with the rod held at
+  ``OPEN_LOOP_POSITIONS_IN``; the error is the mean estimate over ``OPEN_LOOP_FRAMES``
+  frames minus the true rod, % of full scale (the stroke); the sample's error is the
+  largest over the positions (signed);
+* ``closed`` loop: the 2 s, 30 deg step of ``reproduce`` (``loop.simulate``); the error is
+  the steady-state error of the surface, % of the command (Tables 4.5-4.11's measure).
+
+Three methods on the same model, side by side:
+
+* ``mc``: ``samples`` random part sets (each from ``SeedSequence(seed, spawn_key=(i,))``:
+  its parts, its temperature if a range is given, and its noise seed);
+* ``rss``: sensitivities by central differences at +-1 tolerance of each row (and +-1 of
+  each temperature coefficient's tolerance) about the nominal, at each temperature (the
+  given one, or the range's ends and 25 degC), with the same noise seed (common random
+  numbers); sigma = sqrt(sum (s_j sigma_j)^2), the bound |e0| + 3 sigma;
+* ``wc``: the same sensitivities give, per demodulator, the corner that pushes the error
+  up (every row at +-1 in the sensitivity's direction) and the one that pushes it down;
+  both corners are simulated.
+
+The share of each row in the spread: standardised regression of the Monte Carlo errors on
+the drawn deviations (``mc``), (s_j sigma_j)^2 / sigma^2 (``rss``), |s_j| / sum |s| (``wc``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.stats import binomtest, norm
+
+from drake_lvdt.config import LoopConfig, dump_toml, get_path, update
+from drake_lvdt.demod import DEMODULATORS
+from drake_lvdt.demod.frame import demodulate_frames
+from drake_lvdt.studies.dask_runner import run_samples
+from drake_lvdt.studies.open_loop import chain_codes
+from drake_lvdt.tolerance.model import (ROOM_C, TEMPERATURE_RANGE_C, apply, draw_sample,
+                                        load_tolerances, nominal_config)
+from drake_lvdt.validation import (ParameterError, check_choice, check_int_at_least,
+                                   check_range)
+
+METHODS = ("mc", "rss", "wc")
+LOOPS = ("open", "closed")
+OPEN_LOOP_POSITIONS_IN = (-4.0, -2.0, 0.0, 2.0, 4.0)
+OPEN_LOOP_FRAMES = 4
+LIMIT_PCT = 1.0
+#: The noise of the study's base loop [Vrms]: Table 4.10/4.11's second level.
+DEFAULT_NOISE_RMS_V = 0.238
+
+
+@dataclass(frozen=True)
+class Study:
+    """What one ``montecarlo`` run evaluates (checked before any simulation)."""
+
+    method: str = "mc"
+    samples: int = 100
+    seed: int = 0
+    loop: str = "open"
+    algorithms: tuple = ()
+    temperature_c: float | None = None           # one temperature, or
+    temperature_range_c: tuple = TEMPERATURE_RANGE_C   # drawn uniformly (mc) / ends (rss, wc)
+    base: LoopConfig = LoopConfig()
+    rows: tuple = ()
+
+    def __post_init__(self):
+        check_choice("--method", self.method, METHODS)
+        check_choice("--loop", self.loop, LOOPS)
+        check_int_at_least("--samples", self.samples, 1)
+        check_int_at_least("--seed", self.seed, 0)
+        for name in self.algorithms:
+            DEMODULATORS[name]
+        if not self.algorithms:
+            raise ParameterError("--algorithm", self.algorithms, "is empty")
+        if self.temperature_c is not None:
+            check_range("--temperature-c", self.temperature_c, -273.0, 300.0, "degC")
+        lo, hi = self.temperature_range_c
+        check_range("--temperature-range low", lo, -273.0, 300.0, "degC")
+        check_range("--temperature-range high", hi, lo, 300.0, "degC")
+        if not self.rows:
+            raise ParameterError("--tolerances", self.rows, "is invalid: no rows")
+
+    @property
+    def temperatures_c(self) -> tuple:
+        """The temperatures of the sensitivity methods."""
+        if self.temperature_c is not None:
+            return (float(self.temperature_c),)
+        lo, hi = self.temperature_range_c
+        return tuple(sorted({float(lo), ROOM_C, float(hi)})) if lo <= ROOM_C <= hi else (
+            float(lo), float(hi))
+
+    def settings(self) -> dict:
+        """What a resumed run must share with the first one."""
+        return {"method": self.method, "seed": self.seed, "loop": self.loop,
+                "algorithms": list(self.algorithms), "temperature_c": self.temperature_c,
+                "temperature_range_c": list(self.temperature_range_c),
+                "base": dump_toml(self.base),
+                "rows": [[r.path, r.nominal, r.tolerance, r.kind, r.distribution, r.tc_per_k,
+                          r.tc_tolerance_per_k, r.t_ref_c] for r in self.rows]}
+
+
+# --------------------------------------------------------------------------- evaluation
+
+def _params(cfg, name):
+    demod = cfg.acquisition.demod
+    return demod if isinstance(demod, DEMODULATORS[name].params) else DEMODULATORS.default(name)
+
+
+def open_loop_errors_pct(cfg: LoopConfig, algorithms, seed: int) -> dict:
+    """{name: [error % FS at each of OPEN_LOOP_POSITIONS_IN]} of the chain ``cfg``."""
+    acq = cfg.acquisition
+    spec, period = acq.frame_spec(), acq.frame_period_s
+    out = {name: [] for name in algorithms}
+    for k, x in enumerate(OPEN_LOOP_POSITIONS_IN):
+        codes, _ = chain_codes(acq, x, OPEN_LOOP_FRAMES, seed + k)
+        for name in algorithms:
+            est = demodulate_frames(codes, spec, _params(cfg, name), period, x)
+            out[name].append(100.0 * (float(np.mean(est)) - x) / acq.lvdt.stroke_in)
+    return out
+
+
+def closed_loop_errors_pct(cfg: LoopConfig, algorithms, seed: int) -> dict:
+    """{name: (steady-state error % of the command, sensor error % FS)} of the 2 s step."""
+    from drake_lvdt.loop import simulate
+
+    out = {}
+    for name in algorithms:
+        run = update(cfg, {"acquisition.demod": name, "simulation.seed": seed})
+        m = simulate(run).step_metrics("tail_mean")
+        out[name] = (m.final_error_pct,
+                     100.0 * m.sensor_error_mean_in / cfg.acquisition.lvdt.stroke_in)
+    return out
+
+
+def _worst(values) -> float:
+    values = [v for v in values if math.isfinite(v)]
+    return max(values, key=abs) if values else math.nan
+
+
+def evaluate(task: dict) -> dict:
+    """One table row: the task's parts, temperature and seed, and every metric."""
+    study, nominal = task["study"], task["nominal"]
+    start = time.perf_counter()
+    row = {"sample": task["sample"], "label": task["label"],
+           "temperature_c": task["temperature_c"], "seed": task["seed"], "error": ""}
+    for r, u, w in zip(study.rows, task["u"], task["w"]):
+        row[r.path] = r.value(u, w, task["temperature_c"])
+        row[f"u:{r.path}"], row[f"w:{r.path}"] = float(u), float(w)
+    names = task["algorithms"]
+    for name in study.algorithms:
+        row[f"error_pct:{name}"] = math.nan
+    try:
+        cfg = apply(nominal, study.rows, task["u"], task["w"], task["temperature_c"])
+        if study.loop == "open":
+            for name, errs in open_loop_errors_pct(cfg, names, task["seed"]).items():
+                row[f"error_pct:{name}"] = _worst(errs)
+                for x, e in zip(OPEN_LOOP_POSITIONS_IN, errs):
+                    row[f"error_pct:{name}@{x:+g}in"] = e
+        else:
+            for name, (e, s) in closed_loop_errors_pct(cfg, names, task["seed"]).items():
+                row[f"error_pct:{name}"] = e
+                row[f"sensor_error_pct:{name}"] = s
+    except ParameterError as err:       # an invalid combination of parts: kept, not fatal
+        row["error"] = str(err)
+    row["wall_s"] = time.perf_counter() - start
+    return row
+
+
+# ------------------------------------------------------------------------------- tasks
+
+def _seed_of(ss: np.random.SeedSequence) -> int:
+    return int(ss.generate_state(1)[0] & 0x7FFFFFFF)
+
+
+def mc_tasks(study: Study, nominal) -> list[dict]:
+    tasks = []
+    lo, hi = study.temperature_range_c
+    for i in range(study.samples):
+        parts, temp, noise = np.random.SeedSequence(study.seed, spawn_key=(i,)).spawn(3)
+        u, w = draw_sample(study.rows, parts)
+        t = (study.temperature_c if study.temperature_c is not None
+             else float(np.random.default_rng(temp).uniform(lo, hi)))
+        tasks.append(dict(sample=i, label="mc", u=list(u), w=list(w), temperature_c=t,
+                          seed=_seed_of(noise), algorithms=list(study.algorithms)))
+    return tasks
+
+
+def sensitivity_tasks(study: Study) -> list[dict]:
+    """The nominal and the +-1 perturbation of each row (and each coefficient's tolerance
+    away from its reference temperature) at each temperature; one noise seed for all."""
+    n = len(study.rows)
+    tasks = []
+
+    def add(label, t, u, w):
+        tasks.append(dict(sample=len(tasks), label=label, u=u, w=w, temperature_c=t,
+                          seed=study.seed, algorithms=list(study.algorithms)))
+
+    for t in study.temperatures_c:
+        add(f"nominal@{t:g}", t, [0.0] * n, [0.0] * n)
+        for j, r in enumerate(study.rows):
+            for sign in (1.0, -1.0):
+                if r.tolerance > 0.0:
+                    u = [0.0] * n
+                    u[j] = sign
+                    add(f"u{sign:+.0f}:{r.path}@{t:g}", t, u, [0.0] * n)
+                if r.tc_tolerance_per_k > 0.0 and t != r.t_ref_c:
+                    w = [0.0] * n
+                    w[j] = sign
+                    add(f"w{sign:+.0f}:{r.path}@{t:g}", t, [0.0] * n, w)
+    return tasks
+
+
+def sensitivities(rows, study: Study) -> dict:
+    """{(name, T): {"e0", "su": [per row], "sw": [per row]}} from the sensitivity rows:
+    the change of the error per unit u (or w), central differences."""
+    by_label = {r["label"]: r for r in rows}
+    out = {}
+    for t in study.temperatures_c:
+        for name in study.algorithms:
+            key = f"error_pct:{name}"
+            e0 = by_label[f"nominal@{t:g}"][key]
+            su, sw = [], []
+            for r in study.rows:
+                for kind, acc in (("u", su), ("w", sw)):
+                    plus = by_label.get(f"{kind}+1:{r.path}@{t:g}")
+                    minus = by_label.get(f"{kind}-1:{r.path}@{t:g}")
+                    acc.append(0.0 if plus is None else 0.5 * (plus[key] - minus[key]))
+            out[(name, t)] = {"e0": e0, "su": su, "sw": sw}
+    return out
+
+
+def corner_tasks(study: Study, sens: dict, first: int) -> list[dict]:
+    """Per demodulator and temperature, the two corners the sensitivities point to."""
+    tasks = []
+    for (name, t), s in sens.items():
+        for sign, label in ((1.0, "up"), (-1.0, "down")):
+            tasks.append(dict(
+                sample=first + len(tasks), label=f"corner_{label}:{name}@{t:g}",
+                u=[sign * float(np.sign(v)) for v in s["su"]],
+                w=[sign * float(np.sign(v)) for v in s["sw"]],
+                temperature_c=t, seed=study.seed, algorithms=[name]))
+    return tasks
+
+
+# ------------------------------------------------------------------------------ summary
+
+def within_probability(errors, limit_pct: float = LIMIT_PCT):
+    """(p, (lo, hi)) of |error| <= limit: the fraction and its exact (Clopper-Pearson) 95 %
+    interval."""
+    e = np.asarray(errors, dtype=float)
+    k, n = int(np.sum(np.abs(e) <= limit_pct)), int(e.size)
+    ci = binomtest(k, n).proportion_ci(0.95, method="exact")
+    return k / n, (float(ci.low), float(ci.high))
+
+
+def regression_shares(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Share of the variance of y explained by each column of x (standardised linear
+    regression coefficients squared, normalised to 1)."""
+    xs = (x - x.mean(axis=0)) / np.where(x.std(axis=0) > 0, x.std(axis=0), 1.0)
+    design = np.column_stack([np.ones(len(y)), xs])
+    beta = np.linalg.lstsq(design, y, rcond=None)[0][1:]
+    shares = beta ** 2
+    return shares / shares.sum() if shares.sum() > 0 else shares
+
+
+def rss_of(s: dict, rows) -> float:
+    """sigma of the error from the sensitivities (u and w, each with its own sigma)."""
+    var = sum((su * r.sigma_u) ** 2 + (sw / math.sqrt(3.0)) ** 2
+              for su, sw, r in zip(s["su"], s["sw"], rows))
+    return math.sqrt(var)
+
+
+def summarise(study: Study, rows: list[dict]) -> dict:
+    """``summary.json``'s content."""
+    good = [r for r in rows if not r["error"]]
+    per, shares_all = {}, []
+    paths = [r.path for r in study.rows]
+    if study.method == "mc":
+        for name in study.algorithms:
+            e = np.array([r[f"error_pct:{name}"] for r in good
+                          if math.isfinite(r[f"error_pct:{name}"])])
+            if e.size == 0:
+                continue
+            p, ci = within_probability(e)
+            cols = [f"u:{p_}" for p_ in paths] + ["temperature_c"]
+            x = np.array([[r[c] for c in cols] for r in good
+                          if math.isfinite(r[f"error_pct:{name}"])])
+            shares = regression_shares(x, e) if e.size > len(cols) + 1 else np.zeros(len(cols))
+            shares_all.append(shares)
+            per[name] = {"p_within_1pct": p, "p_within_1pct_ci95": list(ci),
+                         "error_pct_p99_7": float(np.quantile(np.abs(e), 0.997)),
+                         "error_pct_mean": float(e.mean()), "error_pct_std": float(e.std(ddof=1))
+                         if e.size > 1 else 0.0, "samples": int(e.size),
+                         "top_contributors": _top(paths + ["temperature"], shares)}
+        names = paths + ["temperature"]
+    else:
+        sens = sensitivities(rows, study)
+        by_label = {r["label"]: r for r in rows}
+        for name in study.algorithms:
+            worst = None
+            for t in study.temperatures_c:
+                s = sens[(name, t)]
+                sigma = rss_of(s, study.rows)
+                e0 = s["e0"]
+                contrib = np.array([(su * r.sigma_u) ** 2 + (sw / math.sqrt(3.0)) ** 2
+                                    for su, sw, r in zip(s["su"], s["sw"], study.rows)])
+                linear = np.array([abs(su) + abs(sw) for su, sw in zip(s["su"], s["sw"])])
+                entry = {"temperature_c": t, "error_pct_nominal": e0, "error_pct_std": sigma}
+                if study.method == "rss":
+                    p = float(norm.cdf((LIMIT_PCT - e0) / sigma) - norm.cdf((-LIMIT_PCT - e0)
+                                                                          / sigma)) \
+                        if sigma > 0 else float(abs(e0) <= LIMIT_PCT)
+                    entry.update(p_within_1pct=p, p_within_1pct_ci95=None,
+                                 error_pct_p99_7=abs(e0) + 3.0 * sigma,
+                                 error_pct_mean=e0, shares=contrib / max(contrib.sum(), 1e-300))
+                else:
+                    up = by_label[f"corner_up:{name}@{t:g}"][f"error_pct:{name}"]
+                    down = by_label[f"corner_down:{name}@{t:g}"][f"error_pct:{name}"]
+                    bound = max(abs(up), abs(down))
+                    entry.update(corner_up_pct=up, corner_down_pct=down,
+                                 linear_bound_pct=abs(e0) + float(linear.sum()),
+                                 p_within_1pct=float(bound <= LIMIT_PCT),
+                                 p_within_1pct_ci95=None, error_pct_p99_7=bound,
+                                 error_pct_mean=e0,
+                                 shares=linear / max(linear.sum(), 1e-300))
+                if worst is None or entry["error_pct_p99_7"] > worst["error_pct_p99_7"]:
+                    worst = entry
+                per.setdefault(name, {"by_temperature": []})["by_temperature"].append(
+                    {k: v for k, v in entry.items() if k != "shares"})
+            shares_all.append(worst["shares"])
+            per[name].update({k: v for k, v in worst.items() if k != "shares"},
+                             top_contributors=_top(paths, worst["shares"]))
+        names = paths
+    mean_shares = np.mean(shares_all, axis=0) if shares_all else np.zeros(len(names))
+    return {"method": study.method, "loop": study.loop, "samples": len(rows),
+            "failed_samples": len(rows) - len(good), "limit_pct": LIMIT_PCT,
+            "error_unit": "% of full scale (stroke)" if study.loop == "open"
+            else "% of the command (steady state)",
+            "per_algorithm": per, "top_contributors": _top(names, mean_shares)}
+
+
+def _top(names, shares, n: int = 10) -> list:
+    order = np.argsort(-np.asarray(shares))[:n]
+    return [[names[i], float(shares[i])] for i in order if shares[i] > 0]
+
+
+# ------------------------------------------------------------------------------ running
+
+def _check_resume(out: Path, study: Study) -> None:
+    path = out / "run.json"
+    settings = study.settings()
+    if path.is_file():
+        old = json.loads(path.read_text())
+        changed = sorted(k for k in settings if old.get(k) != settings[k])
+        if changed:
+            raise ParameterError("--out", str(out), "holds a run with other settings ("
+                                 + ", ".join(changed) + "): choose another folder to start a "
+                                 "new study, or the same settings to resume")
+    else:
+        path.write_text(json.dumps(settings, indent=1))
+
+
+def run_study(study: Study, out_dir, scheduler=None, workers=None, progress=True) -> dict:
+    """Run (or resume) ``study`` into ``out_dir``: samples.parquet, summary.json, report.md
+    and the figures. Returns the summary with ``computed`` and ``wall_s``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    nominal = nominal_config(study.base, study.rows)     # refuses a bad row up front
+    _check_resume(out, study)
+    start = time.perf_counter()
+    extra = {"study": study, "nominal": nominal}
+    if study.method == "mc":
+        tasks = mc_tasks(study, nominal)
+    else:
+        tasks = sensitivity_tasks(study)
+    rows, computed = run_samples(evaluate, [dict(t, **extra) for t in tasks], out,
+                                 scheduler, workers, progress, desc=f"{study.method} samples")
+    if study.method == "wc":
+        corners = corner_tasks(study, sensitivities(rows, study), len(tasks))
+        rows, more = run_samples(evaluate, [dict(t, **extra) for t in corners], out,
+                                 scheduler, workers, progress, desc="wc corners")
+        computed += more
+    summary = summarise(study, rows)
+    summary.update(computed=computed, wall_s=time.perf_counter() - start,
+                   algorithms=list(study.algorithms),
+                   temperature=study.temperature_c if study.temperature_c is not None
+                   else list(study.temperature_range_c))
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    from drake_lvdt.studies.montecarlo_report import write_report
+    write_report(study, rows, summary, out)
+    return summary
+
+
+def make_study(method="mc", samples=100, seed=0, loop="open", algorithms=None,
+               temperature_c=None, temperature_range_c=None, tolerances=None, base=None,
+               noise_rms_v=DEFAULT_NOISE_RMS_V) -> Study:
+    """A checked ``Study``: the base loop (default ``LoopConfig()``) with the noise, the
+    tolerance table (default ``tolerance/tolerances.csv``)."""
+    base = LoopConfig() if base is None else base
+    base = update(base, {"acquisition.noise.rms_v": noise_rms_v})
+    rows = load_tolerances(tolerances)
+    study = Study(method=method, samples=samples, seed=seed, loop=loop,
+                  algorithms=tuple(algorithms or DEMODULATORS.names()),
+                  temperature_c=temperature_c,
+                  temperature_range_c=tuple(temperature_range_c or TEMPERATURE_RANGE_C),
+                  base=base, rows=rows)
+    nominal_config(base, rows)
+    for r in rows:
+        get_path(base, r.path)
+    return study

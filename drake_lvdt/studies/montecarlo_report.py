@@ -1,0 +1,117 @@
+"""``report.md`` and the figures of ``drake-lvdt montecarlo`` (histograms, tornado, error
+against temperature)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from drake_lvdt.demod import DEMODULATORS
+
+
+def _f(v, fmt="{:+.3f}") -> str:
+    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else fmt.format(v)
+
+
+def report_markdown(study, summary: dict) -> str:
+    lines = [f"# Tolerance stack-up: {summary['method']}, {summary['loop']} loop", "",
+             f"- samples: {summary['samples']} ({summary['failed_samples']} refused as "
+             f"physically invalid), computed in this run: {summary['computed']}, wall "
+             f"{summary['wall_s']:.1f} s",
+             f"- error: {summary['error_unit']}; limit +-{summary['limit_pct']:g} %",
+             f"- temperature: {summary['temperature']} degC; seed {study.seed}; noise "
+             f"{study.base.acquisition.noise.rms_v:g} Vrms",
+             f"- tolerance rows: {len(study.rows)}", ""]
+    head = ("| demodulator | P(within 1 %) | 95 % CI | |error| p99.7 | mean | std |",
+            "|---|---|---|---|---|---|")
+    lines += list(head)
+    for name, s in summary["per_algorithm"].items():
+        ci = s.get("p_within_1pct_ci95")
+        ci_text = f"[{ci[0]:.4f}, {ci[1]:.4f}]" if ci else "- (deterministic)"
+        lines.append(f"| {DEMODULATORS[name].label} | {s['p_within_1pct']:.4f} | {ci_text} | "
+                     f"{_f(s['error_pct_p99_7'], '{:.3f}')} | {_f(s['error_pct_mean'])} | "
+                     f"{_f(s.get('error_pct_std'), '{:.3f}')} |")
+    if summary["method"] != "mc":
+        lines += ["", "Per temperature (the table above is the worst temperature):", "",
+                  "| demodulator | T [degC] | nominal | sigma (RSS) | bound |"
+                  + (" corner up | corner down | linear bound |" if summary["method"] == "wc"
+                     else ""),
+                  "|---|---|---|---|---|" + ("---|---|---|" if summary["method"] == "wc"
+                                             else "")]
+        for name, s in summary["per_algorithm"].items():
+            for e in s["by_temperature"]:
+                extra = (f" {_f(e['corner_up_pct'])} | {_f(e['corner_down_pct'])} | "
+                         f"{_f(e['linear_bound_pct'], '{:.3f}')} |"
+                         if summary["method"] == "wc" else "")
+                lines.append(f"| {DEMODULATORS[name].label} | {e['temperature_c']:g} | "
+                             f"{_f(e['error_pct_nominal'])} | {_f(e['error_pct_std'], '{:.3f}')}"
+                             f" | {_f(e['error_pct_p99_7'], '{:.3f}')} |" + extra)
+    lines += ["", "## Largest contributors (share of the spread, mean over the demodulators)",
+              "", "| parameter | share |", "|---|---|"]
+    lines += [f"| `{p}` | {s:.3f} |" for p, s in summary["top_contributors"]]
+    lines += ["", "## Error budget per demodulator (top contributors)", ""]
+    for name, s in summary["per_algorithm"].items():
+        top = ", ".join(f"`{p}` {v:.2f}" for p, v in s["top_contributors"][:5])
+        lines.append(f"- {DEMODULATORS[name].label}: {top}")
+    return "\n".join(lines) + "\n"
+
+
+def write_report(study, rows, summary, out: Path) -> list[str]:
+    """report.md and the figures; returns the figure names."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    (out / "report.md").write_text(report_markdown(study, summary))
+    saved = []
+    good = [r for r in rows if not r["error"]]
+    names = list(summary["per_algorithm"])
+    if summary["method"] == "mc" and good:
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+        for name in names:
+            e = np.array([r[f"error_pct:{name}"] for r in good])
+            e = e[np.isfinite(e)]
+            entry = DEMODULATORS[name]
+            axes[0].hist(e, bins=40, histtype="step", color=entry.color, label=entry.label)
+            t = np.array([r["temperature_c"] for r in good])
+            ok = np.isfinite([r[f"error_pct:{name}"] for r in good])
+            axes[1].plot(t[ok], e, ".", ms=3, color=entry.color, label=entry.label)
+        for ax in axes:
+            for lim in (-summary["limit_pct"], summary["limit_pct"]):
+                (ax.axvline if ax is axes[0] else ax.axhline)(lim, color="k", ls="--", lw=0.8)
+        axes[0].set(xlabel=f"error [{summary['error_unit']}]", ylabel="samples")
+        axes[1].set(xlabel="temperature [degC]", ylabel="error [%]")
+        axes[0].legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out / "histogram_temperature.png", dpi=120)
+        plt.close(fig)
+        saved.append("histogram_temperature.png")
+    top = summary["top_contributors"]
+    if top:
+        fig, ax = plt.subplots(figsize=(8, 0.35 * len(top) + 1.2))
+        labels = [p.replace("acquisition.", "") for p, _ in top][::-1]
+        ax.barh(labels, [s for _, s in top][::-1], color="tab:blue")
+        ax.set(xlabel="share of the spread", title=f"tornado ({summary['method']}, "
+               f"{summary['loop']} loop)")
+        fig.tight_layout()
+        fig.savefig(out / "tornado.png", dpi=120)
+        plt.close(fig)
+        saved.append("tornado.png")
+    if summary["method"] != "mc":
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for name in names:
+            by_t = summary["per_algorithm"][name]["by_temperature"]
+            t = [e["temperature_c"] for e in by_t]
+            e0 = np.array([e["error_pct_nominal"] for e in by_t])
+            b = np.array([e["error_pct_std"] * 3.0 for e in by_t])
+            entry = DEMODULATORS[name]
+            ax.errorbar(t, e0, yerr=b, color=entry.color, label=entry.label, capsize=3)
+        ax.set(xlabel="temperature [degC]", ylabel="error [%] (nominal +- 3 sigma RSS)")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out / "error_vs_temperature.png", dpi=120)
+        plt.close(fig)
+        saved.append("error_vs_temperature.png")
+    return saved

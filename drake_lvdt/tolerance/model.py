@@ -1,0 +1,171 @@
+"""Component tolerances and temperature coefficients, one row per parameter path.
+
+The table (``tolerances.csv`` beside this module, or a user's file of the same columns) says,
+for each path of the configuration tree (``config.get_path``):
+
+* ``nominal``: the design value (applied to the base configuration);
+* ``tolerance`` and ``kind``: the initial tolerance, a fraction of the nominal
+  (``relative``) or in the parameter's own unit (``absolute``);
+* ``distribution``: ``uniform`` over +-tolerance, ``normal`` with sigma = tolerance / 3, or
+  ``truncated`` (that normal cut at +-tolerance);
+* ``tc_per_k`` +- ``tc_tolerance_per_k`` and ``t_ref_c``: the temperature coefficient (per K
+  for relative rows, unit/K for absolute ones), the part's own coefficient drawn uniformly
+  within the tolerance, about the reference temperature;
+* ``source``: where the figures come from.
+
+A sample is two numbers per row in units of its tolerances: ``u`` (the initial deviation,
+within [-1, 1] but for ``normal``) and ``w`` (the coefficient's, in [-1, 1]). At temperature T
+
+    relative: value = nominal (1 + u tolerance) (1 + (tc + w tc_tol) (T - t_ref))
+    absolute: value = nominal + u tolerance + (tc + w tc_tol) (T - t_ref)
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.stats import truncnorm
+
+from drake_lvdt.config import get_path, update
+from drake_lvdt.validation import (ParameterError, check_choice, check_finite,
+                                   check_nonnegative, check_range, is_number)
+
+DEFAULT_FILE = Path(__file__).with_name("tolerances.csv")
+COLUMNS = ("path", "nominal", "tolerance", "kind", "distribution", "tc_per_k",
+           "tc_tolerance_per_k", "t_ref_c", "source")
+KINDS = ("relative", "absolute")
+DISTRIBUTIONS = ("uniform", "normal", "truncated")
+#: Room temperature: datasheets' initial tolerances hold there [degC].
+ROOM_C = 25.0
+#: The sweep range of airborne equipment (RTCA DO-160 category, -55 to +125 degC for parts).
+TEMPERATURE_RANGE_C = (-55.0, 125.0)
+#: Standard deviation of u for each distribution (truncated: the normal cut at 3 sigma).
+_SIGMA_U = {"uniform": 1.0 / math.sqrt(3.0), "normal": 1.0 / 3.0,
+            "truncated": float(truncnorm.std(-3.0, 3.0)) / 3.0}
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """One row of the table (see the module docstring)."""
+
+    path: str
+    nominal: float
+    tolerance: float
+    kind: str = "relative"
+    distribution: str = "uniform"
+    tc_per_k: float = 0.0
+    tc_tolerance_per_k: float = 0.0
+    t_ref_c: float = ROOM_C
+    source: str = ""
+
+    def __post_init__(self):
+        here = self.path
+        check_finite(f"{here}: nominal", self.nominal)
+        check_nonnegative(f"{here}: tolerance", self.tolerance)
+        check_choice(f"{here}: kind", self.kind, KINDS)
+        check_choice(f"{here}: distribution", self.distribution, DISTRIBUTIONS)
+        if self.kind == "relative":
+            check_range(f"{here}: tolerance", self.tolerance, 0.0, 0.5)
+        check_finite(f"{here}: tc_per_k", self.tc_per_k)
+        check_nonnegative(f"{here}: tc_tolerance_per_k", self.tc_tolerance_per_k)
+        check_range(f"{here}: t_ref_c", self.t_ref_c, -273.15, 1000.0, "degC")
+
+    @property
+    def sigma_u(self) -> float:
+        """Standard deviation of ``u``."""
+        return _SIGMA_U[self.distribution]
+
+    def value(self, u: float = 0.0, w: float = 0.0, temperature_c: float = ROOM_C) -> float:
+        """The parameter at deviation ``u``, coefficient deviation ``w`` and temperature."""
+        alpha = self.tc_per_k + w * self.tc_tolerance_per_k
+        dt = temperature_c - self.t_ref_c
+        if self.kind == "relative":
+            return self.nominal * (1.0 + u * self.tolerance) * (1.0 + alpha * dt)
+        return self.nominal + u * self.tolerance + alpha * dt
+
+    def draw(self, rng: np.random.Generator) -> tuple[float, float]:
+        """(u, w) of one part."""
+        if self.distribution == "uniform":
+            u = rng.uniform(-1.0, 1.0)
+        elif self.distribution == "normal":
+            u = rng.normal(0.0, 1.0 / 3.0)
+        else:
+            u = float(truncnorm.rvs(-3.0, 3.0, random_state=rng)) / 3.0
+        return float(u), float(rng.uniform(-1.0, 1.0))
+
+
+def _number(text: str, column: str, where: str) -> float:
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{where}: {column}", text, "is invalid: must be a number") from None
+
+
+def load_tolerances(path=None) -> tuple[Tolerance, ...]:
+    """The rows of a tolerance table (CSV with ``COLUMNS``; default ``tolerances.csv``)."""
+    path = DEFAULT_FILE if path is None else Path(path)
+    if not path.is_file():
+        raise ParameterError("tolerances", str(path), "is invalid: no such file")
+    rows, seen = [], set()
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        missing = [c for c in COLUMNS if c not in (reader.fieldnames or ())]
+        if missing:
+            raise ParameterError(f"{path.name} columns", reader.fieldnames,
+                                 f"is incomplete: missing {', '.join(missing)}")
+        for line, rec in enumerate(reader, start=2):
+            where = f"{path.name}:{line}"
+            name = (rec["path"] or "").strip()
+            if name in seen:
+                raise ParameterError(f"{where}: path", name, "is repeated")
+            seen.add(name)
+            rows.append(Tolerance(
+                path=name, nominal=_number(rec["nominal"], "nominal", where),
+                tolerance=_number(rec["tolerance"], "tolerance", where),
+                kind=rec["kind"].strip(), distribution=rec["distribution"].strip(),
+                tc_per_k=_number(rec["tc_per_k"], "tc_per_k", where),
+                tc_tolerance_per_k=_number(rec["tc_tolerance_per_k"], "tc_tolerance_per_k",
+                                           where),
+                t_ref_c=_number(rec["t_ref_c"], "t_ref_c", where),
+                source=(rec["source"] or "").strip()))
+    if not rows:
+        raise ParameterError("tolerances", str(path), "is invalid: the table has no rows")
+    return tuple(rows)
+
+
+def check_rows(rows, cfg) -> None:
+    """Every row's path is a number of ``cfg`` (refused before any simulation otherwise)."""
+    for row in rows:
+        value = get_path(cfg, row.path)
+        if not is_number(value):
+            raise ParameterError(row.path, value, "is not a number: a tolerance row needs a "
+                                 "numeric parameter")
+
+
+def nominal_config(base, rows):
+    """``base`` with the table's nominals, and the demodulator's constants fixed at that
+    design (``AcquisitionConfig.firmware_*``): the firmware does not know the parts."""
+    check_rows(rows, base)
+    cfg = update(base, {r.path: r.nominal for r in rows})
+    spec = cfg.acquisition.frame_spec()
+    return update(cfg, {"acquisition.firmware_carrier_hz": spec.carrier_hz,
+                        "acquisition.firmware_offset_code": float(spec.offset_code)})
+
+
+def apply(nominal, rows, u, w, temperature_c: float):
+    """The configuration of one part set: ``nominal`` (from ``nominal_config``) with each row
+    at its (u, w) and the temperature. Raises ``ParameterError`` for a physically invalid
+    combination."""
+    return update(nominal, {r.path: r.value(float(ui), float(wi), temperature_c)
+                            for r, ui, wi in zip(rows, u, w)})
+
+
+def draw_sample(rows, seed_sequence: np.random.SeedSequence):
+    """(u, w) arrays of one sample from its own seed sequence."""
+    rng = np.random.default_rng(seed_sequence)
+    uw = np.array([r.draw(rng) for r in rows])
+    return uw[:, 0], uw[:, 1]

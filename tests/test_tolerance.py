@@ -1,0 +1,138 @@
+"""Tolerance model, Dask runner and stack-up methods against hand calculations and closed
+forms."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drake_lvdt.config import LoopConfig, get_path, replace_path
+from drake_lvdt.sensor.range_converter import transfer_coefficients
+from drake_lvdt.studies.dask_runner import TABLE, run_samples
+from drake_lvdt.studies.montecarlo import (evaluate, make_study, regression_shares, rss_of,
+                                           within_probability)
+from drake_lvdt.tolerance.model import Tolerance, load_tolerances, nominal_config
+from drake_lvdt.validation import ParameterError
+
+
+def test_value_is_the_hand_calculation():
+    copper = Tolerance("acquisition.lvdt.secondary_a_resistance_ohm", 150.0, 0.05, "relative",
+                       "uniform", 0.00393, 0.0, 20.0)
+    assert copper.value(1.0, 0.0, 125.0) == pytest.approx(150.0 * 1.05 * (1 + 0.00393 * 105))
+    offset = Tolerance("acquisition.converter.opamp.offset_voltage_v", 0.0, 50e-6, "absolute",
+                       "uniform", 0.0, 0.25e-6, 25.0)
+    assert offset.value(-1.0, 1.0, 125.0) == pytest.approx(-50e-6 + 0.25e-6 * 100.0)
+    assert offset.value() == 0.0
+
+
+def test_draws_have_the_stated_spread():
+    rng = np.random.default_rng(5)
+    n = 20000
+    for dist, sigma in (("uniform", 1 / math.sqrt(3)), ("normal", 1 / 3)):
+        row = Tolerance("p", 1.0, 0.01, "relative", dist)
+        u = np.array([row.draw(rng)[0] for _ in range(n)])
+        assert np.std(u) == pytest.approx(sigma, rel=0.03)
+        assert row.sigma_u == pytest.approx(sigma)
+        if dist == "uniform":
+            assert np.all(np.abs(u) <= 1.0)
+    # normal cut at 3 sigma: var = 1 - 2 a phi(a) / (Phi(a) - Phi(-a)), a = 3 (closed form)
+    a = 3.0
+    phi = math.exp(-a * a / 2) / math.sqrt(2 * math.pi)
+    cdf = 0.5 * (1 + math.erf(a / math.sqrt(2)))
+    sigma = math.sqrt(1 - 2 * a * phi / (2 * cdf - 1)) / 3.0
+    row = Tolerance("p", 1.0, 0.01, "relative", "truncated")
+    u = np.array([row.draw(rng)[0] for _ in range(n)])
+    assert np.all(np.abs(u) <= 1.0)
+    assert row.sigma_u == pytest.approx(sigma, rel=1e-9)
+    assert np.std(u) == pytest.approx(sigma, rel=0.03)
+
+
+def test_default_table_is_the_default_design():
+    rows = load_tolerances()
+    cfg = LoopConfig()
+    assert len(rows) >= 20
+    for r in rows:
+        assert r.source, r.path
+        assert float(get_path(cfg, r.path)) == pytest.approx(r.nominal, rel=1e-12, abs=1e-15)
+    # the firmware keeps the nominal design's constants
+    nominal = nominal_config(cfg, rows)
+    assert nominal.acquisition.frame_spec() == cfg.acquisition.frame_spec()
+
+
+@pytest.mark.parametrize("line, message", [
+    ("acquisition.lvdt.nope,1,0.1,relative,uniform,0,0,25,x", "acquisition.lvdt.nope"),
+    ("acquisition.lvdt.stroke_in,5,0.1,relative,gaussian,0,0,25,x", "distribution"),
+    ("acquisition.lvdt.stroke_in,5,-0.1,relative,uniform,0,0,25,x", "tolerance"),
+    ("acquisition.lvdt.stroke_in,five,0.1,relative,uniform,0,0,25,x", "nominal"),
+])
+def test_bad_rows_are_refused_before_any_simulation(tmp_path, line, message):
+    f = tmp_path / "t.csv"
+    f.write_text("path,nominal,tolerance,kind,distribution,tc_per_k,tc_tolerance_per_k,"
+                 "t_ref_c,source\n" + line + "\n")
+    with pytest.raises(ParameterError, match=message):
+        make_study(tolerances=f, algorithms=["oversampling_averaging"])
+
+
+def test_opamp_offset_and_bias_current_closed_form():
+    """Near-ideal op-amp: V_os appears times the noise gain 1 + Rf/Rg; a bias current I_b
+    into both inputs gives I_b (Rf - (R1 || R2)(1 + Rf/Rg)) at the output."""
+    base = replace_path(LoopConfig(), "acquisition.converter.opamp.open_loop_gain", 1e9)
+    base = replace_path(base, "acquisition.converter.opamp.input_resistance_ohm", 1e15)
+    p0 = base.acquisition.range_converter
+    _, b0, _, _ = transfer_coefficients(p0)
+    noise_gain = 1 + p0.rf_ohm / p0.rg_ohm
+    vos = replace_path(base, "acquisition.converter.opamp.offset_voltage_v", 1e-3)
+    _, b1, _, _ = transfer_coefficients(vos.acquisition.range_converter)
+    assert b1 - b0 == pytest.approx(1e-3 * noise_gain, rel=1e-4)
+    ib = replace_path(base, "acquisition.converter.opamp.bias_current_a", 1e-8)
+    _, b2, _, _ = transfer_coefficients(ib.acquisition.range_converter)
+    r12 = p0.r1_ohm * p0.r2_ohm / (p0.r1_ohm + p0.r2_ohm)
+    assert b2 - b0 == pytest.approx(1e-8 * (p0.rf_ohm - r12 * noise_gain), rel=1e-3)
+
+
+def test_clopper_pearson_interval():
+    p, (lo, hi) = within_probability(np.zeros(59))
+    assert p == 1.0 and hi == 1.0
+    assert lo == pytest.approx(0.025 ** (1 / 59), rel=1e-9)   # exact, all successes
+    p, (lo, hi) = within_probability(np.array([0.5, 2.0, -3.0, 0.1]))
+    assert p == 0.5 and lo < 0.5 < hi
+
+
+def test_regression_shares_and_rss():
+    rng = np.random.default_rng(2)
+    x = rng.uniform(-1, 1, (4000, 2))
+    shares = regression_shares(x, 3.0 * x[:, 0] + 1.0 * x[:, 1])
+    np.testing.assert_allclose(shares, [0.9, 0.1], atol=0.01)
+    rows = (Tolerance("a", 1.0, 0.1, "relative", "uniform"),
+            Tolerance("b", 1.0, 0.1, "relative", "normal"))
+    s = {"su": [0.6, 0.3], "sw": [0.0, 0.2]}
+    expected = math.sqrt((0.6 / math.sqrt(3)) ** 2 + (0.3 / 3) ** 2 + (0.2 / math.sqrt(3)) ** 2)
+    assert rss_of(s, rows) == pytest.approx(expected)
+
+
+def test_runner_resumes_and_does_not_depend_on_workers(tmp_path):
+    tasks = [{"sample": i, "x": float(i) ** 2} for i in range(8)]
+    rows, computed = run_samples(dict, tasks[:3], tmp_path, workers=1, progress=False)
+    assert computed == 3 and [r["sample"] for r in rows] == [0, 1, 2]
+    rows, computed = run_samples(dict, tasks, tmp_path, workers=2, progress=False,
+                                 flush_rows=2)
+    assert computed == 5                          # the first three were not recomputed
+    assert rows == tasks and (tmp_path / TABLE).is_file()
+    assert not list((tmp_path / "parts").glob("*.parquet"))
+
+
+def test_copper_temperature_cancels_in_the_ratio():
+    """Both secondaries' copper changes alike (+41 % at 125 degC): the ratio
+    (Va - Vb) / (Va + Vb) does not move (eq. 4.1), only the amplitudes do."""
+    study = make_study(algorithms=["oversampling_averaging", "synchronous"], noise_rms_v=0.0)
+    nominal = nominal_config(study.base, study.rows)
+    zeros = [0.0] * len(study.rows)
+    rows = [evaluate(dict(sample=0, label="t", u=zeros, w=zeros, temperature_c=t, seed=0,
+                          algorithms=list(study.algorithms), study=study, nominal=nominal))
+            for t in (25.0, 125.0)]
+    assert rows[1]["acquisition.lvdt.primary_resistance_ohm"] == pytest.approx(
+        200.0 * (1 + 0.00393 * 105))
+    for name in study.algorithms:
+        for x in ("-4", "+0", "+4"):
+            key = f"error_pct:{name}@{x}in"
+            assert abs(rows[1][key] - rows[0][key]) < 0.05, key

@@ -1,0 +1,61 @@
+"""The tracking-loop demodulator on synthetic consecutive frames, against closed forms."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drake_lvdt.demod.synchronous import Synchronous
+from drake_lvdt.demod.frame import FrameSpec, demodulate_frames, ratio_to_position_in
+from drake_lvdt.demod.tracking_loop import BANDWIDTH_PER_NATURAL, TrackingLoop
+
+FS, FC, N, T = 1e6, 3000.0, 1200, 2e-3
+OFFSET, SUM = 2012.4, 1400.0            # codes: offset and the sum amplitude a + b
+SPEC = FrameSpec(carrier_hz=FC, sample_rate_hz=FS, offset_code=OFFSET)
+
+
+def frames_for(position_of_t, n_frames):
+    """Frame k's window starts at k T: a = S (1 + r(t)) / 2 sin(w t), b = S (1 - r(t)) / 2
+    sin(w t) with r = x / 5 in * 0.5 (eqs. 4.1, 4.9)."""
+    out = []
+    for k in range(n_frames):
+        t = k * T + np.arange(N) / FS
+        r = position_of_t(t) / 5.0 * 0.5
+        s = np.sin(2 * math.pi * FC * t)
+        out.append([OFFSET + 0.5 * SUM * (1 + r) * s, OFFSET + 0.5 * SUM * (1 - r) * s])
+    return np.array(out)
+
+
+def test_bandwidth_constant_is_the_minus_3_db_point():
+    """(2 wn s + wn^2) / (s + wn)^2 at s = j u wn has magnitude 1/sqrt(2)."""
+    s = 1j * BANDWIDTH_PER_NATURAL
+    assert abs((2 * s + 1) / (s + 1) ** 2) == pytest.approx(1 / math.sqrt(2), rel=1e-12)
+    assert TrackingLoop(bandwidth_hz=100.0).natural_rad_s == pytest.approx(
+        2 * math.pi * 100.0 / BANDWIDTH_PER_NATURAL)
+
+
+def test_static_position_is_exact():
+    x = demodulate_frames(frames_for(lambda t: np.full_like(t, 2.0), 10), SPEC,
+                          TrackingLoop(), T, 0.0)
+    assert np.all(np.isfinite(x[3:]))
+    np.testing.assert_allclose(x[-3:], 2.0, atol=1e-4)
+
+
+def test_type_two_loop_has_no_lag_to_a_ramp():
+    """A ramp of 5 in/s: the output of frame k is the rod at the frame's end, (k + 1) T."""
+    v = 5.0
+    frames = frames_for(lambda t: -1.0 + v * t, 40)
+    x = demodulate_frames(frames, SPEC, TrackingLoop(), T, -1.0)
+    truth = -1.0 + v * (np.arange(40) + 1) * T
+    np.testing.assert_allclose(x[20:], truth[20:], atol=2e-3)
+    # a stateless estimate of the same frames reads the window's centre, 1.4 ms earlier
+    sync = demodulate_frames(frames, SPEC, Synchronous(), T)
+    np.testing.assert_allclose(truth[20:] - sync[20:], v * (T - 0.5 * N / FS), atol=2e-3)
+
+
+def test_a_jump_loses_track_then_reacquires():
+    frames = frames_for(lambda t: np.where(t < 10 * T, 0.5, 3.5), 14)
+    x = demodulate_frames(frames, SPEC, TrackingLoop(bandwidth_hz=45.0), T, 0.5)
+    assert np.isnan(x[10])                       # the frame after the jump: lost
+    np.testing.assert_allclose(x[11:], 3.5, atol=1e-3)   # re-acquired from the frame
+    assert ratio_to_position_in(1.0 + 0.35, 1.0 - 0.35) == pytest.approx(3.5)
