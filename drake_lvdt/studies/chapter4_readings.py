@@ -59,6 +59,8 @@ def run_sensitivity(tables=SENSITIVITY_TABLES, seeds=DEFAULT_SEEDS, jobs: int = 
     items, owners = [], []
     for sim_reading in sims:
         for run in planned_runs(tables, duration_s, tuple(seeds), sim_reading):
+            if run.table not in tables:     # the other demodulators' own tables
+                continue
             items.append(run)
             owners.append(sim_reading)
     raw = run_all(_run_one, items, jobs, progress, desc="readings runs")
