@@ -743,7 +743,8 @@ def build_parser() -> argparse.ArgumentParser:
                    default="oversampling_averaging", help="demodulator of the catalogue")
     p.add_argument("--seed", type=int, default=0, help="seed of every random stream")
     p.add_argument("--quick", action="store_true",
-                   help="smoke run: one fault time, two waveforms, 1 s false-trip runs")
+                   help="smoke run: the first fault time, 1 s runs, two waveforms, 1 s "
+                        "false-trip runs")
     p.set_defaults(func=cmd_faults)
     return parser
 

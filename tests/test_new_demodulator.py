@@ -61,7 +61,7 @@ def test_chapter_4_tables_gain_the_new_demodulator(toy):
 
     assert demodulator_tables("toy") == ("4.8:toy", "4.11:toy")
     assert {"4.8:toy", "4.11:toy"} <= set(tables())
-    t4, raw = run_chapter4(only=["4.5"], jobs=1, progress=False, duration_s=1.2)
+    t4, raw = run_chapter4(only=["4.5"], jobs=2, progress=False, duration_s=1.2)
     assert set(t4["4.5"]["model"]) == set(DEMODULATORS.names())
     toy_row = t4["4.5"]["model"]["toy"]
     ref = t4["4.5"]["model"]["oversampling_averaging"]

@@ -283,7 +283,8 @@ def run_faults(out_dir: Path, jobs: int = 2, times=DEFAULT_TIMES, duration_s: fl
                progress: bool = True, quick: bool = False) -> dict:
     """Everything ``drake-lvdt faults`` does; writes the table, JSON and figures in out_dir.
 
-    ``quick``: one fault time, WF3 1 MHz and WF4 only, 1 s false-trip runs (a smoke run)."""
+    ``quick``: the first fault time only, 1 s runs, WF3 1 MHz and WF4 only, 1 s false-trip
+    runs (a smoke run)."""
     check_int_at_least("jobs", jobs, 1)
     check_nonnegative("false_trip_s", false_trip_s, "s")
     out_dir = Path(out_dir)
@@ -291,7 +292,8 @@ def run_faults(out_dir: Path, jobs: int = 2, times=DEFAULT_TIMES, duration_s: fl
     fig_dir.mkdir(parents=True, exist_ok=True)
     kw = {}
     if quick:
-        times, false_trip_s = times[-1:], min(false_trip_s, 1.0)
+        times, duration_s = times[:1], min(duration_s, max(1.0, times[0] + 0.5))
+        false_trip_s = min(false_trip_s, 1.0)
         kw = dict(waveforms=("wf3_1mhz", "wf4"))
     cases = catalogue(times, duration_s, noise_vrms, algorithm, seed, **kw)
     trips = false_trip_runs(false_trip_s, seed=seed) if false_trip_s > 0 else []
