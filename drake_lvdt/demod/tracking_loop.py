@@ -127,7 +127,16 @@ def track(state, codes_a, codes_b, spec: FrameSpec, params: TrackingLoop, frame_
     return new, 0.5 * s * (1.0 + out), 0.5 * s * (1.0 - out)
 
 
+def position_weights(carrier_hz: float, window_s: float):
+    """The small-signal sensor model (``analysis.sampled_data``): within its bandwidth the
+    loop follows the rod, so its estimate is the position at the window's end. The
+    extrapolation from there to the frame's end is a lead this model leaves out: the model is
+    conservative by that delay (0.8 ms of a 2 ms frame with a 1.2 ms window, 5.8 deg at a
+    20 Hz crossover)."""
+    return np.array([window_s]), np.array([1.0])
+
+
 DEMODULATORS.register("tracking_loop", TrackingLoop, label="Tracking loop (type II)",
                       color="tab:purple", amplitudes=amplitudes, initial_state=initial_state,
-                      track=track, table_suffix="t",
+                      track=track, table_suffix="t", position_weights=position_weights,
                       doc="type-II critically damped ratio tracking loop on the frame")
