@@ -13,6 +13,9 @@ machine is shared and absolute timings drift:
 * ``full_loop_noise``: the same with 0.238 Vrms injected noise and the non-ideal quantizer;
 * ``full_loop_continuous``: the reference formulation (LVDT and filter integrated by Drake,
   1 MSPS sample-and-hold), i.e. the cost before the frame-exact front end;
+* Monte Carlo throughput: open-loop tolerance samples per second of one process, and
+  closed-loop 2 s runs (full chain, 0.238 Vrms) per minute through the parallel runner with 2
+  jobs;
 * the wall time of ``drake-lvdt reproduce`` for the chapter-4 tables with ``--jobs 2``;
 * with ``--scaling``: wall time against simulated duration, ADC rate and parallel jobs.
 
@@ -91,6 +94,39 @@ def reproduce_wall_s(jobs: int = 2, only: str = CHAPTER4_TABLES) -> float:
         return time.perf_counter() - start
 
 
+def _closed_loop_run(seed: int) -> float:
+    """One Monte Carlo closed-loop run: 2 s, full chain, 0.238 Vrms (module-level: it is
+    pickled to the runner's workers)."""
+    from drake_lvdt.loop import simulate
+
+    return simulate(configure(acquisition__noise__rms_v=0.238, simulation__seed=seed)).wall_s
+
+
+def montecarlo_closed_loop_runs_per_min(jobs: int = 2, runs: int = 4) -> float:
+    """Closed-loop runs per minute through the parallel runner (``studies.runner.run_all``)
+    with ``jobs`` processes, process start-up included."""
+    from drake_lvdt.studies.runner import run_all
+
+    start = time.perf_counter()
+    run_all(_closed_loop_run, list(range(runs)), jobs, progress=False)
+    return 60.0 * runs / (time.perf_counter() - start)
+
+
+def montecarlo_open_loop_samples_per_s(samples: int = 3) -> float:
+    """Open-loop tolerance samples (every demodulator, ``studies.montecarlo.evaluate``) per
+    second of one process."""
+    from drake_lvdt.studies.montecarlo import evaluate, make_study, mc_tasks
+    from drake_lvdt.tolerance.model import nominal_config
+
+    study = make_study(samples=samples)
+    nominal = nominal_config(study.base, study.rows)
+    tasks = [dict(t, study=study, nominal=nominal) for t in mc_tasks(study, nominal)]
+    start = time.perf_counter()
+    for t in tasks:
+        evaluate(t)
+    return samples / (time.perf_counter() - start)
+
+
 def run_bench(repeats: int = 5, with_reproduce: bool = True, scaling: bool = False,
               progress=print) -> dict:
     check_int_at_least("repeats", repeats, 3)
@@ -129,6 +165,9 @@ def run_bench(repeats: int = 5, with_reproduce: bool = True, scaling: bool = Fal
     if scaling:
         progress("bench: cost scaling (duration, ADC rate)")
         out["scaling"] = cost_scaling()
+    progress("bench: Monte Carlo samples (open loop, one process; closed loop, 2 jobs)")
+    out["montecarlo_open_loop_samples_per_s"] = montecarlo_open_loop_samples_per_s()
+    out["montecarlo_closed_loop_runs_per_min"] = montecarlo_closed_loop_runs_per_min()
     if with_reproduce:
         progress("bench: drake-lvdt reproduce (chapter 4) --jobs 2")
         out["reproduce_chapter4_jobs2_wall_s"] = reproduce_wall_s(2)
@@ -164,6 +203,10 @@ def format_table(r: dict) -> str:
     lines.append(f"\nideal loop real-time factor: {r['ideal_loop_realtime_factor']:.1f} "
                  f"simulated seconds per wall second ({cpu:.1f} per CPU second of the "
                  "simulating thread)")
+    lines.append(f"Monte Carlo: {r['montecarlo_open_loop_samples_per_s']:.2f} open-loop "
+                 f"samples/s (one process, every demodulator), "
+                 f"{r['montecarlo_closed_loop_runs_per_min']:.1f} closed-loop 2 s runs/min "
+                 "(2 jobs)")
     if "reproduce_chapter4_jobs2_wall_s" in r:
         lines.append(f"drake-lvdt reproduce (chapter 4, --jobs 2): "
                      f"{r['reproduce_chapter4_jobs2_wall_s']:.0f} s")
