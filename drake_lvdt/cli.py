@@ -102,7 +102,14 @@ def _finish_config(cfg, args, assignments):
 
     condition = [(path, getattr(args, option)) for option, path in CONDITION_OPTIONS.items()
                  if _given(args, option)]
-    return update(cfg, condition + list(assignments) + _parse_set(getattr(args, "set", None)))
+    cfg = update(cfg, condition + list(assignments) + _parse_set(getattr(args, "set", None)))
+    temperature = getattr(args, "temperature", None)
+    if temperature is not None:
+        from drake_lvdt.tolerance.model import at_temperature
+        from drake_lvdt.validation import check_range
+        check_range("--temperature-c", temperature, -273.0, 300.0, "degC")
+        cfg = at_temperature(cfg, temperature)
+    return cfg
 
 
 #: The flight-condition options of the commands that simulate or linearise, applied in this
@@ -522,7 +529,13 @@ def cmd_faults(args) -> int:
 
 # --- the parser ----------------------------------------------------------------------------
 
-def _config_options(p) -> None:
+def _config_options(p, temperature: bool = True) -> None:
+    if temperature:
+        p.add_argument("--temperature-c", dest="temperature", type=float, default=None,
+                       help="temperature of the parts [degC]: the temperature coefficients "
+                            "of drake_lvdt/tolerance/tolerances.csv applied to the "
+                            "configuration's values, the demodulator's constants kept "
+                            "(default: the parts' nominal values)")
     p.add_argument("--config", metavar="FILE", default=None,
                    help="TOML configuration (see --dump-config), applied before the options")
     p.add_argument("--set", metavar="PATH=VALUE", action="append", default=None,
@@ -725,7 +738,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="tolerance table (CSV; default drake_lvdt/tolerance/tolerances.csv)")
     p.add_argument("--noise-vrms", type=float, default=0.238,
                    help="noise of the chain [Vrms]")
-    _config_options(p)
+    _config_options(p, temperature=False)
     p.set_defaults(func=cmd_montecarlo)
 
     p = sub.add_parser("faults", help="wiring faults and DO-160 lightning, with and without "

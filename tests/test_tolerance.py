@@ -136,3 +136,23 @@ def test_copper_temperature_cancels_in_the_ratio():
         for x in ("-4", "+0", "+4"):
             key = f"error_pct:{name}@{x}in"
             assert abs(rows[1][key] - rows[0][key]) < 0.05, key
+
+
+def test_temperature_of_a_single_run_applies_the_coefficients(capsys):
+    from drake_lvdt.cli import main
+    from drake_lvdt.config import load_toml
+    from drake_lvdt.tolerance.model import at_temperature
+
+    cfg = replace_path(LoopConfig(), "acquisition.lvdt.secondary_b_resistance_ohm", 160.0)
+    hot = at_temperature(cfg, 125.0)
+    lvdt = hot.acquisition.lvdt
+    assert lvdt.primary_resistance_ohm == pytest.approx(200.0 * (1 + 0.00393 * 105))
+    assert lvdt.secondary_b_resistance_ohm == pytest.approx(160.0 * (1 + 0.00393 * 105))
+    assert hot.acquisition.frame_spec().offset_code == cfg.acquisition.frame_spec().offset_code
+    assert at_temperature(replace_path(cfg, "acquisition", "none"), 125.0).acquisition is None
+    assert main(["step", "--temperature-c", "-55", "--dump-config"]) == 0
+    cold = load_toml(capsys.readouterr().out)
+    assert cold.acquisition.lvdt.primary_resistance_ohm == pytest.approx(
+        200.0 * (1 - 0.00393 * 75))
+    assert main(["step", "--temperature-c", "400"]) == 2
+    assert "--temperature-c = 400" in capsys.readouterr().err

@@ -169,3 +169,23 @@ def draw_sample(rows, seed_sequence: np.random.SeedSequence):
     rng = np.random.default_rng(seed_sequence)
     uw = np.array([r.draw(rng) for r in rows])
     return uw[:, 0], uw[:, 1]
+
+
+def at_temperature(cfg, temperature_c: float, rows=None):
+    """``cfg`` at ``temperature_c``: each row's temperature coefficient (its nominal
+    coefficient, ``w = 0``) applied to the value ``cfg`` holds, the demodulator's constants
+    kept at ``cfg``'s design (``--temperature-c`` of ``run``, ``step`` and ``analyze``). Rows
+    whose part is absent (the ideal sensor has no acquisition chain) are skipped."""
+    from dataclasses import replace
+
+    check_range("temperature_c", temperature_c, -273.0, 300.0, "degC")
+    rows = load_tolerances() if rows is None else rows
+    if cfg.acquisition is None:
+        return cfg
+    check_rows(rows, cfg)
+    spec = cfg.acquisition.frame_spec()
+    assignments = {r.path: replace(r, nominal=float(get_path(cfg, r.path))).value(
+        0.0, 0.0, temperature_c) for r in rows}
+    assignments.setdefault("acquisition.firmware_carrier_hz", spec.carrier_hz)
+    assignments.setdefault("acquisition.firmware_offset_code", float(spec.offset_code))
+    return update(cfg, assignments)
