@@ -297,7 +297,8 @@ def cmd_reproduce(args) -> int:
     check_int_at_least("--jobs", args.jobs, 1)
     out = writable_dir("--out", args.out)
     path, n = reproduce(out, only, args.jobs, progress=lambda m: print(m, flush=True),
-                        seeds=range(args.seeds), reading=args.reading)
+                        seeds=range(args.seeds), reading=args.reading,
+                        algorithms=args.algorithm)
     print(f"wrote {out / 'tables.json'}, {path} and {n} figures in {out / 'figures'}")
     return 0
 
@@ -638,6 +639,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reading", default="text",
                    help="chapter 4: how the text is read, 'text' (closest to it) or 'model' "
                         "(this repository's earlier readings); docs/chapter4_readings.md")
+    p.add_argument("--algorithm", action="append", choices=DEMODULATORS.names(), default=None,
+                   help="chapter 4: the demodulators of the tables (repeatable; default all)")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("bench", help="wall seconds per simulated second, as ratios to Drake's "

@@ -130,15 +130,25 @@ def check_acquisition(acq: AcquisitionConfig) -> None:
     entry = FRONT_ENDS.of(acq.front_end)
     used = {"fault": acq.fault is not None, "bias_network": acq.bias_network is not None,
             "injection": acq.injection is not None, "monitors": acq.monitors is not None,
-            "transient_filter": type(acq.transient_filter) is not TransientFilterParams}
+            "transient_filter": type(acq.transient_filter) is not TransientFilterParams,
+            "analog_demodulator": "analog" in DEMODULATORS.of(acq.demod).functions}
     for option, on in used.items():
         if on and option not in entry.options:
-            raise ParameterError(option, type(getattr(acq, option)).__name__,
+            analog = option == "analog_demodulator"
+            raise ParameterError("demod" if analog else option,
+                                 DEMODULATORS.name_of(acq.demod) if analog
+                                 else type(getattr(acq, option)).__name__,
+                                 f"(an {option}) " * analog +
                                  f"is not modelled by front_end = {entry.name!r}: use one of "
                                  + ", ".join(repr(e.name) for e in FRONT_ENDS
                                              if option in e.options))
     if "check" in entry.functions:
         entry.check(acq)
+    if used["analog_demodulator"] and acq.monitors is not None:
+        raise ParameterError("monitors", type(acq.monitors).__name__,
+                             f"is invalid with the analog demodulator "
+                             f"{DEMODULATORS.name_of(acq.demod)!r}: the monitors check the "
+                             "carrier frames, the ADCs see DC levels")
     check_rate(acq.post_filter, acq.frame_period_s)
     if acq.injection is not None and acq.noise.injection != "series_voltage" and \
             acq.noise.rms_v > 0.0:

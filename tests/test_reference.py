@@ -1,6 +1,7 @@
 """The code against committed numbers: every table of ``drake-lvdt reproduce --seeds 1``
-(chapters 2-4; one seed per chapter-4 figure instead of the default five, to keep the run
-within the CI budget: the aggregation over seeds has its own tests) and every row of
+(chapters 2-4; one seed per chapter-4 figure instead of the default five, and the
+demodulators the reference holds (``REFERENCE_ALGORITHMS``), to keep the run within the CI
+budget: the aggregation over seeds and the later demodulators have their own tests) and every row of
 ``drake-lvdt faults --quick``, to their printed precision. The numbers are from the chapter-4
 readings of issue 14 (the text's reading by default) on the consistent valve of issue 12; the
 architecture refactor before them was checked the same way against main 952c382.
@@ -22,6 +23,7 @@ import pytest
 from drake_lvdt.cli import main
 
 REFERENCE = Path(__file__).parent / "reference"
+REFERENCE_ALGORITHMS = ("peak_detector", "oversampling_averaging", "synchronous")
 
 
 def same_printed(ours, theirs, spec: str) -> bool:
@@ -48,7 +50,9 @@ def leaves(tree, prefix=""):
 
 @pytest.mark.slow
 def test_reproduce_tables_unchanged(tmp_path):
-    assert main(["reproduce", "--out", str(tmp_path), "--jobs", "2", "--seeds", "1"]) == 0
+    # the demodulators of the reference (the later ones have their own tests)
+    assert main(["reproduce", "--out", str(tmp_path), "--jobs", "2", "--seeds", "1",
+                 *[f"--algorithm={a}" for a in REFERENCE_ALGORITHMS]]) == 0
     ours = json.loads((tmp_path / "tables.json").read_text())
     theirs = json.loads((REFERENCE / "reproduce_tables.json").read_text())
     assert set(ours) >= set(theirs)

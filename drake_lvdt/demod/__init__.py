@@ -12,5 +12,19 @@ from drake_lvdt.registry import Registry
 
 DEMODULATORS = Registry("demodulator", requires=("amplitudes",))
 
+
+
+def is_analog(name: str) -> bool:
+    """Whether the entry ``name`` demodulates before the ADC (``demod.analog``): its ADCs see
+    DC levels, so it needs its own chain and has no carrier for the monitors."""
+    return "analog" in DEMODULATORS[name].functions
+
+
+def carrier_estimators() -> list:
+    """The entries that estimate from the carrier's samples (all but the analog ones)."""
+    return [n for n in DEMODULATORS.names() if not is_analog(n)]
+
+
 # Registration order is the order of the tables' columns and the command line's choices.
 from drake_lvdt.demod import peak_detector, oversampling_averaging, synchronous, tracking_loop  # noqa: E402,F401,E501
+from drake_lvdt.demod import analog  # noqa: E402,F401

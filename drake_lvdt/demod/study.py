@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from drake_lvdt.demod import DEMODULATORS
+from drake_lvdt.demod import DEMODULATORS, carrier_estimators
 from drake_lvdt.demod.frame import FrameSpec, demodulate
 from drake_lvdt.validation import ParameterError, check_int_at_least, check_nonnegative, \
     check_positive
@@ -128,7 +128,8 @@ def noise_sweep(noise_rms_codes, *, position_in: float = 2.5, algorithms=None,
     """
     levels = tuple(float(check_nonnegative("noise_rms_codes", float(s), "codes"))
                    for s in np.atleast_1d(noise_rms_codes))
-    variants = [DEMODULATORS.resolve(a) for a in (DEMODULATORS.names() if algorithms is None
+    # synthetic carrier frames: the estimators that read the carrier (not the analog ones)
+    variants = [DEMODULATORS.resolve(a) for a in (carrier_estimators() if algorithms is None
                                                   else algorithms)]
     check_int_at_least("n_frames", n_frames, 2)
     spec = dataclasses.replace(FrameSpec() if spec is None else spec, offset_code=offset_code)

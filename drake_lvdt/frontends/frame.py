@@ -292,7 +292,8 @@ class FrameFrontEnd(LeafSystem):
                  dummy_channel_v: float = 0.0,
                  params: FrameFrontEndParams = FrameFrontEndParams(),
                  fault: FaultParams | None = None, bias: BiasParams | None = None,
-                 injection: InjectionParams | None = None, seed: int = 0):
+                 injection: InjectionParams | None = None, seed: int = 0,
+                 analog=None):
         super().__init__()
         # Cross-field rules (injection needs a filter with clamps, not with a fault; the blocks
         # and the noise updates divide the frame) are checked with the acquisition
@@ -327,6 +328,11 @@ class FrameFrontEnd(LeafSystem):
             g0 = int(np.floor(injection.time_s / self._h + 1e-9))
             self._inj_samples = (g0, int(np.ceil((injection.time_s + injection.window_s)
                                                  / self._h - 1e-9)))
+        # An analog demodulator between the filter and the converter (``demod.analog``):
+        # (stage function, its params, its phase, state size) or None.
+        self._analog = analog
+        self._analog_state = (self.DeclareDiscreteState(analog[3]) if analog is not None
+                              else None)
         self._x = self.DeclareVectorInputPort("core_position", 1)
         self._xdot = self.DeclareVectorInputPort("core_velocity", 1)
         self._circuit = self.DeclareDiscreteState(self._nc)
@@ -423,7 +429,13 @@ class FrameFrontEnd(LeafSystem):
         z0 = context.get_discrete_state(self._circuit).get_value()
         vc, z_end = self.propagate(t, z0, self._x.Eval(context)[0], self._xdot.Eval(context)[0],
                                    k)
-        v_out = np.clip(self._m * vc + self._b, *self._rails)
+        sensed = vc
+        if self._analog is not None:
+            fn, params, phase, _ = self._analog
+            state = context.get_discrete_state(self._analog_state).get_value()
+            sensed, state = fn(params, vc, t, self._h, self.lvdt.excitation_hz, state, phase)
+            discrete_state.get_mutable_vector(self._analog_state).SetFromVector(state)
+        v_out = np.clip(self._m * sensed + self._b, *self._rails)
         held = self._w0 * v_out + self._dummy
         discrete_state.get_mutable_vector(self._circuit).SetFromVector(z_end)
         discrete_state.get_mutable_vector(self._frame).SetFromVector(held.reshape(-1))
@@ -437,11 +449,23 @@ def build(builder, acq, spec_schedule: AdcSchedule, seed: int, core_position, co
     front = builder.AddNamedSystem("frame_front_end", FrameFrontEnd(
         acq.lvdt, acq.transient_filter, acq.range_converter, acq.noise, spec_schedule, acq.adc,
         acq.dummy_channel_v, acq.front_end, fault=acq.fault, bias=acq.bias_network,
-        injection=acq.injection, seed=seed))
+        injection=acq.injection, seed=seed, analog=analog_stage(acq)))
     builder.Connect(core_position, front.GetInputPort("core_position"))
     builder.Connect(core_velocity, front.GetInputPort("core_velocity"))
     return front.GetOutputPort("frame_voltages"), {
         "filter_output_frame": front.GetOutputPort("filter_output_frame")}
+
+
+def analog_stage(acq):
+    """(stage, params, phase, state size) of ``acq``'s demodulator if it is analog
+    (``demod.analog``), else None."""
+    from drake_lvdt.demod import DEMODULATORS
+
+    fns = DEMODULATORS.of(acq.demod).functions
+    if "analog" not in fns:
+        return None
+    return (fns["analog"], acq.demod, fns["analog_phase"](acq.demod, acq),
+            fns["analog_state_size"](acq.demod))
 
 
 def check(acq) -> None:
@@ -460,5 +484,5 @@ def integrator(params: FrameFrontEndParams, control_period_s: float):
 FRONT_ENDS.register("frame", FrameFrontEndParams, label="frame-exact (fast)",
                     color="tab:blue", build=build, integrator=integrator, check=check,
                     options=("fault", "bias_network", "injection", "monitors",
-                             "transient_filter"),
+                             "transient_filter", "analog_demodulator"),
                     doc="the circuit propagated exactly once per frame")

@@ -170,14 +170,18 @@ def _config(algorithm: str, duration_s: float, seed: int, reading: Reading,
 
 
 def planned_runs(only=None, duration_s: float = 2.0, seeds=DEFAULT_SEEDS,
-                 reading: Reading = READINGS["text"]) -> list[Run]:
-    """All chapter-4 runs (or those of the tables in ``only``), once per seed."""
-    return [r for seed in seeds for r in _planned_runs(only, duration_s, seed, reading)]
+                 reading: Reading = READINGS["text"], algorithms=None) -> list[Run]:
+    """All chapter-4 runs (or those of the tables in ``only``), once per seed, for every
+    demodulator (or those of ``algorithms``)."""
+    return [r for seed in seeds
+            for r in _planned_runs(only, duration_s, seed, reading, algorithms)]
 
 
-def _planned_runs(only, duration_s: float, seed: int, reading: Reading) -> list[Run]:
+def _planned_runs(only, duration_s: float, seed: int, reading: Reading,
+                  algorithms=None) -> list[Run]:
     worst = {f"acquisition__adc__{k}": v for k, v in WORST_ADC_ERRORS_LSB.items()}
-    algos = DEMODULATORS.names()
+    algos = DEMODULATORS.names() if algorithms is None else [DEMODULATORS[a].name
+                                                             for a in algorithms]
 
     def run(table, column, algo, **paths):
         return Run(table, column, algo, _config(algo, duration_s, seed, reading, **paths),
@@ -225,12 +229,12 @@ def _run_one(run: Run) -> dict:
 
 
 def run_chapter4(only=None, jobs: int = 1, progress: bool = True, duration_s: float = 2.0,
-                 seeds=DEFAULT_SEEDS, reading: Reading = READINGS["text"]):
+                 seeds=DEFAULT_SEEDS, reading: Reading = READINGS["text"], algorithms=None):
     """Run the experiments under ``reading``, each once per seed; returns ({table: {"model":
     {column: M}, "dissertation": ...}}, the raw results of the first seed for the figures).
     M holds the mean over the seeds and, with more than one, its spread (``aggregate``)."""
     seeds = tuple(seeds)
-    runs = planned_runs(only, duration_s, seeds, reading)
+    runs = planned_runs(only, duration_s, seeds, reading, algorithms)
     raw = run_all(_run_one, runs, jobs, progress, desc="chapter-4 runs")
     by_cell: dict = {}
     for r in raw:
@@ -324,7 +328,8 @@ def assess_conclusions(tables: dict, reading: Reading = READINGS["text"], seeds=
     def err(table, col):
         return tables[table]["model"][col]["steady_state_error_pct"]
 
-    if "4.5" in tables:
+    if "4.5" in tables and {"peak_detector", "oversampling_averaging"} <= set(
+            tables["4.5"]["model"]):
         m = tables["4.5"]["model"]
         pd, oa = err("4.5", "peak_detector"), err("4.5", "oversampling_averaging")
         d = DISSERTATION["4.5"]

@@ -29,6 +29,7 @@ by every estimator of ``DEMODULATORS``:
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 import math
 import time
 from pathlib import Path
@@ -38,7 +39,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from scipy.linalg import cho_factor, cho_solve, toeplitz
 
 from drake_lvdt.config import configure
-from drake_lvdt.demod import DEMODULATORS
+from drake_lvdt.demod import DEMODULATORS, carrier_estimators, is_analog
 from drake_lvdt.demod.frame import demodulate_frames
 from drake_lvdt.frontends.frame import adc_noise_covariance
 from drake_lvdt.sensor.lvdt import LvdtParams
@@ -75,11 +76,28 @@ def _estimates(codes, spec, x0_in: float, names=None) -> dict:
             for n in names}
 
 
+def chain_estimates(acq, rod, frames: int, x0_in: float, spec=None, edit=None):
+    """({name: positions of the frames}, read times) of every estimator with the rod at
+    ``rod``: the digital ones on the codes of ``acq``'s chain (changed by ``edit(codes,
+    times)`` if given; ``spec``: what they assume, default the chain's), each analog one on
+    its own chain's (``demod.analog``; NaN where ``edit`` applies: it acts on the carrier)."""
+    digital = carrier_estimators()
+    codes, times = chain_codes(acq, rod, frames)
+    if edit is not None:
+        codes = edit(codes, times)
+    out = _estimates(codes, acq.frame_spec() if spec is None else spec, x0_in, digital)
+    for name in DEMODULATORS.names():
+        if is_analog(name):
+            own = replace(acq, demod=DEMODULATORS.default(name))
+            c, _ = chain_codes(own, rod, frames)
+            est = _estimates(c, own.frame_spec(), x0_in, [name])[name]
+            out[name] = np.full_like(est, np.nan) if edit is not None else est
+    return {n: out[n] for n in DEMODULATORS.names()}, times
+
+
 def static_point(position_in: float) -> dict:
-    acq = base_acquisition()
-    codes, _ = chain_codes(acq, position_in, 6)
-    return {n: float(np.mean(e)) for n, e in _estimates(codes, acq.frame_spec(),
-                                                         position_in).items()}
+    est, _ = chain_estimates(base_acquisition(), position_in, 6, position_in)
+    return {n: float(np.mean(e)) for n, e in est.items()}
 
 
 def noise_point(level_v: float, frames: int = 60) -> dict:
@@ -87,7 +105,7 @@ def noise_point(level_v: float, frames: int = 60) -> dict:
     clean, _ = chain_codes(acq_clean, NOISE_POSITION_IN, frames)
     noisy, _ = chain_codes(acq, NOISE_POSITION_IN, frames)
     spec = acq.frame_spec()
-    est = _estimates(noisy, spec, NOISE_POSITION_IN)
+    est, _ = chain_estimates(acq, NOISE_POSITION_IN, frames, NOISE_POSITION_IN)
     out = {"noise_vrms": level_v,
            "adc_noise_codes_rms": float(np.sqrt(np.mean((noisy - clean) ** 2))),
            "std_in": {n: float(np.nanstd(e)) for n, e in est.items()},
@@ -160,9 +178,9 @@ def sine_point(freq_hz: float) -> dict:
     x = SINE_AMPLITUDE_IN * np.sin(2.0 * math.pi * freq_hz * t)
     traj = PiecewisePolynomial.CubicHermite(t, x[None, :], (2.0 * math.pi * freq_hz
            * SINE_AMPLITUDE_IN * np.cos(2.0 * math.pi * freq_hz * t))[None, :])
-    codes, times = chain_codes(acq, traj, frames)
+    est, times = chain_estimates(acq, traj, frames, 0.0)
     keep = times >= 0.05
-    est = {n: e[keep] for n, e in _estimates(codes, acq.frame_spec(), 0.0).items()}
+    est = {n: e[keep] for n, e in est.items()}
     tk = times[keep]
     m = np.column_stack([np.sin(2 * math.pi * freq_hz * tk), np.cos(2 * math.pi * freq_hz * tk),
                          np.ones_like(tk)])
@@ -180,15 +198,18 @@ def sensitivity_point(item) -> dict:
     acq = base_acquisition(**paths)
     nominal = base_acquisition()
     spec = nominal.frame_spec()          # the demodulators assume the nominal carrier
-    codes, times = chain_codes(acq, NOISE_POSITION_IN, 6)
-    if quadrature:
+
+    def add_quadrature(codes, times):
         # 0.1 % of the full-scale carrier amplitude at the ADC, in quadrature
         amp = 0.001 * spec.full_scale_code / 2.0
         for k, tk in enumerate(times):
             tw = window_times(nominal, tk)
             codes[k] += amp * np.cos(2.0 * math.pi * spec.carrier_hz * tw)
-    return {"label": label, **{n: float(np.mean(e)) for n, e in _estimates(
-        codes, spec, NOISE_POSITION_IN).items()}}
+        return codes
+
+    est, _ = chain_estimates(acq, NOISE_POSITION_IN, 6, NOISE_POSITION_IN, spec,
+                             add_quadrature if quadrature else None)
+    return {"label": label, **{n: float(np.mean(e)) for n, e in est.items()}}
 
 
 SENSITIVITIES = (
@@ -203,11 +224,12 @@ SENSITIVITIES = (
 
 def cost_us_per_frame(repeats: int = 3) -> dict:
     acq = base_acquisition(0.238)
-    codes, _ = chain_codes(acq, NOISE_POSITION_IN, 20)
-    spec = acq.frame_spec()
     out = {}
     for name in DEMODULATORS.names():
         params = DEMODULATORS.default(name)
+        own = replace(acq, demod=params) if is_analog(name) else acq
+        codes, _ = chain_codes(own, NOISE_POSITION_IN, 20)
+        spec = own.frame_spec()
         best = math.inf
         for _ in range(repeats):
             start = time.perf_counter()

@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_lvdt.config import LoopConfig, configure
-from drake_lvdt.demod import DEMODULATORS
+from drake_lvdt.demod import carrier_estimators
 from drake_lvdt.demod.monitors import MODE_NAMES, STATUS_FIELDS, MonitorParams, bit_names
 from drake_lvdt.loop import build_loop, make_simulator
 from drake_lvdt.plots import save as save_figure
@@ -240,10 +240,13 @@ def check(rows: list[dict]) -> dict:
 def false_trip_runs(duration_s: float = 10.0, noise_vrms: float = 1.12, seed: int = 0,
                     algorithms=None, filters=("complete", "simplified")) -> list[Case]:
     """Monitored runs at Table 4.11's worst noise, worst-case ADC errors (Tables 4.7-4.11),
-    for each demodulator (default: all registered)."""
+    for each demodulator (default: all registered that read the carrier: the monitors watch
+    the carrier frames)."""
     cases = []
+    if algorithms is None:
+        algorithms = carrier_estimators()
     for flt in filters:
-        for algo in (DEMODULATORS.names() if algorithms is None else algorithms):
+        for algo in algorithms:
             kw = dict(noise__rms_v=noise_vrms, monitors=MonitorParams(),
                       **{f"adc__{k}": v for k, v in WORST_ADC_ERRORS_LSB.items()})
             if flt == "complete":

@@ -41,7 +41,7 @@ import numpy as np
 from scipy.stats import binomtest, norm
 
 from drake_lvdt.config import LoopConfig, dump_toml, get_path, update
-from drake_lvdt.demod import DEMODULATORS
+from drake_lvdt.demod import DEMODULATORS, is_analog
 from drake_lvdt.demod.frame import demodulate_frames
 from drake_lvdt.studies.dask_runner import run_samples
 from drake_lvdt.studies.open_loop import chain_codes
@@ -117,15 +117,21 @@ def _params(cfg, name):
 
 
 def open_loop_errors_pct(cfg: LoopConfig, algorithms, seed: int) -> dict:
-    """{name: [error % FS at each of OPEN_LOOP_POSITIONS_IN]} of the chain ``cfg``."""
-    acq = cfg.acquisition
-    spec, period = acq.frame_spec(), acq.frame_period_s
+    """{name: [error % FS at each of OPEN_LOOP_POSITIONS_IN]} of the chain ``cfg``: the
+    digital demodulators read the same codes, an analog one its own chain's."""
     out = {name: [] for name in algorithms}
-    for k, x in enumerate(OPEN_LOOP_POSITIONS_IN):
-        codes, _ = chain_codes(acq, x, OPEN_LOOP_FRAMES, seed + k)
-        for name in algorithms:
-            est = demodulate_frames(codes, spec, _params(cfg, name), period, x)
-            out[name].append(100.0 * (float(np.mean(est)) - x) / acq.lvdt.stroke_in)
+    digital = [n for n in algorithms if not is_analog(n)]
+    groups = ([(cfg, digital)] if digital else []) + [
+        (update(cfg, {"acquisition.demod": _params(cfg, n)}), [n])
+        for n in algorithms if is_analog(n)]
+    for chain_cfg, names in groups:
+        acq = chain_cfg.acquisition
+        spec, period = acq.frame_spec(), acq.frame_period_s
+        for k, x in enumerate(OPEN_LOOP_POSITIONS_IN):
+            codes, _ = chain_codes(acq, x, OPEN_LOOP_FRAMES, seed + k)
+            for name in names:
+                est = demodulate_frames(codes, spec, _params(cfg, name), period, x)
+                out[name].append(100.0 * (float(np.mean(est)) - x) / acq.lvdt.stroke_in)
     return out
 
 

@@ -83,11 +83,12 @@ def check_only(only) -> list[str] | None:
 
 
 def reproduce(out: Path, only=None, jobs: int = 1, progress=print, seeds=None,
-              reading: str = "text") -> tuple[Path, int]:
+              reading: str = "text", algorithms=None) -> tuple[Path, int]:
     """Run the tables (all, or ``only``), write ``tables.json``, ``report.md`` and the figures
     under ``out``; returns (report path, number of figures). Chapter 4 runs under the
     ``reading`` of ``chapter4.READINGS`` (the text's by default), each figure the mean over
-    ``seeds`` (default ``chapter4.DEFAULT_SEEDS``)."""
+    ``seeds`` (default ``chapter4.DEFAULT_SEEDS``), for the demodulators ``algorithms``
+    (default: every registered one)."""
     from drake_lvdt.studies.report import write_report
 
     only = check_only(only)
@@ -127,7 +128,8 @@ def reproduce(out: Path, only=None, jobs: int = 1, progress=print, seeds=None,
         seeds = DEFAULT_SEEDS if seeds is None else tuple(seeds)
         progress(f"chapter 4: tables {', '.join(ch4)}, reading {reading!r}, seeds "
                  f"{', '.join(map(str, seeds))} ({jobs} parallel jobs)")
-        t4, raw = run_chapter4(only=ch4, jobs=jobs, seeds=seeds, reading=READINGS[reading])
+        t4, raw = run_chapter4(only=ch4, jobs=jobs, seeds=seeds, reading=READINGS[reading],
+                               algorithms=algorithms)
         results.update(t4)
         # the finished runs go to disk before anything else can fail
         write_report(_reported(results), out, figures, titles)

@@ -1,0 +1,188 @@
+"""Analog demodulators before the ADC (issue 13, the dissertation's Section 5.1): a rectifier
+or a +-1 synchronous switch per secondary, a low-pass filter and an output amplifier, whose
+DC outputs the range converter and the two ADCs digitise as they do the carrier.
+
+Three entries of ``DEMODULATORS``, each with an ``analog`` stage that the frame front end
+applies to the filter-output voltages on the ADC's 1 us grid (``frontends.frame``), and a
+digital readout (``amplitudes``: the mean code of each channel's window minus the code of
+0 V, i.e. the DC level, whose ratio gives eqs. 4.1 and 4.9 as the carrier amplitudes do):
+
+* ``half_wave_rc``: max(v, 0), one RC pole per channel (the simplest board); its mean is
+  A / pi, the ripple at f_c of A / 2 before the filter;
+* ``full_wave``: a precision full-wave rectifier per secondary, |v|, two real poles, and the
+  ratio (A - B) / (A + B) digitally (AD598-like: the AD598 forms the same ratio in analog
+  from its two rectified channels, "approximately two real poles"; mean 2A / pi, ripple at
+  2 f_c of 2/3 the mean);
+* ``synchronous_analog``: v times sign(sin(w t + phi_c)), the excitation switched by a
+  comparator behind a lead/lag network of phase phi_c (AD698-like), two real poles. phi_c
+  None is the network designed for this chain: the filter output's phase at null from the
+  phasor solution. A phase error d phi scales both channels by cos(d phi).
+
+Design rules: bandwidth (the cascade's -3 dB) a tenth of the carrier, 300 Hz for 3 kHz (AD698:
+carrier about 10x the bandwidth; CN-0301: 2.5 kHz carrier, 250 Hz); the poles equal, at
+f_p = BW / sqrt(2^(1/n) - 1) (466 Hz for two); the capacitor rule C = 1e-4 F Hz / BW of the
+AD598/AD698 gives 0.33 uF at 300 Hz. The output gain puts the full-stroke DC level near 4 V,
+inside the range converter's +-4.5 V input (Table 3.2's converter is kept: the outputs are
+positive, so they use its upper half, about 11 bits).
+
+The op-amp rectifier of Table 3.3 (A = 1e4, 10 V/us) is ideal here: its dead zone, the
+diode's 0.6 V over A, is 60 uV (2e-5 of the 2.6 V mean), and the slew recovery at each zero
+crossing, 2 x 0.6 V / 10 V/us = 0.12 us, 7e-4 of a half cycle, alike for both channels (the
+ratio moves by less than 1e-5).
+
+The stage is exact for a rectified input held over each 1 us sample (zero-order hold of the
+poles, ``y[k+1] = p y[k] + (1 - p) u[k]``, ``p = exp(-2 pi f_p h)``); the carrier has 333
+samples per cycle. Its state is carried from frame to frame by the front end.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import lfilter
+
+from drake_lvdt.demod import DEMODULATORS
+from drake_lvdt.demod.frame import DemodulatorParams, FrameSpec, as_codes
+from drake_lvdt.validation import check_int_at_least, check_positive, check_range
+
+#: Bandwidth / carrier of the design rule (AD698: carrier about 10x the bandwidth).
+BANDWIDTH_PER_CARRIER = 0.1
+
+
+@dataclass(frozen=True)
+class AnalogDemodulatorParams(DemodulatorParams):
+    """``bandwidth_hz``: the output filter's -3 dB (None: a tenth of the carrier);
+    ``poles``: equal real poles; ``output_gain``: the output amplifier [V/V]."""
+
+    bandwidth_hz: float | None = None
+    poles: int = 2
+    output_gain: float = 1.5
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.bandwidth_hz is not None:
+            check_positive("bandwidth_hz", self.bandwidth_hz, "Hz")
+        check_int_at_least("poles", self.poles, 1)
+        check_range("output_gain", self.output_gain, 1e-3, 1e3)
+
+    def pole_hz(self, carrier_hz: float) -> float:
+        bw = BANDWIDTH_PER_CARRIER * carrier_hz if self.bandwidth_hz is None else \
+            self.bandwidth_hz
+        return bw / math.sqrt(2.0 ** (1.0 / self.poles) - 1.0)
+
+
+@dataclass(frozen=True)
+class HalfWaveRc(AnalogDemodulatorParams):
+    """Half-wave rectifier and one RC pole; gain 3 puts the A / pi mean near 4 V."""
+
+    poles: int = 1
+    output_gain: float = 3.0
+
+
+@dataclass(frozen=True)
+class FullWave(AnalogDemodulatorParams):
+    """Precision full-wave rectifier per secondary, two poles (AD598-like)."""
+
+
+@dataclass(frozen=True)
+class SynchronousAnalog(AnalogDemodulatorParams):
+    """+-1 synchronous demodulation against the excitation, two poles (AD698-like);
+    ``phase_compensation_deg``: the lead/lag network's phase (None: matched to the chain)."""
+
+    phase_compensation_deg: float | None = None
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.phase_compensation_deg is not None:
+            check_range("phase_compensation_deg", self.phase_compensation_deg, -180.0, 180.0,
+                        "deg")
+
+
+def rectify(params, v: np.ndarray, t: np.ndarray, omega: float, phase_rad: float):
+    """The rectifier's (or the switch's) output for voltages ``v`` (2, n) at times ``t``."""
+    if isinstance(params, HalfWaveRc):
+        return np.maximum(v, 0.0)
+    if isinstance(params, SynchronousAnalog):
+        return v * np.sign(np.sin(omega * t + phase_rad))
+    return np.abs(v)
+
+
+def state_size(params) -> int:
+    """Filter states: ``poles`` per channel."""
+    return 2 * params.poles
+
+
+def stage(params, v: np.ndarray, t0: float, h: float, carrier_hz: float, state: np.ndarray,
+          phase_rad: float = 0.0):
+    """(outputs (2, n) [V], new state) of the stage over a frame of filter-output voltages
+    ``v`` (2, n) sampled every ``h`` from ``t0``: the output at each sample instant is the
+    filter's state there, times the gain (the input acts over the sample that follows)."""
+    n = v.shape[1]
+    t = t0 + h * np.arange(n)
+    u = rectify(params, v, t, 2.0 * math.pi * carrier_hz, phase_rad)
+    p = math.exp(-2.0 * math.pi * params.pole_hz(carrier_hz) * h)
+    z = np.asarray(state, dtype=float).reshape(2, params.poles)
+    new = np.empty_like(z)
+    y = u
+    for j in range(params.poles):
+        # y[k] = p y[k-1] + (1 - p) u[k-1]: b = [0, 1 - p], a = [1, -p]; the state is y at
+        # the next sample minus nothing of u (lfilter's zi for this b is p y[k-1] + ...)
+        out = np.empty_like(y)
+        for c in range(2):
+            out[c], zf = lfilter([0.0, 1.0 - p], [1.0, -p], y[c], zi=[z[c, j]])
+            new[c, j] = zf[0]
+        y = out
+    return params.output_gain * y, new.reshape(-1)
+
+
+def matched_phase_rad(acq) -> float:
+    """The filter output's phase at null relative to the excitation (phasor solution): the
+    lead/lag network of a matched AD698-like design."""
+    from drake_lvdt.sensor import TRANSIENT_FILTERS
+
+    ss = TRANSIENT_FILTERS.of(acq.transient_filter).steady_state(
+        0.0, "converter", acq.lvdt, acq.transient_filter, acq.range_converter)
+    return float(np.angle(ss.filter_output_v[0]))
+
+
+def phase_rad(params, acq) -> float:
+    """The switch's phase for ``params`` in the chain ``acq`` (0 for the rectifiers)."""
+    if not isinstance(params, SynchronousAnalog):
+        return 0.0
+    if params.phase_compensation_deg is None:
+        return matched_phase_rad(acq)
+    return math.radians(params.phase_compensation_deg)
+
+
+def amplitudes(codes_a, codes_b, spec: FrameSpec, params):
+    """The readout: each window's mean code minus the code of 0 V (the DC level in codes)."""
+    a = as_codes("codes_a", codes_a)
+    b = as_codes("codes_b", codes_b)
+    return float(np.mean(a)) - spec.offset_code, float(np.mean(b)) - spec.offset_code
+
+
+def weights_for(params):
+    """The small-signal sensor model of ``params``' design (``analysis.sampled_data``): the
+    window mean of the filter's output, i.e. of the rod delayed by the filter's low-frequency
+    group delay n / (2 pi f_p) (0.68 ms for two poles at 466 Hz, 0.53 ms for one at 300 Hz).
+    The delayed instants before the frame's start are taken at its start (the model's input
+    is held over the frame), so the model is short of that part of the delay."""
+    def position_weights(carrier_hz: float, window_s: float):
+        delay = params.poles / (2.0 * math.pi * params.pole_hz(carrier_hz))
+        taus = (np.arange(60) + 0.5) * window_s / 60 - delay
+        return np.maximum(taus, 0.0), np.full(60, 1.0 / 60)
+    return position_weights
+
+
+for _name, _cls, _label, _color, _suffix, _doc in (
+        ("half_wave_rc", HalfWaveRc, "Analog half-wave + RC", "tab:brown", "hw",
+         "analog half-wave rectifier and RC pole per channel, DC digitised"),
+        ("full_wave", FullWave, "Analog full-wave (AD598-like)", "tab:olive", "fw",
+         "analog precision full-wave rectifier and two poles per channel, DC digitised"),
+        ("synchronous_analog", SynchronousAnalog, "Analog synchronous (AD698-like)",
+         "tab:cyan", "sa", "analog +-1 synchronous switch against the excitation, two poles")):
+    DEMODULATORS.register(_name, _cls, label=_label, color=_color, amplitudes=amplitudes,
+                          analog=stage, analog_state_size=state_size, analog_phase=phase_rad,
+                          position_weights=weights_for(_cls()), table_suffix=_suffix, doc=_doc)
