@@ -56,13 +56,18 @@ def test_step_with_the_new_demodulator(toy, capsys):
 
 
 def test_chapter_4_tables_gain_the_new_demodulator(toy):
-    from drake_lvdt.studies.chapter4 import demodulator_tables, run_chapter4
+    from drake_lvdt.studies.chapter4 import demodulator_tables, planned_runs, run_chapter4
     from drake_lvdt.studies.tables import tables
 
     assert demodulator_tables("toy") == ("4.8:toy", "4.11:toy")
     assert {"4.8:toy", "4.11:toy"} <= set(tables())
-    t4, raw = run_chapter4(only=["4.5"], jobs=2, progress=False, duration_s=1.2)
-    assert set(t4["4.5"]["model"]) == set(DEMODULATORS.names())
+    plan = planned_runs(seeds=(0,))
+    assert {r.algorithm for r in plan if r.table == "4.5"} == set(DEMODULATORS.names())
+    assert {r.column for r in plan if r.table == "4.11:toy"} == {"0.120", "0.238", "0.595",
+                                                                 "1.120"}
+    t4, raw = run_chapter4(only=["4.5"], jobs=2, progress=False, duration_s=1.2,
+                           algorithms=["toy", "oversampling_averaging"])
+    assert set(t4["4.5"]["model"]) == {"toy", "oversampling_averaging"}
     toy_row = t4["4.5"]["model"]["toy"]
     ref = t4["4.5"]["model"]["oversampling_averaging"]
     # Without noise every ratiometric estimator positions the surface alike (to 0.1 deg).

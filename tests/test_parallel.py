@@ -6,8 +6,11 @@ from drake_lvdt.studies.runner import run_all, spawn_seeds
 
 
 def test_results_independent_of_jobs():
-    one, _ = run_chapter4(only=["4.9"], jobs=1, progress=False, duration_s=0.4, seeds=(0, 1))
-    two, _ = run_chapter4(only=["4.9"], jobs=2, progress=False, duration_s=0.4, seeds=(0, 1))
+    algos = ["oversampling_averaging", "tracking_loop", "full_wave"]   # one of each kind
+    one, _ = run_chapter4(only=["4.9"], jobs=1, progress=False, duration_s=0.4, seeds=(0, 1),
+                          algorithms=algos)
+    two, _ = run_chapter4(only=["4.9"], jobs=2, progress=False, duration_s=0.4, seeds=(0, 1),
+                          algorithms=algos)
     assert one == two
 
 

@@ -26,8 +26,8 @@ import numpy as np
 
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.frame import demodulate
-from drake_lvdt.studies.chapter4 import (DEFAULT_SEEDS, READINGS, Reading, _run_one,
-                                         aggregate, planned_runs)
+from drake_lvdt.studies.chapter4 import (DEFAULT_SEEDS, DISSERTATION_TABLES, READINGS, Reading,
+                                         _run_one, aggregate, planned_runs)
 from drake_lvdt.studies.open_loop import chain_codes
 from drake_lvdt.studies.reference import DISSERTATION, NOISE_LEVELS
 from drake_lvdt.studies.runner import run_all
@@ -49,8 +49,10 @@ def sensitivity_readings() -> dict[str, Reading]:
 
 
 def run_sensitivity(tables=SENSITIVITY_TABLES, seeds=DEFAULT_SEEDS, jobs: int = 1,
-                    progress: bool = True, duration_s: float = 2.0) -> dict:
-    """{label: {table: {column: cell}}} for every reading of ``sensitivity_readings``."""
+                    progress: bool = True, duration_s: float = 2.0,
+                    algorithms=tuple(DISSERTATION_TABLES)) -> dict:
+    """{label: {table: {column: cell}}} for every reading of ``sensitivity_readings``, for the
+    dissertation's demodulators (the readings are about them) or ``algorithms``."""
     readings = sensitivity_readings()
     # One simulation per distinct reading without its final value: both are read off it.
     sims = {}
@@ -58,7 +60,7 @@ def run_sensitivity(tables=SENSITIVITY_TABLES, seeds=DEFAULT_SEEDS, jobs: int = 
         sims.setdefault(replace(r, final_value="tail_mean"), []).append(label)
     items, owners = [], []
     for sim_reading in sims:
-        for run in planned_runs(tables, duration_s, tuple(seeds), sim_reading):
+        for run in planned_runs(tables, duration_s, tuple(seeds), sim_reading, algorithms):
             if run.table not in tables:     # the other demodulators' own tables
                 continue
             items.append(run)

@@ -20,10 +20,14 @@ by every estimator of ``DEMODULATORS``:
 * **sensitivities**: the change of the estimate at 2 in for an excitation amplitude of
   +-10 %, an excitation frequency of +-5 % (the demodulators keep assuming the nominal
   carrier) and a quadrature null voltage of 0.1 % of full scale (a cos component added to
-  both channels' codes), in % of full scale. A primary-secondary phase shift is not in the
-  table for these estimators: they ignore the phase (Peak Detector, Oversampling/Averaging) or
-  estimate it in every frame (synchronous), so it moves them by nothing the chain can show;
-* **cost**: microseconds per frame of ``frame.demodulate`` on this machine.
+  both channels' codes; not for the analog demodulators, whose rectifiers see no ADC codes),
+  in % of full scale. A primary-secondary phase shift matters only to an estimator with a
+  fixed phase reference, the analog synchronous one: its switch is set +-10 deg off the
+  matched phase (``phase_sensitivity_pct_fs_per_deg``, the slope). The others ignore the phase
+  (Peak Detector, Oversampling/Averaging, the rectifiers) or estimate it in every frame
+  (synchronous, tracking loop): None;
+* **cost**: microseconds per frame of the digital part (``frame.demodulate_frames``) on this
+  machine (an analog demodulator's is its readout: the mean of each window).
 """
 
 from __future__ import annotations
@@ -222,6 +226,26 @@ SENSITIVITIES = (
 )
 
 
+def phase_sensitivity_pct_fs_per_deg(name: str, offset_deg: float = 10.0):
+    """Slope of the estimate at 2 in against the switch's phase error [% FS / deg], for an
+    entry with a fixed phase reference (``phase_compensation_deg``); None for the others."""
+    from drake_lvdt.demod.analog import matched_phase_rad
+
+    params = DEMODULATORS.default(name)
+    if "phase_compensation_deg" not in params.__dataclass_fields__:
+        return None
+    acq = base_acquisition()
+    matched = math.degrees(matched_phase_rad(acq))
+    est = []
+    for sign in (1.0, -1.0):
+        own = replace(acq, demod=replace(params, phase_compensation_deg=matched
+                                         + sign * offset_deg))
+        codes, _ = chain_codes(own, NOISE_POSITION_IN, 6)
+        est.append(float(np.mean(_estimates(codes, own.frame_spec(), NOISE_POSITION_IN,
+                                            [name])[name])))
+    return (est[0] - est[1]) / (2.0 * offset_deg) / FULL_SCALE_IN * 100.0
+
+
 def cost_us_per_frame(repeats: int = 3) -> dict:
     acq = base_acquisition(0.238)
     out = {}
@@ -271,7 +295,7 @@ def run_demod_study(out: Path, jobs: int = 1, progress: bool = True, quick: bool
             "noise_vrms": list(levels),
             "bandwidth_hz": below[0] if below else None,
             "group_delay_ms": delay_ms,
-            "phase_sensitivity_pct_fs_per_deg": None,
+            "phase_sensitivity_pct_fs_per_deg": phase_sensitivity_pct_fs_per_deg(name),
             "us_per_frame": cost[name],
             "gain_db": gains, "phase_deg": phases, "bias_pct_fs": bias.tolist(),
             "sensitivity_pct_fs": {s["label"]: (s[name] - nominal[name]) / FULL_SCALE_IN
@@ -311,6 +335,9 @@ def markdown(r: dict) -> str:
         lines.append(f"| {s['label']} | " + " | ".join(
             f"{r['algorithms'][a]['sensitivity_pct_fs'][s['label']]:+.4f}" for a in names)
             + " |")
+    lines.append("| phase error [% FS / deg] | " + " | ".join(
+        "-" if r["algorithms"][a]["phase_sensitivity_pct_fs_per_deg"] is None else
+        f"{r['algorithms'][a]['phase_sensitivity_pct_fs_per_deg']:+.5f}" for a in names) + " |")
     lines += ["", "Dynamics: gain [dB] / phase [deg] of the estimate against the true rod at "
               "the output instant.", "",
               "| f [Hz] | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
