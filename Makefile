@@ -18,7 +18,7 @@ run: $(STAMP)
 	$(BIN)/drake-lvdt run --out results
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 reproduce: $(STAMP)
 	$(BIN)/drake-lvdt reproduce --out results --jobs 2
