@@ -156,3 +156,15 @@ def test_temperature_of_a_single_run_applies_the_coefficients(capsys):
         200.0 * (1 - 0.00393 * 75))
     assert main(["step", "--temperature-c", "400"]) == 2
     assert "--temperature-c = 400" in capsys.readouterr().err
+
+
+def test_open_loop_errors_give_an_analog_demodulator_its_own_chain():
+    """Noise-free nominal chain: every estimator within 0.2 % FS of the rod at every position
+    (the LVDT's r_max of 0.50070 against eq. 4.9's 0.5 alone is +0.14 % at 5 in); an analog
+    entry evaluated on the carrier codes would read ~0 (the mean of a carrier) instead."""
+    from drake_lvdt.studies.montecarlo import OPEN_LOOP_POSITIONS_IN, open_loop_errors_pct
+
+    errs = open_loop_errors_pct(LoopConfig(), ["oversampling_averaging", "full_wave"], 0)
+    for name, e in errs.items():
+        assert len(e) == len(OPEN_LOOP_POSITIONS_IN)
+        assert max(abs(v) for v in e) < 0.2, name
