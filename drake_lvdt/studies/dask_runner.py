@@ -70,17 +70,31 @@ def _consolidate(out: Path) -> list[dict]:
     return rows
 
 
+#: Memory of one LocalCluster worker. Every Python ``LeafSystem`` built in a process stays
+#: allocated after its diagram is gone (about 0.6 MB per acquisition chain on drake 1.51; the
+#: known keep-alive cycle through C++ that Python's collector cannot see), so a worker grows
+#: with the samples it has run. At this limit its nanny restarts it and Dask reschedules the
+#: task it held: nothing is lost. No pausing or spilling: a task holds no data.
+WORKER_MEMORY_LIMIT = "3GiB"
+WORKER_MEMORY = {"distributed.worker.memory.target": False,
+                 "distributed.worker.memory.spill": False,
+                 "distributed.worker.memory.pause": False,
+                 "distributed.worker.memory.terminate": 0.95}
+
+
 def client_for(scheduler: str | None, workers: int | None):
     """A ``distributed.Client``: on ``scheduler`` (an address) or on a new LocalCluster of
-    ``workers`` single-threaded processes."""
+    ``workers`` single-threaded processes (``WORKER_MEMORY_LIMIT`` each)."""
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler:
         return Client(scheduler)
     n = (os.cpu_count() or 1) if workers is None else workers
     check_int_at_least("workers", n, 1)
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None)
+    with dask.config.set(WORKER_MEMORY):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, memory_limit=WORKER_MEMORY_LIMIT)
     return Client(cluster)
 
 
