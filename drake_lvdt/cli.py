@@ -711,7 +711,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "sensitivities, cost", formatter_class=HelpFormatter)
     p.add_argument("--out", default="results/demod_study", help="output folder")
     p.add_argument("--jobs", type=int, default=2, help="parallel processes")
-    p.add_argument("--quick", action="store_true", help="a fifth of the points")
+    p.add_argument("--quick", action="store_true", help="5 positions, 3 noise levels, 10 and 70 Hz")
     p.set_defaults(func=cmd_demod_study)
 
     p = sub.add_parser("montecarlo", help="tolerance and temperature stack-up: Monte Carlo, "

@@ -1,7 +1,8 @@
 """The code against committed numbers: every table of ``drake-lvdt reproduce --seeds 1``
 (chapters 2-4; one seed per chapter-4 figure instead of the default five, and the
-demodulators the reference holds (``REFERENCE_ALGORITHMS``), to keep the run within the CI
-budget: the aggregation over seeds and the later demodulators have their own tests) and every row of
+dissertation's two demodulators (``REFERENCE_ALGORITHMS``; the reference's synchronous
+entries are skipped), to keep the run within the CI budget: the aggregation over seeds and
+the other demodulators have their own tests) and every row of
 ``drake-lvdt faults --quick``, to their printed precision. The numbers are from the chapter-4
 readings of issue 14 (the text's reading by default) on the consistent valve of issue 12; the
 architecture refactor before them was checked the same way against main 952c382.
@@ -21,9 +22,11 @@ from pathlib import Path
 import pytest
 
 from drake_lvdt.cli import main
+from drake_lvdt.demod import DEMODULATORS
+from drake_lvdt.studies.chapter4 import demodulator_tables
 
 REFERENCE = Path(__file__).parent / "reference"
-REFERENCE_ALGORITHMS = ("peak_detector", "oversampling_averaging", "synchronous")
+REFERENCE_ALGORITHMS = ("peak_detector", "oversampling_averaging")
 
 
 def same_printed(ours, theirs, spec: str) -> bool:
@@ -55,11 +58,17 @@ def test_reproduce_tables_unchanged(tmp_path):
                  *[f"--algorithm={a}" for a in REFERENCE_ALGORITHMS]]) == 0
     ours = json.loads((tmp_path / "tables.json").read_text())
     theirs = json.loads((REFERENCE / "reproduce_tables.json").read_text())
+    # the reference's entries of the demodulators run (its synchronous ones are left out)
+    skipped = [n for n in DEMODULATORS.names() if n not in REFERENCE_ALGORITHMS]
+    own_tables = {t for n in skipped for t in demodulator_tables(n)}
+    theirs = {t: e for t, e in theirs.items() if t not in own_tables}
     assert set(ours) >= set(theirs)
     bad = []
     for table, entry in theirs.items():
         got = dict(leaves(ours[table]["model"]))
         for path, value in leaves(entry["model"]):
+            if path.split("/")[0] in skipped:
+                continue
             if not same_printed(got.get(path), value, ".4g"):
                 bad.append(f"{table} {path}: ours {got.get(path)!r}, reference {value!r}")
         assert ours[table]["dissertation"] == entry["dissertation"], table

@@ -268,7 +268,7 @@ def run_demod_study(out: Path, jobs: int = 1, progress: bool = True, quick: bool
     out = Path(out)
     positions = STATIC_POSITIONS_IN[::4] if quick else STATIC_POSITIONS_IN
     levels = NOISE_LEVELS_V[::2] if quick else NOISE_LEVELS_V
-    freqs = FREQUENCIES_HZ[::3] if quick else FREQUENCIES_HZ
+    freqs = FREQUENCIES_HZ[3::3] if quick else FREQUENCIES_HZ   # quick: 10 and 70 Hz
     static = run_all(static_point, positions, jobs, progress, desc="static positions")
     noise = run_all(noise_point, levels, jobs, progress, desc="noise levels")
     sines = run_all(sine_point, freqs, jobs, progress, desc="sine frequencies")
