@@ -168,3 +168,13 @@ def test_open_loop_errors_give_an_analog_demodulator_its_own_chain():
     for name, e in errs.items():
         assert len(e) == len(OPEN_LOOP_POSITIONS_IN)
         assert max(abs(v) for v in e) < 0.2, name
+
+
+def test_a_folder_holding_other_settings_is_refused(tmp_path):
+    from drake_lvdt.studies.montecarlo import _check_resume
+
+    study = make_study(algorithms=["oversampling_averaging"], samples=10)
+    _check_resume(tmp_path, study)
+    _check_resume(tmp_path, make_study(algorithms=["oversampling_averaging"], samples=50))
+    with pytest.raises(ParameterError, match="seed"):
+        _check_resume(tmp_path, make_study(algorithms=["oversampling_averaging"], seed=3))
