@@ -389,3 +389,124 @@ def test_common_noise_is_one_sequence_for_both_channels():
     both = noise_frame(NoiseParams(0.5, channels="common"), 7, 3, 1000)
     np.testing.assert_array_equal(both[0], both[1])
     assert both[0].std() == pytest.approx(0.5, rel=0.1)
+
+
+# ------------------------------------------- the stacked propagation against a plain one
+
+def _augmented_matrices(x, xdot, lvdt, flt, load, shorted=()):
+    """The simplified circuit written out by hand (eqs. 3.21-3.24 and the filter's node),
+    z = [i_p, i_a, i_b, vc_a, vc_b, sin, cos, 1]: L di/dt = [V sin, vc_a + n_a, vc_b + n_b]
+    - (R + R_f on the secondaries + xdot dL/dx) i, C dvc/dt = -i_sec - (g vc + i0); a
+    shorted secondary sees 0 V (no R_f, no noise), its capacitor discharges through R_f."""
+    from drake_lvdt.sensor.lvdt import inductance_matrix, inductance_slope
+
+    g, i0 = load
+    linv = np.linalg.inv(inductance_matrix(x, lvdt))
+    r = np.diag(lvdt.resistances_ohm + np.array([0.0, flt.resistance_ohm,
+                                                 flt.resistance_ohm]))
+    r = r + xdot * inductance_slope(lvdt)
+    drive = np.zeros((3, 8))
+    drive[0, 5] = np.sqrt(2.0) * lvdt.excitation_rms_v
+    drive[1, 3] = drive[2, 4] = 1.0
+    noise_in = np.eye(3)[:, 1:].copy()
+    for k in shorted:
+        drive[1 + k] = 0.0
+        r[1 + k, 1 + k] -= flt.resistance_ohm
+        noise_in[1 + k] = 0.0
+    a = np.zeros((8, 8))
+    a[:3] = linv @ drive
+    a[:3, :3] -= linv @ r
+    b = np.zeros((8, 2))
+    b[:3] = linv @ noise_in
+    c = flt.capacitance_f
+    a[3, 1] = a[4, 2] = -1.0 / c
+    a[3, 3] = a[4, 4] = -g / c
+    a[3, 7] = a[4, 7] = -i0 / c
+    for k in shorted:
+        a[3 + k, 1 + k] = 0.0
+        a[3 + k, 3 + k] = -(1.0 / flt.resistance_ohm + g) / c
+    w = lvdt.omega_rad_s
+    a[5, 6], a[6, 5] = w, -w
+    return a, b
+
+
+@pytest.mark.parametrize("shorted", [(), (0,), (1,)])
+def test_circuit_matrices_match_the_hand_written_simplified_circuit(shorted):
+    from drake_lvdt.frontends.frame import circuit_matrices
+    from drake_lvdt.sensor.range_converter import RangeConverterParams, transfer_coefficients
+    from drake_lvdt.sensor.transient_filter import TransientFilterParams
+
+    lvdt, flt = LvdtParams(), TransientFilterParams()
+    load = transfer_coefficients(RangeConverterParams())[2:]
+    wiring = ("ok",) + tuple("short" if k in shorted else "ok" for k in range(2))
+    xs = np.array([-0.9, 0.0, 0.37])
+    a, b = circuit_matrices(xs, 2.5, lvdt, flt, load, wiring)
+    for k, x in enumerate(xs):
+        ref_a, ref_b = _augmented_matrices(x, 2.5, lvdt, flt, load, shorted)
+        np.testing.assert_allclose(a[k], ref_a, rtol=1e-12, atol=1e-12 * np.abs(ref_a).max())
+        np.testing.assert_allclose(b[k], ref_b, rtol=1e-12, atol=1e-12 * np.abs(ref_b).max())
+        one = circuit_matrices(x, 2.5, lvdt, flt, load, wiring)
+        np.testing.assert_array_equal(one[0], a[k])
+
+
+def _plain_frames(fe, frames, x0, xdot):
+    """The frame front end's definition, computed the plain way: per block
+    scipy.linalg.expm of the Van Loan matrix over one noise update, then every noise
+    sub-interval stepped one by one (20 000 matrix-vector products per frame)."""
+    from scipy.linalg import expm
+
+    from drake_lvdt.frontends.frame import circuit_matrices
+    from drake_lvdt.sensor.noise import noise_frame
+
+    w, nc, sub = fe.lvdt.omega_rad_s, fe._nc, fe._noise_sub
+    n, blocks, h = fe._n, fe._blocks, fe._h
+    m = n // blocks
+    z = np.concatenate([np.zeros(nc), [0.0, 1.0, 1.0]])
+    out = []
+    for k in range(frames):
+        t0, x_frame = k * fe.schedule.frame_period_s, x0 + xdot * k * fe.schedule.frame_period_s
+        raw = fe._noise_scale * noise_frame(fe.noise, fe.seed, k, n * sub)
+        vc = np.empty((2, n))
+        for blk in range(blocks):
+            wiring = fe.wiring_at(t0 + blk * m * h)
+            z[[c for c in range(3) if wiring[c] == "open"]] = 0.0
+            x = min(max(x_frame + xdot * (blk + 0.5) * m * h, -1.0), 1.0)
+            a, b = circuit_matrices(x, xdot, fe.lvdt, fe.flt, fe._load, wiring, fe.bias,
+                                    fe.noise.injection)
+            big = np.zeros((nc + 5, nc + 5))
+            big[:nc + 3, :nc + 3], big[:nc + 3, nc + 3:] = a, b
+            e = expm(big * h / sub)
+            phi, gamma = e[:nc + 3, :nc + 3], e[:nc + 3, nc + 3:]
+            for j in range(blk * m, (blk + 1) * m):
+                vc[:, j] = z[list(fe._out_rows)]
+                for q in range(sub):
+                    z = phi @ z + gamma @ raw[:, j * sub + q]
+        out.append(vc)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("case", ["series_noise", "node_common_complete_bias", "intermittent"])
+def test_stacked_propagation_matches_the_plain_one(case):
+    """Moving core (0.9 / s, i.e. 4.5 in/s, with the dM/dt terms), noise, any circuit: the
+    stacked propagation (one exponential for all blocks, doubling and a scan) against the
+    plain sample-by-sample recursion, within 1e-9 V (both exact; what differs is rounding:
+    ~1e-14 V measured)."""
+    from drake_lvdt.sensor.complete_filter import CompleteFilterParams, \
+        matched_range_converter
+    from drake_lvdt.sensor.faults import FaultParams
+    from drake_lvdt.sensor.lightning import BiasParams
+
+    kw = {"series_noise": dict(noise=NoiseParams(0.238)),
+          "node_common_complete_bias": dict(
+              flt=CompleteFilterParams(), converter=matched_range_converter(),
+              bias=BiasParams(), noise=NoiseParams(0.1, injection="node_current",
+                                                   channels="common")),
+          "intermittent": dict(bias=BiasParams(), noise=NoiseParams(0.1), fault=FaultParams(
+              "intermittent", "a", 0.0023, 1e-3, 0.5))}[case]
+    fe = FrameFrontEnd(**kw, seed=4)
+    x0, xdot, frames = 0.3, 0.9, 3
+    plain = _plain_frames(fe, frames, x0, xdot)
+    z = np.zeros(fe._nc)
+    for k in range(frames):
+        vc, z = fe.propagate(k * 2e-3, z, x0 + xdot * k * 2e-3, xdot, k)
+        np.testing.assert_allclose(vc, plain[k], rtol=0, atol=1e-9)

@@ -10,7 +10,10 @@ propagates the circuit exactly:
   extrapolated from x and xdot at the frame start (the actuator's state);
 * on each block the augmented system z = [i_p, i_a, i_b, vc_a, vc_b, sin wt, cos wt, 1] is LTI
   with the series noise as a zero-order-held input, so z[j+1] = Phi z[j] + Gamma n[j] with
-  [Phi Gamma] from one matrix exponential: exact at every sample instant;
+  [Phi Gamma] from one matrix exponential: exact at every sample instant. The ten blocks
+  are computed as stacks (one exponential, one set of squarings for all of them); the
+  samples of a block come from doubling (Phi^j z0) and the noise's response from a
+  parallel scan, each a product per power of two (``numerics.lti``);
 * the range converter (static, ``range_converter.transfer_coefficients`` + rails) and the mux
   with crosstalk give, per sample, what ``AdcPairSampler`` would hold.
 
@@ -20,8 +23,7 @@ reference's integration error; ``tests/test_frame_front_end.py`` checks the two 
 other. The state carried from frame to frame is the circuit's, so start-up transients and the
 dM/dt terms (through xdot) are kept.
 
-Extensions, all off by default, the dissertation's circuit keeping its original
-matrices bit for bit:
+Extensions, all off by default:
 
 * any filter of ``TRANSIENT_FILTERS`` by its linear ladder, e.g. the complete filter of
   Fig. 2.21: two nodes per channel, z = [i_p, i_a, i_b, v1_a, v1_b, v2_a, v2_b, sin, cos, 1];
@@ -69,42 +71,6 @@ class FrameFrontEndParams:
         check_int_at_least("blocks_per_frame", self.blocks_per_frame, 1)
 
 
-def augmented_matrices(x: float, xdot: float, lvdt: LvdtParams, flt: TransientFilterParams,
-                       converter: RangeConverterParams, shorted: tuple = (),
-                       load: tuple | None = None):
-    """Continuous (A, B) of the loaded circuit at frozen x, for z above and input noise n.
-
-    ``shorted`` lists channels (0 = A, 1 = B) whose filter input is grounded; ``load`` is the
-    converter's (g, i0), computed from ``converter`` when not given."""
-    g, i0 = transfer_coefficients(converter)[2:] if load is None else load
-    linv = np.linalg.inv(inductance_matrix(x, lvdt))
-    r = np.diag(lvdt.resistances_ohm + np.array([0.0, flt.resistance_ohm, flt.resistance_ohm]))
-    r = r + xdot * inductance_slope(lvdt)  # the dM/dt terms (eq. 3.21)
-    a = np.zeros((8, 8))
-    b = np.zeros((8, 2))
-    # L di/dt = [V sin, vc_a + n_a, vc_b + n_b] - R i      (eqs. 3.23-3.24, filter load)
-    drive = np.zeros((3, 8))
-    drive[0, 5] = np.sqrt(2.0) * lvdt.excitation_rms_v
-    drive[1, 3] = drive[2, 4] = 1.0
-    a[:3, :] = linv @ drive
-    a[:3, :3] -= linv @ r
-    b[:3, :] = linv[:, 1:]
-    # C dvc/dt = -i_sec - (g vc + i0)   (the converter input draws g vc + i0)
-    c = flt.capacitance_f
-    a[3, 1] = a[4, 2] = -1.0 / c
-    a[3, 3] = a[4, 4] = -g / c
-    a[3, 7] = a[4, 7] = -i0 / c
-    w = lvdt.omega_rad_s
-    a[5, 6], a[6, 5] = w, -w
-    for k in shorted:  # secondary shorted (v = 0, no R_f), filter input at 0 V, noise bypassed
-        a[:3, :] = a[:3, :] - np.outer(linv[:, 1 + k], drive[1 + k])
-        a[:3, :3] = a[:3, :3] + np.outer(linv[:, 1 + k], np.eye(3)[1 + k]) * flt.resistance_ohm
-        b[:3, k] = 0.0
-        a[3 + k, 1 + k] = 0.0
-        a[3 + k, 3 + k] = -(1.0 / flt.resistance_ohm + g) / c
-    return a, b
-
-
 def state_layout(flt) -> tuple[int, tuple[int, int]]:
     """(circuit state size, indices of the two filter-output voltages) for a filter variant
     of ``TRANSIENT_FILTERS``: z = [i_p, i_a, i_b, node 1 (a, b), node 2 (a, b), ...]; the
@@ -115,13 +81,14 @@ def state_layout(flt) -> tuple[int, tuple[int, int]]:
     return nc, (nc - 2, nc - 1)
 
 
-def circuit_matrices(x: float, xdot: float, lvdt: LvdtParams, flt, load: tuple,
+def circuit_matrices(x, xdot: float, lvdt: LvdtParams, flt, load: tuple,
                      wiring: tuple = ("ok", "ok", "ok"), bias: BiasParams | None = None,
                      noise_injection: str = "series_voltage", template=None):
     """Continuous (A, B) of the linear circuit at frozen x, for z = [circuit state, sin wt,
     cos wt, 1] and the noise n (2), for any filter of ``TRANSIENT_FILTERS`` (its ``ladder``),
     any wiring and a bias network. ``noise_injection`` (``sensor.noise``): n is a voltage in
-    series with each coil, or a current into each pin node (an ideal current source).
+    series with each coil, or a current into each pin node (an ideal current source). ``x``
+    may be an array of positions: then A and B are stacks, one matrix per position.
 
     ``wiring`` = (primary, channel A, channel B), each ``"ok"``, ``"short"`` or ``"open"``.
     Nodal formulation per channel: the pin (filter input) u is algebraic; by KCL,
@@ -130,24 +97,29 @@ def circuit_matrices(x: float, xdot: float, lvdt: LvdtParams, flt, load: tuple,
     terminal voltage is u + n (the noise source in series), or with a node current n the KCL
     gains + n and u its share n / (G_1 + G_b) (0 when shorted). Node j of the ladder:
     C_j v_j' = (current in) - (current out), the last node loaded by the range converter
-    (g v + i0). With the simplified filter, no bias and ``"ok"``/``"short"`` wiring this is
-    exactly :func:`augmented_matrices`.
+    (g v + i0). The coils: L(x) di/dt = (terminal voltages) - (R + xdot dL/dx) i
+    (eqs. 3.21-3.24).
 
     ``template``: :func:`circuit_template` of the same arguments, to skip the part that does
     not depend on x and xdot (the front end computes it once per wiring)."""
     if template is None:
         template = circuit_template(lvdt, flt, load, wiring, bias, noise_injection)
     a0, b0, drive, drive_n = template
-    a, b = a0.copy(), b0.copy()
+    xs = np.atleast_1d(np.asarray(x, dtype=float))
+    a = np.repeat(a0[None], xs.size, axis=0)
+    b = np.repeat(b0[None], xs.size, axis=0)
     active = [c for c in range(3) if wiring[c] != "open"]
     if active:
         idx = np.array(active)
-        linv = np.linalg.inv(inductance_matrix(x, lvdt)[np.ix_(idx, idx)])
-        r = (np.diag(lvdt.resistances_ohm) + xdot * inductance_slope(lvdt))[np.ix_(idx, idx)]
-        a[idx] = linv @ drive[idx]
-        a[np.ix_(idx, idx)] -= linv @ r
-        b[idx] = linv @ drive_n[idx]
-    return a, b
+        slope = inductance_slope(lvdt)
+        # L(x) is affine in x (eqs. 3.19-3.20): L(0) + x dL/dx
+        coils = inductance_matrix(0.0, lvdt) + xs[:, None, None] * slope
+        linv = np.linalg.inv(coils[:, idx][:, :, idx])
+        r = (np.diag(lvdt.resistances_ohm) + xdot * slope)[np.ix_(idx, idx)]
+        a[:, idx] = linv @ drive[idx]
+        a[:, idx[:, None], idx] -= linv @ r
+        b[:, idx] = linv @ drive_n[idx]
+    return (a[0], b[0]) if np.ndim(x) == 0 else (a, b)
 
 
 def circuit_template(lvdt: LvdtParams, flt, load: tuple, wiring: tuple = ("ok", "ok", "ok"),
@@ -302,11 +274,6 @@ class FrameFrontEnd(LeafSystem):
         self.lvdt, self.flt, self.converter, self.noise = lvdt, flt, converter, noise
         self.seed = seed
         self._nc, self._out_rows = state_layout(flt)
-        # The dissertation's circuit (simplified filter, no bias, no open wire) keeps the
-        # original matrices bit for bit.
-        self._legacy = (type(flt) is TransientFilterParams and bias is None and (
-            fault is None or (fault.kind == "short_to_ground" and fault.channel in "ab"))
-            and noise.injection == "series_voltage")
         self.schedule = schedule
         n = schedule.samples_per_frame
         self._n, self._blocks = n, params.blocks_per_frame
@@ -347,65 +314,96 @@ class FrameFrontEnd(LeafSystem):
         """(primary, channel A, channel B) wiring states at time t."""
         return wiring_at(self.fault, t)
 
-    def matrices(self, x: float, xdot: float, wiring: tuple):
-        """(A, B) of the circuit on one block."""
-        if self._legacy:
-            shorted = tuple(k for k in range(2) if wiring[1 + k] == "short")
-            return augmented_matrices(x, xdot, self.lvdt, self.flt, self.converter, shorted,
-                                      self._load)
-        template = self._templates.get(wiring)
-        if template is None:
-            template = self._templates[wiring] = circuit_template(
-                self.lvdt, self.flt, self._load, wiring, self.bias, self.noise.injection)
-        return circuit_matrices(x, xdot, self.lvdt, self.flt, self._load, wiring, self.bias,
-                                self.noise.injection, template)
+    def block_matrices(self, xs: np.ndarray, xdot: float, wirings: list):
+        """(A, B) stacks of the circuit on the blocks (core at ``xs``, wiring per block)."""
+        a = np.empty((xs.size, self._nc + 3, self._nc + 3))
+        b = np.empty((xs.size, self._nc + 3, 2))
+        for wiring in set(wirings):
+            template = self._templates.get(wiring)
+            if template is None:
+                template = self._templates[wiring] = circuit_template(
+                    self.lvdt, self.flt, self._load, wiring, self.bias, self.noise.injection)
+            on = np.array([w == wiring for w in wirings])
+            a[on], b[on] = circuit_matrices(xs[on], xdot, self.lvdt, self.flt, self._load,
+                                            wiring, self.bias, self.noise.injection, template)
+        return a, b
 
     def propagate(self, t0: float, z0: np.ndarray, x0: float, xdot: float, frame_index: int):
-        """Filter-output voltages (2, N) at the frame's samples and the state at its end."""
+        """Filter-output voltages (2, N) at the frame's samples and the state at its end.
+
+        All blocks at once: their matrices, transitions and noise responses are stacks, and
+        only the hand-over of the state from block to block is a loop (a matrix-vector
+        product each)."""
         w = self.lvdt.omega_rad_s
-        nc = self._nc
+        nc, n, blocks, sub = self._nc, self._n, self._blocks, self._noise_sub
+        m = n // blocks
         z = np.concatenate([z0, [np.sin(w * t0), np.cos(w * t0), 1.0]])
-        sub = self._noise_sub
         noisy = self.noise.rms_v > 0.0
-        # noise[:, j*sub + m] is held over the m-th sub-interval of sample interval j
-        raw = noise_frame(self.noise, self.seed, frame_index, self._n * sub) if noisy else None
+        # raw[:, j*sub + q] is held over the q-th sub-interval of sample interval j
+        raw = noise_frame(self.noise, self.seed, frame_index, n * sub) if noisy else None
         if noisy and self._noise_scale != 1.0:
             raw = self._noise_scale * raw
+        starts = t0 + np.arange(blocks) * m * self._h
+        xs = np.clip(x0 + xdot * (np.arange(blocks) + 0.5) * m * self._h, -1.0, 1.0)
+        wirings = [self.wiring_at(t) for t in starts]
+        opens = [np.array([c for c in range(3) if wiring[c] == "open"], dtype=int)
+                 for wiring in wirings]
+        a, b = self.block_matrices(xs, xdot, wirings)
+        # Over one sample: Phi = Phi_p^sub, and the q-th noise sub-interval enters through
+        # Phi_p^(sub-1-q) Gamma_p (p = the noise update period).
+        phi_p, gamma_p = lti.zoh(a, b, self._h / sub)
+        forced = None
         if noisy:
-            noise = raw.reshape(2, self._n, sub).transpose(1, 2, 0).reshape(self._n, 2 * sub).T
-        vc = np.empty((2, self._n))
-        per_block = self._n // self._blocks
+            powers = lti.matrix_powers(phi_p, sub)                   # (blocks, sub + 1, .)
+            phi = powers[:, sub]
+            per_sub = powers[:, sub - 1::-1] @ gamma_p[:, None]      # (blocks, sub, nz, 2)
+            g = per_sub.transpose(0, 2, 1, 3).reshape(blocks, nc + 3, 2 * sub)
+            # columns q*2 + channel of sample j, as g's
+            noise = raw.reshape(2, blocks, m, sub).transpose(1, 3, 0, 2).reshape(
+                blocks, 2 * sub, m)
+            forced = g @ noise                                       # (blocks, nz, m)
+        else:
+            phi = lti.power_from_squarings(lti.squarings(phi_p, sub + 1), sub)
         g_frame = int(round(t0 / self._h))  # global index of the frame's first sample
-        rows = self._out_rows
+        if self._window is not None and any(
+                nonlinear for blk in range(blocks)
+                for _, _, nonlinear in self._segments(g_frame + blk * m, m)):
+            return self._propagate_blocks(t0, z, xs, xdot, phi, forced, opens, raw, g_frame)
+        squares = lti.squarings(phi, m + 1)
+        response = np.zeros((blocks, nc + 3, m + 1)) if forced is None else \
+            lti.scan_forced(squares, forced)
+        phi_m = lti.power_from_squarings(squares, m)
+        z_start = np.empty((blocks, nc + 3))
+        for blk in range(blocks):
+            z[opens[blk]] = 0.0  # an ideal open: the coil's current stops
+            z_start[blk] = z
+            z = phi_m[blk] @ z + response[blk, :, m]
+        rows = list(self._out_rows)
+        out = lti.free_response(squares, z_start, m)[:, rows] + response[:, rows, :m]
+        return out.transpose(1, 0, 2).reshape(2, n), z[:nc]
+
+    def _propagate_blocks(self, t0, z, xs, xdot, phi, forced, opens, raw, g_frame):
+        """:meth:`propagate` block by block, for a frame holding the injection window."""
+        w, nc, sub = self.lvdt.omega_rad_s, self._nc, self._noise_sub
+        m = self._n // self._blocks
+        vc = np.empty((2, self._n))
         for blk in range(self._blocks):
-            x = x0 + xdot * (blk + 0.5) * per_block * self._h
-            xc = min(max(x, -1.0), 1.0)
-            wiring = self.wiring_at(t0 + blk * per_block * self._h)
-            for c in range(3):
-                if wiring[c] == "open":
-                    z[c] = 0.0  # an ideal open: the coil's current stops
-            a, b = self.matrices(xc, xdot, wiring)
-            # Over one sample: Phi = Phi_p^sub and the m-th noise sub-interval enters through
-            # Phi_p^(sub-1-m) Gamma_p (p = the noise update period).
-            phi_p, gamma_p = lti.zoh(a, b, self._h / sub)
-            powers = lti.matrix_powers(phi_p, sub)     # by doubling: 80 sub-steps at 125 kSPS
-            phi = powers[sub]
-            j0 = blk * per_block
-            forced = (np.hstack(list(powers[sub - 1::-1] @ gamma_p)) @ noise[:, j0:j0 + per_block]
-                      if noisy else None)
-            for lo, hi, nonlinear in self._segments(g_frame + j0, per_block):
+            z[opens[blk]] = 0.0
+            j0 = blk * m
+            for lo, hi, nonlinear in self._segments(g_frame + j0, m):
                 if nonlinear:
                     t_lo = t0 + (j0 + lo) * self._h
                     vout, z_nl, _ = self._window.run(
-                        t_lo, z[:nc], np.full(hi - lo, xc), xdot,
-                        raw[:, (j0 + lo) * sub:(j0 + hi) * sub] if noisy
+                        t_lo, z[:nc], np.full(hi - lo, xs[blk]), xdot,
+                        raw[:, (j0 + lo) * sub:(j0 + hi) * sub] if raw is not None
                         else np.zeros((2, (hi - lo) * sub)), hi - lo)
                     vc[:, j0 + lo:j0 + hi] = vout
                     t_hi = t0 + (j0 + hi) * self._h
                     z = np.concatenate([z_nl, [np.sin(w * t_hi), np.cos(w * t_hi), 1.0]])
                 else:
                     vc[:, j0 + lo:j0 + hi], z = lti.propagate(
-                        phi, z, hi - lo, None if forced is None else forced[:, lo:hi].T, rows)
+                        phi[blk], z, hi - lo, None if forced is None else
+                        forced[blk, :, lo:hi], self._out_rows)
         return vc, z[:nc]
 
     def _segments(self, g_block: int, count: int):

@@ -1,8 +1,8 @@
 """Linear time-invariant systems: the numerics every block shares.
 
 Matrix exponential, zero-order-hold and Tustin discretisation, matrix powers, the free and
-forced response of ``z[j+1] = Phi z[j] + f[j]`` (convolution by FFT), window averages and the
-state-space algebra of the sampled-data loop (series, unity feedback, frequency response).
+forced response of ``z[j+1] = Phi z[j] + f[j]`` (by doubling and a parallel scan, for one
+system or a stack), window averages and the state-space algebra of the sampled-data loop (series, unity feedback, frequency response).
 Used by the frame front end, the exact EHSV first stage, the dissertation's Tustin first stage
 and the sampled-data analysis, so each is computed one way only.
 """
@@ -22,17 +22,19 @@ TAYLOR_NORM_LIMIT = 64.0
 
 
 def expm(m: np.ndarray) -> np.ndarray:
-    """Matrix exponential: scaling and squaring with a 12th-order Taylor series for matrices
-    of 1-norm up to ``TAYLOR_NORM_LIMIT`` (at most 7 squarings: ~1e-14 relative, and about
-    50x faster than ``scipy.linalg.expm``, whose per-call overhead dominates for the small
-    matrices of the frame front end), ``scipy.linalg.expm`` above it."""
-    norm = np.linalg.norm(m, 1)
+    """Matrix exponential of one matrix or of a stack (..., n, n): scaling and squaring with a
+    12th-order Taylor series for matrices of 1-norm up to ``TAYLOR_NORM_LIMIT`` (at most 7
+    squarings: ~1e-14 relative, and about 50x faster than ``scipy.linalg.expm``, whose
+    per-call overhead dominates for the small matrices of the frame front end),
+    ``scipy.linalg.expm`` above it. A stack is scaled by its largest norm, so one sequence
+    of products serves all its matrices."""
+    norm = np.abs(m).sum(axis=-2).max()          # the 1-norm (the largest of a stack)
     if norm > TAYLOR_NORM_LIMIT:
         from scipy.linalg import expm as pade_expm
         return pade_expm(m)
     squarings = max(0, int(np.ceil(np.log2(norm / 0.5)))) if norm > 0.5 else 0
     b = m / 2.0**squarings
-    result = term = np.eye(m.shape[0])
+    result = term = np.broadcast_to(np.eye(m.shape[-1]), m.shape)
     for k in range(1, 13):
         term = term @ b / k
         result = result + term
@@ -43,13 +45,14 @@ def expm(m: np.ndarray) -> np.ndarray:
 
 def zoh(a: np.ndarray, b: np.ndarray, h: float):
     """Exact zero-order-hold discretisation over ``h``: (Phi, Gamma) with
-    [Phi Gamma; 0 I] = expm([A B; 0 0] h) (Van Loan 1978)."""
+    [Phi Gamma; 0 I] = expm([A B; 0 0] h) (Van Loan 1978); ``a`` and ``b`` may be stacks
+    (..., n, n) and (..., n, m)."""
     a, b = np.atleast_2d(a), np.atleast_2d(b)
-    n, m = b.shape
-    block = np.zeros((n + m, n + m))
-    block[:n, :n], block[:n, n:] = a, b
+    n, m = b.shape[-2:]
+    block = np.zeros(a.shape[:-2] + (n + m, n + m))
+    block[..., :n, :n], block[..., :n, n:] = a, b
     e = expm(block * h)
-    return e[:n, :n], e[:n, n:]
+    return e[..., :n, :n], e[..., :n, n:]
 
 
 def zoh_invertible(a: np.ndarray, b: np.ndarray, h: float):
@@ -100,34 +103,70 @@ def tustin(num, den, dt: float):
 
 
 def matrix_powers(phi: np.ndarray, count: int) -> np.ndarray:
-    """[I, Phi, Phi^2, ..., Phi^count] (count + 1, n, n) by doubling: log2(count) products."""
-    powers = np.eye(phi.shape[0])[None]
+    """[I, Phi, Phi^2, ..., Phi^count] by doubling (log2(count) products): (count + 1, n, n),
+    or (..., count + 1, n, n) for a stack of matrices (..., n, n)."""
+    phi = phi[..., None, :, :]
+    powers = np.broadcast_to(np.eye(phi.shape[-1]), phi.shape)
     square = phi
-    while powers.shape[0] < count + 1:
-        powers = np.concatenate([powers, powers @ square])
+    while powers.shape[-3] < count + 1:
+        powers = np.concatenate([powers, powers @ square], axis=-3)
         square = square @ square
-    return powers[:count + 1]
+    return powers[..., :count + 1, :, :]
+
+
+def squarings(phi: np.ndarray, count: int) -> list:
+    """[Phi, Phi^2, Phi^4, ...], the powers 2^k < ``count`` (``phi`` one matrix or a stack)."""
+    out = [phi]
+    while 2 ** len(out) < count:
+        out.append(out[-1] @ out[-1])
+    return out
+
+
+def power_from_squarings(squares: list, m: int) -> np.ndarray:
+    """Phi^m (0 < m < 2^len(squares)) as the product of the squarings of its binary digits."""
+    result = None
+    for k, square in enumerate(squares):
+        if m >> k & 1:
+            result = square if result is None else result @ square
+    return result
+
+
+def scan_forced(squares: list, forced: np.ndarray) -> np.ndarray:
+    """The zero-state response of ``z[j+1] = Phi z[j] + forced[..., j]``: s[..., j] = sum over
+    l < j of Phi^(j-1-l) forced[..., l] for j = 0 .. m (``forced`` (..., n, m), ``squares``
+    from :func:`squarings` with 2^len >= m + 1): a Hillis-Steele scan, one product per
+    power of two, with no transform and no rounding beyond the products'."""
+    s = np.zeros(forced.shape[:-1] + (forced.shape[-1] + 1,))
+    s[..., 1:] = forced
+    shift = 1
+    for square in squares:
+        if shift > forced.shape[-1]:
+            break
+        s[..., shift:] = s[..., shift:] + square @ s[..., :-shift]
+        shift *= 2
+    return s
+
+
+def free_response(squares: list, z0: np.ndarray, m: int) -> np.ndarray:
+    """Phi^j z0 for j = 0 .. m - 1 as columns (..., n, m) (``z0`` (..., n)), by doubling."""
+    z = z0[..., :, None]
+    for square in squares:
+        if z.shape[-1] >= m:
+            break
+        z = np.concatenate([z, square @ z], axis=-1)
+    return z[..., :m]
 
 
 def propagate(phi: np.ndarray, z0: np.ndarray, m: int, forced=None, rows=(0,)):
-    """``z[j+1] = Phi z[j] + forced[j]`` for j < m (``forced`` (m, n) or None): the outputs
-    ``z[rows]`` at z[0] .. z[m-1], shape (len(rows), m), and z[m]. The forced part is a
-    convolution with the impulse response Phi^j, done by FFT."""
+    """``z[j+1] = Phi z[j] + forced[:, j]`` for j < m (``forced`` (n, m) or None): the outputs
+    ``z[rows]`` at z[0] .. z[m-1], shape (len(rows), m), and z[m]."""
     if m == 0:
         return np.empty((len(rows), 0)), z0
-    powers = matrix_powers(phi, m)                       # (m + 1, n, n)
-    out = powers[:m][:, list(rows), :]
-    if forced is None:
-        return (out @ z0).T, powers[m] @ z0
-    # y[j] = C Phi^j z0 + sum_{l < j} C Phi^(j-1-l) forced[l]; the sum by FFT convolution
-    size = 2 * m
-    h = np.fft.rfft(out, size, axis=0)                   # (k, rows, n)
-    f = np.fft.rfft(forced, size, axis=0)                # (k, n)
-    conv = np.fft.irfft(np.einsum("kab,kb->ka", h, f), size, axis=0)
-    y = out @ z0
-    y[1:] += conv[:m - 1]
-    z_end = powers[m] @ z0 + np.einsum("lab,lb->a", powers[m - 1::-1], forced)
-    return y.T, z_end
+    squares = squarings(phi, m + 1)
+    z = free_response(squares, z0, m + 1)
+    if forced is not None:
+        z = z + scan_forced(squares, forced)
+    return z[list(rows), :m], z[:, m]
 
 
 # --- state-space algebra of discrete loops ---------------------------------------------
