@@ -208,3 +208,21 @@ def test_bad_inputs_name_the_parameter():
         AdcParams(dnl_min_lsb=-1.0)
     with pytest.raises(ValueError, match="h2_dbc"):
         harmonic_gains_for_levels(10.0, -85.0)
+
+
+@pytest.mark.parametrize("quantizer", ["nonideal_lut", "ideal_lut"])
+def test_level_index_counts_as_a_binary_search(quantizer):
+    """The grid lookup of the transition levels (``LevelIndex``) against numpy's binary
+    search, on random voltages over and beyond the range and on every level, one ulp below
+    and one ulp above it (where a cell lookup could be off by one)."""
+    from drake_lvdt.adc.converter import level_index, quantize, transition_levels
+
+    p = replace(AdcParams(), quantizer=quantizer)
+    t = transition_levels(p)
+    v = np.concatenate([np.random.default_rng(0).uniform(-1.0, 11.0, 100_000), t,
+                        np.nextafter(t, -np.inf), np.nextafter(t, np.inf),
+                        [p.input_min_v, p.input_max_v, -1e9, 1e9, np.nan]])
+    expected = np.searchsorted(t, v, side="right")
+    np.testing.assert_array_equal(level_index(p).count(v), expected)
+    np.testing.assert_array_equal(quantize(v, p), expected)
+    np.testing.assert_array_equal(quantize(v, p, levels=t), expected)

@@ -485,12 +485,16 @@ def _plain_frames(fe, frames, x0, xdot):
     return np.array(out)
 
 
-@pytest.mark.parametrize("case", ["series_noise", "node_common_complete_bias", "intermittent"])
-def test_stacked_propagation_matches_the_plain_one(case):
-    """Moving core (0.9 / s, i.e. 4.5 in/s, with the dM/dt terms), noise, any circuit: the
-    stacked propagation (one exponential for all blocks, doubling and a scan) against the
-    plain sample-by-sample recursion, within 1e-9 V (both exact; what differs is rounding:
-    ~1e-14 V measured)."""
+@pytest.mark.parametrize("case, x0, xdot", [
+    ("series_noise", 0.3, 0.9), ("series_noise", 0.985, 0.6), ("series_noise", -0.2, -3.0),
+    ("node_common_complete_bias", 0.3, 0.9), ("intermittent", 0.3, 0.9)])
+def test_tabulated_propagation_matches_the_plain_one(case, x0, xdot):
+    """Moving core (0.9 / s is 4.5 in/s; with the dM/dt terms), noise, any circuit: the
+    front end (transitions interpolated from ``BlockTable``, all blocks as stacks, doubling
+    and a scan) against the plain sample-by-sample recursion of exact exponentials, within
+    the 1e-8 V that ``frontends.block_table`` derives for the interpolation (measured
+    1.2e-9 V; 4e-9 V with the intermittent open). Also near the end of the stroke (the
+    one-sided stencil) and at 3 / s, beyond the xdot columns."""
     from drake_lvdt.sensor.complete_filter import CompleteFilterParams, \
         matched_range_converter
     from drake_lvdt.sensor.faults import FaultParams
@@ -504,9 +508,37 @@ def test_stacked_propagation_matches_the_plain_one(case):
           "intermittent": dict(bias=BiasParams(), noise=NoiseParams(0.1), fault=FaultParams(
               "intermittent", "a", 0.0023, 1e-3, 0.5))}[case]
     fe = FrameFrontEnd(**kw, seed=4)
-    x0, xdot, frames = 0.3, 0.9, 3
+    frames = 3
     plain = _plain_frames(fe, frames, x0, xdot)
     z = np.zeros(fe._nc)
     for k in range(frames):
         vc, z = fe.propagate(k * 2e-3, z, x0 + xdot * k * 2e-3, xdot, k)
-        np.testing.assert_allclose(vc, plain[k], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(vc, plain[k], rtol=0, atol=1e-8)
+
+
+def test_block_table_reproduces_its_nodes_and_cubics():
+    """``BlockTable`` on a known function: exact at the nodes, exact for a cubic in x times
+    a quadratic in xdot (the interpolants' degrees), and its nodes computed once."""
+    from drake_lvdt.frontends.block_table import X_STEP, BlockTable
+
+    calls = []
+
+    def poly(x, v):
+        return np.stack([1 + x - 2 * x ** 3 + v * x ** 2 - 0.5 * v ** 2, np.cos(x + v)], axis=1)
+
+    def counted(x, v):
+        calls.append(len(x))
+        return poly(x, v)
+
+    table = BlockTable(counted)
+    xs = np.array([-1.0, -0.9937, 0.0, 0.41, 0.999, 1.0])
+    for v in (0.0, 0.37, -2.5):
+        got = table.lookup(xs, v)
+        np.testing.assert_allclose(got[:, 0], poly(xs, np.full(xs.size, v))[:, 0],
+                                   rtol=0, atol=1e-12)
+    nodes = np.array([-1.0, -1.0 + 7 * X_STEP, 0.5])
+    np.testing.assert_allclose(table.lookup(nodes, 1.0)[:, 1], np.cos(nodes + 1.0),
+                               rtol=0, atol=1e-12)
+    computed = table.nodes
+    table.lookup(xs, 0.2)
+    assert table.nodes == computed and sum(calls) == 3 * computed

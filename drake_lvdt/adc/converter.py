@@ -394,17 +394,62 @@ def quantize(volts, params: AdcParams = AdcParams(), levels=None):
     """Codes in [0, 2^n - 1] (int64) for already-impaired voltages.
 
     "round": ideal rounding to the nearest code. "ideal_lut" / "nonideal_lut": lookup in the
-    transition levels (the LUT with interpolation disabled): code = number of T_k <= v.
+    transition levels (the LUT with interpolation disabled): code = number of T_k <= v,
+    through :class:`LevelIndex` for the cached table of ``params``.
     """
     v = np.asarray(volts, dtype=float)
     if params.quantizer == "round":
         u = np.rint((v - params.input_min_v) / params.lsb_v)
         return np.clip(u, 0, params.max_code).astype(np.int64)
-    t = transition_levels(params) if levels is None else np.asarray(levels, dtype=float)
+    if levels is None:
+        return level_index(params).count(v)
+    t = np.asarray(levels, dtype=float)
     if t.shape != (params.max_code,):
         raise ParameterError("transition_levels", f"shape {t.shape}",
                              f"is invalid: must have shape ({params.max_code},)")
     return np.searchsorted(t, v, side="right").astype(np.int64)
+
+
+class LevelIndex:
+    """``count(v)``: the number of levels <= v, as ``np.searchsorted(levels, v, "right")``
+    but in a few vector operations instead of a binary search per sample: a uniform grid
+    of cells half the narrowest code wide holds, per cell, the count of levels up to the
+    start of the cell before it, and three comparisons with the next levels finish the
+    count (the grid's cell of v is off by at most one in floating point, and 3 cells hold
+    at most 2 levels). Exact: ``tests/test_adc_converter.py`` checks it against
+    ``searchsorted``."""
+
+    def __init__(self, levels: np.ndarray):
+        levels = np.asarray(levels, dtype=float)
+        self.width = 0.5 * float(np.diff(levels).min())
+        if not self.width > 0.0:
+            raise ParameterError("transition_levels", "not increasing",
+                                 "is invalid: the levels must increase strictly")
+        self.start = levels[0] - 2.0 * self.width
+        cells = int(np.ceil((levels[-1] - self.start) / self.width)) + 4
+        edges = self.start + (np.arange(cells) - 1.0) * self.width   # start of the cell before
+        self.before = np.searchsorted(levels, edges, side="right")
+        self.before[0] = 0
+        self.padded = np.concatenate([levels, np.full(3, np.inf)])
+
+    def count(self, v: np.ndarray) -> np.ndarray:
+        if not np.all(np.isfinite(v)):
+            return np.searchsorted(self.padded[:-3], v, side="right").astype(np.int64)
+        cell = np.clip(((v - self.start) / self.width).astype(np.int64), 0,
+                       self.before.size - 1)
+        base = self.before[cell]
+        return (base + (v >= self.padded[base]) + (v >= self.padded[base + 1])
+                + (v >= self.padded[base + 2])).astype(np.int64)
+
+
+def level_index(params: AdcParams) -> LevelIndex:
+    """The :class:`LevelIndex` of ``transition_levels(params)`` (cached with the table)."""
+    return _index_cached(params if params.quantizer == "nonideal_lut" else _ideal_key(params))
+
+
+@functools.lru_cache(maxsize=64)
+def _index_cached(key):
+    return LevelIndex(_levels_cached(key))
 
 
 def convert(volts, params: AdcParams = AdcParams(), rng=None, transition_levels=None,

@@ -49,6 +49,7 @@ from drake_lvdt.adc.controller import AdcSchedule
 from drake_lvdt.adc.converter import AdcParams
 from drake_lvdt.adc.sampler import mux_weights
 from drake_lvdt.frontends import FRONT_ENDS
+from drake_lvdt.frontends.block_table import BlockTable
 from drake_lvdt.numerics import lti
 from drake_lvdt.sensor import TRANSIENT_FILTERS
 from drake_lvdt.sensor.faults import FaultParams, wiring_at
@@ -88,7 +89,8 @@ def circuit_matrices(x, xdot: float, lvdt: LvdtParams, flt, load: tuple,
     cos wt, 1] and the noise n (2), for any filter of ``TRANSIENT_FILTERS`` (its ``ladder``),
     any wiring and a bias network. ``noise_injection`` (``sensor.noise``): n is a voltage in
     series with each coil, or a current into each pin node (an ideal current source). ``x``
-    may be an array of positions: then A and B are stacks, one matrix per position.
+    may be an array of positions (and ``xdot`` a scalar or an array as long): then A and B
+    are stacks, one matrix per position.
 
     ``wiring`` = (primary, channel A, channel B), each ``"ok"``, ``"short"`` or ``"open"``.
     Nodal formulation per channel: the pin (filter input) u is algebraic; by KCL,
@@ -115,7 +117,8 @@ def circuit_matrices(x, xdot: float, lvdt: LvdtParams, flt, load: tuple,
         # L(x) is affine in x (eqs. 3.19-3.20): L(0) + x dL/dx
         coils = inductance_matrix(0.0, lvdt) + xs[:, None, None] * slope
         linv = np.linalg.inv(coils[:, idx][:, :, idx])
-        r = (np.diag(lvdt.resistances_ohm) + xdot * slope)[np.ix_(idx, idx)]
+        r = np.diag(lvdt.resistances_ohm)[np.ix_(idx, idx)] + np.multiply.outer(
+            np.atleast_1d(xdot), slope[np.ix_(idx, idx)])
         a[:, idx] = linv @ drive[idx]
         a[:, idx[:, None], idx] -= linv @ r
         b[:, idx] = linv @ drive_n[idx]
@@ -287,6 +290,7 @@ class FrameFrontEnd(LeafSystem):
         self._rails = (converter.opamp.output_min_v, converter.opamp.output_max_v)
         self._w0, self._dummy = mux_weights(schedule, adc, dummy_channel_v)
         self._templates = {}          # circuit_template per wiring
+        self._tables = {}             # BlockTable per wiring
         self._window = None
         if injection is not None:
             self._window = InjectionWindow(injection, lvdt, flt, self._load, bias, self._h)
@@ -314,65 +318,86 @@ class FrameFrontEnd(LeafSystem):
         """(primary, channel A, channel B) wiring states at time t."""
         return wiring_at(self.fault, t)
 
-    def block_matrices(self, xs: np.ndarray, xdot: float, wirings: list):
-        """(A, B) stacks of the circuit on the blocks (core at ``xs``, wiring per block)."""
-        a = np.empty((xs.size, self._nc + 3, self._nc + 3))
-        b = np.empty((xs.size, self._nc + 3, 2))
+    def block_transitions(self, xs: np.ndarray, xdot, wiring: tuple) -> np.ndarray:
+        """Exactly, for blocks with the core at ``xs`` and ``xdot`` (a scalar or one per
+        block) and one wiring, one row per block:
+        the sample transition Phi squared 0 .. K - 1 times (Phi^(2^k), for doubling and
+        the scan over a block's m samples), Phi^m, and with noise the map G from a
+        sample's noise sub-intervals to the state (columns q*2 + channel)."""
+        template = self._templates.get(wiring)
+        if template is None:
+            template = self._templates[wiring] = circuit_template(
+                self.lvdt, self.flt, self._load, wiring, self.bias, self.noise.injection)
+        a, b = circuit_matrices(xs, xdot, self.lvdt, self.flt, self._load, wiring, self.bias,
+                                self.noise.injection, template)
+        sub, blocks = self._noise_sub, xs.size
+        # Over one sample: Phi = Phi_p^sub, and the q-th noise sub-interval enters through
+        # Phi_p^(sub-1-q) Gamma_p (p = the noise update period).
+        phi_p, gamma_p = lti.zoh(a, b, self._h / sub)
+        parts = []
+        if self.noise.rms_v > 0.0:
+            powers = lti.matrix_powers(phi_p, sub)                   # (blocks, sub + 1, .)
+            phi = powers[:, sub]
+            parts.append((powers[:, sub - 1::-1] @ gamma_p[:, None]).transpose(0, 2, 1, 3))
+        else:
+            phi = lti.power_from_squarings(lti.squarings(phi_p, sub + 1), sub)
+        m = self._n // self._blocks
+        squares = lti.squarings(phi, m + 1)
+        parts = squares + [lti.power_from_squarings(squares, m)] + parts
+        return np.concatenate([q.reshape(blocks, -1) for q in parts], axis=1)
+
+    def _transitions(self, xs: np.ndarray, xdot: float, wirings: list):
+        """(squares, Phi^m, G or None) of the blocks, from the tables of their wirings."""
+        packed = None
         for wiring in set(wirings):
-            template = self._templates.get(wiring)
-            if template is None:
-                template = self._templates[wiring] = circuit_template(
-                    self.lvdt, self.flt, self._load, wiring, self.bias, self.noise.injection)
+            table = self._tables.get(wiring)
+            if table is None:
+                table = self._tables[wiring] = BlockTable(
+                    lambda x, v, wiring=wiring: self.block_transitions(x, v, wiring))
             on = np.array([w == wiring for w in wirings])
-            a[on], b[on] = circuit_matrices(xs[on], xdot, self.lvdt, self.flt, self._load,
-                                            wiring, self.bias, self.noise.injection, template)
-        return a, b
+            rows = table.lookup(xs[on], xdot)
+            if packed is None:
+                packed = np.empty((xs.size, rows.shape[1]))
+            packed[on] = rows
+        nz, blocks = self._nc + 3, xs.size
+        k = int(np.ceil(np.log2(self._n // self._blocks + 1)))
+        mats = packed[:, :(k + 1) * nz * nz].reshape(blocks, k + 1, nz, nz)
+        g = packed[:, (k + 1) * nz * nz:].reshape(blocks, nz, -1) if self.noise.rms_v > 0.0 \
+            else None
+        return [mats[:, q] for q in range(k)], mats[:, k], g
 
     def propagate(self, t0: float, z0: np.ndarray, x0: float, xdot: float, frame_index: int):
         """Filter-output voltages (2, N) at the frame's samples and the state at its end.
 
-        All blocks at once: their matrices, transitions and noise responses are stacks, and
-        only the hand-over of the state from block to block is a loop (a matrix-vector
-        product each)."""
+        All blocks at once: their transitions (``block_transitions``, tabulated over x and
+        xdot by ``BlockTable``) and noise responses are stacks, and only the hand-over of the
+        state from block to block is a loop (a matrix-vector product each)."""
         w = self.lvdt.omega_rad_s
         nc, n, blocks, sub = self._nc, self._n, self._blocks, self._noise_sub
         m = n // blocks
         z = np.concatenate([z0, [np.sin(w * t0), np.cos(w * t0), 1.0]])
-        noisy = self.noise.rms_v > 0.0
-        # raw[:, j*sub + q] is held over the q-th sub-interval of sample interval j
-        raw = noise_frame(self.noise, self.seed, frame_index, n * sub) if noisy else None
-        if noisy and self._noise_scale != 1.0:
-            raw = self._noise_scale * raw
         starts = t0 + np.arange(blocks) * m * self._h
         xs = np.clip(x0 + xdot * (np.arange(blocks) + 0.5) * m * self._h, -1.0, 1.0)
         wirings = [self.wiring_at(t) for t in starts]
         opens = [np.array([c for c in range(3) if wiring[c] == "open"], dtype=int)
                  for wiring in wirings]
-        a, b = self.block_matrices(xs, xdot, wirings)
-        # Over one sample: Phi = Phi_p^sub, and the q-th noise sub-interval enters through
-        # Phi_p^(sub-1-q) Gamma_p (p = the noise update period).
-        phi_p, gamma_p = lti.zoh(a, b, self._h / sub)
-        forced = None
-        if noisy:
-            powers = lti.matrix_powers(phi_p, sub)                   # (blocks, sub + 1, .)
-            phi = powers[:, sub]
-            per_sub = powers[:, sub - 1::-1] @ gamma_p[:, None]      # (blocks, sub, nz, 2)
-            g = per_sub.transpose(0, 2, 1, 3).reshape(blocks, nc + 3, 2 * sub)
-            # columns q*2 + channel of sample j, as g's
-            noise = raw.reshape(2, blocks, m, sub).transpose(1, 3, 0, 2).reshape(
-                blocks, 2 * sub, m)
-            forced = g @ noise                                       # (blocks, nz, m)
-        else:
-            phi = lti.power_from_squarings(lti.squarings(phi_p, sub + 1), sub)
+        squares, phi_m, g = self._transitions(xs, xdot, wirings)
+        raw = forced = None
+        if g is not None:
+            # raw[:, j*sub + q] is held over the q-th sub-interval of sample interval j
+            raw = noise_frame(self.noise, self.seed, frame_index, n * sub)
+            if self._noise_scale != 1.0:
+                raw = self._noise_scale * raw
+            forced = g @ raw.reshape(2, blocks, m, sub).transpose(1, 3, 0, 2).reshape(
+                blocks, 2 * sub, m)                                  # (blocks, nz, m)
         g_frame = int(round(t0 / self._h))  # global index of the frame's first sample
         if self._window is not None and any(
                 nonlinear for blk in range(blocks)
                 for _, _, nonlinear in self._segments(g_frame + blk * m, m)):
-            return self._propagate_blocks(t0, z, xs, xdot, phi, forced, opens, raw, g_frame)
-        squares = lti.squarings(phi, m + 1)
+            return self._propagate_blocks(t0, z, xs, xdot, squares[0], forced, opens, raw,
+                                          g_frame)
         response = np.zeros((blocks, nc + 3, m + 1)) if forced is None else \
             lti.scan_forced(squares, forced)
-        phi_m = lti.power_from_squarings(squares, m)
         z_start = np.empty((blocks, nc + 3))
         for blk in range(blocks):
             z[opens[blk]] = 0.0  # an ideal open: the coil's current stops

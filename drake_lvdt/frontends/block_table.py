@@ -1,0 +1,84 @@
+"""Per-block transitions of the frame front end, tabulated over (x, xdot) and interpolated.
+
+The circuit on a 200 us block depends on the core position x and velocity xdot only, and the
+core moves less than 0.3 % of the stroke in a frame: consecutive frames need nearly the same
+transition matrices. ``BlockTable`` computes them exactly (the caller's function, a stack of
+matrix exponentials) at the nodes of a grid, each node once, the first time a frame needs it,
+and interpolates: cubic (Lagrange, four nodes) in x, quadratic in xdot on three fixed
+columns xdot = -1, 0, +1 [1/s] (+-5 in/s).
+
+Why the error is small (``tests/test_frame_front_end.py`` measures it against the exact
+recursion, within 1e-8 V):
+
+* x: the interpolation error of a cubic is at most 9/16 / 4! h^4 max |d4Q/dx4| on an inner
+  interval. Q = e^{A T} depends on x through L(x)^-1 (eqs. 3.19-3.20); with
+  |dA/dx| ~ (R / L)(dL/dx / L) ~ 5e3 1/s over the longest product (T = 128 us) its
+  derivatives are O(1) relative, so h = 1/64 of the half stroke (78 mil) gives ~1e-9;
+* xdot: A(x, xdot) = A_0(x) + xdot A_1(x) is affine in xdot (the dM/dt terms, eq. 3.21), so
+  Q's third derivative in xdot is ~ (T |A_1|)^3 ~ 1e-12 (|A_1| ~ 1 1/s per 1/s): the
+  quadratic through -1, 0, 1 is exact to ~1e-12 |xdot (xdot^2 - 1)| / 6, beyond +-1 too.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Grid step in normalised position (the stroke is -1..1): 1/64, 129 nodes over the stroke.
+X_STEP = 1.0 / 64.0
+#: The xdot columns [1/s].
+XDOT_NODES = (-1.0, 0.0, 1.0)
+
+
+def cubic_weights(t: np.ndarray) -> np.ndarray:
+    """Lagrange weights (len(t), 4) of nodes 0, 1, 2, 3 at t."""
+    t = np.asarray(t, dtype=float)
+    return np.stack([-(t - 1) * (t - 2) * (t - 3) / 6, t * (t - 2) * (t - 3) / 2,
+                     -t * (t - 1) * (t - 3) / 2, t * (t - 1) * (t - 2) / 6], axis=1)
+
+
+def quadratic_weights(v: float) -> np.ndarray:
+    """Lagrange weights of nodes -1, 0, 1 at v."""
+    return np.array([v * (v - 1) / 2, 1 - v * v, v * (v + 1) / 2])
+
+
+class BlockTable:
+    """``lookup(xs, xdot)``: ``compute(xs, xdots)`` (one row of packed quantities per pair)
+    interpolated from the grid around each (x, xdot), the nodes computed on first use and
+    kept (only the rows of x a run visits are ever computed)."""
+
+    def __init__(self, compute, x_step: float = X_STEP):
+        self._compute = compute
+        self._x_step = x_step
+        self._last_row = round(2.0 / x_step)
+        self._rows: dict[int, np.ndarray] = {}       # x node -> (3 xdot columns, L)
+        self._last = None
+
+    @property
+    def nodes(self) -> int:
+        """How many x nodes (each with its three xdot columns) have been computed."""
+        return len(self._rows)
+
+    def _patch(self, lo: int, hi: int) -> np.ndarray:
+        """(3, hi - lo + 1, L) at x nodes lo .. hi; the last patch is kept (a core at rest
+        asks for the same one every frame)."""
+        if self._last is not None and self._last[0] == lo and self._last[1] == hi:
+            return self._last[2]
+        missing = [i for i in range(lo, hi + 1) if i not in self._rows]
+        if missing:
+            x = np.repeat(np.array(missing) * self._x_step - 1.0, len(XDOT_NODES))
+            v = np.tile(XDOT_NODES, len(missing))
+            values = self._compute(x, v).reshape(len(missing), len(XDOT_NODES), -1)
+            for i, value in zip(missing, values):
+                self._rows[i] = value
+        patch = np.stack([self._rows[i] for i in range(lo, hi + 1)], axis=1)
+        self._last = (lo, hi, patch)
+        return patch
+
+    def lookup(self, xs: np.ndarray, xdot: float) -> np.ndarray:
+        u = (np.asarray(xs, dtype=float) + 1.0) / self._x_step
+        start = np.clip(np.floor(u).astype(int) - 1, 0, self._last_row - 3)
+        lo, hi = int(start.min()), int(start.max()) + 3
+        weights = np.zeros((u.size, hi - lo + 1))
+        rows = np.arange(u.size)[:, None]
+        weights[rows, start[:, None] - lo + np.arange(4)] = cubic_weights(u - start)
+        return weights @ np.tensordot(quadratic_weights(xdot), self._patch(lo, hi), axes=1)
