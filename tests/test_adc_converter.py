@@ -226,3 +226,22 @@ def test_level_index_counts_as_a_binary_search(quantizer):
     np.testing.assert_array_equal(level_index(p).count(v), expected)
     np.testing.assert_array_equal(quantize(v, p), expected)
     np.testing.assert_array_equal(quantize(v, p, levels=t), expected)
+
+
+def test_frame_converter_is_the_per_sample_conversion_of_each_channel():
+    """``AdcFrameConverter.frame_codes`` (the two converters as one array when their
+    parameters agree) against ``convert`` of each channel with its own generator
+    (seed, 10 + k, frame), for equal and for different converters."""
+    from drake_lvdt.adc.controller import AdcSchedule
+    from drake_lvdt.adc.converter import convert
+    from drake_lvdt.adc.sampler import AdcFrameConverter, frame_rng
+
+    schedule = AdcSchedule()
+    n = schedule.samples_per_frame
+    v = np.random.default_rng(3).uniform(-0.5, 10.5, 2 * n)
+    for adc in ((AdcParams(), AdcParams()),
+                (AdcParams(), replace(AdcParams(), gain_error_lsb=-3.0))):
+        got = AdcFrameConverter(schedule, adc, seed=7).frame_codes(v, 12)
+        for k in range(2):
+            expected = convert(v[k * n:(k + 1) * n], adc[k], frame_rng(7, 10 + k, 12))
+            np.testing.assert_array_equal(got[k * n:(k + 1) * n], expected)

@@ -120,7 +120,7 @@ def test_frame_front_end_complete_filter_matches_phasor():
     p, lv = CompleteFilterParams(), LvdtParams()
     fe = FrameFrontEnd(lv, p, conv, NoiseParams(0.0))
     z = np.zeros(7)
-    h = fe.schedule.sample_period_s
+    h = fe.circuit.schedule.sample_period_s
     for k in range(12):  # 24 ms
         vc, z = fe.propagate(k * 2e-3, z, 0.6, 0.0, k)
     t = 11 * 2e-3 + np.arange(vc.shape[1]) * h

@@ -77,3 +77,24 @@ def test_demod_study_quick_writes_the_issue_keys(tmp_path):
     for std, crb in zip(sync["noise_std_in"][1:], sync["crb_std_in"][1:]):
         assert std <= 1.2 * crb
     assert (tmp_path / "demod_study.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize("paths", [
+    dict(acquisition__noise__rms_v=0.238),
+    dict(acquisition__noise__rms_v=0.1, acquisition__noise__injection="node_current",
+         acquisition__noise__channels="common", acquisition__demod="synchronous_analog"),
+    dict(acquisition__noise__rms_v=0.1, acquisition__fault__kind="open",
+         acquisition__fault__channel="b", acquisition__fault__time_s=0.005),
+])
+def test_static_codes_are_the_drake_chains_codes(paths):
+    """The batch entry point (``open_loop.static_codes``: the frame front end's computation
+    and the frame conversion called directly) against the Drake chain run by the
+    ``Simulator`` (``chain_codes``), bit for bit, position by position with its seed: noise,
+    an analog demodulator in the front end, a wiring fault part-way through."""
+    from drake_lvdt.config import configure
+    from drake_lvdt.studies.open_loop import static_codes
+
+    acq = configure(**paths).acquisition
+    positions, seeds = (-4.0, 0.0, 2.5), (3, 4, 11)
+    drake = np.array([chain_codes(acq, x, 5, s)[0] for x, s in zip(positions, seeds)])
+    np.testing.assert_array_equal(static_codes(acq, positions, 5, seeds), drake)

@@ -48,7 +48,7 @@ def test_intermittent_schedule():
 
 
 def _run_front_end(fe, frames, x=0.4, z0=None):
-    z = np.zeros(fe._nc) if z0 is None else z0
+    z = np.zeros(fe.circuit._nc) if z0 is None else z0
     out = []
     for k in range(frames):
         vc, z = fe.propagate(k * FRAME, z, x, 0.0, k)

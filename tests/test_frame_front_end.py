@@ -458,14 +458,15 @@ def _plain_frames(fe, frames, x0, xdot):
     from drake_lvdt.frontends.frame import circuit_matrices
     from drake_lvdt.sensor.noise import noise_frame
 
-    w, nc, sub = fe.lvdt.omega_rad_s, fe._nc, fe._noise_sub
+    seed, fe = fe.seed, fe.circuit
+    nc, sub = fe._nc, fe._noise_sub
     n, blocks, h = fe._n, fe._blocks, fe._h
     m = n // blocks
     z = np.concatenate([np.zeros(nc), [0.0, 1.0, 1.0]])
     out = []
     for k in range(frames):
         t0, x_frame = k * fe.schedule.frame_period_s, x0 + xdot * k * fe.schedule.frame_period_s
-        raw = fe._noise_scale * noise_frame(fe.noise, fe.seed, k, n * sub)
+        raw = fe._noise_scale * noise_frame(fe.noise, seed, k, n * sub)
         vc = np.empty((2, n))
         for blk in range(blocks):
             wiring = fe.wiring_at(t0 + blk * m * h)
@@ -510,7 +511,7 @@ def test_tabulated_propagation_matches_the_plain_one(case, x0, xdot):
     fe = FrameFrontEnd(**kw, seed=4)
     frames = 3
     plain = _plain_frames(fe, frames, x0, xdot)
-    z = np.zeros(fe._nc)
+    z = np.zeros(fe.circuit._nc)
     for k in range(frames):
         vc, z = fe.propagate(k * 2e-3, z, x0 + xdot * k * 2e-3, xdot, k)
         np.testing.assert_allclose(vc, plain[k], rtol=0, atol=1e-8)

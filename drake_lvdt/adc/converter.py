@@ -414,9 +414,9 @@ class LevelIndex:
     """``count(v)``: the number of levels <= v, as ``np.searchsorted(levels, v, "right")``
     but in a few vector operations instead of a binary search per sample: a uniform grid
     of cells half the narrowest code wide holds, per cell, the count of levels up to the
-    start of the cell before it, and three comparisons with the next levels finish the
-    count (the grid's cell of v is off by at most one in floating point, and 3 cells hold
-    at most 2 levels). Exact: ``tests/test_adc_converter.py`` checks it against
+    start of the cell before it, and two comparisons with the next levels finish the
+    count (the grid's cell of v is off by at most one in floating point, and 3 cells, 1.5
+    codes, hold at most 2 levels). Exact: ``tests/test_adc_converter.py`` checks it against
     ``searchsorted``."""
 
     def __init__(self, levels: np.ndarray):
@@ -430,16 +430,16 @@ class LevelIndex:
         edges = self.start + (np.arange(cells) - 1.0) * self.width   # start of the cell before
         self.before = np.searchsorted(levels, edges, side="right")
         self.before[0] = 0
-        self.padded = np.concatenate([levels, np.full(3, np.inf)])
+        self.per_width = 1.0 / self.width
+        self.padded = np.concatenate([levels, np.full(2, np.inf)])
 
     def count(self, v: np.ndarray) -> np.ndarray:
         if not np.all(np.isfinite(v)):
-            return np.searchsorted(self.padded[:-3], v, side="right").astype(np.int64)
-        cell = np.clip(((v - self.start) / self.width).astype(np.int64), 0,
-                       self.before.size - 1)
+            return np.searchsorted(self.padded[:-2], v, side="right").astype(np.int64)
+        cell = ((v - self.start) * self.per_width).clip(0, self.before.size - 1).astype(
+            np.int64)
         base = self.before[cell]
-        return (base + (v >= self.padded[base]) + (v >= self.padded[base + 1])
-                + (v >= self.padded[base + 2])).astype(np.int64)
+        return base + (v >= self.padded[base]) + (v >= self.padded[base + 1])
 
 
 def level_index(params: AdcParams) -> LevelIndex:

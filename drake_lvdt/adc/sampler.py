@@ -97,6 +97,21 @@ class AdcPairSampler(LeafSystem):
         output.SetFromVector(value[base:base + 2 * self._n])
 
 
+def frame_codes(frame_voltages: np.ndarray, adc, seed: int, frame_index: int) -> np.ndarray:
+    """Codes (2 N) of one frame of held voltages (ADC A then B, 2 N): converter k's internal
+    noise comes from the generator (seed, 10 + k, frame); two converters with the same
+    parameters are converted as one array."""
+    v = np.asarray(frame_voltages).reshape(2, -1)
+    n = v.shape[1]
+    draws = [frame_rng(seed, 10 + k, frame_index).standard_normal(n)
+             if adc[k].internal_noise_lsb_rms > 0.0 else None for k in range(2)]
+    if adc[0] == adc[1]:
+        both = None if draws[0] is None else np.stack(draws)
+        return convert(v, adc[0], standard_normal=both).astype(float).reshape(-1)
+    return np.concatenate([convert(v[k], adc[k], standard_normal=draws[k])
+                           for k in range(2)]).astype(float)
+
+
 class AdcFrameConverter(LeafSystem):
     """Input ``frame_voltages`` [V, 2 x N]; output ``frame_codes`` [2 x N] (ADC A then B).
 
@@ -117,11 +132,8 @@ class AdcFrameConverter(LeafSystem):
                                      {self.time_ticket(), self._input.ticket()})
 
     def frame_codes(self, frame_voltages: np.ndarray, frame_index: int) -> np.ndarray:
-        """Pure conversion of one frame (also used by tests and the fast front end)."""
-        v = np.asarray(frame_voltages).reshape(2, self._n)
-        return np.concatenate([
-            convert(v[k], self.adc[k], frame_rng(self.seed, 10 + k, frame_index))
-            for k in range(2)]).astype(float)
+        """:func:`frame_codes` of this system's converters and seed."""
+        return frame_codes(frame_voltages, self.adc, self.seed, frame_index)
 
     def _convert(self, context, output: BasicVector):
         k = int(round(context.get_time() / self.schedule.frame_period_s)) - 1

@@ -240,24 +240,11 @@ def adc_noise_covariance(acq, x: float, lags: int):
     return out
 
 
-class FrameFrontEnd(LeafSystem):
-    """Inputs ``core_position`` [-1..1] and ``core_velocity`` [1/s]; outputs
-    ``frame_voltages`` [V, 2 x N] (as ``AdcPairSampler``), ``circuit_state`` and
-    ``filter_output_frame`` [V, 2 x N] (the filter-output voltages of the frame computed at the
-    last update, i.e. of [t_k, t_k + T) after the event at t_k).
-
-    Options beyond the dissertation's circuit (all off by default):
-
-    * ``flt`` may be any filter of ``TRANSIENT_FILTERS``, e.g. the complete filter of
-      Fig. 2.21 (its varistor and TVS as capacitances: the circuit stays linear);
-    * ``fault``: any :class:`FaultParams` (short, open, intermittent; channel or excitation);
-    * ``bias``: the open-wire bias network at both pins;
-    * ``injection``: a DO-160 pin injection (complete filter only). Over the injection window
-      ``[time_s, time_s + window_s)`` the circuit is integrated with the nonlinear varistor and
-      TVS by ``lightning.InjectionWindow`` (Drake radau3, from the exact circuit state at the
-      sample instant at or before ``time_s``, x frozen per block as elsewhere, the same
-      series noise); the linear propagation resumes from the window's final state.
-    """
+class FrameCircuit:
+    """The frame front end's computation, without Drake: :meth:`propagate` one frame of the
+    circuit, :meth:`frame` the held voltages the ADCs see (``FrameFrontEnd`` runs it in a
+    Drake system; the open-loop studies call it directly, ``studies.open_loop``). The
+    arguments are ``FrameFrontEnd``'s; the seed is the caller's, per call."""
 
     def __init__(self, lvdt: LvdtParams = LvdtParams(),
                  flt=TransientFilterParams(),
@@ -267,15 +254,12 @@ class FrameFrontEnd(LeafSystem):
                  dummy_channel_v: float = 0.0,
                  params: FrameFrontEndParams = FrameFrontEndParams(),
                  fault: FaultParams | None = None, bias: BiasParams | None = None,
-                 injection: InjectionParams | None = None, seed: int = 0,
-                 analog=None):
-        super().__init__()
+                 injection: InjectionParams | None = None, analog=None):
         # Cross-field rules (injection needs a filter with clamps, not with a fault; the blocks
         # and the noise updates divide the frame) are checked with the acquisition
         # configuration (``config.check_acquisition``).
         self.fault, self.bias, self.injection = fault, bias, injection
         self.lvdt, self.flt, self.converter, self.noise = lvdt, flt, converter, noise
-        self.seed = seed
         self._nc, self._out_rows = state_layout(flt)
         self.schedule = schedule
         n = schedule.samples_per_frame
@@ -301,18 +285,7 @@ class FrameFrontEnd(LeafSystem):
                                                  / self._h - 1e-9)))
         # An analog demodulator between the filter and the converter (``demod.analog``):
         # (stage function, its params, its phase, state size) or None.
-        self._analog = analog
-        self._analog_state = (self.DeclareDiscreteState(analog[3]) if analog is not None
-                              else None)
-        self._x = self.DeclareVectorInputPort("core_position", 1)
-        self._xdot = self.DeclareVectorInputPort("core_velocity", 1)
-        self._circuit = self.DeclareDiscreteState(self._nc)
-        self._frame = self.DeclareDiscreteState(2 * n)
-        self._filter_out = self.DeclareDiscreteState(2 * n)
-        self.DeclarePeriodicDiscreteUpdateEvent(schedule.frame_period_s, 0.0, self._update)
-        self.DeclareStateOutputPort("frame_voltages", self._frame)
-        self.DeclareStateOutputPort("circuit_state", self._circuit)
-        self.DeclareStateOutputPort("filter_output_frame", self._filter_out)
+        self.analog = analog
 
     def wiring_at(self, t: float) -> tuple:
         """(primary, channel A, channel B) wiring states at time t."""
@@ -366,7 +339,8 @@ class FrameFrontEnd(LeafSystem):
             else None
         return [mats[:, q] for q in range(k)], mats[:, k], g
 
-    def propagate(self, t0: float, z0: np.ndarray, x0: float, xdot: float, frame_index: int):
+    def propagate(self, t0: float, z0: np.ndarray, x0: float, xdot: float, frame_index: int,
+                  seed: int = 0):
         """Filter-output voltages (2, N) at the frame's samples and the state at its end.
 
         All blocks at once: their transitions (``block_transitions``, tabulated over x and
@@ -385,7 +359,7 @@ class FrameFrontEnd(LeafSystem):
         raw = forced = None
         if g is not None:
             # raw[:, j*sub + q] is held over the q-th sub-interval of sample interval j
-            raw = noise_frame(self.noise, self.seed, frame_index, n * sub)
+            raw = noise_frame(self.noise, seed, frame_index, n * sub)
             if self._noise_scale != 1.0:
                 raw = self._noise_scale * raw
             forced = g @ raw.reshape(2, blocks, m, sub).transpose(1, 3, 0, 2).reshape(
@@ -446,20 +420,81 @@ class FrameFrontEnd(LeafSystem):
             out.append((hi, count, False))
         return out
 
-    def _update(self, context, discrete_state):
-        t = context.get_time()
+    def frame(self, t: float, z0: np.ndarray, analog_state, x: float, xdot: float,
+              seed: int = 0):
+        """Frame k = t / T from the circuit state ``z0`` (and the analog stage's state, or
+        None): (held voltages (2, N) as ``AdcPairSampler`` holds them, filter-output
+        voltages (2, N), the circuit state and the analog stage's state at the frame's
+        end)."""
         k = int(round(t / self.schedule.frame_period_s))
-        z0 = context.get_discrete_state(self._circuit).get_value()
-        vc, z_end = self.propagate(t, z0, self._x.Eval(context)[0], self._xdot.Eval(context)[0],
-                                   k)
+        vc, z_end = self.propagate(t, z0, x, xdot, k, seed)
         sensed = vc
-        if self._analog is not None:
-            fn, params, phase, _ = self._analog
-            state = context.get_discrete_state(self._analog_state).get_value()
-            sensed, state = fn(params, vc, t, self._h, self.lvdt.excitation_hz, state, phase)
-            discrete_state.get_mutable_vector(self._analog_state).SetFromVector(state)
+        if self.analog is not None:
+            fn, params, phase, _ = self.analog
+            sensed, analog_state = fn(params, vc, t, self._h, self.lvdt.excitation_hz,
+                                      analog_state, phase)
         v_out = np.clip(self._m * sensed + self._b, *self._rails)
-        held = self._w0 * v_out + self._dummy
+        return self._w0 * v_out + self._dummy, vc, z_end, analog_state
+
+
+class FrameFrontEnd(LeafSystem):
+    """Inputs ``core_position`` [-1..1] and ``core_velocity`` [1/s]; outputs
+    ``frame_voltages`` [V, 2 x N] (as ``AdcPairSampler``), ``circuit_state`` and
+    ``filter_output_frame`` [V, 2 x N] (the filter-output voltages of the frame computed at the
+    last update, i.e. of [t_k, t_k + T) after the event at t_k).
+
+    Options beyond the dissertation's circuit (all off by default):
+
+    * ``flt`` may be any filter of ``TRANSIENT_FILTERS``, e.g. the complete filter of
+      Fig. 2.21 (its varistor and TVS as capacitances: the circuit stays linear);
+    * ``fault``: any :class:`FaultParams` (short, open, intermittent; channel or excitation);
+    * ``bias``: the open-wire bias network at both pins;
+    * ``injection``: a DO-160 pin injection (complete filter only). Over the injection window
+      ``[time_s, time_s + window_s)`` the circuit is integrated with the nonlinear varistor and
+      TVS by ``lightning.InjectionWindow`` (Drake radau3, from the exact circuit state at the
+      sample instant at or before ``time_s``, x frozen per block as elsewhere, the same
+      series noise); the linear propagation resumes from the window's final state.
+    """
+
+    def __init__(self, lvdt: LvdtParams = LvdtParams(),
+                 flt=TransientFilterParams(),
+                 converter: RangeConverterParams = RangeConverterParams(),
+                 noise: NoiseParams = NoiseParams(), schedule: AdcSchedule = AdcSchedule(),
+                 adc: tuple[AdcParams, AdcParams] = (AdcParams(), AdcParams()),
+                 dummy_channel_v: float = 0.0,
+                 params: FrameFrontEndParams = FrameFrontEndParams(),
+                 fault: FaultParams | None = None, bias: BiasParams | None = None,
+                 injection: InjectionParams | None = None, seed: int = 0,
+                 analog=None):
+        super().__init__()
+        self.circuit = FrameCircuit(lvdt, flt, converter, noise, schedule, adc,
+                                    dummy_channel_v, params, fault, bias, injection, analog)
+        self.seed = seed
+        n = schedule.samples_per_frame
+        self._analog_state = (self.DeclareDiscreteState(analog[3]) if analog is not None
+                              else None)
+        self._x = self.DeclareVectorInputPort("core_position", 1)
+        self._xdot = self.DeclareVectorInputPort("core_velocity", 1)
+        self._circuit = self.DeclareDiscreteState(self.circuit._nc)
+        self._frame = self.DeclareDiscreteState(2 * n)
+        self._filter_out = self.DeclareDiscreteState(2 * n)
+        self.DeclarePeriodicDiscreteUpdateEvent(schedule.frame_period_s, 0.0, self._update)
+        self.DeclareStateOutputPort("frame_voltages", self._frame)
+        self.DeclareStateOutputPort("circuit_state", self._circuit)
+        self.DeclareStateOutputPort("filter_output_frame", self._filter_out)
+
+    def propagate(self, t0: float, z0: np.ndarray, x0: float, xdot: float, frame_index: int):
+        """:meth:`FrameCircuit.propagate` with this system's seed."""
+        return self.circuit.propagate(t0, z0, x0, xdot, frame_index, self.seed)
+
+    def _update(self, context, discrete_state):
+        state = (None if self._analog_state is None
+                 else context.get_discrete_state(self._analog_state).get_value())
+        held, vc, z_end, state = self.circuit.frame(
+            context.get_time(), context.get_discrete_state(self._circuit).get_value(),
+            state, self._x.Eval(context)[0], self._xdot.Eval(context)[0], self.seed)
+        if self._analog_state is not None:
+            discrete_state.get_mutable_vector(self._analog_state).SetFromVector(state)
         discrete_state.get_mutable_vector(self._circuit).SetFromVector(z_end)
         discrete_state.get_mutable_vector(self._frame).SetFromVector(held.reshape(-1))
         discrete_state.get_mutable_vector(self._filter_out).SetFromVector(vc.reshape(-1))

@@ -43,12 +43,12 @@ from pydrake.trajectories import PiecewisePolynomial
 from scipy.linalg import cho_factor, cho_solve, toeplitz
 
 from drake_lvdt.config import configure
-from drake_lvdt.demod import DEMODULATORS, carrier_estimators, is_analog
+from drake_lvdt.demod import DEMODULATORS, is_analog
 from drake_lvdt.demod.frame import demodulate_frames
 from drake_lvdt.frontends.frame import adc_noise_covariance
 from drake_lvdt.sensor.lvdt import LvdtParams
 from drake_lvdt.studies.chapter4 import READINGS
-from drake_lvdt.studies.open_loop import chain_codes, window_times
+from drake_lvdt.studies.open_loop import chain_codes, estimator_chains, window_times
 from drake_lvdt.studies.reference import WORST_ADC_ERRORS_LSB
 from drake_lvdt.studies.runner import run_all
 
@@ -82,20 +82,20 @@ def _estimates(codes, spec, x0_in: float, names=None) -> dict:
 
 def chain_estimates(acq, rod, frames: int, x0_in: float, spec=None, edit=None):
     """({name: positions of the frames}, read times) of every estimator with the rod at
-    ``rod``: the digital ones on the codes of ``acq``'s chain (changed by ``edit(codes,
-    times)`` if given; ``spec``: what they assume, default the chain's), each analog one on
-    its own chain's (``demod.analog``; NaN where ``edit`` applies: it acts on the carrier)."""
-    digital = carrier_estimators()
-    codes, times = chain_codes(acq, rod, frames)
-    if edit is not None:
-        codes = edit(codes, times)
-    out = _estimates(codes, acq.frame_spec() if spec is None else spec, x0_in, digital)
-    for name in DEMODULATORS.names():
-        if is_analog(name):
-            own = replace(acq, demod=DEMODULATORS.default(name))
-            c, _ = chain_codes(own, rod, frames)
-            est = _estimates(c, own.frame_spec(), x0_in, [name])[name]
-            out[name] = np.full_like(est, np.nan) if edit is not None else est
+    ``rod`` (``open_loop.estimator_chains``: the digital ones on the codes of ``acq``'s
+    chain, changed by ``edit(codes, times)`` if given, ``spec``: what they assume, default
+    the chain's; each analog one on its own chain's, NaN where ``edit`` applies: it acts on
+    the carrier)."""
+    out = {}
+    defaults = {n: DEMODULATORS.default(n) for n in DEMODULATORS.names()}
+    for chain, names in estimator_chains(acq, defaults):
+        codes, times = chain_codes(chain, rod, frames)
+        analog = chain is not acq
+        if edit is not None and not analog:
+            codes = edit(codes, times)
+        own = chain.frame_spec() if spec is None or analog else spec
+        for name, est in _estimates(codes, own, x0_in, list(names)).items():
+            out[name] = np.full_like(est, np.nan) if edit is not None and analog else est
     return {n: out[n] for n in DEMODULATORS.names()}, times
 
 

@@ -41,10 +41,9 @@ import numpy as np
 from scipy.stats import binomtest, norm
 
 from drake_lvdt.config import LoopConfig, dump_toml, get_path, update
-from drake_lvdt.demod import DEMODULATORS, is_analog
-from drake_lvdt.demod.frame import demodulate_frames
+from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.studies.dask_runner import run_samples
-from drake_lvdt.studies.open_loop import chain_codes
+from drake_lvdt.studies.open_loop import estimates_at_rest
 from drake_lvdt.tolerance.model import (ROOM_C, TEMPERATURE_RANGE_C, apply, draw_sample,
                                         load_tolerances, nominal_config)
 from drake_lvdt.validation import (ParameterError, check_choice, check_int_at_least,
@@ -117,22 +116,14 @@ def _params(cfg, name):
 
 
 def open_loop_errors_pct(cfg: LoopConfig, algorithms, seed: int) -> dict:
-    """{name: [error % FS at each of OPEN_LOOP_POSITIONS_IN]} of the chain ``cfg``: the
-    digital demodulators read the same codes, an analog one its own chain's."""
-    out = {name: [] for name in algorithms}
-    digital = [n for n in algorithms if not is_analog(n)]
-    groups = ([(cfg, digital)] if digital else []) + [
-        (update(cfg, {"acquisition.demod": _params(cfg, n)}), [n])
-        for n in algorithms if is_analog(n)]
-    for chain_cfg, names in groups:
-        acq = chain_cfg.acquisition
-        spec, period = acq.frame_spec(), acq.frame_period_s
-        for k, x in enumerate(OPEN_LOOP_POSITIONS_IN):
-            codes, _ = chain_codes(acq, x, OPEN_LOOP_FRAMES, seed + k)
-            for name in names:
-                est = demodulate_frames(codes, spec, _params(cfg, name), period, x)
-                out[name].append(100.0 * (float(np.mean(est)) - x) / acq.lvdt.stroke_in)
-    return out
+    """{name: [error % FS at each of OPEN_LOOP_POSITIONS_IN]} of the chain ``cfg``
+    (``open_loop.estimates_at_rest``, position k with seed + k)."""
+    acq = cfg.acquisition
+    est = estimates_at_rest(acq, OPEN_LOOP_POSITIONS_IN, OPEN_LOOP_FRAMES,
+                            [seed + k for k in range(len(OPEN_LOOP_POSITIONS_IN))],
+                            {n: _params(cfg, n) for n in algorithms})
+    return {n: [100.0 * (float(np.mean(e)) - x) / acq.lvdt.stroke_in
+                for e, x in zip(est[n], OPEN_LOOP_POSITIONS_IN)] for n in algorithms}
 
 
 def closed_loop_errors_pct(cfg: LoopConfig, algorithms, seed: int) -> dict:

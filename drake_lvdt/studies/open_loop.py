@@ -7,6 +7,13 @@ converters, the codes the demodulator would read. Frame k is read at t_k = k T a
 window that starts at t_{k-1}; ``window_times`` gives the window's sample instants, so the
 true rod position over the window is known. The studies demodulate the same frames with
 every estimator offline (``frame.demodulate``).
+
+``static_codes`` is the batch entry point of the Monte Carlo and the demodulator studies:
+the same codes as ``chain_codes`` for a rod at rest, for many positions (each with its
+seed) at once, from the frame front end's computation without a Drake simulation
+(``frontends.frame.FrameCircuit`` and ``adc.sampler.frame_codes``; one circuit, so the
+transitions each position needs are computed once). ``tests/test_demod_study.py`` checks
+that the two agree bit for bit.
 """
 
 from __future__ import annotations
@@ -18,7 +25,7 @@ from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_lvdt.acquisition import make_acquisition_chain
-from drake_lvdt.validation import check_int_at_least
+from drake_lvdt.validation import ParameterError, check_int_at_least
 
 START_UP_FRAMES = 1        # the first frame starts from rest: dropped
 
@@ -51,6 +58,69 @@ def chain_codes(acq, rod, frames: int, seed: int = 0):
         codes.append([c[window], c[n + window.start:n + window.stop]])
         times.append(k * period)
     return np.array(codes, dtype=float), np.array(times)
+
+
+def static_codes(acq, positions_in, frames: int, seeds) -> np.ndarray:
+    """Codes (positions, frames, 2, window) of the chain ``acq`` (frame front end) with the
+    rod at rest at each of ``positions_in`` [in], position p with seed ``seeds[p]``: frame k
+    (k = 1 .. frames, after the start-up frame) as ``chain_codes`` reads it at
+    t = (k + 1) T."""
+    from drake_lvdt.adc.sampler import frame_codes
+    from drake_lvdt.frontends.frame import FrameCircuit, analog_stage
+
+    from drake_lvdt.frontends import FRONT_ENDS
+
+    check_int_at_least("frames", frames, 1)
+    if FRONT_ENDS.name_of(acq.front_end) != "frame":
+        raise ParameterError("acquisition.front_end", FRONT_ENDS.name_of(acq.front_end),
+                             "is invalid for static_codes: it runs the frame front end "
+                             "(use chain_codes)")
+    analog = analog_stage(acq)
+    circuit = FrameCircuit(acq.lvdt, acq.transient_filter, acq.range_converter, acq.noise,
+                           acq.schedule, acq.adc, acq.dummy_channel_v, acq.front_end,
+                           acq.fault, acq.bias_network, acq.injection, analog)
+    window = acq.schedule.window_slice(0)
+    n = acq.schedule.samples_per_frame
+    out = np.empty((len(positions_in), frames, 2, window.stop - window.start))
+    for p, (rod, seed) in enumerate(zip(positions_in, seeds)):
+        z = np.zeros(circuit._nc)
+        state = None if analog is None else np.zeros(analog[3])
+        for k in range(frames + START_UP_FRAMES):
+            held, _, z, state = circuit.frame(k * acq.frame_period_s, z, state,
+                                              rod / acq.lvdt.stroke_in, 0.0, seed)
+            if k >= START_UP_FRAMES:
+                c = frame_codes(held, acq.adc, seed, k)
+                out[p, k - START_UP_FRAMES] = c[window], c[n + window.start:n + window.stop]
+    return out
+
+
+def estimator_chains(acq, estimators: dict) -> list:
+    """[(acquisition, {name: params})] for the estimators {name: params}: the digital ones
+    read the same codes, those of ``acq``'s chain; an analog one (``demod.analog``) is part
+    of the front end, so it reads its own chain's, ``acq`` with it as the demodulator."""
+    from dataclasses import replace
+
+    from drake_lvdt.demod import is_analog
+
+    digital = {n: p for n, p in estimators.items() if not is_analog(n)}
+    return ([(acq, digital)] if digital else []) + [
+        (replace(acq, demod=p), {n: p}) for n, p in estimators.items() if is_analog(n)]
+
+
+def estimates_at_rest(acq, positions_in, frames: int, seeds, estimators: dict) -> dict:
+    """{name: positions [in] (positions, frames)} of the estimators {name: params} with the
+    rod at rest at each of ``positions_in`` (seeds as ``static_codes``); a tracking
+    estimator starts each position locked on it."""
+    from drake_lvdt.demod.frame import demodulate_frames
+
+    out = {}
+    for chain, names in estimator_chains(acq, estimators):
+        codes = static_codes(chain, positions_in, frames, seeds)
+        spec = chain.frame_spec()
+        for name, params in names.items():
+            out[name] = np.array([demodulate_frames(c, spec, params, chain.frame_period_s, x)
+                                  for c, x in zip(codes, positions_in)])
+    return {n: out[n] for n in estimators}
 
 
 def window_times(acq, read_time_s: float) -> np.ndarray:
