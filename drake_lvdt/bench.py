@@ -113,7 +113,8 @@ def montecarlo_closed_loop_runs_per_min(jobs: int = 2, runs: int = 4) -> float:
 
 
 def montecarlo_open_loop_samples_per_s(samples: int = 3) -> float:
-    """Open-loop tolerance samples (every demodulator, ``studies.montecarlo.evaluate``) per
+    """Open-loop tolerance samples (every demodulator, ``studies.montecarlo.evaluate``, i.e.
+    the batch entry point ``open_loop.static_codes`` at the study's five positions) per
     second of one process."""
     from drake_lvdt.studies.montecarlo import evaluate, make_study, mc_tasks
     from drake_lvdt.tolerance.model import nominal_config

@@ -63,13 +63,10 @@ class BlockTable:
         asks for the same one every frame)."""
         if self._last is not None and self._last[0] == lo and self._last[1] == hi:
             return self._last[2]
-        missing = [i for i in range(lo, hi + 1) if i not in self._rows]
-        if missing:
-            x = np.repeat(np.array(missing) * self._x_step - 1.0, len(XDOT_NODES))
-            v = np.tile(XDOT_NODES, len(missing))
-            values = self._compute(x, v).reshape(len(missing), len(XDOT_NODES), -1)
-            for i, value in zip(missing, values):
-                self._rows[i] = value
+        for i in range(lo, hi + 1):
+            if i not in self._rows:     # one node per call: its value never depends on
+                x = np.full(len(XDOT_NODES), i * self._x_step - 1.0)    # which others
+                self._rows[i] = self._compute(x, np.array(XDOT_NODES))  # a run needed
         patch = np.stack([self._rows[i] for i in range(lo, hi + 1)], axis=1)
         self._last = (lo, hi, patch)
         return patch
