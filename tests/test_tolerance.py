@@ -178,3 +178,60 @@ def test_a_folder_holding_other_settings_is_refused(tmp_path):
     _check_resume(tmp_path, make_study(algorithms=["oversampling_averaging"], samples=50))
     with pytest.raises(ParameterError, match="seed"):
         _check_resume(tmp_path, make_study(algorithms=["oversampling_averaging"], seed=3))
+
+
+def _dies_once(task):
+    """A task whose worker process dies the first time it runs sample 3 (the marker file
+    tells the second attempt): os._exit, no exception, as a crash or an OOM kill."""
+    import os
+    from pathlib import Path
+
+    marker = Path(task["dir"]) / "died"
+    if task["sample"] == 3 and not marker.exists():
+        marker.write_text("x")
+        os._exit(1)
+    return {"sample": task["sample"], "x": task["x"]}
+
+
+def test_a_worker_that_dies_loses_no_sample(tmp_path):
+    tasks = [{"sample": i, "x": float(i), "dir": str(tmp_path)} for i in range(6)]
+    rows, computed = run_samples(_dies_once, tasks, tmp_path / "out", workers=2,
+                                 progress=False)
+    assert (tmp_path / "died").exists()               # the worker did die
+    assert computed == 6 and [r["x"] for r in rows] == [float(i) for i in range(6)]
+
+
+def test_sigterm_writes_the_finished_rows_first(tmp_path):
+    """A run stopped by SIGTERM (nothing flushed yet: 1000 rows / 1000 s per part) keeps
+    the rows it finished; running again computes only the rest."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "run.py"
+    script.write_text(
+        "import sys, time\n"
+        "from pathlib import Path\n"
+        "from drake_lvdt.studies.dask_runner import run_samples\n"
+        "def slow(task):\n"
+        "    time.sleep(0.3)\n"
+        "    Path(task['dir'], f\"done{task['sample']}\").write_text('x')\n"
+        "    return {'sample': task['sample']}\n"
+        "if __name__ == '__main__':\n"
+        "    tasks = [{'sample': i, 'dir': sys.argv[1]} for i in range(200)]\n"
+        "    run_samples(slow, tasks, Path(sys.argv[1]) / 'out', workers=1, progress=False,\n"
+        "                flush_rows=1000, flush_s=1000.0)\n")
+    proc = subprocess.Popen([sys.executable, str(script), str(tmp_path)], cwd=tmp_path)
+    deadline = time.monotonic() + 120.0
+    while len(list(tmp_path.glob("done*"))) < 3 and time.monotonic() < deadline:
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) != 0
+    from drake_lvdt.studies.dask_runner import finished_rows
+
+    kept = finished_rows(tmp_path / "out")
+    assert len(kept) >= 3
+    rows, computed = run_samples(dict, [{"sample": i} for i in range(200)], tmp_path / "out",
+                                 workers=1, progress=False)
+    assert computed == 200 - len(kept) and [r["sample"] for r in rows] == list(range(200))

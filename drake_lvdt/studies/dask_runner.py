@@ -16,7 +16,9 @@ is not yet in ``out_dir/samples.parquet``:
 * a task that raises is retried (``retries``), and Dask reschedules the tasks of a worker
   that dies; a task that keeps failing stops the run after the rows already finished are
   written;
-* a tqdm bar counts samples.
+* a tqdm bar counts samples;
+* SIGTERM (a job scheduler's stop, ``kill``) ends the run like Ctrl-C: the finished rows in
+  the buffer are written first.
 
 ``fn`` must be a module-level function returning a flat dict of scalars (one table row).
 """
@@ -24,7 +26,10 @@ is not yet in ``out_dir/samples.parquet``:
 from __future__ import annotations
 
 import os
+import signal
+import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 from drake_lvdt.validation import ParameterError, check_int_at_least
@@ -115,6 +120,24 @@ def run_samples(fn, tasks, out_dir, scheduler: str | None = None, workers: int |
     return _consolidate(out), computed
 
 
+@contextmanager
+def _terminate_as_exit():
+    """SIGTERM raises SystemExit in the main thread, so ``finally`` blocks run (the default
+    action kills the process at once)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum, frame):
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def _compute(fn, todo, out, scheduler, workers, progress, retries, flush_rows, flush_s, desc,
              already, total) -> int:
     from distributed import as_completed
@@ -132,23 +155,24 @@ def _compute(fn, todo, out, scheduler, workers, progress, retries, flush_rows, f
             _write(buffer, out / PARTS / f"{first:09d}-{time.time_ns()}.parquet")
             buffer, last = [], time.monotonic()
 
-    client = client_for(scheduler, workers)
-    try:
-        futures = client.map(fn, todo, pure=False, retries=retries,
-                             key=[f"{desc}-{t['sample']}-{time.time_ns()}" for t in todo])
-        for future in as_completed(futures):
-            buffer.append(future.result())
-            computed += 1
+    with _terminate_as_exit():
+        client = client_for(scheduler, workers)
+        try:
+            futures = client.map(fn, todo, pure=False, retries=retries,
+                                 key=[f"{desc}-{t['sample']}-{time.time_ns()}" for t in todo])
+            for future in as_completed(futures):
+                buffer.append(future.result())
+                computed += 1
+                if bar is not None:
+                    bar.update(1)
+                if len(buffer) >= flush_rows or time.monotonic() - last > flush_s:
+                    flush()
+        finally:
+            flush()
             if bar is not None:
-                bar.update(1)
-            if len(buffer) >= flush_rows or time.monotonic() - last > flush_s:
-                flush()
-    finally:
-        flush()
-        if bar is not None:
-            bar.close()
-        cluster = getattr(client, "cluster", None)
-        client.close()
-        if cluster is not None and not scheduler:
-            cluster.close()
+                bar.close()
+            cluster = getattr(client, "cluster", None)
+            client.close()
+            if cluster is not None and not scheduler:
+                cluster.close()
     return computed

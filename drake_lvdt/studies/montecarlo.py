@@ -25,6 +25,10 @@ Three methods on the same model, side by side:
   up (every row at +-1 in the sensitivity's direction) and the one that pushes it down;
   both corners are simulated.
 
+In open loop ``rss`` and ``wc`` linearise the error at each position on its own
+(``metric_keys``: the largest over the positions is not smooth where the position holding
+it changes) and report the position with the largest bound.
+
 The share of each row in the spread: standardised regression of the Monte Carlo errors on
 the drawn deviations (``mc``), (s_j sigma_j)^2 / sigma^2 (``rss``), |s_j| / sum |s| (``wc``).
 """
@@ -217,32 +221,43 @@ def sensitivity_tasks(study: Study) -> list[dict]:
     return tasks
 
 
+def metric_keys(study: Study, name: str) -> list:
+    """[(column, rod position [in] or None)]: what is linearised. The open loop's sample
+    error is the largest over the positions, not smooth where the largest changes, so each
+    position's error is linearised on its own; the closed loop has one error."""
+    if study.loop == "open":
+        return [(f"error_pct:{name}@{x:+g}in", x) for x in OPEN_LOOP_POSITIONS_IN]
+    return [(f"error_pct:{name}", None)]
+
+
 def sensitivities(rows, study: Study) -> dict:
-    """{(name, T): {"e0", "su": [per row], "sw": [per row]}} from the sensitivity rows:
-    the change of the error per unit u (or w), central differences."""
+    """{(name, T, column): {"e0", "su": [per row], "sw": [per row]}} from the sensitivity
+    rows: the change of each error (``metric_keys``) per unit u (or w), central
+    differences."""
     by_label = {r["label"]: r for r in rows}
     out = {}
     for t in study.temperatures_c:
         for name in study.algorithms:
-            key = f"error_pct:{name}"
-            e0 = by_label[f"nominal@{t:g}"][key]
-            su, sw = [], []
-            for r in study.rows:
-                for kind, acc in (("u", su), ("w", sw)):
-                    plus = by_label.get(f"{kind}+1:{r.path}@{t:g}")
-                    minus = by_label.get(f"{kind}-1:{r.path}@{t:g}")
-                    acc.append(0.0 if plus is None else 0.5 * (plus[key] - minus[key]))
-            out[(name, t)] = {"e0": e0, "su": su, "sw": sw}
+            for key, _ in metric_keys(study, name):
+                e0 = by_label[f"nominal@{t:g}"][key]
+                su, sw = [], []
+                for r in study.rows:
+                    for kind, acc in (("u", su), ("w", sw)):
+                        plus = by_label.get(f"{kind}+1:{r.path}@{t:g}")
+                        minus = by_label.get(f"{kind}-1:{r.path}@{t:g}")
+                        acc.append(0.0 if plus is None else 0.5 * (plus[key] - minus[key]))
+                out[(name, t, key)] = {"e0": e0, "su": su, "sw": sw}
     return out
 
 
 def corner_tasks(study: Study, sens: dict, first: int) -> list[dict]:
-    """Per demodulator and temperature, the two corners the sensitivities point to."""
+    """Per demodulator, temperature and linearised error, the two corners the
+    sensitivities point to."""
     tasks = []
-    for (name, t), s in sens.items():
+    for (name, t, key), s in sens.items():
         for sign, label in ((1.0, "up"), (-1.0, "down")):
             tasks.append(dict(
-                sample=first + len(tasks), label=f"corner_{label}:{name}@{t:g}",
+                sample=first + len(tasks), label=f"corner_{label}:{key}@{t:g}",
                 u=[sign * float(np.sign(v)) for v in s["su"]],
                 w=[sign * float(np.sign(v)) for v in s["sw"]],
                 temperature_c=t, seed=study.seed, algorithms=[name]))
@@ -306,34 +321,16 @@ def summarise(study: Study, rows: list[dict]) -> dict:
         for name in study.algorithms:
             worst = None
             for t in study.temperatures_c:
-                s = sens[(name, t)]
-                sigma = rss_of(s, study.rows)
-                e0 = s["e0"]
-                contrib = np.array([(su * r.sigma_u) ** 2 + (sw / math.sqrt(3.0)) ** 2
-                                    for su, sw, r in zip(s["su"], s["sw"], study.rows)])
-                linear = np.array([abs(su) + abs(sw) for su, sw in zip(s["su"], s["sw"])])
-                entry = {"temperature_c": t, "error_pct_nominal": e0, "error_pct_std": sigma}
-                if study.method == "rss":
-                    p = float(norm.cdf((LIMIT_PCT - e0) / sigma) - norm.cdf((-LIMIT_PCT - e0)
-                                                                          / sigma)) \
-                        if sigma > 0 else float(abs(e0) <= LIMIT_PCT)
-                    entry.update(p_within_1pct=p, p_within_1pct_ci95=None,
-                                 error_pct_p99_7=abs(e0) + 3.0 * sigma,
-                                 error_pct_mean=e0, shares=contrib / max(contrib.sum(), 1e-300))
-                else:
-                    up = by_label[f"corner_up:{name}@{t:g}"][f"error_pct:{name}"]
-                    down = by_label[f"corner_down:{name}@{t:g}"][f"error_pct:{name}"]
-                    bound = max(abs(up), abs(down))
-                    entry.update(corner_up_pct=up, corner_down_pct=down,
-                                 linear_bound_pct=abs(e0) + float(linear.sum()),
-                                 p_within_1pct=float(bound <= LIMIT_PCT),
-                                 p_within_1pct_ci95=None, error_pct_p99_7=bound,
-                                 error_pct_mean=e0,
-                                 shares=linear / max(linear.sum(), 1e-300))
-                if worst is None or entry["error_pct_p99_7"] > worst["error_pct_p99_7"]:
-                    worst = entry
+                worst_t = None
+                for key, position in metric_keys(study, name):
+                    entry = _linearised(study, sens[(name, t, key)], by_label, key, t)
+                    entry["position_in"] = position
+                    if worst_t is None or entry["error_pct_p99_7"] > worst_t["error_pct_p99_7"]:
+                        worst_t = entry
+                if worst is None or worst_t["error_pct_p99_7"] > worst["error_pct_p99_7"]:
+                    worst = worst_t
                 per.setdefault(name, {"by_temperature": []})["by_temperature"].append(
-                    {k: v for k, v in entry.items() if k != "shares"})
+                    {k: v for k, v in worst_t.items() if k != "shares"})
             shares_all.append(worst["shares"])
             per[name].update({k: v for k, v in worst.items() if k != "shares"},
                              top_contributors=_top(paths, worst["shares"]))
@@ -344,6 +341,32 @@ def summarise(study: Study, rows: list[dict]) -> dict:
             "error_unit": "% of full scale (stroke)" if study.loop == "open"
             else "% of the command (steady state)",
             "per_algorithm": per, "top_contributors": _top(names, mean_shares)}
+
+
+def _linearised(study: Study, s: dict, by_label: dict, key: str, t: float) -> dict:
+    """The rss or wc entry of one linearised error (``metric_keys``) at temperature t."""
+    sigma = rss_of(s, study.rows)
+    e0 = s["e0"]
+    contrib = np.array([(su * r.sigma_u) ** 2 + (sw / math.sqrt(3.0)) ** 2
+                        for su, sw, r in zip(s["su"], s["sw"], study.rows)])
+    linear = np.array([abs(su) + abs(sw) for su, sw in zip(s["su"], s["sw"])])
+    entry = {"temperature_c": t, "error_pct_nominal": e0, "error_pct_std": sigma}
+    if study.method == "rss":
+        p = float(norm.cdf((LIMIT_PCT - e0) / sigma) - norm.cdf((-LIMIT_PCT - e0) / sigma)) \
+            if sigma > 0 else float(abs(e0) <= LIMIT_PCT)
+        entry.update(p_within_1pct=p, p_within_1pct_ci95=None,
+                     error_pct_p99_7=abs(e0) + 3.0 * sigma, error_pct_mean=e0,
+                     shares=contrib / max(contrib.sum(), 1e-300))
+    else:
+        up = by_label[f"corner_up:{key}@{t:g}"][key]
+        down = by_label[f"corner_down:{key}@{t:g}"][key]
+        bound = max(abs(up), abs(down))
+        entry.update(corner_up_pct=up, corner_down_pct=down,
+                     linear_bound_pct=abs(e0) + float(linear.sum()),
+                     p_within_1pct=float(bound <= LIMIT_PCT), p_within_1pct_ci95=None,
+                     error_pct_p99_7=bound, error_pct_mean=e0,
+                     shares=linear / max(linear.sum(), 1e-300))
+    return entry
 
 
 def _top(names, shares, n: int = 10) -> list:

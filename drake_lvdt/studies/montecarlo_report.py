@@ -34,18 +34,21 @@ def report_markdown(study, summary: dict) -> str:
                      f"{_f(s['error_pct_p99_7'], '{:.3f}')} | {_f(s['error_pct_mean'])} | "
                      f"{_f(s.get('error_pct_std'), '{:.3f}')} |")
     if summary["method"] != "mc":
-        lines += ["", "Per temperature (the table above is the worst temperature):", "",
-                  "| demodulator | T [degC] | nominal | sigma (RSS) | bound |"
+        lines += ["", "Per temperature (the table above is the worst temperature; in open loop "
+                  "each position is linearised on its own and the one with the largest bound "
+                  "is shown):", "",
+                  "| demodulator | T [degC] | rod [in] | nominal | sigma (RSS) | bound |"
                   + (" corner up | corner down | linear bound |" if summary["method"] == "wc"
                      else ""),
-                  "|---|---|---|---|---|" + ("---|---|---|" if summary["method"] == "wc"
-                                             else "")]
+                  "|---|---|---|---|---|---|" + ("---|---|---|" if summary["method"] == "wc"
+                                                 else "")]
         for name, s in summary["per_algorithm"].items():
             for e in s["by_temperature"]:
                 extra = (f" {_f(e['corner_up_pct'])} | {_f(e['corner_down_pct'])} | "
                          f"{_f(e['linear_bound_pct'], '{:.3f}')} |"
                          if summary["method"] == "wc" else "")
-                lines.append(f"| {DEMODULATORS[name].label} | {e['temperature_c']:g} | "
+                rod = "-" if e.get("position_in") is None else f"{e['position_in']:+g}"
+                lines.append(f"| {DEMODULATORS[name].label} | {e['temperature_c']:g} | {rod} | "
                              f"{_f(e['error_pct_nominal'])} | {_f(e['error_pct_std'], '{:.3f}')}"
                              f" | {_f(e['error_pct_p99_7'], '{:.3f}')} |" + extra)
     lines += ["", "## Largest contributors (share of the spread, mean over the demodulators)",
