@@ -5,8 +5,9 @@ stay those of the nominal design. Each sample is one set of parts at one tempera
 evaluated for every demodulator asked for (the same parts for all: their differences are not
 sampling noise):
 
-* ``open`` loop: the real chain (``open_loop.chain_codes``: front end, filter, range
-  converter, both ADCs, the configuration's noise) with the rod held at
+* ``open`` loop: the real chain (``open_loop.static_codes``: front end, filter, range
+  converter, both ADCs, the configuration's noise; the digital demodulators read the same
+  codes, an analog one its own chain's) with the rod held at
   ``OPEN_LOOP_POSITIONS_IN``; the error is the mean estimate over ``OPEN_LOOP_FRAMES``
   frames minus the true rod, % of full scale (the stroke); the sample's error is the
   largest over the positions (signed);
