@@ -235,3 +235,22 @@ def test_sigterm_writes_the_finished_rows_first(tmp_path):
     rows, computed = run_samples(dict, [{"sample": i} for i in range(200)], tmp_path / "out",
                                  workers=1, progress=False)
     assert computed == 200 - len(kept) and [r["sample"] for r in rows] == list(range(200))
+
+
+def test_rows_with_other_columns_keep_them(tmp_path):
+    """Rows whose columns differ (a worst-case corner evaluates one demodulator) are written
+    with every column any of them has, missing ones as null, in any order of arrival."""
+    tasks = [{"sample": 0, "a": 1.0}, {"sample": 1, "a": 2.0, "b": 3.0}, {"sample": 2, "b": 4.0}]
+    rows, _ = run_samples(dict, tasks, tmp_path, workers=1, progress=False, flush_rows=3)
+    assert rows == [{"sample": 0, "a": 1.0, "b": None}, {"sample": 1, "a": 2.0, "b": 3.0},
+                    {"sample": 2, "a": None, "b": 4.0}]
+
+
+def test_worst_case_noise_allowance_by_hand():
+    """The noise allowance is |mean of the other seeds - e0| + 4 sd of them."""
+    from drake_lvdt.studies.montecarlo import NOISE_SEEDS, noise_allowance
+
+    values = np.linspace(-0.2, 0.4, NOISE_SEEDS)          # mean 0.1
+    by_label = {f"noise{k}@25": {"e": v} for k, v in zip(range(1, NOISE_SEEDS + 1), values)}
+    expected = abs(0.1 - (-0.05)) + 4.0 * np.std(values, ddof=1)
+    assert noise_allowance(by_label, "e", 25.0, -0.05) == pytest.approx(expected, rel=1e-12)

@@ -58,11 +58,16 @@ def finished_rows(out_dir) -> list[dict]:
 
 
 def _write(rows, path: Path) -> None:
+    """The rows as one Parquet file, every column any row has (``pyarrow``'s
+    ``from_pylist`` takes the columns of the first row only: a row with more would lose
+    them); a row without a column gets null there."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    columns = list(dict.fromkeys(k for r in rows for k in r))
+    table = pa.Table.from_pydict({c: [r.get(c) for r in rows] for c in columns})
     tmp = path.with_name(path.name + ".tmp")
-    pq.write_table(pa.Table.from_pylist(rows), tmp)
+    pq.write_table(table, tmp)
     os.replace(tmp, path)
 
 

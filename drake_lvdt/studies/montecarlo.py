@@ -24,7 +24,9 @@ Three methods on the same model, side by side:
   numbers); sigma = sqrt(sum (s_j sigma_j)^2), the bound |e0| + 3 sigma;
 * ``wc``: the same sensitivities give, per demodulator, the corner that pushes the error
   up (every row at +-1 in the sensitivity's direction) and the one that pushes it down;
-  both corners are simulated.
+  both corners are simulated. They share the sensitivities' noise seed, so the bound adds
+  a noise allowance (``noise_allowance``, from the nominal parts with ``NOISE_SEEDS``
+  other seeds): the noise is not a tolerance, but every part set sees it.
 
 In open loop ``rss`` and ``wc`` linearise the error at each position on its own
 (``metric_keys``: the largest over the positions is not smooth where the position holding
@@ -159,8 +161,13 @@ def evaluate(task: dict) -> dict:
         row[r.path] = r.value(u, w, task["temperature_c"])
         row[f"u:{r.path}"], row[f"w:{r.path}"] = float(u), float(w)
     names = task["algorithms"]
-    for name in study.algorithms:
+    for name in study.algorithms:       # every row has every column (NaN: not evaluated)
         row[f"error_pct:{name}"] = math.nan
+        if study.loop == "open":
+            row.update({f"error_pct:{name}@{x:+g}in": math.nan
+                        for x in OPEN_LOOP_POSITIONS_IN})
+        else:
+            row[f"sensor_error_pct:{name}"] = math.nan
     try:
         cfg = apply(nominal, study.rows, task["u"], task["w"], task["temperature_c"])
         if study.loop == "open":
@@ -249,6 +256,31 @@ def sensitivities(rows, study: Study) -> dict:
                         acc.append(0.0 if plus is None else 0.5 * (plus[key] - minus[key]))
                 out[(name, t, key)] = {"e0": e0, "su": su, "sw": sw}
     return out
+
+
+#: Noise seeds of the worst case's noise allowance (``noise_tasks``) and its width in their
+#: standard deviations: 1,000 normal draws pass 4 sigma with probability 6 %.
+NOISE_SEEDS = 30
+NOISE_SIGMAS = 4.0
+
+
+def noise_tasks(study: Study, first: int) -> list[dict]:
+    """The nominal parts at each temperature with ``NOISE_SEEDS`` other noise seeds: the
+    spread the noise adds to every part set, which the corners (one seed, as the
+    sensitivities) do not see."""
+    n = len(study.rows)
+    return [dict(sample=first + i * NOISE_SEEDS + k - 1, label=f"noise{k}@{t:g}",
+                 u=[0.0] * n, w=[0.0] * n, temperature_c=t, seed=study.seed + k,
+                 algorithms=list(study.algorithms))
+            for i, t in enumerate(study.temperatures_c) for k in range(1, NOISE_SEEDS + 1)]
+
+
+def noise_allowance(by_label: dict, key: str, t: float, e0: float) -> float:
+    """How far the noise moves an error from its value with the study's seed ``e0``: the
+    offset of the other seeds' mean plus ``NOISE_SIGMAS`` of their standard deviation."""
+    e = np.array([by_label[f"noise{k}@{t:g}"][key] for k in range(1, NOISE_SEEDS + 1)])
+    e = e[np.isfinite(e)]
+    return float(abs(e.mean() - e0) + NOISE_SIGMAS * e.std(ddof=1)) if e.size > 1 else 0.0
 
 
 def corner_tasks(study: Study, sens: dict, first: int) -> list[dict]:
@@ -361,9 +393,10 @@ def _linearised(study: Study, s: dict, by_label: dict, key: str, t: float) -> di
     else:
         up = by_label[f"corner_up:{key}@{t:g}"][key]
         down = by_label[f"corner_down:{key}@{t:g}"][key]
-        bound = max(abs(up), abs(down))
-        entry.update(corner_up_pct=up, corner_down_pct=down,
-                     linear_bound_pct=abs(e0) + float(linear.sum()),
+        allowance = noise_allowance(by_label, key, t, e0)
+        bound = max(abs(up), abs(down)) + allowance
+        entry.update(corner_up_pct=up, corner_down_pct=down, noise_allowance_pct=allowance,
+                     linear_bound_pct=abs(e0) + float(linear.sum()) + allowance,
                      p_within_1pct=float(bound <= LIMIT_PCT), p_within_1pct_ci95=None,
                      error_pct_p99_7=bound, error_pct_mean=e0,
                      shares=linear / max(linear.sum(), 1e-300))
@@ -404,6 +437,8 @@ def run_study(study: Study, out_dir, scheduler=None, workers=None, progress=True
         tasks = mc_tasks(study, nominal)
     else:
         tasks = sensitivity_tasks(study)
+        if study.method == "wc":
+            tasks += noise_tasks(study, len(tasks))
     rows, computed = run_samples(evaluate, [dict(t, **extra) for t in tasks], out,
                                  scheduler, workers, progress, desc=f"{study.method} samples")
     if study.method == "wc":

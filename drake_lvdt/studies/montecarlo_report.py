@@ -38,13 +38,14 @@ def report_markdown(study, summary: dict) -> str:
                   "each position is linearised on its own and the one with the largest bound "
                   "is shown):", "",
                   "| demodulator | T [degC] | rod [in] | nominal | sigma (RSS) | bound |"
-                  + (" corner up | corner down | linear bound |" if summary["method"] == "wc"
-                     else ""),
-                  "|---|---|---|---|---|---|" + ("---|---|---|" if summary["method"] == "wc"
+                  + (" corner up | corner down | noise allowance | linear bound |"
+                     if summary["method"] == "wc" else ""),
+                  "|---|---|---|---|---|---|" + ("---|---|---|---|" if summary["method"] == "wc"
                                                  else "")]
         for name, s in summary["per_algorithm"].items():
             for e in s["by_temperature"]:
                 extra = (f" {_f(e['corner_up_pct'])} | {_f(e['corner_down_pct'])} | "
+                         f"{_f(e['noise_allowance_pct'], '{:.3f}')} | "
                          f"{_f(e['linear_bound_pct'], '{:.3f}')} |"
                          if summary["method"] == "wc" else "")
                 rod = "-" if e.get("position_in") is None else f"{e['position_in']:+g}"
