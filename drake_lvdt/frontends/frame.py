@@ -10,10 +10,13 @@ propagates the circuit exactly:
   extrapolated from x and xdot at the frame start (the actuator's state);
 * on each block the augmented system z = [i_p, i_a, i_b, vc_a, vc_b, sin wt, cos wt, 1] is LTI
   with the series noise as a zero-order-held input, so z[j+1] = Phi z[j] + Gamma n[j] with
-  [Phi Gamma] from one matrix exponential: exact at every sample instant. The ten blocks
-  are computed as stacks (one exponential, one set of squarings for all of them); the
-  samples of a block come from doubling (Phi^j z0) and the noise's response from a
-  parallel scan, each a product per power of two (``numerics.lti``);
+  [Phi Gamma] from one matrix exponential: exact at every sample instant. These
+  transitions depend only on the block's x and xdot, so ``block_table.BlockTable``
+  computes them exactly at grid nodes (once each) and interpolates them (cubic in x,
+  quadratic in xdot; ~1e-9 V on the outputs, bound and test in that module). The ten
+  blocks are handled as stacks; the samples of a block come from doubling (Phi^j z0) and
+  the noise's response from a parallel scan, a product per power of two
+  (``numerics.lti``);
 * the range converter (static, ``range_converter.transfer_coefficients`` + rails) and the mux
   with crosstalk give, per sample, what ``AdcPairSampler`` would hold.
 
