@@ -203,7 +203,8 @@ def test_a_worker_that_dies_loses_no_sample(tmp_path):
 
 def test_sigterm_writes_the_finished_rows_first(tmp_path):
     """A run stopped by SIGTERM (nothing flushed yet: 1000 rows / 1000 s per part) keeps
-    the rows it finished; running again computes only the rest."""
+    the rows it finished (without the handler it keeps none); running again computes only
+    the rest."""
     import signal
     import subprocess
     import sys
@@ -224,14 +225,17 @@ def test_sigterm_writes_the_finished_rows_first(tmp_path):
         "                flush_rows=1000, flush_s=1000.0)\n")
     proc = subprocess.Popen([sys.executable, str(script), str(tmp_path)], cwd=tmp_path)
     deadline = time.monotonic() + 120.0
-    while len(list(tmp_path.glob("done*"))) < 3 and time.monotonic() < deadline:
+    while len(list(tmp_path.glob("done*"))) < 4 and time.monotonic() < deadline:
         time.sleep(0.1)
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=60) != 0
     from drake_lvdt.studies.dask_runner import finished_rows
 
+    # a finished task's row reaches the client a moment after its marker: at least one row
+    # was back before the signal, and only finished ones are kept
     kept = finished_rows(tmp_path / "out")
-    assert len(kept) >= 3
+    done = {int(p.name[4:]) for p in tmp_path.glob("done*")}
+    assert len(kept) >= 1 and {r["sample"] for r in kept} <= done
     rows, computed = run_samples(dict, [{"sample": i} for i in range(200)], tmp_path / "out",
                                  workers=1, progress=False)
     assert computed == 200 - len(kept) and [r["sample"] for r in rows] == list(range(200))
