@@ -71,12 +71,10 @@ def base_acquisition(noise_rms_v: float = 0.0, **paths):
                      **READINGS["text"].paths("synchronous"), **paths).acquisition
 
 
-def _estimates(codes, spec, x0_in: float, names=None) -> dict:
-    """Each estimator's positions of consecutive frames (a tracking one carries its state
-    from frame to frame, starting locked at ``x0_in``)."""
-    names = DEMODULATORS.names() if names is None else names
-    period = base_acquisition().frame_period_s
-    return {n: demodulate_frames(codes, spec, DEMODULATORS.default(n), period, x0_in)
+def _estimates(codes, spec, x0_in: float, names, period_s: float) -> dict:
+    """Each estimator's positions of consecutive frames ``period_s`` apart (a tracking one
+    carries its state from frame to frame, starting locked at ``x0_in``)."""
+    return {n: demodulate_frames(codes, spec, DEMODULATORS.default(n), period_s, x0_in)
             for n in names}
 
 
@@ -94,7 +92,8 @@ def chain_estimates(acq, rod, frames: int, x0_in: float, spec=None, edit=None):
         if edit is not None and not analog:
             codes = edit(codes, times)
         own = chain.frame_spec() if spec is None or analog else spec
-        for name, est in _estimates(codes, own, x0_in, list(names)).items():
+        for name, est in _estimates(codes, own, x0_in, list(names),
+                                    chain.frame_period_s).items():
             out[name] = np.full_like(est, np.nan) if edit is not None and analog else est
     return {n: out[n] for n in DEMODULATORS.names()}, times
 
@@ -242,7 +241,7 @@ def phase_sensitivity_pct_fs_per_deg(name: str, offset_deg: float = 10.0):
                                          + sign * offset_deg))
         codes, _ = chain_codes(own, NOISE_POSITION_IN, 6)
         est.append(float(np.mean(_estimates(codes, own.frame_spec(), NOISE_POSITION_IN,
-                                            [name])[name])))
+                                            [name], own.frame_period_s)[name])))
     return (est[0] - est[1]) / (2.0 * offset_deg) / FULL_SCALE_IN * 100.0
 
 
