@@ -66,8 +66,8 @@ def writable_dir(option: str, path) -> Path:
         probe.write_text("")
         probe.unlink()
     except OSError as err:
-        raise ParameterError(option, str(path), f"is not writable: {err.strerror or err}") \
-            from None
+        message = f"is not writable: {err.strerror or err}"
+        raise ParameterError(option, str(path), message) from None
     return p
 
 
@@ -91,8 +91,8 @@ def _base_config(args):
         try:
             text = path.read_text()
         except OSError as err:
-            raise ParameterError("--config", args.config, f"cannot be read: {err.strerror}") \
-                from None
+            message = f"cannot be read: {err.strerror}"
+            raise ParameterError("--config", args.config, message) from None
         cfg = load_toml(text)
     return cfg
 

@@ -10,8 +10,8 @@ digital readout (``amplitudes``: the mean code of each channel's window minus th
 * ``half_wave_rc``: max(v, 0), one RC pole per channel (the simplest board); its mean is
   A / pi, the ripple at f_c of A / 2 before the filter;
 * ``full_wave``: a precision full-wave rectifier per secondary, |v|, two real poles, and the
-  ratio (A - B) / (A + B) digitally (AD598-like: the AD598 forms the same ratio in analog
-  from its two rectified channels, "approximately two real poles"; mean 2A / pi, ripple at
+  ratio (A - B) / (A + B) digitally (AD598-like: the AD598 forms the same ratio in analog,
+  out of its two rectified channels, "approximately two real poles"; mean 2A / pi, ripple at
   2 f_c of 2/3 the mean);
 * ``synchronous_analog``: v times sign(sin(w t + phi_c)), the excitation switched by a
   comparator behind a lead/lag network of phase phi_c (AD698-like), two real poles. phi_c
