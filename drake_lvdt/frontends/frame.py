@@ -278,6 +278,8 @@ class FrameCircuit:
         self._w0, self._dummy = mux_weights(schedule, adc, dummy_channel_v)
         self._templates = {}          # circuit_template per wiring
         self._tables = {}             # BlockTable per wiring
+        # Phi^(2^k), k < levels, reach the m + 1 instants of a block (``lti.squarings``)
+        self._levels = int(np.ceil(np.log2(n // params.blocks_per_frame + 1)))
         self._window = None
         if injection is not None:
             self._window = InjectionWindow(injection, lvdt, flt, self._load, bias, self._h)
@@ -335,8 +337,7 @@ class FrameCircuit:
             if packed is None:
                 packed = np.empty((xs.size, rows.shape[1]))
             packed[on] = rows
-        nz, blocks = self._nc + 3, xs.size
-        k = int(np.ceil(np.log2(self._n // self._blocks + 1)))
+        nz, blocks, k = self._nc + 3, xs.size, self._levels
         mats = packed[:, :(k + 1) * nz * nz].reshape(blocks, k + 1, nz, nz)
         g = packed[:, (k + 1) * nz * nz:].reshape(blocks, nz, -1) if self.noise.rms_v > 0.0 \
             else None
@@ -356,8 +357,7 @@ class FrameCircuit:
         starts = t0 + np.arange(blocks) * m * self._h
         xs = np.clip(x0 + xdot * (np.arange(blocks) + 0.5) * m * self._h, -1.0, 1.0)
         wirings = [self.wiring_at(t) for t in starts]
-        opens = [np.array([c for c in range(3) if wiring[c] == "open"], dtype=int)
-                 for wiring in wirings]
+        opens = [[c for c in range(3) if wiring[c] == "open"] for wiring in wirings]
         squares, phi_m, g = self._transitions(xs, xdot, wirings)
         raw = forced = None
         if g is not None:
@@ -373,15 +373,18 @@ class FrameCircuit:
                 for _, _, nonlinear in self._segments(g_frame + blk * m, m)):
             return self._propagate_blocks(t0, z, xs, xdot, squares[0], forced, opens, raw,
                                           g_frame)
-        response = np.zeros((blocks, nc + 3, m + 1)) if forced is None else \
-            lti.scan_forced(squares, forced)
+        response = None if forced is None else lti.scan_forced(squares, forced)
         z_start = np.empty((blocks, nc + 3))
         for blk in range(blocks):
             z[opens[blk]] = 0.0  # an ideal open: the coil's current stops
             z_start[blk] = z
-            z = phi_m[blk] @ z + response[blk, :, m]
+            z = phi_m[blk] @ z
+            if response is not None:
+                z = z + response[blk, :, m]
         rows = list(self._out_rows)
-        out = lti.free_response(squares, z_start, m)[:, rows] + response[:, rows, :m]
+        out = lti.free_response(squares, z_start, m)[:, rows]
+        if response is not None:
+            out = out + response[:, rows, :m]
         return out.transpose(1, 0, 2).reshape(2, n), z[:nc]
 
     def _propagate_blocks(self, t0, z, xs, xdot, phi, forced, opens, raw, g_frame):
@@ -507,14 +510,22 @@ def build(builder, acq, spec_schedule: AdcSchedule, seed: int, core_position, co
     """Add the frame front end for the acquisition configuration ``acq`` (its LVDT, filter,
     converter, noise, ADCs and the fault, bias network and injection options). Returns
     (``frame_voltages`` port, {exported name: port})."""
-    front = builder.AddNamedSystem("frame_front_end", FrameFrontEnd(
-        acq.lvdt, acq.transient_filter, acq.range_converter, acq.noise, spec_schedule, acq.adc,
-        acq.dummy_channel_v, acq.front_end, fault=acq.fault, bias=acq.bias_network,
-        injection=acq.injection, seed=seed, analog=analog_stage(acq)))
+    args, options = arguments(acq, spec_schedule)
+    front = builder.AddNamedSystem("frame_front_end", FrameFrontEnd(*args, **options,
+                                                                   seed=seed))
     builder.Connect(core_position, front.GetInputPort("core_position"))
     builder.Connect(core_velocity, front.GetInputPort("core_velocity"))
     return front.GetOutputPort("frame_voltages"), {
         "filter_output_frame": front.GetOutputPort("filter_output_frame")}
+
+
+def arguments(acq, schedule: AdcSchedule):
+    """(positional, keyword) arguments of ``FrameCircuit`` (and ``FrameFrontEnd``, which
+    adds the seed) for the acquisition configuration ``acq``."""
+    return ((acq.lvdt, acq.transient_filter, acq.range_converter, acq.noise, schedule,
+             acq.adc, acq.dummy_channel_v, acq.front_end),
+            dict(fault=acq.fault, bias=acq.bias_network, injection=acq.injection,
+                 analog=analog_stage(acq)))
 
 
 def analog_stage(acq):

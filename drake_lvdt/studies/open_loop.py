@@ -66,7 +66,7 @@ def static_codes(acq, positions_in, frames: int, seeds) -> np.ndarray:
     (k = 1 .. frames, after the start-up frame) as ``chain_codes`` reads it at
     t = (k + 1) T."""
     from drake_lvdt.adc.sampler import frame_codes
-    from drake_lvdt.frontends.frame import FrameCircuit, analog_stage
+    from drake_lvdt.frontends.frame import FrameCircuit, arguments
 
     from drake_lvdt.frontends import FRONT_ENDS
 
@@ -75,10 +75,9 @@ def static_codes(acq, positions_in, frames: int, seeds) -> np.ndarray:
         raise ParameterError("acquisition.front_end", FRONT_ENDS.name_of(acq.front_end),
                              "is invalid for static_codes: it runs the frame front end "
                              "(use chain_codes)")
-    analog = analog_stage(acq)
-    circuit = FrameCircuit(acq.lvdt, acq.transient_filter, acq.range_converter, acq.noise,
-                           acq.schedule, acq.adc, acq.dummy_channel_v, acq.front_end,
-                           acq.fault, acq.bias_network, acq.injection, analog)
+    args, options = arguments(acq, acq.schedule)
+    circuit = FrameCircuit(*args, **options)
+    analog = options["analog"]
     window = acq.schedule.window_slice(0)
     n = acq.schedule.samples_per_frame
     out = np.empty((len(positions_in), frames, 2, window.stop - window.start))
