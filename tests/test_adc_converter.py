@@ -247,6 +247,22 @@ def test_frame_converter_is_the_per_sample_conversion_of_each_channel():
             np.testing.assert_array_equal(got[k * n:(k + 1) * n], expected)
 
 
+@pytest.mark.parametrize("key, shape", [((0, 20, 5), (2, 20000)), ((7, 11, 0), (2000,)),
+                                        ((12345, 10, 999), (1, 400000))])
+def test_frame_normals_are_numpys_draws_bit_for_bit(key, shape):
+    """The compiled draws (numba's ziggurat) against numpy's ``standard_normal`` of the same
+    generator; 400,000 draws reach the ziggurat's tail (|x| > r = 3.654, the rarest branch),
+    which the test checks it met."""
+    from drake_lvdt.adc.sampler import frame_normals, frame_rng
+
+    got = frame_normals(*key, shape)
+    expected = frame_rng(*key).standard_normal(shape)
+    assert got.shape == expected.shape
+    np.testing.assert_array_equal(got, expected)
+    if got.size >= 400000:
+        assert np.any(np.abs(got) > 3.6541528853610088)
+
+
 @pytest.mark.parametrize("quantizer", ["nonideal_lut", "ideal_lut"])
 def test_compiled_conversion_is_the_numpy_chain_bit_for_bit(quantizer):
     # Second formulation: the conversion chain of Section 3.3 as plain numpy array

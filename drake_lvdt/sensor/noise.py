@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from drake_lvdt.adc.sampler import frame_rng
+from drake_lvdt.adc.sampler import frame_normals
 from drake_lvdt.validation import check_choice, check_nonnegative, check_positive
 
 NOISE_STREAM = 20
@@ -75,10 +75,10 @@ def noise_frame(p: NoiseParams, seed: int, frame_index: int, samples: int) -> np
     for both channels."""
     if p.rms_v == 0.0:
         return np.zeros((2, samples))
-    rng = frame_rng(seed, NOISE_STREAM, frame_index)
     if p.channels == "common":
-        return np.repeat(p.rms_v * rng.standard_normal((1, samples)), 2, axis=0)
-    return p.rms_v * rng.standard_normal((2, samples))
+        return np.repeat(p.rms_v * frame_normals(seed, NOISE_STREAM, frame_index, (1, samples)),
+                         2, axis=0)
+    return p.rms_v * frame_normals(seed, NOISE_STREAM, frame_index, (2, samples))
 
 
 class NoiseSource(LeafSystem):
