@@ -2,8 +2,8 @@
 
     LoopConfig
       acquisition   AcquisitionConfig, or None for the ideal sensor (the true rod position)
-        lvdt, transient_filter*, converter (None: designed for the filter), adc (two
-        converters), frame_windows (the ADC schedule), front_end*, demod*, post_filter*,
+        lvdt, transient_filter*, converter (None: designed for the filter), converter_b
+        (None: channel B's parts are channel A's), adc (two converters), frame_windows (the ADC schedule), front_end*, demod*, post_filter*,
         full_scale_ratio,
         noise, monitors, fault, bias_network, injection (None: off), dummy_channel_v
       actuator      ActuatorParams (with its kinematics)
@@ -201,7 +201,10 @@ class AcquisitionConfig:
     """The signal-acquisition path of Fig. 3.35 (see the module docstring for the tree).
 
     ``converter`` None is the range converter designed for the filter's output (Table 3.2 for
-    the simplified filter, the re-designed one for the complete filter); ``frame_windows`` is
+    the simplified filter, the re-designed one for the complete filter): channel A's, and
+    channel B's too unless ``converter_b`` gives B's own parts (each channel has its own
+    op-amp and resistors, Section 3.2.2; the tolerance study draws them apart, and a path into
+    ``converter_b`` starts from channel A's converter); ``frame_windows`` is
     the ADC schedule, ((channel, duration_s), ...), whose sum is the frame period;
     ``full_scale_ratio`` is eq. 4.9's r_max (the dissertation's 0.5: the modelled LVDT's own
     ratio is 0.50070); ``dummy_channel_v`` the level of the schedule's dummy channels;
@@ -214,6 +217,7 @@ class AcquisitionConfig:
     lvdt: LvdtParams = LvdtParams()
     transient_filter: object = TransientFilterParams()
     converter: RangeConverterParams | None = None
+    converter_b: RangeConverterParams | None = None
     adc: tuple = LOOP_ADCS
     frame_windows: tuple = DEFAULT_WINDOWS
     front_end: object = FrameFrontEndParams()
@@ -232,7 +236,8 @@ class AcquisitionConfig:
     def __post_init__(self):
         for name, kinds in (("lvdt", LvdtParams), ("noise", NoiseParams)):
             check_instance(name, getattr(self, name), kinds)
-        for name, kinds in (("converter", RangeConverterParams), ("monitors", MonitorParams),
+        for name, kinds in (("converter", RangeConverterParams),
+                            ("converter_b", RangeConverterParams), ("monitors", MonitorParams),
                             ("fault", FaultParams), ("bias_network", BiasParams),
                             ("injection", InjectionParams)):
             check_instance(name, getattr(self, name), kinds, allow_none=True)
@@ -255,11 +260,17 @@ class AcquisitionConfig:
 
     @property
     def range_converter(self) -> RangeConverterParams:
-        """The converter in use (``converter``, or the filter's own design)."""
+        """Channel A's converter, the design (``converter``, or the filter's own design)."""
         if self.converter is not None:
             return self.converter
         return TRANSIENT_FILTERS.of(self.transient_filter).default_converter(
             self.transient_filter)
+
+    @property
+    def range_converters(self) -> tuple:
+        """(channel A's, channel B's) range converters."""
+        a = self.range_converter
+        return a, (a if self.converter_b is None else self.converter_b)
 
     @property
     def frame_period_s(self) -> float:
@@ -288,6 +299,8 @@ class AcquisitionConfig:
         """A field's value with None resolved to what it stands for (for paths into it)."""
         if name == "converter":
             return self.range_converter
+        if name == "converter_b":
+            return self.range_converters[1]
         return getattr(self, name)
 
 
@@ -387,6 +400,8 @@ PRESET_FIELDS = {
 }
 #: Words that switch an optional part off (``acquisition=none`` is the ideal sensor).
 NONE_WORDS = ("none", "off")
+#: Optional parts that a path into them starts from other parts, not from defaults.
+COPIED_FROM = {(AcquisitionConfig, "converter_b"): lambda acq: acq.range_converter}
 
 
 @functools.lru_cache(maxsize=None)
@@ -529,7 +544,9 @@ def _set(data: dict, cls, parts, value, prefix) -> None:
             data[name] = value
         return
     child = data.get(name)
-    if child == "none":                      # an optional part switched on by a path into it
+    if child == "none" and (cls, name) in COPIED_FROM:      # starts as its twin's parts
+        child = data[name] = to_dict(COPIED_FROM[(cls, name)](build(cls, data)))
+    elif child == "none":                    # an optional part switched on by a path into it
         kind = _field_class(cls, name, None)
         if kind is None:
             raise ParameterError(here, None, "is not a group of parameters")

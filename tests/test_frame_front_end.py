@@ -567,3 +567,59 @@ def test_a_shared_block_table_gives_the_bits_of_a_fresh_one():
     fe, shared, z_shared = run(0.31, 0.8)
     assert fe.circuit._table(OK_WIRING) is other.circuit._table(OK_WIRING)
     assert np.array_equal(shared, fresh) and np.array_equal(z_shared, z_fresh)
+
+
+def test_each_channel_has_its_own_range_converter():
+    """Channel B's converter with other parts (R2 + 1 %, a 1 mV op-amp offset): channel B's
+    held voltages are those of a chain whose converters are both B's, and channel A's those
+    of a chain whose converters are both A's, but for the coupling of the loads through the
+    coils: B's converter draws about 5 V x (1/749 - 1/753) / kohm = 3.5e-8 A less from its
+    node, a few microvolts across a 150 ohm coil (1e-5 V allowed, 1/240 of an LSB; the
+    third frame, past the start-up transient). Against the matched chain, channel B moves by
+    (m_B v' + b_B) - (m_A v + b_A) of ``transfer_coefficients``, v and v' its filter outputs
+    (B's own load moves v' by some 1e-5 V)."""
+    from dataclasses import replace
+
+    from drake_lvdt.frontends.frame import FrameCircuit
+
+    a = RangeConverterParams()
+    b = replace(a, r2_ohm=a.r2_ohm * 1.01,
+                opamp=replace(a.opamp, offset_voltage_v=1e-3))
+    def run(pair):
+        circuit, z = FrameCircuit(converter=pair), np.zeros(5)
+        for k in range(3):
+            held, vc, z, _ = circuit.frame(0.002 * k, z, None, 0.3, 0.0)
+        return held, vc
+
+    held_ab, vc_ab = run((a, b))
+    held_aa, vc_aa = run((a, a))
+    held_bb, _ = run((b, b))
+    np.testing.assert_allclose(held_ab[0], held_aa[0], rtol=0, atol=1e-5)
+    np.testing.assert_allclose(held_ab[1], held_bb[1], rtol=0, atol=1e-5)
+    (ma, ba, _, _), (mb, bb, _, _) = transfer_coefficients(a), transfer_coefficients(b)
+    w0 = FrameCircuit()._w0[1]          # the mux's channel-0 weight (crosstalk, eq. 3.31)
+    np.testing.assert_allclose(held_ab[1] - held_aa[1],
+                               w0 * (mb * vc_ab[1] + bb - (ma * vc_aa[1] + ba)),
+                               rtol=0, atol=1e-12)
+    assert abs(bb - ba) > 1e-3           # the test sees the change it checks
+
+
+def test_range_converter_system_per_channel():
+    """``make_range_converter`` with a pair: output k = m_k v_k + b_k and input current
+    g_k v_k + i0_k of channel k's own ``transfer_coefficients``."""
+    from dataclasses import replace
+
+    from drake_lvdt.sensor.range_converter import make_range_converter
+
+    a = RangeConverterParams()
+    b = replace(a, rf_ohm=a.rf_ohm * 1.02, r1_ohm=a.r1_ohm * 0.99)
+    system = make_range_converter((a, b))
+    context = system.CreateDefaultContext()
+    v = np.array([1.5, -2.0])
+    system.GetInputPort("input_voltages").FixValue(context, v)
+    out = system.GetOutputPort("output_voltages").Eval(context)
+    cur = system.GetOutputPort("input_currents").Eval(context)
+    for k, p in enumerate((a, b)):
+        m, off, g, i0 = transfer_coefficients(p)
+        assert out[k] == pytest.approx(m * v[k] + off, rel=1e-14)
+        assert cur[k] == pytest.approx(g * v[k] + i0, rel=1e-12)

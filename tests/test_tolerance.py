@@ -2,6 +2,7 @@
 forms."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -53,10 +54,39 @@ def test_default_table_is_the_default_design():
     assert len(rows) >= 20
     for r in rows:
         assert r.source, r.path
-        assert float(get_path(cfg, r.path)) == pytest.approx(r.nominal, rel=1e-12, abs=1e-15)
+        for path in r.paths:
+            assert float(get_path(cfg, path)) == pytest.approx(r.nominal, rel=1e-12, abs=1e-15)
     # the firmware keeps the nominal design's constants
     nominal = nominal_config(cfg, rows)
     assert nominal.acquisition.frame_spec() == cfg.acquisition.frame_spec()
+
+
+def test_each_channel_draws_its_own_converter_and_both_share_the_reference():
+    """The default table: channel B's resistors and op-amp are rows of their own, drawn
+    apart from channel A's; the one reference is one row setting both converters. A path
+    into ``converter_b`` starts from channel A's converter, also when A's is the filter's
+    derived design (the complete filter's)."""
+    from drake_lvdt.config import update
+    from drake_lvdt.tolerance.model import apply, draw_sample
+
+    rows = load_tolerances()
+    paths = [p for r in rows for p in r.paths]
+    for part in ("r1_ohm", "r2_ohm", "rf_ohm", "rg_ohm", "opamp.offset_voltage_v",
+                 "opamp.bias_current_a", "reference_v"):
+        assert f"acquisition.converter.{part}" in paths
+        assert f"acquisition.converter_b.{part}" in paths
+    nominal = nominal_config(LoopConfig(), rows)
+    u, w = draw_sample(rows, np.random.SeedSequence(3))
+    a, b = apply(nominal, rows, u, w, 80.0).acquisition.range_converters
+    assert a.r1_ohm != b.r1_ohm and a.opamp.offset_voltage_v != b.opamp.offset_voltage_v
+    assert a.reference_v == b.reference_v != 5.0
+    ref = next(r for r in rows if "acquisition.converter.reference_v" in r.paths)
+    assert a.reference_v == ref.value(u[rows.index(ref)], w[rows.index(ref)], 80.0)
+    complete = update(LoopConfig(), {"acquisition.transient_filter": "complete"})
+    design = complete.acquisition.range_converter
+    started = update(complete, {"acquisition.converter_b.r1_ohm": 1.0e5}).acquisition
+    assert started.converter is None
+    assert started.converter_b == replace(design, r1_ohm=1.0e5)
 
 
 @pytest.mark.parametrize("line, message", [
@@ -64,6 +94,11 @@ def test_default_table_is_the_default_design():
     ("acquisition.lvdt.stroke_in,5,0.1,relative,gaussian,0,0,25,x", "distribution"),
     ("acquisition.lvdt.stroke_in,5,-0.1,relative,uniform,0,0,25,x", "tolerance"),
     ("acquisition.lvdt.stroke_in,five,0.1,relative,uniform,0,0,25,x", "nominal"),
+    ("acquisition.lvdt.stroke_in + acquisition.lvdt.nope,5,0.1,relative,uniform,0,0,25,x",
+     "acquisition.lvdt.nope"),
+    ("acquisition.lvdt.stroke_in,5,0.1,relative,uniform,0,0,25,x\n"
+     "acquisition.lvdt.excitation_hz + acquisition.lvdt.stroke_in,5,0.1,relative,uniform,0,0,"
+     "25,x", "repeated"),
 ])
 def test_bad_rows_are_refused_before_any_simulation(tmp_path, line, message):
     f = tmp_path / "t.csv"

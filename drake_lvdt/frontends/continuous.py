@@ -19,11 +19,11 @@ from pydrake.systems.primitives import Adder, Sine
 from drake_lvdt.adc.controller import AdcSchedule
 from drake_lvdt.adc.sampler import AdcPairSampler
 from drake_lvdt.frontends import FRONT_ENDS
-from drake_lvdt.frontends.frame import node_noise_gain
+from drake_lvdt.frontends.frame import converter_lines, node_noise_gain
 from drake_lvdt.sensor import TRANSIENT_FILTERS
 from drake_lvdt.sensor.lvdt import make_lvdt
 from drake_lvdt.sensor.noise import NoiseSource
-from drake_lvdt.sensor.range_converter import make_range_converter, transfer_coefficients
+from drake_lvdt.sensor.range_converter import make_range_converter
 from drake_lvdt.validation import check_positive
 
 
@@ -44,7 +44,7 @@ def build(builder, acq, schedule: AdcSchedule, seed: int, core_position, core_ve
         np.sqrt(2) * acq.lvdt.excitation_rms_v, acq.lvdt.omega_rad_s, 0.0, 1))
     flt = builder.AddSystem(TRANSIENT_FILTERS.of(acq.transient_filter).make_system(
         acq.transient_filter))
-    rc = builder.AddSystem(make_range_converter(acq.range_converter))
+    rc = builder.AddSystem(make_range_converter(acq.range_converters))
     builder.Connect(exc.get_output_port(0), lvdt.GetInputPort("excitation_voltage"))
     builder.Connect(core_position, lvdt.GetInputPort("core_position"))
     builder.Connect(core_velocity, lvdt.GetInputPort("core_velocity"))
@@ -58,7 +58,7 @@ def build(builder, acq, schedule: AdcSchedule, seed: int, core_position, core_ve
         builder.Connect(src.get_output_port(0), add.get_input_port(1))
         to_lvdt = add.get_output_port()
     elif acq.noise.rms_v > 0:        # node_current: into the pin node, i.e. into the filter
-        load = transfer_coefficients(acq.range_converter)[2:]
+        load = converter_lines(acq.range_converters)[1]
         scale = 1.0 / node_noise_gain(acq.lvdt, acq.transient_filter, load, acq.noise)
         src = builder.AddNamedSystem("node_noise", NoiseSource(
             acq.noise, seed, schedule.frame_period_s, scale))

@@ -60,7 +60,8 @@ from drake_lvdt.sensor.faults import OK_WIRING, FaultParams, wiring_at
 from drake_lvdt.sensor.lightning import BiasParams, InjectionParams, InjectionWindow
 from drake_lvdt.sensor.lvdt import LvdtParams, inductance_matrix, inductance_slope
 from drake_lvdt.sensor.noise import NoiseParams, noise_frame
-from drake_lvdt.sensor.range_converter import RangeConverterParams, transfer_coefficients
+from drake_lvdt.sensor.range_converter import (RangeConverterParams, channel_converters,
+                                               channel_loads, transfer_coefficients)
 from drake_lvdt.sensor.transient_filter import TransientFilterParams
 from drake_lvdt.validation import ParameterError, check_int_at_least
 
@@ -133,7 +134,7 @@ def circuit_template(lvdt: LvdtParams, flt, load: tuple, wiring: tuple = OK_WIRI
                      bias: BiasParams | None = None, noise_injection: str = "series_voltage"):
     """The part of :func:`circuit_matrices` that does not depend on the core: (A without the
     coil rows, B without them, the coils' terminal drive on the state and on the noise)."""
-    g, i0 = load
+    loads = channel_loads(load)
     g1, caps, links = TRANSIENT_FILTERS.of(flt).ladder(flt)
     nc, _ = state_layout(flt)
     n = nc + 3
@@ -171,12 +172,22 @@ def circuit_template(lvdt: LvdtParams, flt, load: tuple, wiring: tuple = OK_WIRI
             if j + 1 < len(caps):
                 outflow = links[j] * (e[node] - e[node + 2])
             else:
+                g, i0 = loads[k]
                 outflow = g * e[node] + i0 * e[one]
             a[node] = (inflow - outflow) / cap
             inflow = outflow
     w = lvdt.omega_rad_s
     a[sin_i, cos_i], a[cos_i, sin_i] = w, -w
     return a, b, drive, drive_n
+
+
+def converter_lines(converter):
+    """((m, b), load) of the range converters, ``converter`` one for both channels or a pair:
+    m and b the two channels' V_out = m V_in + b (arrays [A, B]), load their (g, i0) for
+    :func:`circuit_matrices` (``range_converter.transfer_coefficients``)."""
+    m, b, g, i0 = np.array([transfer_coefficients(c)
+                            for c in channel_converters(converter)]).T
+    return (m, b), ((g[0], i0[0]), (g[1], i0[1]))
 
 
 def node_noise_gain(lvdt: LvdtParams, flt, load: tuple, noise: NoiseParams,
@@ -222,7 +233,7 @@ def adc_noise_covariance(acq, x: float, lags: int):
     from scipy.linalg import solve_discrete_lyapunov
 
     noise = acq.noise
-    load = transfer_coefficients(acq.range_converter)[2:]
+    (m, _), load = converter_lines(acq.range_converters)
     a, b = circuit_matrices(x, 0.0, acq.lvdt, acq.transient_filter, load,
                             noise_injection=noise.injection)
     nc, rows = state_layout(acq.transient_filter)
@@ -233,9 +244,8 @@ def adc_noise_covariance(acq, x: float, lags: int):
     p = solve_discrete_lyapunov(phi, gamma @ q @ gamma.T)
     sub = int(round(1.0 / (acq.adc[0].sample_rate_hz * noise.update_period_s)))
     phi_h = np.linalg.matrix_power(phi, sub)
-    m = transfer_coefficients(acq.range_converter)[0]
     c = np.zeros((2, nc))
-    c[0, rows[0]] = c[1, rows[1]] = m / acq.adc[0].lsb_v
+    c[0, rows[0]], c[1, rows[1]] = m[0] / acq.adc[0].lsb_v, m[1] / acq.adc[1].lsb_v
     out = np.empty((2, 2, lags))
     power = p.copy()                 # Phi_h^k P
     for k in range(lags):
@@ -331,12 +341,14 @@ class FrameCircuit:
         self._n, self._blocks = n, params.blocks_per_frame
         self._h = schedule.sample_period_s
         self._noise_sub = int(round(self._h / noise.update_period_s))
-        m, b, g, i0 = transfer_coefficients(converter)
-        self._m, self._b, self._load = m, b, (g, i0)
+        (m, b), self._load = converter_lines(converter)
+        self._m, self._b = m[:, None], b[:, None]    # channel A's row, then B's
         # node_current: the source current that puts rms_v on the node (noise_frame * scale)
         self._noise_scale = (1.0 if noise.injection == "series_voltage" or noise.rms_v == 0.0
                              else 1.0 / node_noise_gain(lvdt, flt, self._load, noise, bias))
-        self._rails = (converter.opamp.output_min_v, converter.opamp.output_max_v)
+        self._rails = tuple(np.array([[getattr(c.opamp, f"output_{end}_v")]
+                                      for c in channel_converters(converter)])
+                            for end in ("min", "max"))
         self._w0, self._dummy = mux_weights(schedule, adc, dummy_channel_v)
         # Phi^(2^k), k < levels, reach the m + 1 instants of a block (``lti.squarings``)
         self._levels = int(np.ceil(np.log2(n // params.blocks_per_frame + 1)))
@@ -569,7 +581,7 @@ def build(builder, acq, spec_schedule: AdcSchedule, seed: int, core_position, co
 def arguments(acq, schedule: AdcSchedule):
     """(positional, keyword) arguments of ``FrameCircuit`` (and ``FrameFrontEnd``, which
     adds the seed) for the acquisition configuration ``acq``."""
-    return ((acq.lvdt, acq.transient_filter, acq.range_converter, acq.noise, schedule,
+    return ((acq.lvdt, acq.transient_filter, acq.range_converters, acq.noise, schedule,
              acq.adc, acq.dummy_channel_v, acq.front_end),
             dict(fault=acq.fault, bias=acq.bias_network, injection=acq.injection,
                  analog=analog_stage(acq)))

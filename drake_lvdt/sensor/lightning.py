@@ -52,6 +52,7 @@ from pydrake.systems.primitives import SymbolicVectorSystem
 
 from drake_lvdt.sensor.complete_filter import CompleteFilterParams
 from drake_lvdt.sensor.lvdt import LvdtParams, current_derivatives
+from drake_lvdt.sensor.range_converter import channel_loads
 from drake_lvdt.validation import ParameterError, check_choice, check_int_at_least, check_nonnegative, \
     check_positive, check_range
 
@@ -325,7 +326,7 @@ def make_injection_circuit(inj: InjectionParams, lvdt: LvdtParams, flt: Complete
     v1 = [Variable("v1_a"), Variable("v1_b")]
     v2 = [Variable("v2_a"), Variable("v2_b")]
     x, xdot, na, nb = (Variable(n) for n in ("x", "xdot", "n_a", "n_b"))
-    g, i0 = load
+    loads = channel_loads(load)
     k_inj = "ab".index(inj.channel)
     tau = t - inj.time_s
     on = sym.if_then_else(sym.logical_and(tau >= 0.0, tau < inj.on_duration_s), 1.0, 0.0)
@@ -342,6 +343,7 @@ def make_injection_circuit(inj: InjectionParams, lvdt: LvdtParams, flt: Complete
         i_mov.append(im)
         i_tvs.append(it)
         dv1.append((i_s - im - i_lp) / flt.node1_capacitance_f)
+        g, i0 = loads[k]
         dv2.append((i_lp - it - (g * v2[k] + i0)) / flt.output_capacitance_f)
     v_exc = math.sqrt(2.0) * lvdt.excitation_rms_v * sym.sin(lvdt.omega_rad_s * t)
     didt = current_derivatives(i, [v_exc, pins[0] + na, pins[1] + nb], x, xdot, lvdt)

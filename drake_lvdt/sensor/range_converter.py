@@ -158,20 +158,35 @@ def required_slew_v_per_us(peak_input_v: float, frequency_hz: float,
     return 2 * np.pi * frequency_hz * m * peak_input_v * 1e-6
 
 
+def channel_converters(p) -> tuple:
+    """(channel A's, channel B's) converter: ``p`` is one ``RangeConverterParams`` for both
+    channels or a pair of them."""
+    return tuple(p) if isinstance(p, tuple) else (p, p)
+
+
+def channel_loads(load) -> tuple:
+    """((g, i0) of channel A, (g, i0) of channel B), the currents the converters draw from
+    the filter nodes (``transfer_coefficients``): ``load`` is one (g, i0) for both channels
+    or a pair of them."""
+    return tuple(tuple(c) for c in load) if np.ndim(load) == 2 else (tuple(load),) * 2
+
+
 def make_range_converter(p: RangeConverterParams = RangeConverterParams()):
-    """Two identical channels. Input ``input_voltages`` [V, 2] (filter output); outputs
-    ``output_voltages`` [V, 2] (to the ADCs, within the rails) and ``input_currents`` [A, 2]
-    (back into the filter node). Stateless, and built from Drake's C++ primitives because
-    the ADCs sample it every microsecond."""
-    m, b, g, i0 = transfer_coefficients(p)
+    """One op-amp stage per channel, ``p`` for both or a pair (A, B). Input ``input_voltages``
+    [V, 2] (filter output); outputs ``output_voltages`` [V, 2] (to the ADCs, within the rails)
+    and ``input_currents`` [A, 2] (back into the filter node). Stateless, and built from
+    Drake's C++ primitives because the ADCs sample it every microsecond."""
+    pair = channel_converters(p)
+    m, b, g, i0 = np.array([transfer_coefficients(c) for c in pair]).T
     builder = DiagramBuilder()
-    d = np.vstack([m * np.eye(2), g * np.eye(2)])
+    d = np.vstack([np.diag(m), np.diag(g)])
     network = builder.AddNamedSystem("opamp_networks", AffineSystem(
         np.zeros((0, 0)), np.zeros((0, 2)), np.zeros(0), np.zeros((4, 0)), d,
-        np.array([b, b, i0, i0])))
+        np.concatenate([b, i0])))
     demux = builder.AddNamedSystem("range_converter_outputs", Demultiplexer([2, 2]))
     rails = builder.AddNamedSystem("output_rails", Saturation(
-        np.full(2, p.opamp.output_min_v), np.full(2, p.opamp.output_max_v)))
+        np.array([c.opamp.output_min_v for c in pair]),
+        np.array([c.opamp.output_max_v for c in pair])))
     builder.Connect(network.get_output_port(), demux.get_input_port(0))
     builder.Connect(demux.get_output_port(0), rails.get_input_port())
     builder.ExportInput(network.get_input_port(), "input_voltages")

@@ -478,5 +478,6 @@ def make_study(method="mc", samples=100, seed=0, loop="open", algorithms=None,
                   base=base, rows=rows)
     nominal_config(base, rows)
     for r in rows:
-        get_path(base, r.path)
+        for path in r.paths:
+            get_path(base, path)
     return study

@@ -1,7 +1,9 @@
 """Component tolerances and temperature coefficients, one row per parameter path.
 
 The table (``tolerances.csv`` beside this module, or a user's file of the same columns) says,
-for each path of the configuration tree (``config.get_path``):
+for each path of the configuration tree (``config.get_path``; one part that several
+parameters share names them all, joined by ``+``, e.g. the one voltage reference of both
+range converters):
 
 * ``nominal``: the design value (applied to the base configuration);
 * ``tolerance`` and ``kind``: the initial tolerance, a fraction of the nominal
@@ -75,6 +77,11 @@ class Tolerance:
         check_range(f"{here}: t_ref_c", self.t_ref_c, -273.15, 1000.0, "degC")
 
     @property
+    def paths(self) -> tuple:
+        """The parameters this part sets (``path``, split at ``+``)."""
+        return tuple(p.strip() for p in self.path.split("+"))
+
+    @property
     def sigma_u(self) -> float:
         """Standard deviation of ``u``."""
         return _SIGMA_U[self.distribution]
@@ -120,9 +127,10 @@ def load_tolerances(path=None) -> tuple[Tolerance, ...]:
         for line, rec in enumerate(reader, start=2):
             where = f"{path.name}:{line}"
             name = (rec["path"] or "").strip()
-            if name in seen:
-                raise ParameterError(f"{where}: path", name, "is repeated")
-            seen.add(name)
+            for one in (q.strip() for q in name.split("+")):
+                if one in seen:
+                    raise ParameterError(f"{where}: path", one, "is repeated")
+                seen.add(one)
             rows.append(Tolerance(
                 path=name, nominal=_number(rec["nominal"], "nominal", where),
                 tolerance=_number(rec["tolerance"], "tolerance", where),
@@ -140,17 +148,18 @@ def load_tolerances(path=None) -> tuple[Tolerance, ...]:
 def check_rows(rows, cfg) -> None:
     """Every row's path is a number of ``cfg`` (refused before any simulation otherwise)."""
     for row in rows:
-        value = get_path(cfg, row.path)
-        if not is_number(value):
-            raise ParameterError(row.path, value, "is not a number: a tolerance row needs a "
-                                 "numeric parameter")
+        for path in row.paths:
+            value = get_path(cfg, path)
+            if not is_number(value):
+                raise ParameterError(path, value, "is not a number: a tolerance row needs a "
+                                     "numeric parameter")
 
 
 def nominal_config(base, rows):
     """``base`` with the table's nominals, and the demodulator's constants fixed at that
     design (``AcquisitionConfig.firmware_*``): the firmware does not know the parts."""
     check_rows(rows, base)
-    cfg = update(base, {r.path: r.nominal for r in rows})
+    cfg = update(base, {p: r.nominal for r in rows for p in r.paths})
     spec = cfg.acquisition.frame_spec()
     return update(cfg, {"acquisition.firmware_carrier_hz": spec.carrier_hz,
                         "acquisition.firmware_offset_code": float(spec.offset_code)})
@@ -160,8 +169,8 @@ def apply(nominal, rows, u, w, temperature_c: float):
     """The configuration of one part set: ``nominal`` (from ``nominal_config``) with each row
     at its (u, w) and the temperature. Raises ``ParameterError`` for a physically invalid
     combination."""
-    return update(nominal, {r.path: r.value(float(ui), float(wi), temperature_c)
-                            for r, ui, wi in zip(rows, u, w)})
+    return update(nominal, {p: r.value(float(ui), float(wi), temperature_c)
+                            for r, ui, wi in zip(rows, u, w) for p in r.paths})
 
 
 def draw_sample(rows, seed_sequence: np.random.SeedSequence):
@@ -184,8 +193,8 @@ def at_temperature(cfg, temperature_c: float, rows=None):
         return cfg
     check_rows(rows, cfg)
     spec = cfg.acquisition.frame_spec()
-    assignments = {r.path: replace(r, nominal=float(get_path(cfg, r.path))).value(
-        0.0, 0.0, temperature_c) for r in rows}
+    assignments = {p: replace(r, nominal=float(get_path(cfg, p))).value(
+        0.0, 0.0, temperature_c) for r in rows for p in r.paths}
     assignments.setdefault("acquisition.firmware_carrier_hz", spec.carrier_hz)
     assignments.setdefault("acquisition.firmware_offset_code", float(spec.offset_code))
     return update(cfg, assignments)
