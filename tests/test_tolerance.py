@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from drake_lvdt.config import LoopConfig, get_path, replace_path
+from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.sensor.range_converter import transfer_coefficients
 from drake_lvdt.studies.dask_runner import TABLE, run_samples
 from drake_lvdt.studies.montecarlo import (evaluate, make_study, regression_shares, rss_of,
@@ -54,8 +55,14 @@ def test_default_table_is_the_default_design():
     assert len(rows) >= 20
     for r in rows:
         assert r.source, r.path
-        for path in r.paths:
+        for path in () if r.demod_fields else r.paths:
             assert float(get_path(cfg, path)) == pytest.approx(r.nominal, rel=1e-12, abs=1e-15)
+        for field in r.demod_fields:        # every demodulator that has it, at its default
+            owners = [n for n in DEMODULATORS.names()
+                      if hasattr(DEMODULATORS.default(n), field)]
+            assert owners, field
+            for n in owners:
+                assert getattr(DEMODULATORS.default(n), field) == r.nominal
     # the firmware keeps the nominal design's constants
     nominal = nominal_config(cfg, rows)
     assert nominal.acquisition.frame_spec() == cfg.acquisition.frame_spec()
@@ -87,6 +94,46 @@ def test_each_channel_draws_its_own_converter_and_both_share_the_reference():
     started = update(complete, {"acquisition.converter_b.r1_ohm": 1.0e5}).acquisition
     assert started.converter is None
     assert started.converter_b == replace(design, r1_ohm=1.0e5)
+
+
+def test_a_demodulator_row_sets_the_analog_stages_and_leaves_the_digital_ones():
+    """``acquisition.demod.channel_b_gain_ratio`` of the default table: the analog
+    demodulators take the sample's value, the digital ones (no such part) are unchanged;
+    and the stage multiplies channel B's output by it, channel A's not at all (a linear
+    stage: the same state and input with ratio r give r times channel B's output)."""
+    from drake_lvdt.demod.analog import stage
+    from drake_lvdt.studies.montecarlo import _params
+    from drake_lvdt.tolerance.model import demodulator_parts, draw_sample
+
+    rows = load_tolerances()
+    row = next(r for r in rows if r.demod_fields == ("channel_b_gain_ratio",))
+    u, w = draw_sample(rows, np.random.SeedSequence(4))
+    parts = demodulator_parts(rows, u, w, 100.0)
+    k = rows.index(row)
+    assert parts == {"channel_b_gain_ratio": row.value(u[k], w[k], 100.0)}
+    assert parts["channel_b_gain_ratio"] != 1.0
+    cfg = LoopConfig()
+    for name in DEMODULATORS.names():
+        got, default = _params(cfg, name, parts), DEMODULATORS.default(name)
+        if hasattr(default, "channel_b_gain_ratio"):
+            assert got == replace(default, **parts)
+        else:
+            assert got == default
+    p = replace(DEMODULATORS.default("full_wave"), channel_b_gain_ratio=1.0013)
+    v = np.random.default_rng(2).normal(0.0, 3.0, (2, 300))
+    state = np.full(4, 0.7)
+    ones, _ = stage(replace(p, channel_b_gain_ratio=1.0), v, 0.0, 1e-6, 3000.0, state)
+    got, _ = stage(p, v, 0.0, 1e-6, 3000.0, state)
+    np.testing.assert_array_equal(got[0], ones[0])
+    np.testing.assert_allclose(got[1], 1.0013 * ones[1], rtol=1e-15)
+
+
+def test_a_demodulator_row_no_demodulator_has_is_refused(tmp_path):
+    f = tmp_path / "t.csv"
+    f.write_text("path,nominal,tolerance,kind,distribution,tc_per_k,tc_tolerance_per_k,"
+                 "t_ref_c,source\nacquisition.demod.nope,1,0.1,relative,uniform,0,0,25,x\n")
+    with pytest.raises(ParameterError, match="acquisition.demod.nope"):
+        make_study(tolerances=f, algorithms=["oversampling_averaging"])
 
 
 @pytest.mark.parametrize("line, message", [

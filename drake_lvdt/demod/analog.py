@@ -54,11 +54,14 @@ BANDWIDTH_PER_CARRIER = 0.1
 @dataclass(frozen=True)
 class AnalogDemodulatorParams(DemodulatorParams):
     """``bandwidth_hz``: the output filter's -3 dB (None: a tenth of the carrier);
-    ``poles``: equal real poles; ``output_gain``: the output amplifier [V/V]."""
+    ``poles``: equal real poles; ``output_gain``: the output amplifier [V/V];
+    ``channel_b_gain_ratio``: channel B's stage gain over channel A's (1: matched; each
+    channel has its own amplifier, whose gain resistors the tolerance study draws)."""
 
     bandwidth_hz: float | None = None
     poles: int = 2
     output_gain: float = 1.5
+    channel_b_gain_ratio: float = 1.0
 
     def __post_init__(self):
         super().__post_init__()
@@ -66,6 +69,7 @@ class AnalogDemodulatorParams(DemodulatorParams):
             check_positive("bandwidth_hz", self.bandwidth_hz, "Hz")
         check_int_at_least("poles", self.poles, 1)
         check_range("output_gain", self.output_gain, 1e-3, 1e3)
+        check_range("channel_b_gain_ratio", self.channel_b_gain_ratio, 0.5, 2.0)
 
     def pole_hz(self, carrier_hz: float) -> float:
         bw = BANDWIDTH_PER_CARRIER * carrier_hz if self.bandwidth_hz is None else \
@@ -134,7 +138,8 @@ def stage(params, v: np.ndarray, t0: float, h: float, carrier_hz: float, state: 
             out[c], zf = lfilter([0.0, 1.0 - p], [1.0, -p], y[c], zi=[z[c, j]])
             new[c, j] = zf[0]
         y = out
-    return params.output_gain * y, new.reshape(-1)
+    gains = params.output_gain * np.array([[1.0], [params.channel_b_gain_ratio]])
+    return gains * y, new.reshape(-1)
 
 
 def matched_phase_rad(acq) -> float:

@@ -47,12 +47,13 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import binomtest, norm
 
-from drake_lvdt.config import LoopConfig, dump_toml, get_path, update
+from drake_lvdt.config import LoopConfig, dump_toml, update
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.studies.dask_runner import run_samples
 from drake_lvdt.studies.open_loop import estimates_at_rest
-from drake_lvdt.tolerance.model import (ROOM_C, TEMPERATURE_RANGE_C, apply, draw_sample,
-                                        load_tolerances, nominal_config)
+from drake_lvdt.tolerance.model import (ROOM_C, TEMPERATURE_RANGE_C, apply,
+                                        demodulator_parts, draw_sample, load_tolerances,
+                                        nominal_config, with_parts)
 from drake_lvdt.validation import (ParameterError, check_choice, check_int_at_least,
                                    check_range)
 
@@ -117,29 +118,35 @@ class Study:
 
 # --------------------------------------------------------------------------- evaluation
 
-def _params(cfg, name):
+def _params(cfg, name, parts=None):
+    """Demodulator ``name``'s parameters: ``cfg``'s if it is that demodulator, else the
+    defaults, with the sample's ``parts`` (``tolerance.model.demodulator_parts``)."""
     demod = cfg.acquisition.demod
-    return demod if isinstance(demod, DEMODULATORS[name].params) else DEMODULATORS.default(name)
+    own = demod if isinstance(demod, DEMODULATORS[name].params) else DEMODULATORS.default(name)
+    return with_parts(own, parts or {})
 
 
-def open_loop_errors_pct(cfg: LoopConfig, algorithms, seed: int) -> dict:
+def open_loop_errors_pct(cfg: LoopConfig, algorithms, seed: int, parts=None) -> dict:
     """{name: [error % FS at each of OPEN_LOOP_POSITIONS_IN]} of the chain ``cfg``
-    (``open_loop.estimates_at_rest``, position k with seed + k)."""
+    (``open_loop.estimates_at_rest``, position k with seed + k); ``parts``: the sample's
+    values of the rows into the demodulator."""
     acq = cfg.acquisition
     est = estimates_at_rest(acq, OPEN_LOOP_POSITIONS_IN, OPEN_LOOP_FRAMES,
                             [seed + k for k in range(len(OPEN_LOOP_POSITIONS_IN))],
-                            {n: _params(cfg, n) for n in algorithms})
+                            {n: _params(cfg, n, parts) for n in algorithms})
     return {n: [100.0 * (float(np.mean(e)) - x) / acq.lvdt.stroke_in
                 for e, x in zip(est[n], OPEN_LOOP_POSITIONS_IN)] for n in algorithms}
 
 
-def closed_loop_errors_pct(cfg: LoopConfig, algorithms, seed: int) -> dict:
-    """{name: (steady-state error % of the command, sensor error % FS)} of the 2 s step."""
+def closed_loop_errors_pct(cfg: LoopConfig, algorithms, seed: int, parts=None) -> dict:
+    """{name: (steady-state error % of the command, sensor error % FS)} of the 2 s step
+    (``parts`` as ``open_loop_errors_pct``)."""
     from drake_lvdt.loop import simulate
 
     out = {}
     for name in algorithms:
-        run = update(cfg, {"acquisition.demod": name, "simulation.seed": seed})
+        run = update(cfg, {"acquisition.demod": _params(cfg, name, parts),
+                           "simulation.seed": seed})
         m = simulate(run).step_metrics("tail_mean")
         out[name] = (m.final_error_pct,
                      100.0 * m.sensor_error_mean_in / cfg.acquisition.lvdt.stroke_in)
@@ -170,13 +177,15 @@ def evaluate(task: dict) -> dict:
             row[f"sensor_error_pct:{name}"] = math.nan
     try:
         cfg = apply(nominal, study.rows, task["u"], task["w"], task["temperature_c"])
+        parts = demodulator_parts(study.rows, task["u"], task["w"], task["temperature_c"])
         if study.loop == "open":
-            for name, errs in open_loop_errors_pct(cfg, names, task["seed"]).items():
+            for name, errs in open_loop_errors_pct(cfg, names, task["seed"], parts).items():
                 row[f"error_pct:{name}"] = _worst(errs)
                 for x, e in zip(OPEN_LOOP_POSITIONS_IN, errs):
                     row[f"error_pct:{name}@{x:+g}in"] = e
         else:
-            for name, (e, s) in closed_loop_errors_pct(cfg, names, task["seed"]).items():
+            for name, (e, s) in closed_loop_errors_pct(cfg, names, task["seed"],
+                                                       parts).items():
                 row[f"error_pct:{name}"] = e
                 row[f"sensor_error_pct:{name}"] = s
     except ParameterError as err:       # an invalid combination of parts: kept, not fatal
@@ -477,7 +486,4 @@ def make_study(method="mc", samples=100, seed=0, loop="open", algorithms=None,
                   temperature_range_c=tuple(temperature_range_c or TEMPERATURE_RANGE_C),
                   base=base, rows=rows)
     nominal_config(base, rows)
-    for r in rows:
-        for path in r.paths:
-            get_path(base, path)
     return study

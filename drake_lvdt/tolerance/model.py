@@ -3,7 +3,9 @@
 The table (``tolerances.csv`` beside this module, or a user's file of the same columns) says,
 for each path of the configuration tree (``config.get_path``; one part that several
 parameters share names them all, joined by ``+``, e.g. the one voltage reference of both
-range converters):
+range converters). A row into ``acquisition.demod`` applies to each demodulator of a study
+that has the field (an analog stage's hardware, e.g. ``channel_b_gain_ratio``) and leaves the
+others as they are:
 
 * ``nominal``: the design value (applied to the base configuration);
 * ``tolerance`` and ``kind``: the initial tolerance, a fraction of the nominal
@@ -37,6 +39,8 @@ from drake_lvdt.validation import (ParameterError, check_choice, check_finite,
                                    check_nonnegative, check_range, is_number)
 
 DEFAULT_FILE = Path(__file__).with_name("tolerances.csv")
+#: Rows into the demodulator: each evaluated demodulator that has the field takes them.
+DEMOD_PREFIX = "acquisition.demod."
 COLUMNS = ("path", "nominal", "tolerance", "kind", "distribution", "tc_per_k",
            "tc_tolerance_per_k", "t_ref_c", "source")
 KINDS = ("relative", "absolute")
@@ -80,6 +84,11 @@ class Tolerance:
     def paths(self) -> tuple:
         """The parameters this part sets (``path``, split at ``+``)."""
         return tuple(p.strip() for p in self.path.split("+"))
+
+    @property
+    def demod_fields(self) -> tuple:
+        """The demodulator fields this row sets (``acquisition.demod.<field>``), or ()."""
+        return tuple(p[len(DEMOD_PREFIX):] for p in self.paths if p.startswith(DEMOD_PREFIX))
 
     @property
     def sigma_u(self) -> float:
@@ -146,20 +155,49 @@ def load_tolerances(path=None) -> tuple[Tolerance, ...]:
 
 
 def check_rows(rows, cfg) -> None:
-    """Every row's path is a number of ``cfg`` (refused before any simulation otherwise)."""
+    """Every row's path is a number of ``cfg``, or a row into the demodulator a number of at
+    least one registered demodulator (refused before any simulation otherwise)."""
+    from drake_lvdt.demod import DEMODULATORS
+
     for row in rows:
-        for path in row.paths:
+        if row.demod_fields and len(row.demod_fields) != len(row.paths):
+            raise ParameterError(row.path, None, "is invalid: a row sets demodulator fields "
+                                 "or configuration paths, not both")
+        for field in row.demod_fields:
+            if not any(is_number(getattr(DEMODULATORS.default(n), field, None))
+                       for n in DEMODULATORS.names()):
+                raise ParameterError(DEMOD_PREFIX + field, None, "is not a number of any "
+                                     "demodulator: " + ", ".join(DEMODULATORS.names()))
+        for path in () if row.demod_fields else row.paths:
             value = get_path(cfg, path)
             if not is_number(value):
                 raise ParameterError(path, value, "is not a number: a tolerance row needs a "
                                      "numeric parameter")
 
 
+def _config_rows(rows, u, w):
+    return [(r, ui, wi) for r, ui, wi in zip(rows, u, w) if not r.demod_fields]
+
+
+def demodulator_parts(rows, u, w, temperature_c: float) -> dict:
+    """{field: value} of the rows into the demodulator, for :func:`with_parts`."""
+    return {f: r.value(float(ui), float(wi), temperature_c)
+            for r, ui, wi in zip(rows, u, w) for f in r.demod_fields}
+
+
+def with_parts(params, parts: dict):
+    """The demodulator ``params`` with those of ``parts`` (``demodulator_parts``) it has."""
+    from dataclasses import replace
+
+    own = {f: v for f, v in parts.items() if hasattr(params, f)}
+    return replace(params, **own) if own else params
+
+
 def nominal_config(base, rows):
     """``base`` with the table's nominals, and the demodulator's constants fixed at that
     design (``AcquisitionConfig.firmware_*``): the firmware does not know the parts."""
     check_rows(rows, base)
-    cfg = update(base, {p: r.nominal for r in rows for p in r.paths})
+    cfg = update(base, {p: r.nominal for r in rows if not r.demod_fields for p in r.paths})
     spec = cfg.acquisition.frame_spec()
     return update(cfg, {"acquisition.firmware_carrier_hz": spec.carrier_hz,
                         "acquisition.firmware_offset_code": float(spec.offset_code)})
@@ -167,10 +205,10 @@ def nominal_config(base, rows):
 
 def apply(nominal, rows, u, w, temperature_c: float):
     """The configuration of one part set: ``nominal`` (from ``nominal_config``) with each row
-    at its (u, w) and the temperature. Raises ``ParameterError`` for a physically invalid
-    combination."""
+    at its (u, w) and the temperature (the rows into the demodulator: ``demodulator_parts``).
+    Raises ``ParameterError`` for a physically invalid combination."""
     return update(nominal, {p: r.value(float(ui), float(wi), temperature_c)
-                            for r, ui, wi in zip(rows, u, w) for p in r.paths})
+                            for r, ui, wi in _config_rows(rows, u, w) for p in r.paths})
 
 
 def draw_sample(rows, seed_sequence: np.random.SeedSequence):
@@ -193,8 +231,10 @@ def at_temperature(cfg, temperature_c: float, rows=None):
         return cfg
     check_rows(rows, cfg)
     spec = cfg.acquisition.frame_spec()
+    demod = cfg.acquisition.demod
     assignments = {p: replace(r, nominal=float(get_path(cfg, p))).value(
-        0.0, 0.0, temperature_c) for r in rows for p in r.paths}
+        0.0, 0.0, temperature_c) for r in rows for p in r.paths
+        if not r.demod_fields or hasattr(demod, p[len(DEMOD_PREFIX):])}
     assignments.setdefault("acquisition.firmware_carrier_hz", spec.carrier_hz)
     assignments.setdefault("acquisition.firmware_offset_code", float(spec.offset_code))
     return update(cfg, assignments)
