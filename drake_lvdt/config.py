@@ -3,8 +3,8 @@
     LoopConfig
       acquisition   AcquisitionConfig, or None for the ideal sensor (the true rod position)
         lvdt, transient_filter*, converter (None: designed for the filter), converter_b
-        (None: channel B's parts are channel A's), adc (two converters), frame_windows (the ADC schedule), front_end*, demod*, post_filter*,
-        full_scale_ratio,
+        (None: channel B's parts are channel A's), adc (two converters), frame_windows (the
+        ADC schedule), front_end*, demod*, post_filter*, full_scale_ratio,
         noise, monitors, fault, bias_network, injection (None: off), dummy_channel_v
       actuator      ActuatorParams (with its kinematics)
       first_stage*  formulation of the EHSV first stage

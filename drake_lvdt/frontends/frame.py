@@ -346,9 +346,9 @@ class FrameCircuit:
         # node_current: the source current that puts rms_v on the node (noise_frame * scale)
         self._noise_scale = (1.0 if noise.injection == "series_voltage" or noise.rms_v == 0.0
                              else 1.0 / node_noise_gain(lvdt, flt, self._load, noise, bias))
-        self._rails = tuple(np.array([[getattr(c.opamp, f"output_{end}_v")]
-                                      for c in channel_converters(converter)])
-                            for end in ("min", "max"))
+        pair = channel_converters(converter)
+        self._rails = (np.array([[c.opamp.output_min_v] for c in pair]),
+                       np.array([[c.opamp.output_max_v] for c in pair]))
         self._w0, self._dummy = mux_weights(schedule, adc, dummy_channel_v)
         # Phi^(2^k), k < levels, reach the m + 1 instants of a block (``lti.squarings``)
         self._levels = int(np.ceil(np.log2(n // params.blocks_per_frame + 1)))
