@@ -18,6 +18,8 @@ are the schedule's dummy tasks, tied to ``dummy_channel_v`` (0 V: grounded input
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
@@ -51,9 +53,9 @@ def frame_rng(seed: int, stream: int, frame_index: int) -> np.random.Generator:
 def frame_normals(seed: int, stream: int, frame_index: int, shape) -> np.ndarray:
     """``frame_rng(seed, stream, frame_index).standard_normal(shape)``, bit for bit, drawn by
     numba's port of numpy's ziggurat on the same bit generator (``tests/test_adc_converter.py``
-    compares them): half the time of numpy's own loop for a frame's 40,000 draws
-    (``docs/performance.md``)."""
-    n = int(np.prod(shape))
+    compares them): half the time of numpy's own loop for a frame's 40,000 noise draws, but
+    some 25 us more per call, so the ADC's 2,000 stay numpy's (``docs/performance.md``)."""
+    n = math.prod(shape)
     return _standard_normals(frame_rng(seed, stream, frame_index), n).reshape(shape)
 
 
@@ -120,7 +122,7 @@ def frame_codes(frame_voltages: np.ndarray, adc, seed: int, frame_index: int) ->
     parameters are converted as one array."""
     v = np.asarray(frame_voltages).reshape(2, -1)
     n = v.shape[1]
-    draws = [frame_normals(seed, 10 + k, frame_index, n)
+    draws = [frame_rng(seed, 10 + k, frame_index).standard_normal(n)
              if adc[k].internal_noise_lsb_rms > 0.0 else None for k in range(2)]
     if adc[0] == adc[1]:
         both = None if draws[0] is None else np.stack(draws)
