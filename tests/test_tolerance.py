@@ -363,3 +363,25 @@ def test_closed_loop_summary_reports_the_sensors_share_by_hand():
     text = report_markdown(study, dict(summarise(study, rows), computed=3, wall_s=1.0,
                                        temperature="25"))
     assert "| Oversampling/Averaging | +0.067 | 0.252 |" in text
+
+
+def test_rss_over_the_temperature_range_closed_forms():
+    """``over_range`` against closed forms: a constant is its own mean with no spread; a
+    line through (lo, e_lo) and (hi, e_hi) has the mean of its ends and variance
+    (e_hi - e_lo)^2 / 12 (a uniform variable's); a quadratic through three points against
+    the trapezoidal rule on 20,001 points of the range."""
+    from drake_lvdt.studies.montecarlo import over_range
+
+    assert over_range([-55.0, 25.0, 125.0], [0.3, 0.3, 0.3], -55.0, 125.0) == \
+        pytest.approx((0.3, 0.0), abs=1e-12)
+    mean, var = over_range([-55.0, 125.0], [0.1, 0.7], -55.0, 125.0)
+    assert mean == pytest.approx(0.4, rel=1e-12)
+    assert var == pytest.approx(0.6 ** 2 / 12.0, rel=1e-9)
+    ts, vs = [-55.0, 25.0, 125.0], [0.28, 0.125, 0.41]
+    t = np.linspace(-55.0, 125.0, 20001)
+    q = np.polyval(np.polyfit(ts, vs, 2), t)
+    mean_ref = np.trapezoid(q, t) / 180.0
+    var_ref = np.trapezoid(q * q, t) / 180.0 - mean_ref ** 2
+    mean, var = over_range(ts, vs, -55.0, 125.0)
+    assert mean == pytest.approx(mean_ref, rel=1e-8)
+    assert var == pytest.approx(var_ref, rel=1e-6)

@@ -53,8 +53,8 @@ from pydrake.systems.primitives import SymbolicVectorSystem
 from drake_lvdt.sensor.complete_filter import CompleteFilterParams
 from drake_lvdt.sensor.lvdt import LvdtParams, current_derivatives
 from drake_lvdt.sensor.range_converter import channel_loads
-from drake_lvdt.validation import ParameterError, check_choice, check_int_at_least, check_nonnegative, \
-    check_positive, check_range
+from drake_lvdt.validation import (ParameterError, check_choice, check_int_at_least,
+                                   check_nonnegative, check_positive, check_range)
 
 WAVEFORMS = ("wf3_1mhz", "wf3_10mhz", "wf4")
 #: DO-160G Table 22-2, pin injection (waveform set A): level -> (V_oc [V], I_sc [A]).

@@ -327,6 +327,24 @@ def regression_shares(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return shares / shares.sum() if shares.sum() > 0 else shares
 
 
+def over_range(temperatures, values, lo: float, hi: float) -> tuple[float, float]:
+    """(mean, variance) over T uniform in [lo, hi] of the polynomial through the points
+    (temperatures, values), of degree one less than their number (a quadratic through the
+    three temperatures of a range), integrated exactly."""
+    x = (np.asarray(temperatures, dtype=float) - ROOM_C) / 100.0   # centred and scaled
+    poly = np.polyfit(x, np.asarray(values, dtype=float), x.size - 1)
+    a, b = (lo - ROOM_C) / 100.0, (hi - ROOM_C) / 100.0
+    if b == a:
+        return float(np.polyval(poly, a)), 0.0
+
+    def average(q):
+        integral = np.polyint(q)
+        return float((np.polyval(integral, b) - np.polyval(integral, a)) / (b - a))
+
+    mean = average(poly)
+    return mean, max(average(np.polymul(poly, poly)) - mean ** 2, 0.0)
+
+
 def rss_of(s: dict, rows) -> float:
     """sigma of the error from the sensitivities (u and w, each with its own sigma)."""
     var = sum((su * r.sigma_u) ** 2 + (sw / math.sqrt(3.0)) ** 2
@@ -382,6 +400,11 @@ def summarise(study: Study, rows: list[dict]) -> dict:
             shares_all.append(worst["shares"])
             per[name].update({k: v for k, v in worst.items() if k != "shares"},
                              top_contributors=_top(paths, worst["shares"]))
+            if study.temperature_c is None and len(study.temperatures_c) > 1:
+                per[name]["over_temperature_range"] = [
+                    {"position_in": position,
+                     "error_pct_std": _std_over_range(study, sens, name, key)}
+                    for key, position in metric_keys(study, name)]
         names = paths
     mean_shares = np.mean(shares_all, axis=0) if shares_all else np.zeros(len(names))
     return {"method": study.method, "loop": study.loop, "samples": len(rows),
@@ -389,6 +412,19 @@ def summarise(study: Study, rows: list[dict]) -> dict:
             "error_unit": "% of full scale (stroke)" if study.loop == "open"
             else "% of the command (steady state)",
             "per_algorithm": per, "top_contributors": _top(names, mean_shares)}
+
+
+def _std_over_range(study: Study, sens: dict, name: str, key: str) -> float:
+    """The sd of an error with the temperature uniform over the study's range, as a Monte
+    Carlo draws it: the mean of the RSS variance sigma^2(T) plus the variance of the
+    nominal e0(T) (``over_range``). The noise is not in it (one seed, as the
+    sensitivities)."""
+    ts = study.temperatures_c
+    var, _ = over_range(ts, [rss_of(sens[(name, t, key)], study.rows) ** 2 for t in ts],
+                        *study.temperature_range_c)
+    _, spread = over_range(ts, [sens[(name, t, key)]["e0"] for t in ts],
+                           *study.temperature_range_c)
+    return math.sqrt(max(var, 0.0) + spread)
 
 
 def _linearised(study: Study, s: dict, by_label: dict, key: str, t: float) -> dict:

@@ -61,6 +61,16 @@ def report_markdown(study, summary: dict) -> str:
                 lines.append(f"| {DEMODULATORS[name].label} | {e['temperature_c']:g} | {rod} | "
                              f"{_f(e['error_pct_nominal'])} | {_f(e['error_pct_std'], '{:.3f}')}"
                              f" | {_f(e['error_pct_p99_7'], '{:.3f}')} |" + extra)
+    ranged = [(n, s) for n, s in summary["per_algorithm"].items() if "over_temperature_range" in s]
+    if ranged:
+        lines += ["", "RSS with the temperature uniform over the range, as a Monte Carlo draws "
+                  "it (the mean of sigma^2(T) plus the spread of the nominal; no noise):", "",
+                  "| demodulator | rod [in] | sigma over the range |", "|---|---|---|"]
+        for name, s in ranged:
+            for e in s["over_temperature_range"]:
+                rod = "-" if e["position_in"] is None else f"{e['position_in']:+g}"
+                lines.append(f"| {DEMODULATORS[name].label} | {rod} | "
+                             f"{_f(e['error_pct_std'], '{:.3f}')} |")
     lines += ["", "## Largest contributors (share of the spread, mean over the demodulators)",
               "", "| parameter | share |", "|---|---|"]
     lines += [f"| `{p}` | {s:.3f} |" for p, s in summary["top_contributors"]]
