@@ -99,12 +99,14 @@ def _rod_sources(builder, rod_in, rate_in_s, t_end):
 def simulate(front_end: str, noise_vrms: float = 0.0, rod_in: float = 2.0,
              rate_in_s: float = 0.0, seed: int = 0, integrator: str = "runge_kutta2",
              frames: int = FRAMES, noise_update_s: float = NOISE_UPDATE_S,
-             injection: str = "series_voltage", channels: str = "independent") -> Run:
+             injection: str = "series_voltage", channels: str = "independent",
+             converter_b: RangeConverterParams | None = None) -> Run:
     """The acquisition chain driven through its rod_position / rod_velocity inputs; after each
     AdvanceTo(t_k) (the frame event at t_k still pending) record the frame the demodulator is
     about to read, from the front end's own ``frame_voltages`` port."""
     cfg = AcquisitionConfig(front_end=FRONT_ENDS.default(front_end),
-                            noise=NoiseParams(noise_vrms, noise_update_s, injection, channels))
+                            noise=NoiseParams(noise_vrms, noise_update_s, injection, channels),
+                            converter_b=converter_b)
     builder = DiagramBuilder()
     chain = builder.AddSystem(make_acquisition_chain(cfg, seed))
     x_src, v_src = _rod_sources(builder, rod_in, rate_in_s, (frames + 1) * FRAME_S)
@@ -159,6 +161,22 @@ def test_constant_position_no_noise():
     # repeats (to the start-up decay), in both front ends.
     np.testing.assert_allclose(fast.voltages[-1], fast.voltages[-2], atol=1e-5)
     assert fast.positions[-1] == pytest.approx(2.0, abs=0.02)
+
+
+def test_channel_b_with_its_own_converter():
+    """Channel B's converter with other parts (R2 + 1 %, a 1 mV op-amp offset): the frame
+    front end against the continuous reference within the same tolerances, and channel B's
+    codes moved by the change while channel A's did not (beyond a code)."""
+    from dataclasses import replace
+
+    a = RangeConverterParams()
+    b = replace(a, r2_ohm=a.r2_ohm * 1.01, opamp=replace(a.opamp, offset_voltage_v=1e-3))
+    fast, ref = simulate("frame", converter_b=b), simulate("continuous", converter_b=b)
+    _assert_rk2_agreement(fast, ref)
+    matched = simulate("frame")
+    n = fast.codes.shape[1] // 2
+    assert np.abs(fast.codes[1:, :n] - matched.codes[1:, :n]).max() <= 1
+    assert np.abs(fast.codes[1:, n:] - matched.codes[1:, n:]).max() >= 3
 
 
 def test_noise_0238_vrms_same_stream():
