@@ -19,11 +19,11 @@ from pydrake.systems.primitives import Adder, Sine
 from drake_lvdt.adc.controller import AdcSchedule
 from drake_lvdt.adc.sampler import AdcPairSampler
 from drake_lvdt.frontends import FRONT_ENDS
-from drake_lvdt.frontends.frame import converter_lines, node_noise_gain
+from drake_lvdt.frontends.frame import node_noise_gain
 from drake_lvdt.sensor import TRANSIENT_FILTERS
 from drake_lvdt.sensor.lvdt import make_lvdt
 from drake_lvdt.sensor.noise import NoiseSource
-from drake_lvdt.sensor.range_converter import make_range_converter
+from drake_lvdt.sensor.range_converter import converter_lines, make_range_converter
 from drake_lvdt.validation import check_positive
 
 

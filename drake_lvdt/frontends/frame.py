@@ -60,8 +60,8 @@ from drake_lvdt.sensor.faults import OK_WIRING, FaultParams, wiring_at
 from drake_lvdt.sensor.lightning import BiasParams, InjectionParams, InjectionWindow
 from drake_lvdt.sensor.lvdt import LvdtParams, inductance_matrix, inductance_slope
 from drake_lvdt.sensor.noise import NoiseParams, noise_frame
-from drake_lvdt.sensor.range_converter import (RangeConverterParams, channel_converters,
-                                               channel_loads, transfer_coefficients)
+from drake_lvdt.sensor.range_converter import (RangeConverterParams, channel_loads,
+                                               channel_rails, converter_lines)
 from drake_lvdt.sensor.transient_filter import TransientFilterParams
 from drake_lvdt.validation import ParameterError, check_int_at_least
 
@@ -179,15 +179,6 @@ def circuit_template(lvdt: LvdtParams, flt, load: tuple, wiring: tuple = OK_WIRI
     w = lvdt.omega_rad_s
     a[sin_i, cos_i], a[cos_i, sin_i] = w, -w
     return a, b, drive, drive_n
-
-
-def converter_lines(converter):
-    """((m, b), load) of the range converters, ``converter`` one for both channels or a pair:
-    m and b the two channels' V_out = m V_in + b (arrays [A, B]), load their (g, i0) for
-    :func:`circuit_matrices` (``range_converter.transfer_coefficients``)."""
-    m, b, g, i0 = np.array([transfer_coefficients(c)
-                            for c in channel_converters(converter)]).T
-    return (m, b), ((g[0], i0[0]), (g[1], i0[1]))
 
 
 def node_noise_gain(lvdt: LvdtParams, flt, load: tuple, noise: NoiseParams,
@@ -346,9 +337,7 @@ class FrameCircuit:
         # node_current: the source current that puts rms_v on the node (noise_frame * scale)
         self._noise_scale = (1.0 if noise.injection == "series_voltage" or noise.rms_v == 0.0
                              else 1.0 / node_noise_gain(lvdt, flt, self._load, noise, bias))
-        pair = channel_converters(converter)
-        self._rails = (np.array([[c.opamp.output_min_v] for c in pair]),
-                       np.array([[c.opamp.output_max_v] for c in pair]))
+        self._rails = tuple(r[:, None] for r in channel_rails(converter))
         self._w0, self._dummy = mux_weights(schedule, adc, dummy_channel_v)
         # Phi^(2^k), k < levels, reach the m + 1 instants of a block (``lti.squarings``)
         self._levels = int(np.ceil(np.log2(n // params.blocks_per_frame + 1)))

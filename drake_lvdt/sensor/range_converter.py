@@ -164,6 +164,21 @@ def channel_converters(p) -> tuple:
     return tuple(p) if isinstance(p, tuple) else (p, p)
 
 
+def converter_lines(p):
+    """((m, b), load) of the two channels' converters, ``p`` as ``channel_converters``: m and
+    b the channels' V_out = m V_in + b (arrays [A, B]), load their (g, i0), the current each
+    draws from its filter node (``transfer_coefficients``)."""
+    m, b, g, i0 = np.array([transfer_coefficients(c) for c in channel_converters(p)]).T
+    return (m, b), ((g[0], i0[0]), (g[1], i0[1]))
+
+
+def channel_rails(p):
+    """(lowest, highest) output [V] of the two channels' op-amps (arrays [A, B])."""
+    pair = channel_converters(p)
+    return (np.array([c.opamp.output_min_v for c in pair]),
+            np.array([c.opamp.output_max_v for c in pair]))
+
+
 def channel_loads(load) -> tuple:
     """((g, i0) of channel A, (g, i0) of channel B), the currents the converters draw from
     the filter nodes (``transfer_coefficients``): ``load`` is one (g, i0) for both channels
@@ -176,17 +191,15 @@ def make_range_converter(p: RangeConverterParams = RangeConverterParams()):
     [V, 2] (filter output); outputs ``output_voltages`` [V, 2] (to the ADCs, within the rails)
     and ``input_currents`` [A, 2] (back into the filter node). Stateless, and built from
     Drake's C++ primitives because the ADCs sample it every microsecond."""
-    pair = channel_converters(p)
-    m, b, g, i0 = np.array([transfer_coefficients(c) for c in pair]).T
+    (m, b), loads = converter_lines(p)
+    g, i0 = np.array(loads).T
     builder = DiagramBuilder()
     d = np.vstack([np.diag(m), np.diag(g)])
     network = builder.AddNamedSystem("opamp_networks", AffineSystem(
         np.zeros((0, 0)), np.zeros((0, 2)), np.zeros(0), np.zeros((4, 0)), d,
         np.concatenate([b, i0])))
     demux = builder.AddNamedSystem("range_converter_outputs", Demultiplexer([2, 2]))
-    rails = builder.AddNamedSystem("output_rails", Saturation(
-        np.array([c.opamp.output_min_v for c in pair]),
-        np.array([c.opamp.output_max_v for c in pair])))
+    rails = builder.AddNamedSystem("output_rails", Saturation(*channel_rails(p)))
     builder.Connect(network.get_output_port(), demux.get_input_port(0))
     builder.Connect(demux.get_output_port(0), rails.get_input_port())
     builder.ExportInput(network.get_input_port(), "input_voltages")

@@ -175,10 +175,6 @@ def check_rows(rows, cfg) -> None:
                                      "numeric parameter")
 
 
-def _config_rows(rows, u, w):
-    return [(r, ui, wi) for r, ui, wi in zip(rows, u, w) if not r.demod_fields]
-
-
 def demodulator_parts(rows, u, w, temperature_c: float) -> dict:
     """{field: value} of the rows into the demodulator, for :func:`with_parts`."""
     return {f: r.value(float(ui), float(wi), temperature_c)
@@ -208,7 +204,8 @@ def apply(nominal, rows, u, w, temperature_c: float):
     at its (u, w) and the temperature (the rows into the demodulator: ``demodulator_parts``).
     Raises ``ParameterError`` for a physically invalid combination."""
     return update(nominal, {p: r.value(float(ui), float(wi), temperature_c)
-                            for r, ui, wi in _config_rows(rows, u, w) for p in r.paths})
+                            for r, ui, wi in zip(rows, u, w) if not r.demod_fields
+                            for p in r.paths})
 
 
 def draw_sample(rows, seed_sequence: np.random.SeedSequence):
