@@ -272,7 +272,8 @@ def _dies_once(task):
     if task["sample"] == 3 and not marker.exists():
         marker.write_text("x")
         os._exit(1)
-    return {"sample": task["sample"], "x": task["x"]}
+    return {"sample": task["sample"], "x": task["x"],
+            "trim": os.environ.get("MALLOC_TRIM_THRESHOLD_", "unset")}
 
 
 def test_a_worker_that_dies_loses_no_sample(tmp_path):
@@ -281,6 +282,9 @@ def test_a_worker_that_dies_loses_no_sample(tmp_path):
                                  progress=False)
     assert (tmp_path / "died").exists()               # the worker did die
     assert computed == 6 and [r["x"] for r in rows] == [float(i) for i in range(6)]
+    # the first workers and the one restarted for sample 3 run without Dask's default
+    # MALLOC_TRIM_THRESHOLD_=65536 (dask_runner.WORKER_MEMORY)
+    assert [r["trim"] for r in rows] == ["unset"] * 6
 
 
 def test_sigterm_writes_the_finished_rows_first(tmp_path):
