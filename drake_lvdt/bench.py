@@ -102,13 +102,20 @@ def _closed_loop_run(seed: int) -> float:
     return simulate(configure(acquisition__noise__rms_v=0.238, simulation__seed=seed)).wall_s
 
 
+def _closed_loop_row(task: dict) -> dict:
+    return {"sample": task["sample"], "wall_s": _closed_loop_run(task["sample"])}
+
+
 def montecarlo_closed_loop_runs_per_min(jobs: int = 2, runs: int = 4) -> float:
-    """Closed-loop runs per minute through the parallel runner (``studies.runner.run_all``)
-    with ``jobs`` processes, process start-up included."""
-    from drake_lvdt.studies.runner import run_all
+    """Closed-loop runs per minute through the Monte Carlo's engine
+    (``studies.dask_runner.run_samples`` on a LocalCluster of ``jobs`` workers, as
+    ``drake-lvdt montecarlo`` runs them), the cluster's start-up included."""
+    from drake_lvdt.studies.dask_runner import run_samples
 
     start = time.perf_counter()
-    run_all(_closed_loop_run, list(range(runs)), jobs, progress=False)
+    with tempfile.TemporaryDirectory() as out:
+        run_samples(_closed_loop_row, [{"sample": i} for i in range(runs)], out,
+                    workers=jobs, progress=False)
     return 60.0 * runs / (time.perf_counter() - start)
 
 
