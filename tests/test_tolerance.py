@@ -262,16 +262,26 @@ def test_a_folder_holding_other_settings_is_refused(tmp_path):
         _check_resume(tmp_path, make_study(algorithms=["oversampling_averaging"], seed=3))
 
 
+_TASKS_RUN_HERE = []
+
+
 def _dies_once(task):
-    """A task whose worker process dies the first time it runs sample 3 (the marker file
-    tells the second attempt): os._exit, no exception, as a crash or an OOM kill."""
+    """A task whose worker process dies the first time a worker starts its second task
+    (the marker file tells the others): os._exit, no exception, as a crash or an OOM kill.
+    Every start leaves a file, to count how often each sample ran."""
     import os
+    import time
     from pathlib import Path
 
-    marker = Path(task["dir"]) / "died"
-    if task["sample"] == 3 and not marker.exists():
-        marker.write_text("x")
+    out = Path(task["dir"])
+    (out / f"ran-{task['sample']}-{os.getpid()}-{time.time_ns()}").write_text("x")
+    marker = out / "died"
+    if _TASKS_RUN_HERE and not marker.exists():
+        marker.write_text(str(task["sample"]))
+        time.sleep(2.0)         # the client reads the worker's first result meanwhile
         os._exit(1)
+    _TASKS_RUN_HERE.append(task["sample"])
+    time.sleep(0.2)
     return {"sample": task["sample"], "x": task["x"],
             "trim": os.environ.get("MALLOC_TRIM_THRESHOLD_", "unset")}
 
@@ -280,9 +290,13 @@ def test_a_worker_that_dies_loses_no_sample(tmp_path):
     tasks = [{"sample": i, "x": float(i), "dir": str(tmp_path)} for i in range(6)]
     rows, computed = run_samples(_dies_once, tasks, tmp_path / "out", workers=2,
                                  progress=False)
-    assert (tmp_path / "died").exists()               # the worker did die
+    died = int((tmp_path / "died").read_text())      # the worker did die, in this sample
     assert computed == 6 and [r["x"] for r in rows] == [float(i) for i in range(6)]
-    # the first workers and the one restarted for sample 3 run without Dask's default
+    # Only the sample that was running when its worker died runs twice: the results the
+    # dead worker had finished were read and released, not computed again.
+    runs = [int(p.name.split("-")[1]) for p in tmp_path.glob("ran-*")]
+    assert sorted(runs) == sorted(list(range(6)) + [died])
+    # the first workers and the one restarted run without Dask's default
     # MALLOC_TRIM_THRESHOLD_=65536 (dask_runner.WORKER_MEMORY)
     assert [r["trim"] for r in rows] == ["unset"] * 6
 

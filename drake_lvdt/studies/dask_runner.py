@@ -170,10 +170,14 @@ def _compute(fn, todo, out, scheduler, workers, progress, retries, flush_rows, f
     with _terminate_as_exit():
         client = client_for(scheduler, workers)
         try:
-            futures = client.map(fn, todo, pure=False, retries=retries,
-                                 key=[f"{desc}-{t['sample']}-{time.time_ns()}" for t in todo])
-            for future in as_completed(futures):
+            # No list of the futures is kept: a result, once read, is released, so a worker
+            # that restarts (its memory limit) does not make Dask compute its finished
+            # samples again.
+            for future in as_completed(client.map(
+                    fn, todo, pure=False, retries=retries,
+                    key=[f"{desc}-{t['sample']}-{time.time_ns()}" for t in todo])):
                 buffer.append(future.result())
+                future.release()
                 computed += 1
                 if bar is not None:
                     bar.update(1)
