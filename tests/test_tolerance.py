@@ -267,7 +267,7 @@ _TASKS_RUN_HERE = []
 
 def _dies_once(task):
     """A task whose worker process dies the first time a worker starts its second task
-    (the marker file tells the others): os._exit, no exception, as a crash or an OOM kill.
+    (the marker file, created by the first, tells the others): os._exit, no exception, as a crash or an OOM kill.
     Every start leaves a file, to count how often each sample ran."""
     import os
     import time
@@ -275,11 +275,15 @@ def _dies_once(task):
 
     out = Path(task["dir"])
     (out / f"ran-{task['sample']}-{os.getpid()}-{time.time_ns()}").write_text("x")
-    marker = out / "died"
-    if _TASKS_RUN_HERE and not marker.exists():
-        marker.write_text(str(task["sample"]))
-        time.sleep(2.0)         # the client reads the worker's first result meanwhile
-        os._exit(1)
+    if _TASKS_RUN_HERE:
+        try:                    # created exclusively: one worker dies, once
+            with open(out / "died", "x") as marker:
+                marker.write(str(task["sample"]))
+        except FileExistsError:
+            pass
+        else:
+            time.sleep(2.0)     # the client reads the worker's first result meanwhile
+            os._exit(1)
     _TASKS_RUN_HERE.append(task["sample"])
     time.sleep(0.2)
     return {"sample": task["sample"], "x": task["x"],

@@ -90,7 +90,7 @@ WORKER_MEMORY_LIMIT = "3GiB"
 #: Dask starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536``. Setting it switches off
 #: glibc's adaptive mmap threshold, so every array above 128 KiB (a frame's noise is 320 KB)
 #: is a fresh ``mmap`` whose pages fault in zeroed: a frame of the noisy front end took
-#: 1.7-2.2x as long (``docs/performance.md``). The workers start without it; the nanny's
+#: 1.6-2x as long (``docs/performance.md``). The workers start without it; the nanny's
 #: restart at the limit returns their memory instead.
 WORKER_MEMORY = {"distributed.worker.memory.target": False,
                  "distributed.worker.memory.spill": False,
