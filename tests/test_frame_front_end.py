@@ -56,6 +56,7 @@ from drake_lvdt.adc.controller import AdcSchedule
 from drake_lvdt.adc.converter import AdcParams, crosstalk_matrix
 from drake_lvdt.adc.sampler import AdcPairSampler
 from drake_lvdt.frontends.frame import FrameFrontEnd, FrameFrontEndParams
+from drake_lvdt.numerics import lti
 from drake_lvdt.sensor.lvdt import LvdtParams
 from drake_lvdt.sensor.noise import NoiseParams
 from drake_lvdt.sensor.phasor import solve_steady_state
@@ -509,8 +510,8 @@ def _plain_frames(fe, frames, x0, xdot):
     ("node_common_complete_bias", 0.3, 0.9), ("intermittent", 0.3, 0.9)])
 def test_tabulated_propagation_matches_the_plain_one(case, x0, xdot):
     """Moving core (0.9 / s is 4.5 in/s; with the dM/dt terms), noise, any circuit: the
-    front end (transitions interpolated from ``BlockTable``, all blocks as stacks, doubling
-    and a scan) against the plain sample-by-sample recursion of exact exponentials, within
+    front end (transitions interpolated from ``BlockTable``, the blocks' samples by doubling
+    in one compiled call, the noise's response by a scan over the stack) against the plain sample-by-sample recursion of exact exponentials, within
     the 1e-8 V that ``frontends.block_table`` derives for the interpolation (measured
     1.2e-9 V; 4e-9 V with the intermittent open). Also near the end of the stroke (the
     one-sided stencil) and at 3 / s, beyond the xdot columns."""
@@ -533,6 +534,18 @@ def test_tabulated_propagation_matches_the_plain_one(case, x0, xdot):
     for k in range(frames):
         vc, z = fe.propagate(k * 2e-3, z, x0 + xdot * k * 2e-3, xdot, k)
         np.testing.assert_allclose(vc, plain[k], rtol=0, atol=1e-8)
+
+
+@pytest.mark.parametrize("m", [1, 2, 3, 37, 128, 200])
+def test_doubling_gives_the_matrix_powers(m):
+    """``lti.free_response`` (the compiled doubling the frame kernel runs per block) against
+    numpy's matrix powers times the state, column by column, for any number of samples."""
+    rng = np.random.default_rng(7)
+    phi = 0.25 * rng.normal(size=(8, 8)) + 0.5 * np.eye(8)
+    z0 = rng.normal(size=8)
+    got = lti.free_response(lti.squarings(phi, m + 1), z0, m)
+    want = np.stack([np.linalg.matrix_power(phi, j) @ z0 for j in range(m)], axis=1)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
 
 
 def test_block_table_reproduces_its_nodes_and_cubics():

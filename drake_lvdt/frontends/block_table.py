@@ -21,6 +21,7 @@ recursion, within 1e-8 V):
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 #: Grid step in normalised position (the stroke is -1..1): 1/64, 129 nodes over the stroke.
@@ -29,16 +30,45 @@ X_STEP = 1.0 / 64.0
 XDOT_NODES = (-1.0, 0.0, 1.0)
 
 
+@numba.njit(cache=True)
 def cubic_weights(t: np.ndarray) -> np.ndarray:
     """Lagrange weights (len(t), 4) of nodes 0, 1, 2, 3 at t."""
-    t = np.asarray(t, dtype=float)
-    return np.stack([-(t - 1) * (t - 2) * (t - 3) / 6, t * (t - 2) * (t - 3) / 2,
-                     -t * (t - 1) * (t - 3) / 2, t * (t - 1) * (t - 2) / 6], axis=1)
+    w = np.empty((t.size, 4))
+    for r in range(t.size):
+        u = t[r]
+        w[r, 0] = -(u - 1) * (u - 2) * (u - 3) / 6
+        w[r, 1] = u * (u - 2) * (u - 3) / 2
+        w[r, 2] = -u * (u - 1) * (u - 3) / 2
+        w[r, 3] = u * (u - 1) * (u - 2) / 6
+    return w
 
 
+@numba.njit(cache=True)
 def quadratic_weights(v: float) -> np.ndarray:
     """Lagrange weights of nodes -1, 0, 1 at v."""
     return np.array([v * (v - 1) / 2, 1 - v * v, v * (v + 1) / 2])
+
+
+@numba.njit(cache=True)
+def _interpolate(patch, lo, u, start, xdot):
+    """Rows (len(u), L): the quadratic in xdot over ``patch``'s three columns, then each
+    row's cubic over its four x nodes from ``start`` (compiled: the numpy products of a
+    few small arrays were mostly call overhead, ``docs/performance.md``)."""
+    qw = quadratic_weights(xdot)
+    nodes, width = patch.shape[1], patch.shape[2]
+    flat = np.zeros((nodes, width))
+    for q in range(3):
+        for i in range(nodes):
+            for c in range(width):
+                flat[i, c] += qw[q] * patch[q, i, c]
+    weights = cubic_weights(u - start)
+    out = np.zeros((u.size, width))
+    for r in range(u.size):
+        for i in range(4):
+            w, row = weights[r, i], start[r] - lo + i
+            for c in range(width):
+                out[r, c] += w * flat[row, c]
+    return out
 
 
 class BlockTable:
@@ -74,9 +104,7 @@ class BlockTable:
 
     def lookup(self, xs: np.ndarray, xdot: float) -> np.ndarray:
         u = (np.asarray(xs, dtype=float) + 1.0) / self._x_step
-        start = np.minimum(np.maximum(np.floor(u).astype(int) - 1, 0), self._last_row - 3)
+        start = np.minimum(np.maximum(np.floor(u).astype(np.int64) - 1, 0),
+                           self._last_row - 3)
         lo, hi = int(start.min()), int(start.max()) + 3
-        weights = np.zeros((u.size, hi - lo + 1))
-        rows = np.arange(u.size)[:, None]
-        weights[rows, start[:, None] - lo + np.arange(4)] = cubic_weights(u - start)
-        return weights @ np.tensordot(quadratic_weights(xdot), self._patch(lo, hi), axes=1)
+        return _interpolate(self._patch(lo, hi), lo, u, start, float(xdot))

@@ -13,10 +13,10 @@ propagates the circuit exactly:
   [Phi Gamma] from one matrix exponential: exact at every sample instant. These
   transitions depend only on the block's x and xdot, so ``block_table.BlockTable``
   computes them exactly at grid nodes (once each) and interpolates them (cubic in x,
-  quadratic in xdot; ~1e-9 V on the outputs, bound and test in that module). The ten
-  blocks are handled as stacks; the samples of a block come from doubling (Phi^j z0) and
-  the noise's response from a parallel scan, a product per power of two
-  (``numerics.lti``);
+  quadratic in xdot; ~1e-9 V on the outputs, bound and test in that module). The noise's
+  response of the ten blocks is a parallel scan over their stack, a product per power of
+  two (``numerics.lti``); the hand-over from block to block and the samples of each block,
+  by doubling (Phi^j z0), are one compiled call (``_blocks``);
 * the range converter (static, ``range_converter.transfer_coefficients`` + rails) and the mux
   with crosstalk give, per sample, what ``AdcPairSampler`` would hold.
 
@@ -46,6 +46,7 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
@@ -296,6 +297,43 @@ class BlockCircuit:
         return np.concatenate([q.reshape(blocks, -1) for q in parts], axis=1)
 
 
+@numba.njit(cache=True)
+def _blocks(packed, levels, z, opens, response, rows, m):
+    """A frame's filter-output voltages (2, blocks m) and the circuit state at its end, from
+    the blocks' packed rows (``BlockCircuit.transitions``), the augmented state ``z`` at the
+    frame's start, the coils open in each block (``opens``, (blocks, states)) and the
+    noise's zero-state response (``lti.scan_forced``, or None): block by block the state is
+    handed over by Phi^m (plus the noise's response at the block's end), and the block's
+    samples are Phi^j times its initial state (``lti.doubling``) plus the noise's response.
+    One compiled call per frame instead of some forty numpy calls."""
+    blocks, nz = packed.shape[0], z.size
+    nc = nz - 3
+    out = np.empty((2, blocks * m))
+    cols = np.empty((nz, m))
+    tmp = np.empty(m)
+    z = z.copy()
+    phi_m = levels * nz * nz
+    for b in range(blocks):
+        for i in range(nz):
+            if opens[b, i]:
+                z[i] = 0.0          # an ideal open: the coil's current stops
+        lti.doubling(packed[b], nz, z, m, cols, tmp)
+        for r in range(2):
+            for j in range(m):
+                out[r, b * m + j] = cols[rows[r], j]
+                if response is not None:
+                    out[r, b * m + j] += response[b, rows[r], j]
+        handed = np.zeros(nz)
+        for i in range(nz):
+            for l in range(nz):
+                handed[i] += packed[b, phi_m + i * nz + l] * z[l]
+        if response is not None:
+            for i in range(nc):
+                handed[i] += response[b, i, m]
+        z = handed
+    return out, z[:nc]
+
+
 @functools.lru_cache(maxsize=16)
 def block_table(circuit: BlockCircuit) -> BlockTable:
     """The ``BlockTable`` of ``circuit``'s transitions, one per circuit in a process: the
@@ -363,20 +401,24 @@ class FrameCircuit:
             self.lvdt, self.flt, self._load, wiring, self.bias, self.noise.injection,
             self._h, self._noise_sub, self._n // self._blocks, self.noise.rms_v > 0.0))
 
-    def _transitions(self, xs: np.ndarray, xdot: float, wirings: list):
-        """(squares, Phi^m, G or None) of the blocks, from the tables of their wirings."""
+    def _transitions(self, xs: np.ndarray, xdot: float, wirings: list) -> np.ndarray:
+        """The blocks' packed rows (``BlockCircuit.transitions``: squarings, Phi^m, G),
+        interpolated from the tables of their wirings."""
         kinds = set(wirings)
         if len(kinds) == 1:
-            packed = self._table(wirings[0]).lookup(xs, xdot)
-        else:
-            packed = None
-            for wiring in kinds:
-                on = np.array([w == wiring for w in wirings])
-                rows = self._table(wiring).lookup(xs[on], xdot)
-                if packed is None:
-                    packed = np.empty((xs.size, rows.shape[1]))
-                packed[on] = rows
-        nz, blocks, k = self._nc + 3, xs.size, self._levels
+            return self._table(wirings[0]).lookup(xs, xdot)
+        packed = None
+        for wiring in kinds:
+            on = np.array([w == wiring for w in wirings])
+            rows = self._table(wiring).lookup(xs[on], xdot)
+            if packed is None:
+                packed = np.empty((xs.size, rows.shape[1]))
+            packed[on] = rows
+        return packed
+
+    def _unpack(self, packed: np.ndarray):
+        """(squarings, Phi^m, G or None) of packed rows, as stacks over the blocks."""
+        nz, blocks, k = self._nc + 3, packed.shape[0], self._levels
         mats = packed[:, :(k + 1) * nz * nz].reshape(blocks, k + 1, nz, nz)
         g = packed[:, (k + 1) * nz * nz:].reshape(blocks, self._nc, -1) \
             if self.noise.rms_v > 0.0 else None
@@ -387,8 +429,9 @@ class FrameCircuit:
         """Filter-output voltages (2, N) at the frame's samples and the state at its end.
 
         All blocks at once: their transitions (``BlockCircuit.transitions``, tabulated over
-        x and xdot by ``BlockTable``) and noise responses are stacks, and only the hand-over
-        of the state from block to block is a loop (a matrix-vector product each)."""
+        x and xdot by ``BlockTable``) and noise responses are stacks; the hand-over of the
+        state from block to block and the samples by doubling are one compiled call
+        (``_blocks``)."""
         w = self.lvdt.omega_rad_s
         nc, n, blocks, sub = self._nc, self._n, self._blocks, self._noise_sub
         m = n // blocks
@@ -400,7 +443,8 @@ class FrameCircuit:
         else:
             wirings = [self.wiring_at(t) for t in starts]
             opens = [[c for c in range(3) if wiring[c] == "open"] for wiring in wirings]
-        squares, phi_m, g = self._transitions(xs, xdot, wirings)
+        packed = self._transitions(xs, xdot, wirings)
+        squares, _, g = self._unpack(packed)
         raw = forced = None
         if g is not None:
             # raw[:, j*sub + q] is held over the q-th sub-interval of sample interval j
@@ -420,18 +464,10 @@ class FrameCircuit:
         # propagates it.
         response = None if forced is None else lti.scan_forced(
             [q[:, :nc, :nc] for q in squares], forced)
-        z_start = np.empty((blocks, nc + 3))
-        for blk in range(blocks):
-            z[opens[blk]] = 0.0  # an ideal open: the coil's current stops
-            z_start[blk] = z
-            z = phi_m[blk] @ z
-            if response is not None:
-                z[:nc] += response[blk, :, m]
-        rows = list(self._out_rows)
-        out = lti.free_response(squares, z_start, m)[:, rows]
-        if response is not None:
-            out = out + response[:, rows, :m]
-        return out.transpose(1, 0, 2).reshape(2, n), z[:nc]
+        mask = np.zeros((blocks, nc + 3), dtype=np.bool_)
+        for blk, coils in enumerate(opens):
+            mask[blk, coils] = True
+        return _blocks(packed, self._levels, z, mask, response, self._out_rows, m)
 
     def _propagate_blocks(self, t0, z, xs, xdot, phi, forced, opens, raw, g_frame):
         """:meth:`propagate` block by block, for a frame holding the injection window."""

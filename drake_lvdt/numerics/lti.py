@@ -9,6 +9,7 @@ and the sampled-data analysis, so each is computed one way only.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from scipy.signal import cont2discrete
 
@@ -147,14 +148,38 @@ def scan_forced(squares: list, forced: np.ndarray) -> np.ndarray:
     return s
 
 
+@numba.njit(cache=True)
+def doubling(squares, n: int, z0, m: int, out, tmp):
+    """Phi^j z0 for j = 0 .. m - 1 into the columns of ``out`` (n, >= m), by doubling: the
+    columns 2^k .. 2^(k+1) - 1 are Phi^(2^k) times the columns before them. ``squares`` holds
+    Phi^(2^k) of :func:`squarings` flat, entry (k, i, l) at (k n + i) n + l (so that a row
+    of a table can be passed as it is); ``tmp`` is scratch of at least m / 2 entries.
+    Compiled: one call instead of a numpy product per power of two; each product's sum runs
+    over l in order, and the loop over columns is the innermost, which the compiler
+    vectorises."""
+    out[:, 0] = z0
+    width, k = 1, 0
+    while width < m:
+        count = min(width, m - width)
+        base = k * n * n
+        for i in range(n):
+            tmp[:count] = 0.0
+            for l in range(n):
+                a = squares[base + i * n + l]
+                for j in range(count):
+                    tmp[j] += a * out[l, j]
+            out[i, width:width + count] = tmp[:count]
+        width *= 2
+        k += 1
+
+
 def free_response(squares: list, z0: np.ndarray, m: int) -> np.ndarray:
-    """Phi^j z0 for j = 0 .. m - 1 as columns (..., n, m) (``z0`` (..., n)), by doubling."""
-    z = z0[..., :, None]
-    for square in squares:
-        if z.shape[-1] >= m:
-            break
-        z = np.concatenate([z, square @ z], axis=-1)
-    return z[..., :m]
+    """Phi^j z0 for j = 0 .. m - 1 as columns (n, m) (``z0`` (n,)), by :func:`doubling`."""
+    n = z0.size
+    out = np.empty((n, m))
+    doubling(np.concatenate([np.ravel(q) for q in squares]), n, np.asarray(z0, dtype=float),
+             m, out, np.empty(m))
+    return out
 
 
 def propagate(phi: np.ndarray, z0: np.ndarray, m: int, forced=None, rows=(0,)):
