@@ -436,13 +436,14 @@ class FrameCircuit:
         nc, n, blocks, sub = self._nc, self._n, self._blocks, self._noise_sub
         m = n // blocks
         z = np.concatenate([z0, [np.sin(w * t0), np.cos(w * t0), 1.0]])
-        starts = t0 + np.arange(blocks) * m * self._h
         xs = np.clip(x0 + xdot * (np.arange(blocks) + 0.5) * m * self._h, -1.0, 1.0)
+        opens = np.zeros((blocks, nc + 3), dtype=np.bool_)   # the coils open per block
         if self.fault is None:
-            wirings, opens = [OK_WIRING] * blocks, [[]] * blocks
+            wirings = [OK_WIRING] * blocks
         else:
-            wirings = [self.wiring_at(t) for t in starts]
-            opens = [[c for c in range(3) if wiring[c] == "open"] for wiring in wirings]
+            wirings = [self.wiring_at(t) for t in t0 + np.arange(blocks) * m * self._h]
+            for blk, wiring in enumerate(wirings):
+                opens[blk, :3] = [state == "open" for state in wiring]
         packed = self._transitions(xs, xdot, wirings)
         squares, _, g = self._unpack(packed)
         raw = forced = None
@@ -464,10 +465,7 @@ class FrameCircuit:
         # propagates it.
         response = None if forced is None else lti.scan_forced(
             [q[:, :nc, :nc] for q in squares], forced)
-        mask = np.zeros((blocks, nc + 3), dtype=np.bool_)
-        for blk, coils in enumerate(opens):
-            mask[blk, coils] = True
-        return _blocks(packed, self._levels, z, mask, response, self._out_rows, m)
+        return _blocks(packed, self._levels, z, opens, response, self._out_rows, m)
 
     def _propagate_blocks(self, t0, z, xs, xdot, phi, forced, opens, raw, g_frame):
         """:meth:`propagate` block by block, for a frame holding the injection window."""
