@@ -50,6 +50,17 @@ def quadratic_weights(v: float) -> np.ndarray:
 
 
 @numba.njit(cache=True)
+def _stencils(xs, x_step, last_row):
+    """Each x's grid coordinate u and the first of its four nodes (one-sided at the ends of
+    the stroke), and the span of nodes lo .. hi they use."""
+    u = (xs + 1.0) / x_step
+    start = np.empty(xs.size, np.int64)
+    for r in range(xs.size):
+        start[r] = min(max(int(np.floor(u[r])) - 1, 0), last_row - 3)
+    return u, start, start.min(), start.max() + 3
+
+
+@numba.njit(cache=True)
 def _interpolate(patch, lo, u, start, xdot):
     """Rows (len(u), L): the quadratic in xdot over ``patch``'s three columns, then each
     row's cubic over its four x nodes from ``start`` (compiled: the numpy products of a
@@ -103,8 +114,6 @@ class BlockTable:
         return patch
 
     def lookup(self, xs: np.ndarray, xdot: float) -> np.ndarray:
-        u = (np.asarray(xs, dtype=float) + 1.0) / self._x_step
-        start = np.minimum(np.maximum(np.floor(u).astype(np.int64) - 1, 0),
-                           self._last_row - 3)
-        lo, hi = int(start.min()), int(start.max()) + 3
+        u, start, lo, hi = _stencils(np.asarray(xs, dtype=float), self._x_step,
+                                     self._last_row)
         return _interpolate(self._patch(lo, hi), lo, u, start, float(xdot))

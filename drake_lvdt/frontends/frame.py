@@ -44,6 +44,7 @@ Extensions, all off by default:
 from __future__ import annotations
 
 import functools
+import weakref
 from dataclasses import dataclass
 
 import numba
@@ -334,6 +335,19 @@ def _blocks(packed, levels, z, opens, response, rows, m):
     return out, z[:nc]
 
 
+@numba.njit(cache=True)
+def _held(sensed, m, b, low, high, w0, dummy):
+    """What the sample-and-holds hold (2, N): each channel's range converter, v = m u + b
+    within its rails, then the mux's crosstalk, w0 v + dummy (``adc.sampler.mux_weights``);
+    one compiled pass instead of four numpy ones."""
+    out = np.empty_like(sensed)
+    for c in range(2):
+        for j in range(sensed.shape[1]):
+            v = min(max(m[c] * sensed[c, j] + b[c], low[c]), high[c])
+            out[c, j] = w0[c, j] * v + dummy[c, j]
+    return out
+
+
 @functools.lru_cache(maxsize=16)
 def block_table(circuit: BlockCircuit) -> BlockTable:
     """The ``BlockTable`` of ``circuit``'s transitions, one per circuit in a process: the
@@ -371,14 +385,15 @@ class FrameCircuit:
         self._h = schedule.sample_period_s
         self._noise_sub = int(round(self._h / noise.update_period_s))
         (m, b), self._load = converter_lines(converter)
-        self._m, self._b = m[:, None], b[:, None]    # channel A's row, then B's
+        self._m, self._b = m, b                     # channel A's line, then B's
         # node_current: the source current that puts rms_v on the node (noise_frame * scale)
         self._noise_scale = (1.0 if noise.injection == "series_voltage" or noise.rms_v == 0.0
                              else 1.0 / node_noise_gain(lvdt, flt, self._load, noise, bias))
-        self._rails = tuple(r[:, None] for r in channel_rails(converter))
+        self._rails = channel_rails(converter)
         self._w0, self._dummy = mux_weights(schedule, adc, dummy_channel_v)
         # Phi^(2^k), k < levels, reach the m + 1 instants of a block (``lti.squarings``)
         self._levels = int(np.ceil(np.log2(n // params.blocks_per_frame + 1)))
+        self._tables = {}                   # wiring -> weak reference to its BlockTable
         self._window = None
         if injection is not None:
             self._window = InjectionWindow(injection, lvdt, flt, self._load, bias, self._h)
@@ -396,10 +411,17 @@ class FrameCircuit:
         return wiring_at(self.fault, t)
 
     def _table(self, wiring: tuple) -> BlockTable:
-        """The ``BlockTable`` of this circuit with one wiring (``block_table``)."""
-        return block_table(BlockCircuit(
-            self.lvdt, self.flt, self._load, wiring, self.bias, self.noise.injection,
-            self._h, self._noise_sub, self._n // self._blocks, self.noise.rms_v > 0.0))
+        """The ``BlockTable`` of this circuit with one wiring (``block_table``), looked up
+        once and then held by a weak reference: hashing the circuit's parameters every frame
+        cost more than the interpolation, and the cache stays the only owner."""
+        ref = self._tables.get(wiring)
+        table = None if ref is None else ref()
+        if table is None:
+            table = block_table(BlockCircuit(
+                self.lvdt, self.flt, self._load, wiring, self.bias, self.noise.injection,
+                self._h, self._noise_sub, self._n // self._blocks, self.noise.rms_v > 0.0))
+            self._tables[wiring] = weakref.ref(table)
+        return table
 
     def _transitions(self, xs: np.ndarray, xdot: float, wirings: list) -> np.ndarray:
         """The blocks' packed rows (``BlockCircuit.transitions``: squarings, Phi^m, G),
@@ -521,8 +543,8 @@ class FrameCircuit:
             fn, params, phase, _ = self.analog
             sensed, analog_state = fn(params, vc, t, self._h, self.lvdt.excitation_hz,
                                       analog_state, phase)
-        v_out = np.clip(self._m * sensed + self._b, *self._rails)
-        return self._w0 * v_out + self._dummy, vc, z_end, analog_state
+        return (_held(sensed, self._m, self._b, *self._rails, self._w0, self._dummy), vc,
+                z_end, analog_state)
 
 
 class FrameFrontEnd(LeafSystem):
