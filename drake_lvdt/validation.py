@@ -75,7 +75,10 @@ def _u(unit: str) -> str:
 
 def is_number(value) -> bool:
     """A real number (Python or numpy), not a bool."""
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+    # a plain float or int first: the ABC check costs ~1 us, and the per-frame paths (the
+    # demodulators' checks) make thousands of these a simulated second
+    return type(value) in (float, int) or (isinstance(value, numbers.Real)
+                                           and not isinstance(value, bool))
 
 
 def _finite_number(value) -> bool:
@@ -121,8 +124,8 @@ def check_open_range(name: str, value, lo: float, hi: float, unit: str = ""):
 
 def check_int_at_least(name: str, value, lo: int):
     """Require an integer ``value >= lo`` (numpy integers too, not bools)."""
-    if not (isinstance(value, numbers.Integral) and not isinstance(value, bool)
-            and value >= lo):
+    if not ((type(value) is int or (isinstance(value, numbers.Integral)
+                                    and not isinstance(value, bool))) and value >= lo):
         raise ParameterError(name, value, f"is invalid: must be an integer >= {lo}")
     return value
 
