@@ -394,6 +394,8 @@ class FrameCircuit:
         # Phi^(2^k), k < levels, reach the m + 1 instants of a block (``lti.squarings``)
         self._levels = int(np.ceil(np.log2(n // params.blocks_per_frame + 1)))
         self._tables = {}                   # wiring -> weak reference to its BlockTable
+        self._halves = np.arange(self._blocks) + 0.5        # block midpoints, in blocks
+        self._no_opens = np.zeros((self._blocks, self._nc + 3), dtype=np.bool_)
         self._window = None
         if injection is not None:
             self._window = InjectionWindow(injection, lvdt, flt, self._load, bias, self._h)
@@ -438,13 +440,16 @@ class FrameCircuit:
             packed[on] = rows
         return packed
 
-    def _unpack(self, packed: np.ndarray):
-        """(squarings, Phi^m, G or None) of packed rows, as stacks over the blocks."""
-        nz, blocks, k = self._nc + 3, packed.shape[0], self._levels
-        mats = packed[:, :(k + 1) * nz * nz].reshape(blocks, k + 1, nz, nz)
-        g = packed[:, (k + 1) * nz * nz:].reshape(blocks, self._nc, -1) \
-            if self.noise.rms_v > 0.0 else None
-        return [mats[:, q] for q in range(k)], mats[:, k], g
+    def _squares(self, packed: np.ndarray) -> list:
+        """The squarings Phi^(2^k) of packed rows, each a stack over the blocks."""
+        nz, k = self._nc + 3, self._levels
+        mats = packed[:, :k * nz * nz].reshape(packed.shape[0], k, nz, nz)
+        return [mats[:, q] for q in range(k)]
+
+    def _noise_map(self, packed: np.ndarray) -> np.ndarray:
+        """G of packed rows (blocks, circuit states, noise sub-intervals x channels)."""
+        nz = self._nc + 3
+        return packed[:, (self._levels + 1) * nz * nz:].reshape(packed.shape[0], self._nc, -1)
 
     def propagate(self, t0: float, z0: np.ndarray, x0: float, xdot: float, frame_index: int,
                   seed: int = 0):
@@ -458,35 +463,35 @@ class FrameCircuit:
         nc, n, blocks, sub = self._nc, self._n, self._blocks, self._noise_sub
         m = n // blocks
         z = np.concatenate([z0, [np.sin(w * t0), np.cos(w * t0), 1.0]])
-        xs = np.clip(x0 + xdot * (np.arange(blocks) + 0.5) * m * self._h, -1.0, 1.0)
-        opens = np.zeros((blocks, nc + 3), dtype=np.bool_)   # the coils open per block
+        xs = np.clip(x0 + xdot * self._halves * m * self._h, -1.0, 1.0)
         if self.fault is None:
-            wirings = [OK_WIRING] * blocks
+            opens = self._no_opens
+            packed = self._table(OK_WIRING).lookup(xs, xdot)
         else:
             wirings = [self.wiring_at(t) for t in t0 + np.arange(blocks) * m * self._h]
+            opens = np.zeros((blocks, nc + 3), dtype=np.bool_)   # the coils open per block
             for blk, wiring in enumerate(wirings):
                 opens[blk, :3] = [state == "open" for state in wiring]
-        packed = self._transitions(xs, xdot, wirings)
-        squares, _, g = self._unpack(packed)
+            packed = self._transitions(xs, xdot, wirings)
         raw = forced = None
-        if g is not None:
+        if self.noise.rms_v > 0.0:
             # raw[:, j*sub + q] is held over the q-th sub-interval of sample interval j
             raw = noise_frame(self.noise, seed, frame_index, n * sub)
             if self._noise_scale != 1.0:
                 raw = self._noise_scale * raw
-            forced = g @ raw.reshape(2, blocks, m, sub).transpose(1, 3, 0, 2).reshape(
-                blocks, 2 * sub, m)                                  # (blocks, nc, m)
+            forced = self._noise_map(packed) @ raw.reshape(2, blocks, m, sub).transpose(
+                1, 3, 0, 2).reshape(blocks, 2 * sub, m)                 # (blocks, nc, m)
         g_frame = int(round(t0 / self._h))  # global index of the frame's first sample
         if self._window is not None and any(
                 nonlinear for blk in range(blocks)
                 for _, _, nonlinear in self._segments(g_frame + blk * m, m)):
-            return self._propagate_blocks(t0, z, xs, xdot, squares[0], forced, opens, raw,
-                                          g_frame)
+            return self._propagate_blocks(t0, z, xs, xdot, self._squares(packed)[0], forced,
+                                          opens, raw, g_frame)
         # The noise's response lives in the circuit's states alone: Phi is block upper
         # triangular (the carrier does not depend on the circuit), so its circuit block
         # propagates it.
         response = None if forced is None else lti.scan_forced(
-            [q[:, :nc, :nc] for q in squares], forced)
+            [q[:, :nc, :nc] for q in self._squares(packed)], forced)
         return _blocks(packed, self._levels, z, opens, response, self._out_rows, m)
 
     def _propagate_blocks(self, t0, z, xs, xdot, phi, forced, opens, raw, g_frame):
