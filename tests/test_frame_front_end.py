@@ -548,6 +548,25 @@ def test_doubling_gives_the_matrix_powers(m):
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
 
 
+def test_held_voltages_clip_at_each_channels_rails():
+    """``frontends.frame._held`` (compiled) against numpy's formulation of the range converter
+    and mux, bit for bit, on voltages that drive both channels beyond both rails."""
+    from drake_lvdt.adc.sampler import mux_weights
+    from drake_lvdt.frontends.frame import _held
+    from drake_lvdt.sensor.range_converter import channel_rails, converter_lines
+
+    base = RangeConverterParams()
+    converter = (base, RangeConverterParams(r2_ohm=1.01 * base.r2_ohm))
+    (m, b), _ = converter_lines(converter)
+    low, high = channel_rails(converter)
+    w0, dummy = mux_weights(AdcSchedule(), (AdcParams(), AdcParams()), 0.3)
+    sensed = np.linspace(-40.0, 40.0, 2 * w0.shape[1]).reshape(2, -1)
+    want = w0 * np.clip(m[:, None] * sensed + b[:, None], low[:, None], high[:, None]) + dummy
+    got = _held(sensed, m, b, low, high, w0, dummy)
+    assert np.array_equal(got, want)
+    assert (got == w0 * low[:, None] + dummy).any() and (got == w0 * high[:, None] + dummy).any()
+
+
 def test_block_table_reproduces_its_nodes_and_cubics():
     """``BlockTable`` on a known function: exact at the nodes, exact for a cubic in x times
     a quadratic in xdot (the interpolants' degrees), and its nodes computed once."""
