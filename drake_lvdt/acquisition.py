@@ -62,7 +62,7 @@ def make_acquisition_chain(acq=None, seed: int = 0):
         acq.demod, acq.frame_spec(), schedule, monitors=acq.monitors, nominal_sum_codes=nominal,
         post_filter=post))
     builder.Connect(frame_voltages, conv.GetInputPort("frame_voltages"))
-    builder.Connect(conv.GetOutputPort("frame_codes"), demod.GetInputPort("frame_codes"))
+    builder.Connect(conv.GetOutputPort("window_codes"), demod.GetInputPort("window_codes"))
     builder.ExportOutput(demod.GetOutputPort("rod_position"), "measured_rod_position")
     builder.ExportOutput(demod.GetOutputPort("channel_amplitudes"), "channel_amplitudes")
     builder.ExportOutput(demod.GetOutputPort("frame_valid"), "frame_valid")

@@ -285,3 +285,29 @@ def test_compiled_conversion_is_the_numpy_chain_bit_for_bit(quantizer):
         assert np.array_equal(harmonic_distortion(v, p), distorted, equal_nan=True)
     assert codes.dtype == np.int64
     np.testing.assert_array_equal(codes, np.searchsorted(transition_levels(p), y, side="right"))
+
+
+@pytest.mark.parametrize("windows", [None, ((1, 0.4e-3), (0, 1.2e-3), (2, 0.4e-3))])
+def test_window_codes_are_the_frame_codes_of_the_window(windows):
+    """``AdcFrameConverter.window_codes`` converts only up to the end of channel 0's window:
+    its codes equal ``frame_codes`` over the window, bit for bit, with internal noise, two
+    different converters and a window that does not start the frame (its noise draws follow
+    the first channel's)."""
+    from drake_lvdt.adc.controller import AdcSchedule
+    from drake_lvdt.adc.sampler import AdcFrameConverter
+
+    schedule = AdcSchedule() if windows is None else AdcSchedule(windows=windows)
+    adc = (AdcParams(internal_noise_lsb_rms=0.7),
+           AdcParams(internal_noise_lsb_rms=0.7, gain_error_lsb=2.0))
+    conv = AdcFrameConverter(schedule, adc, seed=3)
+    ctx = conv.CreateDefaultContext()
+    n = schedule.samples_per_frame
+    volts = np.random.default_rng(5).uniform(0.0, 10.0, 2 * n)
+    conv.get_input_port().FixValue(ctx, volts)
+    window = schedule.window_slice(0)
+    for t in (2e-3, 8e-3):
+        ctx.SetTime(t)
+        full = conv.GetOutputPort("frame_codes").Eval(ctx).reshape(2, n)
+        got = conv.GetOutputPort("window_codes").Eval(ctx).reshape(2, -1)
+        assert got.shape == (2, window.stop - window.start)
+        assert np.array_equal(got, full[:, window])

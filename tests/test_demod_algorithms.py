@@ -343,7 +343,8 @@ def test_drake_demodulator_reports_the_dead_channel_position():
 
     schedule = AdcSchedule()
     demod = Demodulator(OversamplingAveraging(), SPEC, schedule, initial_position_in=1.23)
-    codes = np.full((2, schedule.samples_per_frame), OFFSET)
+    window = schedule.window_slice(0)
+    codes = np.full((2, window.stop - window.start), OFFSET)
     codes[0, :N] = frame(1500.0, 0.2)                 # channel A live, B shorted
     ctx = demod.CreateDefaultContext()
     demod.get_input_port().FixValue(ctx, codes.reshape(-1))

@@ -116,12 +116,16 @@ class AdcPairSampler(LeafSystem):
         output.SetFromVector(value[base:base + 2 * self._n])
 
 
-def frame_codes(frame_voltages: np.ndarray, adc, seed: int, frame_index: int) -> np.ndarray:
-    """Codes (2 N) of one frame of held voltages (ADC A then B, 2 N): converter k's internal
-    noise comes from the generator (seed, 10 + k, frame); two converters with the same
+def frame_codes(frame_voltages: np.ndarray, adc, seed: int, frame_index: int,
+                stop: int | None = None) -> np.ndarray:
+    """Codes (2 stop) of samples 0 .. stop - 1 of one frame of held voltages (ADC A then B,
+    2 N; all N by default): converter k's internal noise is the generator (seed, 10 + k,
+    frame)'s first draws, which numpy takes one after the other, so a frame's first samples
+    get the same codes whether or not the rest are converted. Two converters with the same
     parameters are converted as one array."""
     v = np.asarray(frame_voltages).reshape(2, -1)
-    n = v.shape[1]
+    n = v.shape[1] if stop is None else stop
+    v = v[:, :n]
     draws = [frame_rng(seed, 10 + k, frame_index).standard_normal(n)
              if adc[k].internal_noise_lsb_rms > 0.0 else None for k in range(2)]
     if adc[0] == adc[1]:
@@ -132,7 +136,11 @@ def frame_codes(frame_voltages: np.ndarray, adc, seed: int, frame_index: int) ->
 
 
 class AdcFrameConverter(LeafSystem):
-    """Input ``frame_voltages`` [V, 2 x N]; output ``frame_codes`` [2 x N] (ADC A then B).
+    """Input ``frame_voltages`` [V, 2 x N]; outputs ``frame_codes`` [2 x N] (ADC A then B)
+    and ``window_codes`` [2 x W], the codes of channel 0's window (``AdcSchedule.window_slice``)
+    that the demodulator reads. The window's codes are those of ``frame_codes``, but only the
+    samples up to the window's end are converted: the dummy channels' samples after it (800
+    of 2000 by default) cost the demodulator nothing.
 
     Evaluated at the end of frame k (when the demodulator reads it) it converts the samples
     of frame k - 1 ... k, i.e. the frame that just completed.
@@ -146,14 +154,26 @@ class AdcFrameConverter(LeafSystem):
         self.schedule, self.adc, self.seed = schedule, adc, seed
         n = schedule.samples_per_frame
         self._n = n
+        self._window = schedule.window_slice(0)
         self._input = self.DeclareVectorInputPort("frame_voltages", 2 * n)
-        self.DeclareVectorOutputPort("frame_codes", 2 * n, self._convert,
-                                     {self.time_ticket(), self._input.ticket()})
+        depends = {self.time_ticket(), self._input.ticket()}
+        self.DeclareVectorOutputPort("frame_codes", 2 * n, self._convert, depends)
+        self.DeclareVectorOutputPort(
+            "window_codes", 2 * (self._window.stop - self._window.start),
+            self._convert_window, depends)
 
     def frame_codes(self, frame_voltages: np.ndarray, frame_index: int) -> np.ndarray:
         """:func:`frame_codes` of this system's converters and seed."""
         return frame_codes(frame_voltages, self.adc, self.seed, frame_index)
 
+    def _frame_index(self, context) -> int:
+        return int(round(context.get_time() / self.schedule.frame_period_s)) - 1
+
     def _convert(self, context, output: BasicVector):
-        k = int(round(context.get_time() / self.schedule.frame_period_s)) - 1
-        output.SetFromVector(self.frame_codes(self._input.Eval(context), k))
+        output.SetFromVector(self.frame_codes(self._input.Eval(context),
+                                              self._frame_index(context)))
+
+    def _convert_window(self, context, output: BasicVector):
+        codes = frame_codes(self._input.Eval(context), self.adc, self.seed,
+                            self._frame_index(context), self._window.stop)
+        output.SetFromVector(codes.reshape(2, -1)[:, self._window].reshape(-1))

@@ -55,8 +55,9 @@ def digital_offset_code(converter: RangeConverterParams = RangeConverterParams()
 
 
 class Demodulator(LeafSystem):
-    """Input ``frame_codes`` [2 x N]; outputs ``rod_position`` [in], ``channel_amplitudes``
-    [codes, 2], ``frame_valid`` [0/1], ``fault_status`` and ``servo_enable`` [0/1].
+    """Input ``window_codes`` [2 x W] (channel 0's window of each converter,
+    ``AdcFrameConverter``); outputs ``rod_position`` [in], ``channel_amplitudes`` [codes, 2],
+    ``frame_valid`` [0/1], ``fault_status`` and ``servo_enable`` [0/1].
 
     ``params`` selects the estimator (a variant of ``DEMODULATORS``), ``spec`` describes the
     frame (carrier, sample rate, digital offset, full-scale ratio, stroke)."""
@@ -82,10 +83,9 @@ class Demodulator(LeafSystem):
                                      "is missing: the monitors need the healthy Va + Vb in "
                                      "codes (give it here or in MonitorParams)")
             self.nominal_sum_codes = float(nominal)
-        n = schedule.samples_per_frame
-        self._n = n
-        self._window = schedule.window_slice(0)
-        self._input = self.DeclareVectorInputPort("frame_codes", 2 * n)
+        window = schedule.window_slice(0)
+        self._input = self.DeclareVectorInputPort("window_codes",
+                                                  2 * (window.stop - window.start))
         position = self.DeclareDiscreteState([initial_position_in])
         self._tracker = None
         if tracks(params):                 # the estimator's own state (e.g. a tracking loop)
@@ -113,7 +113,7 @@ class Demodulator(LeafSystem):
     def _update(self, context, discrete_state):
         if context.get_time() < 0.5 * self.schedule.frame_period_s:
             return  # no complete frame yet
-        codes = self._input.Eval(context).reshape(2, self._n)[:, self._window]
+        codes = self._input.Eval(context).reshape(2, -1)
         if self._tracker is None:
             x, va, vb, ok = demodulate(codes[0], codes[1], self.spec, self.params)
         else:

@@ -79,7 +79,6 @@ def static_codes(acq, positions_in, frames: int, seeds) -> np.ndarray:
     circuit = FrameCircuit(*args, **options)
     analog = options["analog"]
     window = acq.schedule.window_slice(0)
-    n = acq.schedule.samples_per_frame
     out = np.empty((len(positions_in), frames, 2, window.stop - window.start))
     for p, (rod, seed) in enumerate(zip(positions_in, seeds)):
         z = np.zeros(circuit._nc)
@@ -88,8 +87,8 @@ def static_codes(acq, positions_in, frames: int, seeds) -> np.ndarray:
             held, _, z, state = circuit.frame(k * acq.frame_period_s, z, state,
                                               rod / acq.lvdt.stroke_in, 0.0, seed)
             if k >= START_UP_FRAMES:
-                c = frame_codes(held, acq.adc, seed, k)
-                out[p, k - START_UP_FRAMES] = c[window], c[n + window.start:n + window.stop]
+                c = frame_codes(held, acq.adc, seed, k, window.stop)   # up to its end
+                out[p, k - START_UP_FRAMES] = c.reshape(2, -1)[:, window]
     return out
 
 
