@@ -267,8 +267,8 @@ _TASKS_RUN_HERE = []
 
 def _dies_once(task):
     """A task whose worker process dies the first time a worker starts its second task
-    (the marker file, created by the first, tells the others): os._exit, no exception, as a crash or an OOM kill.
-    Every start leaves a file, to count how often each sample ran."""
+    (the marker file, created by the first, tells the others): os._exit, no exception, as
+    a crash or an OOM kill. Every start leaves a file, to count how often each sample ran."""
     import os
     import time
     from pathlib import Path

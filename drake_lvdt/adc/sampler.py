@@ -153,7 +153,6 @@ class AdcFrameConverter(LeafSystem):
         check_int_at_least("seed", seed, 0)
         self.schedule, self.adc, self.seed = schedule, adc, seed
         n = schedule.samples_per_frame
-        self._n = n
         self._window = schedule.window_slice(0)
         self._input = self.DeclareVectorInputPort("frame_voltages", 2 * n)
         depends = {self.time_ticket(), self._input.ticket()}
@@ -162,9 +161,10 @@ class AdcFrameConverter(LeafSystem):
             "window_codes", 2 * (self._window.stop - self._window.start),
             self._convert_window, depends)
 
-    def frame_codes(self, frame_voltages: np.ndarray, frame_index: int) -> np.ndarray:
+    def frame_codes(self, frame_voltages: np.ndarray, frame_index: int,
+                    stop: int | None = None) -> np.ndarray:
         """:func:`frame_codes` of this system's converters and seed."""
-        return frame_codes(frame_voltages, self.adc, self.seed, frame_index)
+        return frame_codes(frame_voltages, self.adc, self.seed, frame_index, stop)
 
     def _frame_index(self, context) -> int:
         return int(round(context.get_time() / self.schedule.frame_period_s)) - 1
@@ -174,6 +174,6 @@ class AdcFrameConverter(LeafSystem):
                                               self._frame_index(context)))
 
     def _convert_window(self, context, output: BasicVector):
-        codes = frame_codes(self._input.Eval(context), self.adc, self.seed,
-                            self._frame_index(context), self._window.stop)
+        codes = self.frame_codes(self._input.Eval(context), self._frame_index(context),
+                                 self._window.stop)
         output.SetFromVector(codes.reshape(2, -1)[:, self._window].reshape(-1))
