@@ -18,14 +18,12 @@ are the schedule's dummy tasks, tied to ``dummy_channel_v`` (0 V: grounded input
 
 from __future__ import annotations
 
-import math
-
-import numba
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_lvdt.adc.controller import AdcSchedule
 from drake_lvdt.adc.converter import AdcParams, convert, crosstalk_matrix
+from drake_lvdt.numerics.streams import frame_normals
 from drake_lvdt.validation import check_int_at_least
 
 
@@ -41,27 +39,6 @@ def mux_weights(schedule: AdcSchedule, adc, dummy_channel_v: float = 0.0):
         w0[k] = ct[:, 0]
         dummy[k] = ct[:, 1:].sum(axis=1) * dummy_channel_v
     return w0, dummy
-
-
-def frame_rng(seed: int, stream: int, frame_index: int) -> np.random.Generator:
-    """Independent, reproducible generator for one frame of one random stream."""
-    # numpy's default_rng(list), spelled out: the same generator, 14 of 50 us cheaper
-    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(
-        [int(seed), int(stream), int(max(frame_index, 0))])))
-
-
-def frame_normals(seed: int, stream: int, frame_index: int, shape) -> np.ndarray:
-    """``frame_rng(seed, stream, frame_index).standard_normal(shape)``, bit for bit, drawn by
-    numba's port of numpy's ziggurat on the same bit generator (``tests/test_adc_converter.py``
-    compares them): half the time of numpy's own loop for a frame's 40,000 noise draws, but
-    some 25 us more per call, so the ADC's 2,000 stay numpy's (``docs/performance.md``)."""
-    n = math.prod(shape)
-    return _standard_normals(frame_rng(seed, stream, frame_index), n).reshape(shape)
-
-
-@numba.njit(cache=True)
-def _standard_normals(rng, n):
-    return rng.standard_normal(n)
 
 
 class AdcPairSampler(LeafSystem):
@@ -126,7 +103,7 @@ def frame_codes(frame_voltages: np.ndarray, adc, seed: int, frame_index: int,
     v = np.asarray(frame_voltages).reshape(2, -1)
     n = v.shape[1] if stop is None else stop
     v = v[:, :n]
-    draws = [frame_rng(seed, 10 + k, frame_index).standard_normal(n)
+    draws = [frame_normals(seed, 10 + k, frame_index, (n,))
              if adc[k].internal_noise_lsb_rms > 0.0 else None for k in range(2)]
     if adc[0] == adc[1]:
         both = None if draws[0] is None else np.stack(draws)

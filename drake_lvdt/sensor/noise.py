@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from drake_lvdt.adc.sampler import frame_normals
+from drake_lvdt.numerics.streams import frame_normals
 from drake_lvdt.validation import check_choice, check_nonnegative, check_positive
 
 NOISE_STREAM = 20

@@ -1,0 +1,73 @@
+"""The random streams (``numerics.streams``): the reseeded generator against numpy's own
+``SeedSequence`` and ``PCG64``, the independent expectation of every draw."""
+
+import threading
+
+import numpy as np
+import pytest
+
+from drake_lvdt.numerics.streams import frame_normals, frame_rng, pcg64_state
+
+# Entropy at the edges of the compiled path: one 32-bit word, two words, the int64 limit of
+# the compiled path and just past it (numpy's path), a value beyond 2^64, and lengths other
+# than the streams' three.
+EDGES = [(0, 0, 0), (0, 10, 5), (2**32 - 1, 11, 2**31), (2**32, 2**32 + 1, 1),
+         (2**40 + 7, 3, 9), (2**63 - 1, 20, 7), (2**63, 1, 2), (2**70 + 5, 10, 3), (5,),
+         (1, 2, 3, 4, 5, 6), (0, 2**62 + 3, 1, 2**33, 4)]
+
+
+def _numpy_state(entropy):
+    state = np.random.PCG64(np.random.SeedSequence(list(entropy))).state["state"]
+    return state["state"], state["inc"]
+
+
+@pytest.mark.parametrize("entropy", EDGES)
+def test_pcg64_state_is_numpys_at_the_edges(entropy):
+    assert pcg64_state(entropy) == _numpy_state(entropy)
+
+
+def test_pcg64_state_is_numpys_for_random_entropy():
+    rng = np.random.default_rng(2026)
+    triples = [tuple(int(v) for v in row) for row in np.concatenate(
+        [rng.integers(0, 2**31, size=(1000, 3)), rng.integers(0, 2**62, size=(1000, 3))])]
+    bad = [e for e in triples if pcg64_state(e) != _numpy_state(e)]
+    assert not bad, f"{len(bad)} of {len(triples)} differ, e.g. {bad[:3]}"
+
+
+@pytest.mark.parametrize("key, shape", [((0, 20, 5), (2, 20000)), ((7, 11, 0), (1200,)),
+                                        ((7, 11, 0), (1999,)), ((3, 10, -4), (2000,)),
+                                        ((12345, 10, 999), (1, 400000))])
+def test_frame_normals_are_numpys_draws_bit_for_bit(key, shape):
+    """Both draw paths (numpy's below 2,000 draws, numba's ziggurat from there) against
+    ``standard_normal`` of a new generator of the same (seed, stream, frame); 400,000 draws
+    reach the ziggurat's tail (|x| > r = 3.654, the rarest branch), which the test checks it
+    met. A negative frame is frame 0, as in ``frame_rng``."""
+    got = frame_normals(*key, shape)
+    expected = frame_rng(*key).standard_normal(shape)
+    assert got.shape == expected.shape
+    np.testing.assert_array_equal(got, expected)
+    if got.size >= 400000:
+        assert np.any(np.abs(got) > 3.6541528853610088)
+
+
+def test_frame_normals_in_threads_are_each_frames_own():
+    """Two threads drawing alternately many frames each (one reused generator per thread):
+    every frame's draws are those of its own new generator, whatever the other thread did."""
+    results, errors = {}, []
+
+    def draw(stream):
+        try:
+            for k in range(200):
+                results[stream, k] = frame_normals(1, stream, k, (2500 if k % 2 else 300,))
+        except Exception as err:      # pragma: no cover - reported below
+            errors.append(err)
+
+    threads = [threading.Thread(target=draw, args=(s,)) for s in (10, 11)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    for (stream, k), got in results.items():
+        np.testing.assert_array_equal(
+            got, frame_rng(1, stream, k).standard_normal(2500 if k % 2 else 300))
