@@ -529,3 +529,27 @@ def test_crossing_runs_equal_a_vectorised_formulation_bit_for_bit():
         ref_centre, ref_ends = _vectorised_crossing_runs(x, *args)
         assert np.array_equal(centre, ref_centre, equal_nan=True)
         np.testing.assert_array_equal(ends, ref_ends)
+
+
+@pytest.mark.parametrize("decimation", [1, 2, 8])
+def test_crossings_are_numpys_rectification_and_the_vectorised_runs_bit_for_bit(decimation):
+    # ``crossings`` rectifies and scans in one compiled pass; the second formulation is
+    # numpy's |codes - offset| and the vectorised runs above, with the parameters' own
+    # threshold, count and merge gap, on noisy frames of every amplitude (strided windows
+    # included: a decimated window is a view).
+    from drake_lvdt.demod.zero_crossings import crossings
+
+    rng = np.random.default_rng(31 + decimation)
+    for trial in range(60):
+        p = (OversamplingAveraging, PeakDetector)[trial % 2](
+            decimation=decimation, merge_crossings=bool(trial % 3))
+        codes = np.round(frame(rng.uniform(0.0, 1900.0), rng.uniform(0, 2 * np.pi))
+                         + rng.choice([0.0, 10.0, 120.0]) * rng.standard_normal(1200))
+        window = decimate(codes, decimation)
+        rect, centres, ends = crossings(window, SPEC, p, with_ends=True)
+        ref_rect = np.abs(window - OFFSET)
+        ref_centres, ref_ends = _vectorised_crossing_runs(
+            ref_rect, p.zero_cross_threshold_codes, p.count(SPEC), p.merge_gap_samples(SPEC))
+        np.testing.assert_array_equal(rect, ref_rect)
+        np.testing.assert_array_equal(centres, ref_centres)
+        np.testing.assert_array_equal(ends, ref_ends)

@@ -4,6 +4,9 @@ An entry's parameter dataclass extends ``frame.DemodulatorParams`` (it has ``dec
 and it provides ``amplitudes(codes_a, codes_b, spec, params) -> (va, vb)``: the carrier
 amplitude of each channel from one frame's (decimated) channel-0 windows, ``spec`` a
 ``frame.FrameSpec``; ``frame.demodulate`` turns them into the rod position (eqs. 4.1, 4.9).
+``frame.demodulate`` and ``frame.track_frame`` check the windows before they call the entry
+(1-D float arrays of equal length, finite, at least 3 samples), so ``amplitudes`` and
+``track`` need not check them again.
 A new demodulator is one module that registers itself (and is imported below, or by whoever
 uses it).
 """

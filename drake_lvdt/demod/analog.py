@@ -44,7 +44,7 @@ import numpy as np
 from scipy.signal import lfilter
 
 from drake_lvdt.demod import DEMODULATORS
-from drake_lvdt.demod.frame import DemodulatorParams, FrameSpec, as_codes
+from drake_lvdt.demod.frame import DemodulatorParams, FrameSpec
 from drake_lvdt.validation import check_int_at_least, check_positive, check_range
 
 #: Bandwidth / carrier of the design rule (AD698: carrier about 10x the bandwidth).
@@ -163,9 +163,7 @@ def phase_rad(params, acq) -> float:
 
 def amplitudes(codes_a, codes_b, spec: FrameSpec, params):
     """The readout: each window's mean code minus the code of 0 V (the DC level in codes)."""
-    a = as_codes("codes_a", codes_a)
-    b = as_codes("codes_b", codes_b)
-    return float(np.mean(a)) - spec.offset_code, float(np.mean(b)) - spec.offset_code
+    return float(np.mean(codes_a)) - spec.offset_code, float(np.mean(codes_b)) - spec.offset_code
 
 
 def weights_for(params):

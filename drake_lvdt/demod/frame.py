@@ -160,7 +160,15 @@ def demodulate(codes_a, codes_b, spec: FrameSpec, params) -> DemodResult:
     """
     from drake_lvdt.demod import DEMODULATORS
 
-    entry = DEMODULATORS.of(params)
+    a, b = _windows(codes_a, codes_b, params)
+    va, vb = DEMODULATORS.of(params).amplitudes(a, b, spec, params)
+    x = ratio_to_position_in(va, vb, spec.r_max, spec.stroke_in)
+    return DemodResult(x, va, vb, bool(np.isfinite(x)))
+
+
+def _windows(codes_a, codes_b, params) -> tuple[np.ndarray, np.ndarray]:
+    """Both channels' windows, checked (``as_codes``, equal lengths) and decimated by
+    ``params.decimation`` (at least 3 samples left): what the registry's entries receive."""
     a = as_codes("codes_a", codes_a)
     b = as_codes("codes_b", codes_b)
     if a.shape != b.shape:
@@ -171,9 +179,7 @@ def demodulate(codes_a, codes_b, spec: FrameSpec, params) -> DemodResult:
     if a.size < 3:
         raise ParameterError("decimation", decimation,
                              f"is invalid: it leaves {a.size} samples (at least 3 needed)")
-    va, vb = entry.amplitudes(a, b, spec, params)
-    x = ratio_to_position_in(va, vb, spec.r_max, spec.stroke_in)
-    return DemodResult(x, va, vb, bool(np.isfinite(x)))
+    return a, b
 
 
 def tracks(params) -> bool:
@@ -191,9 +197,7 @@ def track_frame(state, codes_a, codes_b, spec: FrameSpec, params, frame_period_s
 
     if not tracks(params):
         return state, demodulate(codes_a, codes_b, spec, params)
-    decimation = getattr(params, "decimation", 1)
-    a = decimate(as_codes("codes_a", codes_a), decimation)
-    b = decimate(as_codes("codes_b", codes_b), decimation)
+    a, b = _windows(codes_a, codes_b, params)
     state, va, vb = DEMODULATORS.of(params).track(state, a, b, spec, params, frame_period_s)
     x = ratio_to_position_in(va, vb, spec.r_max, spec.stroke_in)
     return state, DemodResult(x, va, vb, bool(np.isfinite(x)))

@@ -45,7 +45,10 @@ def amplitude(codes, spec: FrameSpec, params: OversamplingAveraging) -> float:
     """Mean of ``|x - offset|`` between the first and last zero crossings [codes] (eq. 4.12).
     ``codes`` are at the effective rate (already decimated). NaN if there are crossings but
     fewer than ``params.min_half_waves`` complete half-waves."""
-    codes = as_codes("codes", codes)
+    return _amplitude(as_codes("codes", codes), spec, params)
+
+
+def _amplitude(codes: np.ndarray, spec: FrameSpec, params: OversamplingAveraging) -> float:
     rect, c = crossings(codes, spec, params)
     if whole_window(c, params):
         return float(rect.mean())
@@ -59,7 +62,7 @@ def amplitude(codes, spec: FrameSpec, params: OversamplingAveraging) -> float:
 
 
 def amplitudes(codes_a, codes_b, spec: FrameSpec, params: OversamplingAveraging):
-    return amplitude(codes_a, spec, params), amplitude(codes_b, spec, params)
+    return _amplitude(codes_a, spec, params), _amplitude(codes_b, spec, params)
 
 
 def position_weights(carrier_hz: float, window_s: float, per_half_wave: int = 16):

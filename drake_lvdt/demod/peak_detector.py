@@ -58,7 +58,10 @@ def amplitude(codes, spec: FrameSpec, params: PeakDetector) -> float:
     ``codes`` are at the effective rate (already decimated). NaN if there are crossings but
     fewer than ``params.min_half_waves`` complete half-waves (or none and
     ``missing_crossings="invalid"``)."""
-    codes = as_codes("codes", codes)
+    return _amplitude(as_codes("codes", codes), spec, params)
+
+
+def _amplitude(codes: np.ndarray, spec: FrameSpec, params: PeakDetector) -> float:
     rect, c, ends = crossings(codes, spec, params, with_ends=True)
     if whole_window(c, params):
         return float(rect.max())
@@ -84,7 +87,7 @@ def first_decrease_peaks(rect: np.ndarray, starts: np.ndarray, stops: np.ndarray
 
 
 def amplitudes(codes_a, codes_b, spec: FrameSpec, params: PeakDetector):
-    return amplitude(codes_a, spec, params), amplitude(codes_b, spec, params)
+    return _amplitude(codes_a, spec, params), _amplitude(codes_b, spec, params)
 
 
 def position_weights(carrier_hz: float, window_s: float):

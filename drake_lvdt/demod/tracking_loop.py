@@ -35,7 +35,7 @@ import numba
 import numpy as np
 
 from drake_lvdt.demod import DEMODULATORS
-from drake_lvdt.demod.frame import DemodulatorParams, FrameSpec, as_codes
+from drake_lvdt.demod.frame import DemodulatorParams, FrameSpec
 from drake_lvdt.numerics.carrier import fit_operator
 from drake_lvdt.validation import check_open_range, check_positive
 
@@ -66,8 +66,7 @@ class TrackingLoop(DemodulatorParams):
 def _window(codes_a, codes_b, spec: FrameSpec, params: TrackingLoop):
     """(p, q, sum amplitude S, LS ratio) of one window (already decimated): the error is
     e_k = p_k - r q_k."""
-    a = as_codes("codes_a", codes_a)
-    b = as_codes("codes_b", codes_b)
+    a, b = codes_a, codes_b
     n = a.size
     cps = spec.carrier_hz / spec.effective_sample_rate_hz(params.decimation)
     op = fit_operator(n, cps, True)

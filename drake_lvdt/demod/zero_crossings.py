@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from drake_lvdt.demod.frame import DemodulatorParams, FrameSpec, rectify
+from drake_lvdt.demod.frame import DemodulatorParams, FrameSpec
 from drake_lvdt.validation import (check_bool, check_choice, check_int_at_least,
                                    check_nonnegative)
 
@@ -226,11 +226,22 @@ def half_wave_segments(rectified, threshold_codes: float, count: int,
 def crossings(codes: np.ndarray, spec: FrameSpec, params: ZeroCrossingParams,
               with_ends: bool = False):
     """(rectified codes, crossing positions) of one channel's (decimated) window, and with
-    ``with_ends`` the index after each crossing's run (``crossing_runs``)."""
-    rect = rectify(codes, spec.offset_code)
-    c, ends = crossing_runs(rect, params.zero_cross_threshold_codes, params.count(spec),
-                            params.merge_gap_samples(spec))
+    ``with_ends`` the index after each crossing's run: ``rectify`` and ``crossing_runs`` in
+    one compiled pass (``spec`` and ``params`` are checked when they are made; a test
+    compares the two formulations bit for bit)."""
+    rect, c, ends = _rectified_runs(np.asarray(codes, dtype=float), float(spec.offset_code),
+                                    float(params.zero_cross_threshold_codes),
+                                    params.count(spec), float(params.merge_gap_samples(spec)))
     return (rect, c, ends) if with_ends else (rect, c)
+
+
+@numba.njit(cache=True)
+def _rectified_runs(codes, offset, t, count, gap):
+    rect = np.empty(codes.size)
+    for i in range(codes.size):
+        rect[i] = abs(codes[i] - offset)        # eqs. 4.8, 4.13, as ``rectify``
+    centres, ends = _runs(rect, t, count, gap)
+    return rect, centres, ends
 
 
 def whole_window(crossings: np.ndarray, params: ZeroCrossingParams) -> bool:
