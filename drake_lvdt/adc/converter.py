@@ -483,10 +483,10 @@ def _counts(v, start, per_width, before, padded):
 
 
 @numba.njit(cache=True)
-def _convert_lut(v, g2, g3, g4, vmin, slope, offset_v, sigma_v, z, start, per_width,
+def _convert_lut(v, z, g2, g3, g4, vmin, slope, offset_v, sigma_v, start, per_width,
                  before, padded):
     """``convert`` with a transition-level table, per sample in one loop (``z``: the
-    standard normal draws, or empty without internal noise)."""
+    standard normal draws, or empty without internal noise; the rest: ``_lut_plan``)."""
     out = np.empty(v.size, np.int64)
     for i in range(v.size):
         y = _gain_offset(_distorted(v[i], g2, g3, g4), vmin, slope, offset_v)
@@ -494,6 +494,9 @@ def _convert_lut(v, g2, g3, g4, vmin, slope, offset_v, sigma_v, z, start, per_wi
             y = y + sigma_v * z[i]
         out[i] = _count(y, start, per_width, before, padded)
     return out
+
+
+_NO_DRAWS = np.empty(0)
 
 
 def level_index(params: AdcParams) -> LevelIndex:
@@ -504,6 +507,14 @@ def level_index(params: AdcParams) -> LevelIndex:
 @functools.lru_cache(maxsize=64)
 def _index_cached(key):
     return LevelIndex(_levels_cached(key))
+
+
+@functools.lru_cache(maxsize=64)
+def _lut_plan(params: AdcParams) -> tuple:
+    """The constants ``_convert_lut`` reads for ``params``, gathered once per parameter set
+    (a frame's conversion would otherwise recompute them)."""
+    return (*params.harmonic_gains, *_gain_offset_args(params),
+            params.internal_noise_lsb_rms * params.lsb_v, *level_index(params).tables())
 
 
 def convert(volts, params: AdcParams = AdcParams(), rng=None, transition_levels=None,
@@ -521,10 +532,7 @@ def convert(volts, params: AdcParams = AdcParams(), rng=None, transition_levels=
         v = v + internal_noise_v(v.shape, params, rng, standard_normal)
         return quantize(v, params, transition_levels)
     z = _standard_draws(v.shape, params, rng, standard_normal)
-    codes = _convert_lut(v.ravel(), *params.harmonic_gains, *_gain_offset_args(params),
-                         params.internal_noise_lsb_rms * params.lsb_v,
-                         np.empty(0) if z is None else z.ravel(),
-                         *level_index(params).tables())
+    codes = _convert_lut(v.ravel(), _NO_DRAWS if z is None else z.ravel(), *_lut_plan(params))
     return codes.reshape(v.shape)
 
 
