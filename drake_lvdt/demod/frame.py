@@ -131,7 +131,7 @@ def ratio_to_position_in(amp_a: float, amp_b: float, r_max: float = 0.5,
                          stroke_in: float = 5.0) -> float:
     """Ratiometric position: r = (Va - Vb) / (Va + Vb) (eq. 4.1), x = r / r_max S_max (4.9)."""
     total = amp_a + amp_b
-    if not (np.isfinite(total) and total > 0):
+    if not (math.isfinite(total) and total > 0):
         return math.nan
     return float((amp_a - amp_b) / total / r_max * stroke_in)
 
@@ -163,7 +163,7 @@ def demodulate(codes_a, codes_b, spec: FrameSpec, params) -> DemodResult:
     a, b = _windows(codes_a, codes_b, params)
     va, vb = DEMODULATORS.of(params).amplitudes(a, b, spec, params)
     x = ratio_to_position_in(va, vb, spec.r_max, spec.stroke_in)
-    return DemodResult(x, va, vb, bool(np.isfinite(x)))
+    return DemodResult(x, va, vb, math.isfinite(x))
 
 
 def _windows(codes_a, codes_b, params) -> tuple[np.ndarray, np.ndarray]:
@@ -200,7 +200,7 @@ def track_frame(state, codes_a, codes_b, spec: FrameSpec, params, frame_period_s
     a, b = _windows(codes_a, codes_b, params)
     state, va, vb = DEMODULATORS.of(params).track(state, a, b, spec, params, frame_period_s)
     x = ratio_to_position_in(va, vb, spec.r_max, spec.stroke_in)
-    return state, DemodResult(x, va, vb, bool(np.isfinite(x)))
+    return state, DemodResult(x, va, vb, math.isfinite(x))
 
 
 def demodulate_frames(frames, spec: FrameSpec, params, frame_period_s: float,

@@ -463,7 +463,8 @@ class FrameCircuit:
         nc, n, blocks, sub = self._nc, self._n, self._blocks, self._noise_sub
         m = n // blocks
         z = np.concatenate([z0, [np.sin(w * t0), np.cos(w * t0), 1.0]])
-        xs = np.clip(x0 + xdot * self._halves * m * self._h, -1.0, 1.0)
+        # np.clip's wrapper costs more than the two ufuncs it amounts to
+        xs = np.minimum(np.maximum(x0 + xdot * self._halves * m * self._h, -1.0), 1.0)
         if self.fault is None:
             opens = self._no_opens
             packed = self._table(OK_WIRING).lookup(xs, xdot)
