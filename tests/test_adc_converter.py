@@ -249,60 +249,6 @@ def test_frame_converter_is_the_per_sample_conversion_of_each_channel():
 
 
 @pytest.mark.parametrize("quantizer", ["nonideal_lut", "ideal_lut"])
-def test_level_index_counts_as_a_binary_search(quantizer):
-    """The grid lookup of the transition levels (``LevelIndex``) against numpy's binary
-    search, on random voltages over and beyond the range and on every level, one ulp below
-    and one ulp above it (where a cell lookup could be off by one)."""
-    from drake_lvdt.adc.converter import level_index, quantize, transition_levels
-
-    p = replace(AdcParams(), quantizer=quantizer)
-    t = transition_levels(p)
-    v = np.concatenate([np.random.default_rng(0).uniform(-1.0, 11.0, 100_000), t,
-                        np.nextafter(t, -np.inf), np.nextafter(t, np.inf),
-                        [p.input_min_v, p.input_max_v, -1e9, 1e9, np.nan]])
-    expected = np.searchsorted(t, v, side="right")
-    np.testing.assert_array_equal(level_index(p).count(v), expected)
-    np.testing.assert_array_equal(quantize(v, p), expected)
-    np.testing.assert_array_equal(quantize(v, p, levels=t), expected)
-
-
-def test_frame_converter_is_the_per_sample_conversion_of_each_channel():
-    """``AdcFrameConverter.frame_codes`` (the two converters as one array when their
-    parameters agree) against ``convert`` of each channel with its own generator
-    (seed, 10 + k, frame), for equal and for different converters."""
-    from drake_lvdt.adc.controller import AdcSchedule
-    from drake_lvdt.adc.converter import convert
-    from drake_lvdt.adc.sampler import AdcFrameConverter
-    from drake_lvdt.numerics.streams import frame_rng
-
-    schedule = AdcSchedule()
-    n = schedule.samples_per_frame
-    v = np.random.default_rng(3).uniform(-0.5, 10.5, 2 * n)
-    for adc in ((AdcParams(), AdcParams()),
-                (AdcParams(), replace(AdcParams(), gain_error_lsb=-3.0))):
-        got = AdcFrameConverter(schedule, adc, seed=7).frame_codes(v, 12)
-        for k in range(2):
-            expected = convert(v[k * n:(k + 1) * n], adc[k], frame_rng(7, 10 + k, 12))
-            np.testing.assert_array_equal(got[k * n:(k + 1) * n], expected)
-
-
-@pytest.mark.parametrize("key, shape", [((0, 20, 5), (2, 20000)), ((7, 11, 0), (2000,)),
-                                        ((12345, 10, 999), (1, 400000))])
-def test_frame_normals_are_numpys_draws_bit_for_bit(key, shape):
-    """The compiled draws (numba's ziggurat) against numpy's ``standard_normal`` of the same
-    generator; 400,000 draws reach the ziggurat's tail (|x| > r = 3.654, the rarest branch),
-    which the test checks it met."""
-    from drake_lvdt.numerics.streams import frame_normals, frame_rng
-
-    got = frame_normals(*key, shape)
-    expected = frame_rng(*key).standard_normal(shape)
-    assert got.shape == expected.shape
-    np.testing.assert_array_equal(got, expected)
-    if got.size >= 400000:
-        assert np.any(np.abs(got) > 3.6541528853610088)
-
-
-@pytest.mark.parametrize("quantizer", ["nonideal_lut", "ideal_lut"])
 def test_compiled_conversion_is_the_numpy_chain_bit_for_bit(quantizer):
     # Second formulation: the conversion chain of Section 3.3 as plain numpy array
     # expressions (eq. 3.32, gain and offset, noise, then searchsorted in the transition

@@ -71,3 +71,10 @@ def test_frame_normals_in_threads_are_each_frames_own():
     for (stream, k), got in results.items():
         np.testing.assert_array_equal(
             got, frame_rng(1, stream, k).standard_normal(2500 if k % 2 else 300))
+
+
+@pytest.mark.parametrize("n", [1200, 40000])
+def test_scaled_frame_normals_are_numpys_product(n):
+    """``scale`` on both draw paths: numpy's ``scale * standard_normal``, bit for bit."""
+    got = frame_normals(4, 20, 33, (2, n // 2), 0.238)
+    np.testing.assert_array_equal(got, 0.238 * frame_rng(4, 20, 33).standard_normal((2, n // 2)))

@@ -143,7 +143,7 @@ def scan_forced(squares: list, forced: np.ndarray) -> np.ndarray:
     for square in squares:
         if shift > forced.shape[-1]:
             break
-        s[..., shift:] = s[..., shift:] + square @ s[..., :-shift]
+        s[..., shift:] += square @ s[..., :-shift]     # the product is made before the sum
         shift *= 2
     return s
 

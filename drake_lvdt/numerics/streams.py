@@ -128,16 +128,19 @@ def _reseeded(seed: int, stream: int, frame_index: int) -> np.random.Generator:
     return gen
 
 
-def frame_normals(seed: int, stream: int, frame_index: int, shape) -> np.ndarray:
-    """``frame_rng(seed, stream, frame_index).standard_normal(shape)``, bit for bit, from this
-    thread's reseeded generator; many draws (a frame's 40,000 of series noise) by numba's port
-    of numpy's ziggurat on the same bit generator, which takes half numpy's time per draw but
-    some microseconds more per call (``tests/test_streams.py`` compares them)."""
+def frame_normals(seed: int, stream: int, frame_index: int, shape,
+                  scale: float = 1.0) -> np.ndarray:
+    """``scale * frame_rng(seed, stream, frame_index).standard_normal(shape)``, bit for bit,
+    from this thread's reseeded generator; many draws (a frame's 40,000 of series noise) by
+    numba's port of numpy's ziggurat on the same bit generator, which takes half numpy's time
+    per draw but some microseconds more per call, and scaled in the same pass
+    (``tests/test_streams.py`` compares them)."""
     n = math.prod(shape)
     gen = _reseeded(seed, stream, frame_index)
     if n < _COMPILED_FROM:
-        return gen.standard_normal(n).reshape(shape)
-    return _standard_normals(gen, n).reshape(shape)
+        z = gen.standard_normal(n).reshape(shape)
+        return z if scale == 1.0 else scale * z
+    return _standard_normals(gen, n, float(scale)).reshape(shape)
 
 
 #: From this many draws on, the compiled ziggurat is the cheaper (docs/performance.md).
@@ -145,5 +148,9 @@ _COMPILED_FROM = 2000
 
 
 @numba.njit(cache=True)
-def _standard_normals(rng, n):
-    return rng.standard_normal(n)
+def _standard_normals(rng, n, scale):
+    z = rng.standard_normal(n)
+    if scale != 1.0:
+        for i in range(n):
+            z[i] = scale * z[i]
+    return z

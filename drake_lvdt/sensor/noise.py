@@ -76,9 +76,9 @@ def noise_frame(p: NoiseParams, seed: int, frame_index: int, samples: int) -> np
     if p.rms_v == 0.0:
         return np.zeros((2, samples))
     if p.channels == "common":
-        return np.repeat(p.rms_v * frame_normals(seed, NOISE_STREAM, frame_index, (1, samples)),
+        return np.repeat(frame_normals(seed, NOISE_STREAM, frame_index, (1, samples), p.rms_v),
                          2, axis=0)
-    return p.rms_v * frame_normals(seed, NOISE_STREAM, frame_index, (2, samples))
+    return frame_normals(seed, NOISE_STREAM, frame_index, (2, samples), p.rms_v)
 
 
 class NoiseSource(LeafSystem):
