@@ -25,10 +25,13 @@ class ParameterError(ValueError):
     rule : str
         What a valid value is (``"must be an integer >= 1"``, ``"is outside the valid range
         [1e5, 1e6] Hz"``).
+    unit : str or None
+        The value's unit; "" (default) reads it off the name (``unit_of``), None for none
+        (a name whose suffix is not a unit, e.g. ``codes_a``, channel A's codes).
     """
 
-    def __init__(self, name: str, value, rule: str, unit: str = ""):
-        unit = unit or unit_of(name)
+    def __init__(self, name: str, value, rule: str, unit: str | None = ""):
+        unit = unit_of(name) if unit == "" else (unit or "")
         self.name, self.value, self.rule, self.unit = name, value, rule, unit
         super().__init__(f"{name} = {_show(value)}{_u(unit)} {rule}")
 
@@ -37,7 +40,7 @@ class ParameterError(ValueError):
         that holds the field)."""
         if not prefix or self.name.startswith(prefix + "."):
             return self
-        err = ParameterError(f"{prefix}.{self.name}", self.value, self.rule, self.unit)
+        err = ParameterError(f"{prefix}.{self.name}", self.value, self.rule, self.unit or None)
         return err
 
 

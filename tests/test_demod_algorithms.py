@@ -553,3 +553,32 @@ def test_crossings_are_numpys_rectification_and_the_vectorised_runs_bit_for_bit(
         np.testing.assert_array_equal(rect, ref_rect)
         np.testing.assert_array_equal(centres, ref_centres)
         np.testing.assert_array_equal(ends, ref_ends)
+
+
+@pytest.mark.parametrize("alg", ["oversampling_averaging", "tracking_loop"])
+def test_windows_are_refused_before_any_estimator_runs(alg):
+    """``demodulate`` and ``track_frame`` check both windows (``frame._windows``) before the
+    registry's entry sees them: unequal lengths, too few samples after decimation and
+    non-finite codes are refused with the parameter, its value and the rule."""
+    import re
+
+    from drake_lvdt.demod.frame import track_frame
+    from drake_lvdt.demod.tracking_loop import TrackingLoop
+    from drake_lvdt.validation import ParameterError
+
+    p = OversamplingAveraging() if alg == "oversampling_averaging" else TrackingLoop()
+    entry = DEMODULATORS.of(p)
+    state = entry.initial_state(p) if "initial_state" in entry.functions else None
+    a = frame(900.0)
+    with_nan = a.copy()
+    with_nan[7] = np.nan
+    cases = [(a, a[:-1], p, "codes_b = '1199 samples' is invalid: must have the length of "
+                            "codes_a (1200)"),
+             (a[:16], a[:16], dataclasses.replace(p, decimation=8),
+              "decimation = 8 is invalid: it leaves 2 samples (at least 3 needed)"),
+             (with_nan, a, p, "codes_a = 'non-finite samples' is invalid: must be finite")]
+    for codes_a, codes_b, q, message in cases:
+        for call in (lambda: demodulate(codes_a, codes_b, SPEC, q),
+                     lambda: track_frame(state, codes_a, codes_b, SPEC, q, 2e-3)):
+            with pytest.raises(ParameterError, match=re.escape(message)):
+                call()

@@ -106,12 +106,14 @@ class DemodResult(NamedTuple):
 
 
 def as_codes(name: str, codes) -> np.ndarray:
+    """``codes`` as a 1-D float array of at least 3 finite samples, or a ``ParameterError``
+    naming ``name`` (``codes_a`` is channel A's, not a current: no unit)."""
     arr = np.asarray(codes, dtype=float)
     if arr.ndim != 1 or arr.size < 3:
         raise ParameterError(name, f"shape {arr.shape}",
-                             "is invalid: must be a 1-D array of at least 3 samples")
+                             "is invalid: must be a 1-D array of at least 3 samples", None)
     if not np.isfinite(arr).all():
-        raise ParameterError(name, "non-finite samples", "is invalid: must be finite")
+        raise ParameterError(name, "non-finite samples", "is invalid: must be finite", None)
     return arr
 
 
