@@ -548,6 +548,72 @@ def test_doubling_gives_the_matrix_powers(m):
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
 
 
+@pytest.mark.parametrize("m, blocks", [(1, 1), (2, 3), (37, 1), (200, 10)])
+def test_scan_gives_the_convolution_with_the_matrix_powers(m, blocks):
+    """``lti.scan_forced`` (the compiled scan of the noise's response) against its
+    definition, s[j] = sum over l < j of Phi^(j-1-l) f[l], with numpy's matrix powers, for a
+    stack of blocks each with its own Phi, and for one matrix."""
+    rng = np.random.default_rng(11)
+    phis = 0.25 * rng.normal(size=(blocks, 5, 5)) + 0.5 * np.eye(5)
+    forced = rng.normal(size=(blocks, 5, m))
+    squares = [np.stack(q) for q in zip(*(lti.squarings(p, m + 1) for p in phis))]
+    got = lti.scan_forced(squares, forced)
+    want = np.zeros((blocks, 5, m + 1))
+    for b in range(blocks):
+        for j in range(1, m + 1):
+            want[b, :, j] = sum(np.linalg.matrix_power(phis[b], j - 1 - l) @ forced[b, :, l]
+                                for l in range(j))
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+    one = lti.scan_forced(lti.squarings(phis[0], m + 1), forced[0])
+    np.testing.assert_array_equal(one, got[0])
+
+
+def test_scan_rounds_each_product_as_sequential_fused_multiply_adds():
+    """The arithmetic ``lti.scan_blocks`` defines, bit for bit: at each level, each entry of
+    Phi^k s is a0 x0 rounded, then a fused multiply-add (one rounding) per further l in
+    order, then the sum with s; here computed exactly with fractions and rounded once per
+    operation, on the top-left block of larger squarings (as the front end passes them)."""
+    from fractions import Fraction
+
+    def fma(a, b, c):
+        return float(Fraction(a) * Fraction(b) + Fraction(c))
+
+    rng = np.random.default_rng(5)
+    blocks, n, m, levels = 2, 3, 9, 4
+    squares = rng.normal(size=(blocks, levels, n + 2, n + 2))
+    forced = rng.normal(size=(blocks, n, m))
+    want = np.zeros((blocks, n, m + 1))
+    want[:, :, 1:] = forced
+    for b in range(blocks):
+        shift, k = 1, 0
+        while shift <= m:
+            q, s = squares[b, k], want[b].copy()
+            for i in range(n):
+                for j in range(m + 1 - shift):
+                    acc = q[i, 0] * s[0, j]
+                    for l in range(1, n):
+                        acc = fma(q[i, l], s[l, j], acc)
+                    want[b, i, shift + j] = s[i, shift + j] + acc
+            shift, k = 2 * shift, k + 1
+    np.testing.assert_array_equal(lti.scan_blocks(squares, forced), want)
+
+
+@pytest.mark.parametrize("blocks, m, sub", [(10, 200, 10), (3, 7, 1), (1, 5, 4)])
+def test_noise_forcing_is_the_noise_map_times_the_reordered_frame(blocks, m, sub):
+    """``frontends.frame._forcing`` (compiled, reading the frame's noise in place) against
+    numpy's formulation: G_b times the frame's noise reordered to rows 2 q + c (sub-interval
+    q, channel c) and columns j (the block's samples)."""
+    from drake_lvdt.frontends.frame import _forcing
+
+    rng = np.random.default_rng(9)
+    noise_map = rng.normal(size=(blocks, 5, 2 * sub))
+    raw = rng.normal(size=(2, blocks * m * sub))
+    want = noise_map @ raw.reshape(2, blocks, m, sub).transpose(1, 3, 0, 2).reshape(
+        blocks, 2 * sub, m)
+    np.testing.assert_allclose(_forcing(noise_map, raw, m, sub), want, rtol=0,
+                               atol=1e-13 * np.abs(want).max())
+
+
 def test_held_voltages_clip_at_each_channels_rails():
     """``frontends.frame._held`` (compiled) against numpy's formulation of the range converter
     and mux, bit for bit, on voltages that drive both channels beyond both rails."""

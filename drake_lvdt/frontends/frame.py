@@ -303,7 +303,7 @@ def _blocks(packed, levels, z, opens, response, rows, m):
     """A frame's filter-output voltages (2, blocks m) and the circuit state at its end, from
     the blocks' packed rows (``BlockCircuit.transitions``), the augmented state ``z`` at the
     frame's start, the coils open in each block (``opens``, (blocks, states)) and the
-    noise's zero-state response (``lti.scan_forced``, or None): block by block the state is
+    noise's zero-state response (``lti.scan_blocks``, or None): block by block the state is
     handed over by Phi^m (plus the noise's response at the block's end), and the block's
     samples are Phi^j times its initial state (``lti.doubling``) plus the noise's response.
     One compiled call per frame instead of some forty numpy calls."""
@@ -333,6 +333,25 @@ def _blocks(packed, levels, z, opens, response, rows, m):
                 handed[i] += response[b, i, m]
         z = handed
     return out, z[:nc]
+
+
+@numba.njit(cache=True)
+def _forcing(noise_map, raw, m, sub):
+    """The noise's forcing of each block's samples, (blocks, nc, m): block b's noise map G_b
+    (nc, 2 sub) times its sub-intervals, column j holding raw[c, (b m + j) sub + q] at row
+    2 q + c (``lti.fused_product``: numpy's ``G @`` of that reordering, compiled, without
+    the reordered copy of the whole frame)."""
+    blocks, nc, width = noise_map.shape
+    out = np.empty((blocks, nc, m))
+    x = np.empty((width, m))
+    for b in range(blocks):
+        for q in range(sub):
+            for c in range(2):
+                row = x[2 * q + c]
+                for j in range(m):
+                    row[j] = raw[c, (b * m + j) * sub + q]
+        lti.fused_product(noise_map[b], x, out[b], m)
+    return out
 
 
 @numba.njit(cache=True)
@@ -440,11 +459,10 @@ class FrameCircuit:
             packed[on] = rows
         return packed
 
-    def _squares(self, packed: np.ndarray) -> list:
-        """The squarings Phi^(2^k) of packed rows, each a stack over the blocks."""
+    def _squares(self, packed: np.ndarray) -> np.ndarray:
+        """The squarings Phi^(2^k) of packed rows, (blocks, k, states, states) (a view)."""
         nz, k = self._nc + 3, self._levels
-        mats = packed[:, :k * nz * nz].reshape(packed.shape[0], k, nz, nz)
-        return [mats[:, q] for q in range(k)]
+        return packed[:, :k * nz * nz].reshape(packed.shape[0], k, nz, nz)
 
     def _noise_map(self, packed: np.ndarray) -> np.ndarray:
         """G of packed rows (blocks, circuit states, noise sub-intervals x channels)."""
@@ -480,19 +498,17 @@ class FrameCircuit:
             raw = noise_frame(self.noise, seed, frame_index, n * sub)
             if self._noise_scale != 1.0:
                 raw = self._noise_scale * raw
-            forced = self._noise_map(packed) @ raw.reshape(2, blocks, m, sub).transpose(
-                1, 3, 0, 2).reshape(blocks, 2 * sub, m)                 # (blocks, nc, m)
+            forced = _forcing(self._noise_map(packed), raw, m, sub)      # (blocks, nc, m)
         g_frame = int(round(t0 / self._h))  # global index of the frame's first sample
         if self._window is not None and any(
                 nonlinear for blk in range(blocks)
                 for _, _, nonlinear in self._segments(g_frame + blk * m, m)):
-            return self._propagate_blocks(t0, z, xs, xdot, self._squares(packed)[0], forced,
-                                          opens, raw, g_frame)
+            return self._propagate_blocks(t0, z, xs, xdot, self._squares(packed)[:, 0],
+                                          forced, opens, raw, g_frame)
         # The noise's response lives in the circuit's states alone: Phi is block upper
-        # triangular (the carrier does not depend on the circuit), so its circuit block
-        # propagates it.
-        response = None if forced is None else lti.scan_forced(
-            [q[:, :nc, :nc] for q in self._squares(packed)], forced)
+        # triangular (the carrier does not depend on the circuit), so its circuit block (the
+        # squarings' top-left nc x nc) propagates it.
+        response = None if forced is None else lti.scan_blocks(self._squares(packed), forced)
         return _blocks(packed, self._levels, z, opens, response, self._out_rows, m)
 
     def _propagate_blocks(self, t0, z, xs, xdot, phi, forced, opens, raw, g_frame):

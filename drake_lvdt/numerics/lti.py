@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba import types
+from numba.extending import intrinsic
 from scipy.signal import cont2discrete
 
 from drake_lvdt.validation import ParameterError, check_positive
@@ -135,17 +137,81 @@ def power_from_squarings(squares: list, m: int) -> np.ndarray:
 def scan_forced(squares: list, forced: np.ndarray) -> np.ndarray:
     """The zero-state response of ``z[j+1] = Phi z[j] + forced[..., j]``: s[..., j] = sum over
     l < j of Phi^(j-1-l) forced[..., l] for j = 0 .. m (``forced`` (..., n, m), ``squares``
-    from :func:`squarings` with 2^len >= m + 1): a Hillis-Steele scan, one product per
-    power of two, with no transform and no rounding beyond the products'."""
-    s = np.zeros(forced.shape[:-1] + (forced.shape[-1] + 1,))
-    s[..., 1:] = forced
-    shift = 1
-    for square in squares:
-        if shift > forced.shape[-1]:
-            break
-        s[..., shift:] += square @ s[..., :-shift]     # the product is made before the sum
-        shift *= 2
+    from :func:`squarings` with 2^len >= m + 1, each (n, n) or a stack like ``forced``'s): a
+    Hillis-Steele scan, s[..., k:] += Phi^k s[..., :-k] for k = 1, 2, 4, ..., with no
+    transform and no rounding beyond the products' and sums' (``_scan``)."""
+    forced = np.asarray(forced, dtype=float)
+    lead, (n, m) = forced.shape[:-2], forced.shape[-2:]
+    sq = np.stack([np.broadcast_to(q, lead + (n, n)) for q in squares], axis=-3)
+    return scan_blocks(sq.reshape((-1,) + sq.shape[-3:]), forced.reshape(-1, n, m)).reshape(
+        lead + (n, m + 1))
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """a b + c rounded once (LLVM's fma)."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+    return sig, codegen
+
+
+@numba.njit(cache=True)
+def scan_blocks(squares, forced):
+    """:func:`scan_forced` of blocks: ``squares`` (blocks, levels, >= n, >= n), Phi^(2^k) of
+    each block (the top-left n x n is used, so a block's squarings of a larger state can be
+    passed as they are), ``forced`` (blocks, n, m). The products are :func:`fused_product`'s,
+    so the numbers are those of the numpy scan this replaces (``docs/performance.md``, item
+    13)."""
+    blocks, n, m = forced.shape
+    levels = squares.shape[1]
+    s = np.zeros((blocks, n, m + 1))
+    s[:, :, 1:] = forced
+    tmp = np.empty((n, m + 1))
+    for b in range(blocks):
+        sb = s[b]
+        shift, k = 1, 0
+        while k < levels and shift <= m:
+            width = m + 1 - shift
+            # tmp = Phi^shift s[:, :width], every row before any sum
+            fused_product(squares[b, k, :n, :n], sb, tmp, width)
+            for i in range(n):
+                _add(sb[i, shift:], tmp[i], width)
+            shift *= 2
+            k += 1
     return s
+
+
+@numba.njit(cache=True)
+def fused_product(a, x, out, width):
+    """out[:, :width] = a @ x[:, :width], each entry's sum over l in order: a[i, 0] x[0, j]
+    rounded, then one fused multiply-add (one rounding) per further l. That is what numpy's
+    matmul gets from OpenBLAS's dgemm on this machine (checked on products of 5 and 20
+    terms), so the compiled kernels keep the numbers of the numpy products they replace;
+    each row is vectorised over j."""
+    for i in range(a.shape[0]):
+        _scaled(out[i], a[i, 0], x[0], width)
+        for l in range(1, a.shape[1]):
+            _fused(out[i], a[i, l], x[l], width)
+
+
+@numba.njit(cache=True)
+def _scaled(out, a, x, width):
+    for j in range(width):
+        out[j] = a * x[j]
+
+
+@numba.njit(cache=True)
+def _fused(out, a, x, width):
+    for j in range(width):
+        out[j] = _fma(a, x[j], out[j])
+
+
+@numba.njit(cache=True)
+def _add(out, x, width):
+    for j in range(width):
+        out[j] = out[j] + x[j]
 
 
 @numba.njit(cache=True)
