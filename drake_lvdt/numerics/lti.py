@@ -1,8 +1,8 @@
 """Linear time-invariant systems: the numerics every block shares.
 
 Matrix exponential, zero-order-hold and Tustin discretisation, matrix powers, the free and
-forced response of ``z[j+1] = Phi z[j] + f[j]`` (by doubling, compiled, and by a parallel
-scan over a stack of systems), window averages and the state-space algebra of the sampled-data loop (series, unity feedback, frequency response).
+forced response of ``z[j+1] = Phi z[j] + f[j]`` (by doubling and by a parallel scan over a
+stack of systems, both compiled), window averages and the state-space algebra of the sampled-data loop (series, unity feedback, frequency response).
 Used by the frame front end, the exact EHSV first stage, the dissertation's Tustin first stage
 and the sampled-data analysis, so each is computed one way only.
 """
