@@ -139,7 +139,7 @@ def scan_forced(squares: list, forced: np.ndarray) -> np.ndarray:
     l < j of Phi^(j-1-l) forced[..., l] for j = 0 .. m (``forced`` (..., n, m), ``squares``
     from :func:`squarings` with 2^len >= m + 1, each (n, n) or a stack like ``forced``'s): a
     Hillis-Steele scan, s[..., k:] += Phi^k s[..., :-k] for k = 1, 2, 4, ..., with no
-    transform and no rounding beyond the products' and sums' (``_scan``)."""
+    transform and no rounding beyond the products' and sums' (``scan_blocks``)."""
     forced = np.asarray(forced, dtype=float)
     lead, (n, m) = forced.shape[:-2], forced.shape[-2:]
     sq = np.stack([np.broadcast_to(q, lead + (n, n)) for q in squares], axis=-3)
@@ -187,9 +187,9 @@ def scan_blocks(squares, forced):
 def fused_product(a, x, out, width):
     """out[:, :width] = a @ x[:, :width], each entry's sum over l in order: a[i, 0] x[0, j]
     rounded, then one fused multiply-add (one rounding) per further l. That is what numpy's
-    matmul gets from OpenBLAS's dgemm on this machine (checked on products of 5 and 20
-    terms), so the compiled kernels keep the numbers of the numpy products they replace;
-    each row is vectorised over j."""
+    matmul got from OpenBLAS's dgemm for the products of 5 and 20 terms the compiled kernels
+    replace (``docs/performance.md``, item 13), so they kept its numbers, and it no longer
+    depends on which BLAS kernel a machine picks; each row is vectorised over j."""
     for i in range(a.shape[0]):
         _scaled(out[i], a[i, 0], x[0], width)
         for l in range(1, a.shape[1]):
