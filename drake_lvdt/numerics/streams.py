@@ -45,9 +45,10 @@ def frame_rng(seed: int, stream: int, frame_index: int) -> np.random.Generator:
 
 
 @numba.njit(cache=True)
-def _hashmix(value, hash_const):
+def _hashmix(value, hash_const, mult):
+    """numpy's ``hashmix``: (the hashed value, the next hash constant)."""
     value = (value ^ hash_const) & 0xFFFFFFFF
-    hash_const = (hash_const * _MULT_A) & 0xFFFFFFFF
+    hash_const = (hash_const * mult) & 0xFFFFFFFF
     value = (value * hash_const) & 0xFFFFFFFF
     return value ^ (value >> 16), hash_const
 
@@ -72,23 +73,20 @@ def _seed_words(entropy):
     pool = np.zeros(_POOL, np.int64)
     hash_const = _INIT_A
     for i in range(_POOL):
-        pool[i], hash_const = _hashmix(words[i] if i < count else 0, hash_const)
+        pool[i], hash_const = _hashmix(words[i] if i < count else 0, hash_const, _MULT_A)
     for src in range(_POOL):
         for dst in range(_POOL):
             if src != dst:
-                hashed, hash_const = _hashmix(pool[src], hash_const)
+                hashed, hash_const = _hashmix(pool[src], hash_const, _MULT_A)
                 pool[dst] = _mix(pool[dst], hashed)
     for src in range(_POOL, count):
         for dst in range(_POOL):
-            hashed, hash_const = _hashmix(words[src], hash_const)
+            hashed, hash_const = _hashmix(words[src], hash_const, _MULT_A)
             pool[dst] = _mix(pool[dst], hashed)
     out = np.empty(2 * _POOL, np.int64)
     hash_const = _INIT_B
-    for i in range(2 * _POOL):
-        value = (pool[i % _POOL] ^ hash_const) & 0xFFFFFFFF
-        hash_const = (hash_const * _MULT_B) & 0xFFFFFFFF
-        value = (value * hash_const) & 0xFFFFFFFF
-        out[i] = value ^ (value >> 16)
+    for i in range(2 * _POOL):       # generate_state: the same hash, its own constants
+        out[i], hash_const = _hashmix(pool[i % _POOL], hash_const, _MULT_B)
     return out
 
 
@@ -100,8 +98,7 @@ def _mix(x, y):
 
 def pcg64_state(entropy) -> tuple[int, int]:
     """(state, increment) of ``PCG64(SeedSequence(entropy))`` (a sequence of non-negative
-    ints):
-    seed s and sequence q from the SeedSequence's four 64-bit words, then PCG's
+    ints): seed s and sequence q from the SeedSequence's four 64-bit words, then PCG's
     ``srandom``: inc = 2q + 1, state = ((0 * M + inc) + s) * M + inc (mod 2^128)."""
     if all(0 <= v < _FAST_LIMIT for v in entropy):
         w = _seed_words(tuple(entropy)).tolist()
@@ -114,6 +111,8 @@ def pcg64_state(entropy) -> tuple[int, int]:
 
 
 _THREAD = threading.local()
+#: From this many draws on, the compiled ziggurat is the cheaper (docs/performance.md).
+_COMPILED_FROM = 2000
 
 
 def _reseeded(seed: int, stream: int, frame_index: int) -> np.random.Generator:
@@ -141,10 +140,6 @@ def frame_normals(seed: int, stream: int, frame_index: int, shape,
         z = gen.standard_normal(n).reshape(shape)
         return z if scale == 1.0 else scale * z
     return _standard_normals(gen, n, float(scale)).reshape(shape)
-
-
-#: From this many draws on, the compiled ziggurat is the cheaper (docs/performance.md).
-_COMPILED_FROM = 2000
 
 
 @numba.njit(cache=True)
