@@ -6,7 +6,8 @@ import threading
 import numpy as np
 import pytest
 
-from drake_lvdt.numerics.streams import frame_normals, frame_rng, pcg64_state
+from drake_lvdt.numerics.streams import (_normals, _pcg64_words, _stream_key, frame_normals,
+                                         frame_rng, pcg64_state)
 
 # Entropy at the edges of the compiled path: one 32-bit word, two words, the int64 limit of
 # the compiled path and just past it (numpy's path), a value beyond 2^64, and lengths other
@@ -34,14 +35,22 @@ def test_pcg64_state_is_numpys_for_random_entropy():
     assert not bad, f"{len(bad)} of {len(triples)} differ, e.g. {bad[:3]}"
 
 
+@pytest.mark.parametrize("key, n", [((0, 20, 5), 4), ((1, 20, 3), 1001),
+                                    ((2**63 + 1, 10, 4), 4096)])
+def test_generated_words_are_pcg64s(key, n):
+    """The four lanes' words against numpy's ``random_raw`` of the same generator."""
+    words = np.empty(n, np.uint64)
+    _pcg64_words(_stream_key(*key), words)
+    np.testing.assert_array_equal(words, frame_rng(*key).bit_generator.random_raw(n))
+
+
 @pytest.mark.parametrize("key, shape", [((0, 20, 5), (2, 20000)), ((7, 11, 0), (1200,)),
-                                        ((7, 11, 0), (1999,)), ((3, 10, -4), (2000,)),
+                                        ((7, 11, 0), (1,)), ((3, 10, -4), (2, 0)),
                                         ((12345, 10, 999), (1, 400000))])
 def test_frame_normals_are_numpys_draws_bit_for_bit(key, shape):
-    """Both draw paths (numpy's below 2,000 draws, numba's ziggurat from there) against
-    ``standard_normal`` of a new generator of the same (seed, stream, frame); 400,000 draws
-    reach the ziggurat's tail (|x| > r = 3.654, the rarest branch), which the test checks it
-    met. A negative frame is frame 0, as in ``frame_rng``."""
+    """Against ``standard_normal`` of a new generator of the same (seed, stream, frame);
+    400,000 draws reach the ziggurat's tail (|x| > r = 3.654, the rarest branch), which the
+    test checks it met. A negative frame is frame 0, as in ``frame_rng``."""
     got = frame_normals(*key, shape)
     expected = frame_rng(*key).standard_normal(shape)
     assert got.shape == expected.shape
@@ -50,9 +59,17 @@ def test_frame_normals_are_numpys_draws_bit_for_bit(key, shape):
         assert np.any(np.abs(got) > 3.6541528853610088)
 
 
+def test_normals_running_out_of_words_go_on_with_the_same_stream():
+    """Too few words for the draws (4 for 5,000; the tail and the wedges take extra ones):
+    the words are generated again, more of them, and the draws are still numpy's."""
+    key = (5, 20, 8)
+    got = _normals(_stream_key(*key), 5000, 1.0, 4)
+    np.testing.assert_array_equal(got, frame_rng(*key).standard_normal(5000))
+
+
 def test_frame_normals_in_threads_are_each_frames_own():
-    """Two threads drawing alternately many frames each (one reused generator per thread):
-    every frame's draws are those of its own new generator, whatever the other thread did."""
+    """Two threads drawing alternately many frames each: every frame's draws are those of
+    its own new generator, whatever the other thread did."""
     results, errors = {}, []
 
     def draw(stream):
@@ -75,6 +92,6 @@ def test_frame_normals_in_threads_are_each_frames_own():
 
 @pytest.mark.parametrize("n", [1200, 40000])
 def test_scaled_frame_normals_are_numpys_product(n):
-    """``scale`` on both draw paths: numpy's ``scale * standard_normal``, bit for bit."""
+    """``scale``: numpy's ``scale * standard_normal``, bit for bit."""
     got = frame_normals(4, 20, 33, (2, n // 2), 0.238)
     np.testing.assert_array_equal(got, 0.238 * frame_rng(4, 20, 33).standard_normal((2, n // 2)))

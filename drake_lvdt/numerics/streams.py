@@ -9,21 +9,30 @@ see the same ones.
 :func:`frame_normals` gives a frame's standard normal draws, the same numbers as
 ``frame_rng(...).standard_normal``, without building a generator per frame: building one
 (``SeedSequence``, ``PCG64``, ``Generator``) costs more than converting the frame's codes,
-and the loop builds two to three a frame. Instead each thread holds one generator and sets its
-state: the four words numpy's ``SeedSequence`` derives from the entropy are computed by
-:func:`_seed_words` (numpy's hash, written out, compiled), and PCG64's seeding from them is
-three lines of 128-bit integer arithmetic (:func:`pcg64_state`). ``tests/test_streams.py``
-checks both against numpy on thousands of entropy triples; numpy keeps ``SeedSequence`` and
-PCG64's streams stable across versions (NEP 19), so they stay the same numbers.
+and the loop draws two to three times a frame. Instead:
+
+* the four words numpy's ``SeedSequence`` derives from the entropy are computed by
+  :func:`_seed_words` (numpy's hash, written out, compiled), and PCG64's seeding from them is
+  three lines of 128-bit integer arithmetic (:func:`pcg64_state`);
+* PCG64's words are generated four states at a time (:func:`_pcg64_words`), and numpy's
+  ziggurat turns them into normals (:func:`_ziggurat`), at a third of numpy's time per draw.
+
+``tests/test_streams.py`` checks the state against numpy on thousands of entropy triples and
+the draws bit for bit; numpy keeps ``SeedSequence``, PCG64's streams and ``standard_normal``
+stable across versions (NEP 19), so they stay the same numbers.
 """
 
 from __future__ import annotations
 
 import math
-import threading
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+from numba.np.random._constants import (fi_double, ki_double, wi_double, ziggurat_nor_inv_r,
+                                        ziggurat_nor_r)
 
 #: Words of numpy's SeedSequence pool and of PCG64's seed (numpy/random/bit_generator.pyx).
 _POOL = 4
@@ -110,42 +119,167 @@ def pcg64_state(entropy) -> tuple[int, int]:
     return ((inc + seed) * _PCG_MULT + inc) & _M128, inc
 
 
-_THREAD = threading.local()
-#: From this many draws on, the compiled ziggurat is the cheaper (docs/performance.md).
-_COMPILED_FROM = 2000
-
-
-def _reseeded(seed: int, stream: int, frame_index: int) -> np.random.Generator:
-    """This thread's generator, in the state ``frame_rng(seed, stream, frame_index)`` starts
-    in (one per thread: two threads never share a state)."""
-    gen = getattr(_THREAD, "generator", None)
-    if gen is None:
-        gen = _THREAD.generator = np.random.Generator(np.random.PCG64(0))
-    state, inc = pcg64_state((int(seed), int(stream), int(max(frame_index, 0))))
-    gen.bit_generator.state = {"bit_generator": "PCG64", "state": {"state": state, "inc": inc},
-                               "has_uint32": 0, "uinteger": 0}
-    return gen
+#: PCG64 and its jump by the lanes' stride: s_(n+4) = A s_n + C, C = K inc (mod 2^128).
+_LANES = 4
+_JUMP_A = pow(_PCG_MULT, _LANES, 1 << 128)
+_JUMP_K = sum(pow(_PCG_MULT, k, 1 << 128) for k in range(_LANES)) & _M128
+_M64 = (1 << 64) - 1
+_MULT_HI, _MULT_LO = np.uint64(_PCG_MULT >> 64), np.uint64(_PCG_MULT & _M64)
+_JUMP_A_HI, _JUMP_A_LO = np.uint64(_JUMP_A >> 64), np.uint64(_JUMP_A & _M64)
 
 
 def frame_normals(seed: int, stream: int, frame_index: int, shape,
                   scale: float = 1.0) -> np.ndarray:
-    """``scale * frame_rng(seed, stream, frame_index).standard_normal(shape)``, bit for bit,
-    from this thread's reseeded generator; many draws (a frame's 40,000 of series noise) by
-    numba's port of numpy's ziggurat on the same bit generator, which takes half numpy's time
-    per draw but some microseconds more per call, and scaled in the same pass
-    (``tests/test_streams.py`` compares them)."""
+    """``scale * frame_rng(seed, stream, frame_index).standard_normal(shape)``, bit for bit
+    (``tests/test_streams.py``), without a generator: PCG64's words from the state
+    :func:`pcg64_state` gives, then numpy's ziggurat over them, scaled in the same pass
+    (:func:`_normals`). Each call owns its buffers, so threads never share a state."""
     n = math.prod(shape)
-    gen = _reseeded(seed, stream, frame_index)
-    if n < _COMPILED_FROM:
-        z = gen.standard_normal(n).reshape(shape)
-        return z if scale == 1.0 else scale * z
-    return _standard_normals(gen, n, float(scale)).reshape(shape)
+    return _normals(_stream_key(seed, stream, frame_index), n, float(scale),
+                    n + n // 16 + 64).reshape(shape)
+
+
+def _stream_key(seed: int, stream: int, frame_index: int) -> np.ndarray:
+    """[state, inc, C] of ``frame_rng(seed, stream, frame_index)``'s PCG64 (C the lanes'
+    jump), each as its high and low 64-bit words."""
+    state, inc = pcg64_state((int(seed), int(stream), int(max(frame_index, 0))))
+    jump = (_JUMP_K * inc) & _M128
+    return np.array([state >> 64, state & _M64, inc >> 64, inc & _M64, jump >> 64,
+                     jump & _M64], dtype=np.uint64)
 
 
 @numba.njit(cache=True)
-def _standard_normals(rng, n, scale):
-    z = rng.standard_normal(n)
-    if scale != 1.0:
-        for i in range(n):
-            z[i] = scale * z[i]
-    return z
+def _normals(key, n, scale, words):
+    """``n`` draws of the generator in the state of ``key`` ([state, inc, C], each as high
+    and low words), times ``scale``: first ``words`` of its words (a draw takes ~1.02),
+    then the ziggurat over them (two passes: measured faster than in L1-sized blocks)."""
+    words = max(words, 1)
+    out = np.empty(n)
+    while True:
+        raw = np.empty(words, np.uint64)
+        _pcg64_words(key, raw)
+        if _ziggurat(raw, out, scale):
+            return out
+        words *= 2                  # ran out (the rejections' extra words): the same stream
+
+
+@intrinsic
+def _lcg(typingctx, s_hi, s_lo, a_hi, a_lo, c_hi, c_lo):
+    """(s a + c) mod 2^128 of 128-bit values given as (high, low) uint64 words: LLVM's i128
+    multiply and add (numba has no 128-bit integer)."""
+    u64 = types.uint64
+    sig = types.UniTuple(u64, 2)(u64, u64, u64, u64, u64, u64)
+
+    def codegen(context, builder, signature, args):
+        i128, i64 = ir.IntType(128), ir.IntType(64)
+
+        def join(hi, lo):
+            return builder.or_(builder.shl(builder.zext(hi, i128), ir.Constant(i128, 64)),
+                               builder.zext(lo, i128))
+        s = builder.add(builder.mul(join(*args[0:2]), join(*args[2:4])), join(*args[4:6]))
+        return context.make_tuple(builder, signature.return_type, [
+            builder.trunc(builder.lshr(s, ir.Constant(i128, 64)), i64), builder.trunc(s, i64)])
+    return sig, codegen
+
+
+@numba.njit(inline="always")
+def _xsl_rr(hi, lo):
+    """PCG64's output of a state: the halves xor-ed, rotated right by the top six bits."""
+    x = hi ^ lo
+    rot = hi >> np.uint64(58)
+    return (x >> rot) | (x << ((np.uint64(64) - rot) & np.uint64(63)))
+
+
+@numba.njit(cache=True, boundscheck=False)
+def _pcg64_words(key, out):
+    """``PCG64.random_raw(len(out))`` from the state s and increment inc of ``key`` (numpy
+    steps, then outputs: word i is the output of s_(i+1)). Four lanes take every fourth
+    state (the jump s -> A s + C), so four independent 128-bit multiplies are in flight
+    instead of one chain: ~1.7 against ~4 ns a word for numpy's."""
+    inc_hi, inc_lo, c_hi, c_lo = key[2], key[3], key[4], key[5]
+    m_hi, m_lo, a_hi, a_lo = _MULT_HI, _MULT_LO, _JUMP_A_HI, _JUMP_A_LO
+    h0, l0 = _lcg(key[0], key[1], m_hi, m_lo, inc_hi, inc_lo)
+    h1, l1 = _lcg(h0, l0, m_hi, m_lo, inc_hi, inc_lo)
+    h2, l2 = _lcg(h1, l1, m_hi, m_lo, inc_hi, inc_lo)
+    h3, l3 = _lcg(h2, l2, m_hi, m_lo, inc_hi, inc_lo)
+    m = out.shape[0]
+    k = 0
+    while k + 4 <= m:
+        out[k] = _xsl_rr(h0, l0)
+        out[k + 1] = _xsl_rr(h1, l1)
+        out[k + 2] = _xsl_rr(h2, l2)
+        out[k + 3] = _xsl_rr(h3, l3)
+        h0, l0 = _lcg(h0, l0, a_hi, a_lo, c_hi, c_lo)
+        h1, l1 = _lcg(h1, l1, a_hi, a_lo, c_hi, c_lo)
+        h2, l2 = _lcg(h2, l2, a_hi, a_lo, c_hi, c_lo)
+        h3, l3 = _lcg(h3, l3, a_hi, a_lo, c_hi, c_lo)
+        k += 4
+    if k < m:
+        out[k] = _xsl_rr(h0, l0)
+    if k + 1 < m:
+        out[k + 1] = _xsl_rr(h1, l1)
+    if k + 2 < m:
+        out[k + 2] = _xsl_rr(h2, l2)
+
+
+_KI = ki_double.astype(np.int64)     # numpy's ziggurat tables, as numba ships them
+_MANTISSA = np.uint64(0x000FFFFFFFFFFFFF)
+
+
+@numba.njit(inline="always")
+def _next_double(word):
+    return np.float64(np.int64(word >> np.uint64(11))) * (1.0 / 9007199254740992.0)
+
+
+@numba.njit(cache=True, boundscheck=False)
+def _ziggurat(words, out, scale):
+    """numpy's ``random_standard_normal`` (distributions.c) for each element of ``out``,
+    times ``scale``, drawing from ``words``; False if they ran out. The common case (~99 %:
+    the draw inside its layer's rectangle) is this loop's; the tail and the wedges are
+    :func:`_ziggurat_miss`'s."""
+    n, m = out.shape[0], words.shape[0]
+    pos = k = 0
+    while k < n:
+        if pos >= m:
+            return False
+        r = words[pos]
+        pos += 1
+        idx = np.int64(r & np.uint64(0xFF))
+        rabs = np.int64((r >> np.uint64(9)) & _MANTISSA)
+        x = np.float64(rabs) * wi_double[idx]
+        if (r >> np.uint64(8)) & np.uint64(1):
+            x = -x
+        if rabs < _KI[idx]:
+            out[k] = x * scale
+            k += 1
+            continue
+        accepted, x, pos = _ziggurat_miss(words, pos, idx, rabs, x)
+        if pos < 0:
+            return False
+        if accepted:         # a rejected wedge draws again from the next word
+            out[k] = x * scale
+            k += 1
+    return True
+
+
+@numba.njit(cache=True)
+def _ziggurat_miss(words, pos, idx, rabs, x):
+    """After a draw outside its layer's rectangle: (accepted, value, next word), the next
+    word -1 if the words ran out. Layer 0 samples the tail beyond r (Marsaglia's method;
+    numpy's 1 - U, against log(0)); any other layer accepts x in its wedge, under the
+    density."""
+    m = words.shape[0]
+    if idx == 0:
+        while True:
+            if pos + 2 > m:
+                return False, 0.0, -1
+            xx = -ziggurat_nor_inv_r * np.log1p(-_next_double(words[pos]))
+            yy = -np.log1p(-_next_double(words[pos + 1]))
+            pos += 2
+            if yy + yy > xx * xx:
+                return True, (-(ziggurat_nor_r + xx) if (rabs >> 8) & 1
+                              else ziggurat_nor_r + xx), pos
+    if pos >= m:
+        return False, 0.0, -1
+    return ((fi_double[idx - 1] - fi_double[idx]) * _next_double(words[pos]) + fi_double[idx]
+            < np.exp(-0.5 * x * x)), x, pos + 1
