@@ -13,7 +13,8 @@ and the loop draws two to three times a frame. Instead:
 
 * the four words numpy's ``SeedSequence`` derives from the entropy are computed by
   :func:`_seed_words` (numpy's hash, written out, compiled), and PCG64's seeding from them is
-  three lines of 128-bit integer arithmetic (:func:`pcg64_state`);
+  three lines of 128-bit integer arithmetic (:func:`_key_of_words`, read by
+  :func:`pcg64_state`);
 * PCG64's words are generated four states at a time (:func:`_pcg64_words`), and numpy's
   ziggurat turns them into normals (:func:`_ziggurat`), at a third of numpy's time per draw.
 
@@ -105,20 +106,6 @@ def _mix(x, y):
     return result ^ (result >> 16)
 
 
-def pcg64_state(entropy) -> tuple[int, int]:
-    """(state, increment) of ``PCG64(SeedSequence(entropy))`` (a sequence of non-negative
-    ints): seed s and sequence q from the SeedSequence's four 64-bit words, then PCG's
-    ``srandom``: inc = 2q + 1, state = ((0 * M + inc) + s) * M + inc (mod 2^128)."""
-    if all(0 <= v < _FAST_LIMIT for v in entropy):
-        w = _seed_words(tuple(entropy)).tolist()
-    else:
-        w = np.random.SeedSequence(entropy).generate_state(8, np.uint32).tolist()
-    seed = (w[1] << 32 | w[0]) << 64 | (w[3] << 32 | w[2])
-    inc = ((w[5] << 32 | w[4]) << 64 | (w[7] << 32 | w[6])) << 1 | 1
-    inc &= _M128
-    return ((inc + seed) * _PCG_MULT + inc) & _M128, inc
-
-
 #: PCG64 and its jump by the lanes' stride: s_(n+4) = A s_n + C, C = K inc (mod 2^128).
 _LANES = 4
 _JUMP_A = pow(_PCG_MULT, _LANES, 1 << 128)
@@ -126,26 +113,61 @@ _JUMP_K = sum(pow(_PCG_MULT, k, 1 << 128) for k in range(_LANES)) & _M128
 _M64 = (1 << 64) - 1
 _MULT_HI, _MULT_LO = np.uint64(_PCG_MULT >> 64), np.uint64(_PCG_MULT & _M64)
 _JUMP_A_HI, _JUMP_A_LO = np.uint64(_JUMP_A >> 64), np.uint64(_JUMP_A & _M64)
+_JUMP_K_HI, _JUMP_K_LO = np.uint64(_JUMP_K >> 64), np.uint64(_JUMP_K & _M64)
+_U0, _U1, _U32 = np.uint64(0), np.uint64(1), np.uint64(32)
 
 
 def frame_normals(seed: int, stream: int, frame_index: int, shape,
                   scale: float = 1.0) -> np.ndarray:
     """``scale * frame_rng(seed, stream, frame_index).standard_normal(shape)``, bit for bit
-    (``tests/test_streams.py``), without a generator: PCG64's words from the state
-    :func:`pcg64_state` gives, then numpy's ziggurat over them, scaled in the same pass
+    (``tests/test_streams.py``), without a generator: PCG64's words from its seeded state
+    (:func:`_key`), then numpy's ziggurat over them, scaled in the same pass
     (:func:`_normals`). Each call owns its buffers, so threads never share a state."""
     n = math.prod(shape)
     return _normals(_stream_key(seed, stream, frame_index), n, float(scale),
                     n + n // 16 + 64).reshape(shape)
 
 
+def pcg64_state(entropy) -> tuple[int, int]:
+    """(state, increment) of ``PCG64(SeedSequence(entropy))`` (a sequence of non-negative
+    ints), read off :func:`_key`."""
+    key = _key(tuple(int(v) for v in entropy)).tolist()
+    return key[0] << 64 | key[1], key[2] << 64 | key[3]
+
+
 def _stream_key(seed: int, stream: int, frame_index: int) -> np.ndarray:
-    """[state, inc, C] of ``frame_rng(seed, stream, frame_index)``'s PCG64 (C the lanes'
-    jump), each as its high and low 64-bit words."""
-    state, inc = pcg64_state((int(seed), int(stream), int(max(frame_index, 0))))
-    jump = (_JUMP_K * inc) & _M128
-    return np.array([state >> 64, state & _M64, inc >> 64, inc & _M64, jump >> 64,
-                     jump & _M64], dtype=np.uint64)
+    """:func:`_key` of ``frame_rng(seed, stream, frame_index)``'s generator."""
+    return _key((int(seed), int(stream), int(max(frame_index, 0))))
+
+
+def _key(entropy: tuple) -> np.ndarray:
+    """[state, inc, C] of ``PCG64(SeedSequence(entropy))`` (C the lanes' jump), each as its
+    high and low 64-bit words; compiled for entropy below 2^63, through numpy's
+    ``SeedSequence`` above."""
+    if all(0 <= v < _FAST_LIMIT for v in entropy):
+        return _key_of_entropy(entropy)
+    return _key_of_words(np.random.SeedSequence(entropy).generate_state(8, np.uint32).astype(
+        np.int64))
+
+
+@numba.njit(cache=True)
+def _key_of_entropy(entropy):
+    return _key_of_words(_seed_words(entropy))
+
+
+@numba.njit(cache=True)
+def _key_of_words(w):
+    """The key of the SeedSequence's eight 32-bit words ``w``: seed s and sequence q are its
+    two 128-bit halves, then PCG's ``srandom``: inc = 2q + 1, state = (inc + s) M + inc
+    (mod 2^128)."""
+    u = w.astype(np.uint64)
+    s_hi, s_lo = (u[1] << _U32) | u[0], (u[3] << _U32) | u[2]
+    q_hi, q_lo = (u[5] << _U32) | u[4], (u[7] << _U32) | u[6]
+    inc_hi, inc_lo = (q_hi << _U1) | (q_lo >> np.uint64(63)), (q_lo << _U1) | _U1
+    t_hi, t_lo = _lcg(inc_hi, inc_lo, _U0, _U1, s_hi, s_lo)
+    state_hi, state_lo = _lcg(t_hi, t_lo, _MULT_HI, _MULT_LO, inc_hi, inc_lo)
+    c_hi, c_lo = _lcg(inc_hi, inc_lo, _JUMP_K_HI, _JUMP_K_LO, _U0, _U0)
+    return np.array([state_hi, state_lo, inc_hi, inc_lo, c_hi, c_lo], dtype=np.uint64)
 
 
 @numba.njit(cache=True)
