@@ -32,6 +32,8 @@ import numpy as np
 from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
+# numpy's ziggurat tables (ziggurat_constants.h), which numpy does not export; numba carries
+# them for its own port (a private module: the tests' bit-for-bit draws would catch a change).
 from numba.np.random._constants import (fi_double, ki_double, wi_double, ziggurat_nor_inv_r,
                                         ziggurat_nor_r)
 
@@ -244,7 +246,7 @@ def _pcg64_words(key, out):
         out[k + 2] = _xsl_rr(h2, l2)
 
 
-_KI = ki_double.astype(np.int64)     # numpy's ziggurat tables, as numba ships them
+_KI = ki_double.astype(np.int64)     # the layers' thresholds, compared as int64 like rabs
 _MANTISSA = np.uint64(0x000FFFFFFFFFFFFF)
 
 
