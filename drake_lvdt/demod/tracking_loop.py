@@ -63,10 +63,9 @@ class TrackingLoop(DemodulatorParams):
         return 2.0 * math.pi * self.bandwidth_hz / BANDWIDTH_PER_NATURAL
 
 
-def _window(codes_a, codes_b, spec: FrameSpec, params: TrackingLoop):
-    """(p, q, sum amplitude S, LS ratio) of one window (already decimated): the error is
-    e_k = p_k - r q_k."""
-    a, b = codes_a, codes_b
+def _window(a, b, spec: FrameSpec, params: TrackingLoop):
+    """(p, q, sum amplitude S, LS ratio) of one window's codes ``a``, ``b`` (already
+    decimated): the error is e_k = p_k - r q_k."""
     n = a.size
     cps = spec.carrier_hz / spec.effective_sample_rate_hz(params.decimation)
     op = fit_operator(n, cps, True)
@@ -78,8 +77,8 @@ def _window(codes_a, codes_b, spec: FrameSpec, params: TrackingLoop):
     s = math.hypot(cs, sn)
     if not s > 0.0:
         return None, None, 0.0, math.nan
-    ref = (sn * np.sin(2 * np.pi * cps * np.arange(n)) + cs * np.cos(
-        2 * np.pi * cps * np.arange(n))) / s        # sin(w k + phi)
+    phase = 2 * np.pi * cps * np.arange(n)
+    ref = (sn * np.sin(phase) + cs * np.cos(phase)) / s        # sin(w k + phi)
     _, dc, ds = op @ (a - b)
     ratio = (dc * cs + ds * sn) / (s * s)           # projection of the difference on the sum
     return 2.0 * (a - b) * ref / s, 2.0 * (a + b) * ref / s, s, ratio
