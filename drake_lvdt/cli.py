@@ -1,10 +1,12 @@
-"""Command line: ``drake-lvdt {run, step, reproduce, bench, diagram, analyze, faults}``.
+"""Command line: ``drake-lvdt COMMAND [options]``, each command with its own ``--help``; the
+README lists them in tables (``tests/test_docs.py`` checks those against this parser).
 
 Every parameter is checked, and every output path tried, before any simulation starts; a bad
-one stops the command with exit status 2 and a message naming it. ``step``, ``run`` and
-``analyze`` build a :class:`~drake_lvdt.config.LoopConfig` from, in order: the defaults,
-``--config FILE`` (TOML), the command's own options, and ``--set PATH=VALUE`` (repeatable);
-``--dump-config`` prints the result as TOML and stops.
+one stops the command with exit status 2 and a message naming it. ``step``, ``run``,
+``analyze`` and ``montecarlo`` build a :class:`~drake_lvdt.config.LoopConfig` from, in order:
+the defaults, ``--config FILE`` (TOML), the command's own options, and ``--set PATH=VALUE``
+(repeatable); ``--dump-config`` prints the result as TOML and stops. ``envelope`` takes
+``--config`` and ``--set`` for the base loop its grid varies.
 """
 
 from __future__ import annotations

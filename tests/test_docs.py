@@ -1,0 +1,68 @@
+"""The README's command tables against the parser the commands are built from: every command
+listed, every option a row names accepted by its command, every registry's choices spelled as
+the registries have them."""
+
+import re
+from pathlib import Path
+
+import pytest
+
+from drake_lvdt.cli import build_parser
+
+README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+OPTION = re.compile(r"--[a-z][a-z0-9-]*")
+NAME = re.compile(r"`([a-z][a-z0-9_]*)`")
+
+
+def _subparsers():
+    parser = build_parser()
+    (action,) = [a for a in parser._actions if a.dest == "subcommand"]
+    return action.choices
+
+
+def _rows(prefix: str):
+    """The README's table rows whose first cell starts with ``prefix``, split into cells."""
+    return [[c.strip() for c in line.strip().strip("|").split(" | ")]
+            for line in README.splitlines() if line.startswith("| `" + prefix)]
+
+
+def _options(parser) -> dict:
+    return {s: a for a in parser._actions for s in a.option_strings}
+
+
+COMMAND_ROWS = {re.match(r"`drake-lvdt ([a-z-]+)", row[0]).group(1): row[0]
+                for row in _rows("drake-lvdt ")}
+
+
+def test_every_command_has_a_row():
+    assert set(COMMAND_ROWS) == set(_subparsers())
+
+
+@pytest.mark.parametrize("command", sorted(COMMAND_ROWS))
+def test_command_row_names_only_its_options(command):
+    known = _options(_subparsers()[command])
+    named = set(OPTION.findall(COMMAND_ROWS[command]))
+    assert named <= set(known), f"drake-lvdt {command}: {sorted(named - set(known))}"
+
+
+STEP_ROWS = _rows("--")
+
+
+def test_step_rows_name_step_options():
+    known = _options(_subparsers()["step"])
+    for row in STEP_ROWS:
+        named = set(OPTION.findall(row[0]))
+        assert named and named <= set(known), row[0]
+
+
+@pytest.mark.parametrize("row", [r for r in STEP_ROWS
+                                 if any(_options(_subparsers()["step"])[o].choices
+                                        for o in OPTION.findall(r[0]))],
+                         ids=lambda r: OPTION.findall(r[0])[0])
+def test_step_choices_are_the_registries(row):
+    """The names a row gives are exactly the option's choices (its registry's entries)."""
+    (option,) = [o for o in OPTION.findall(row[0]) if _options(_subparsers()["step"])[o].choices]
+    choices = set(_options(_subparsers()["step"])[option].choices)
+    spelled = set(re.findall(r"[a-z][a-z0-9_]*", OPTION.sub("", row[0]))) | set(
+        NAME.findall(row[1]))
+    assert spelled == choices, option
