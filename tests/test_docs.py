@@ -9,7 +9,8 @@ import pytest
 
 from drake_lvdt.cli import build_parser
 
-README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
 OPTION = re.compile(r"--[a-z][a-z0-9-]*")
 NAME = re.compile(r"`([a-z][a-z0-9_]*)`")
 
@@ -66,3 +67,15 @@ def test_step_choices_are_the_registries(row):
     spelled = set(re.findall(r"[a-z][a-z0-9_]*", OPTION.sub("", row[0]))) | set(
         NAME.findall(row[1]))
     assert spelled == choices, option
+
+
+DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=lambda p: p.name)
+def test_module_paths_exist(doc):
+    """Every module a document names by its path (``demod/analog.py``,
+    ``drake_lvdt/loop.py``, ``tests/test_docs.py``) is in the repository."""
+    paths = set(re.findall(r"`((?:[a-z_]+/)+[a-z_0-9]+\.py)`", doc.read_text()))
+    missing = [p for p in paths if not ((ROOT / p).exists() or (ROOT / "drake_lvdt" / p).exists())]
+    assert not missing, missing
