@@ -387,6 +387,41 @@ def test_closed_loop_summary_reports_the_sensors_share_by_hand():
     assert "| Oversampling/Averaging | +0.067 | 0.252 |" in text
 
 
+def _linear_rows(study, n: int, seed: int = 1) -> list[dict]:
+    """``n`` Monte Carlo rows whose error is 0.3 times the first part's normalised draw."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for k in range(n):
+        u = rng.standard_normal(len(study.rows))
+        row = {"sample": k, "label": f"mc{k}", "temperature_c": float(rng.uniform(-55, 125)),
+               "seed": k, "error": "", "error_pct:oversampling_averaging": 0.3 * u[0]}
+        row.update({f"u:{r.path}": u[i] for i, r in enumerate(study.rows)})
+        rows.append(row)
+    return rows
+
+
+def test_contributors_need_more_samples_than_the_regression_has_unknowns():
+    """The shares regress the error on every part and the temperature with a constant
+    (P + 2 unknowns for P rows): with P + 2 samples the report says they are not estimated
+    and how many it needs; with P + 3 an error linear in one part gives that part all of the
+    spread (the regression is then exact); one sample has no standard deviation."""
+    from drake_lvdt.studies.montecarlo import summarise
+    from drake_lvdt.studies.montecarlo_report import report_markdown
+
+    study = make_study(samples=2, algorithms=["oversampling_averaging"])
+    parts = len(study.rows)
+    few = summarise(study, _linear_rows(study, parts + 2))
+    assert few["top_contributors"] == []
+    text = report_markdown(study, dict(few, computed=parts + 2, wall_s=1.0, temperature="-"))
+    assert (f"needs at least {parts + 3} valid samples per demodulator; this run has "
+            f"{parts + 2}") in text
+    enough = summarise(study, _linear_rows(study, parts + 3))
+    (path, share), *_ = enough["top_contributors"]
+    assert path == study.rows[0].path and share == pytest.approx(1.0, abs=1e-9)
+    one = summarise(study, _linear_rows(study, 1))["per_algorithm"]["oversampling_averaging"]
+    assert one["error_pct_std"] is None
+
+
 def test_rss_over_the_temperature_range_closed_forms():
     """``over_range`` against closed forms: a constant is its own mean with no spread; a
     line through (lo, e_lo) and (hi, e_hi) has the mean of its ends and variance

@@ -357,6 +357,8 @@ def summarise(study: Study, rows: list[dict]) -> dict:
     good = [r for r in rows if not r["error"]]
     per, shares_all = {}, []
     paths = [r.path for r in study.rows]
+    # the regression of the shares has a coefficient per part and temperature, and a constant
+    contributor_samples = len(paths) + 3 if study.method == "mc" else 0
     if study.method == "mc":
         for name in study.algorithms:
             e = np.array([r[f"error_pct:{name}"] for r in good
@@ -367,19 +369,20 @@ def summarise(study: Study, rows: list[dict]) -> dict:
             cols = [f"u:{p_}" for p_ in paths] + ["temperature_c"]
             x = np.array([[r[c] for c in cols] for r in good
                           if math.isfinite(r[f"error_pct:{name}"])])
-            shares = regression_shares(x, e) if e.size > len(cols) + 1 else np.zeros(len(cols))
+            shares = regression_shares(x, e) if e.size >= contributor_samples \
+                else np.zeros(len(cols))
             shares_all.append(shares)
             per[name] = {"p_within_1pct": p, "p_within_1pct_ci95": list(ci),
                          "error_pct_p99_7": float(np.quantile(np.abs(e), 0.997)),
                          "error_pct_mean": float(e.mean()), "error_pct_std": float(e.std(ddof=1))
-                         if e.size > 1 else 0.0, "samples": int(e.size),
+                         if e.size > 1 else None, "samples": int(e.size),
                          "top_contributors": _top(paths + ["temperature"], shares)}
             if study.loop == "closed":      # how much of the loop's error is the sensor's
                 sensor = np.array([r[f"sensor_error_pct:{name}"] for r in good
                                    if math.isfinite(r[f"error_pct:{name}"])])
                 per[name]["sensor_error_pct_fs_mean"] = float(np.mean(sensor))
                 per[name]["sensor_error_pct_fs_std"] = float(np.std(sensor, ddof=1)) \
-                    if sensor.size > 1 else 0.0
+                    if sensor.size > 1 else None
         names = paths + ["temperature"]
     else:
         sens = sensitivities(rows, study)
@@ -411,7 +414,8 @@ def summarise(study: Study, rows: list[dict]) -> dict:
             "failed_samples": len(rows) - len(good), "limit_pct": LIMIT_PCT,
             "error_unit": "% of full scale (stroke)" if study.loop == "open"
             else "% of the command (steady state)",
-            "per_algorithm": per, "top_contributors": _top(names, mean_shares)}
+            "per_algorithm": per, "top_contributors": _top(names, mean_shares),
+            "contributor_min_samples": contributor_samples}
 
 
 def _std_over_range(study: Study, sens: dict, name: str, key: str) -> float:

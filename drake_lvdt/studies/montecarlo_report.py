@@ -71,8 +71,14 @@ def report_markdown(study, summary: dict) -> str:
                 rod = "-" if e["position_in"] is None else f"{e['position_in']:+g}"
                 lines.append(f"| {DEMODULATORS[name].label} | {rod} | "
                              f"{_f(e['error_pct_std'], '{:.3f}')} |")
-    lines += ["", "## Largest contributors (share of the spread, mean over the demodulators)",
-              "", "| parameter | share |", "|---|---|"]
+    lines += ["", "## Largest contributors (share of the spread, mean over the demodulators)", ""]
+    if not summary["top_contributors"] and summary["method"] == "mc":
+        need = summary["contributor_min_samples"]
+        lines.append(f"Not estimated: the regression on {need - 2} parameters (the tolerance "
+                     f"rows and the temperature) needs at least {need} valid samples per "
+                     f"demodulator; this run has {summary['samples'] - summary['failed_samples']}.")
+        return "\n".join(lines) + "\n"
+    lines += ["| parameter | share |", "|---|---|"]
     lines += [f"| `{p}` | {s:.3f} |" for p, s in summary["top_contributors"]]
     lines += ["", "## Error budget per demodulator (top contributors)", ""]
     for name, s in summary["per_algorithm"].items():
