@@ -103,3 +103,35 @@ def test_layout_names_every_module():
         if not found:
             missing.append("/".join(parts))
     assert not missing, missing
+
+
+def test_architecture_tree_lists_each_registry():
+    """The configuration tree of docs/architecture.md gives each variant field's registry and
+    its entries; they must be the registry's, in its order."""
+    from drake_lvdt.actuator.first_stage import FIRST_STAGES
+    from drake_lvdt.control import COMMANDS, CONTROLLERS
+    from drake_lvdt.demod import DEMODULATORS
+    from drake_lvdt.demod.post_filter import POST_FILTERS
+    from drake_lvdt.frontends import FRONT_ENDS
+    from drake_lvdt.sensor import TRANSIENT_FILTERS
+
+    registries = {"DEMODULATORS": DEMODULATORS, "COMMANDS": COMMANDS,
+                  "CONTROLLERS": CONTROLLERS, "FRONT_ENDS": FRONT_ENDS,
+                  "FIRST_STAGES": FIRST_STAGES, "TRANSIENT_FILTERS": TRANSIENT_FILTERS,
+                  "POST_FILTERS": POST_FILTERS}
+    tree = (ROOT / "docs" / "architecture.md").read_text().split("```\nLoopConfig", 1)[1]
+    tree = tree.split("```", 1)[0].splitlines()
+    listed = {}
+    for k, line in enumerate(tree):
+        found = re.search(r"<([A-Z_]+)>\s+(.*)", line)
+        if not found:
+            continue
+        text = found.group(2)
+        for more in tree[k + 1:]:       # the list continues on lines of its own column
+            if not more.startswith(" " * 40):
+                break
+            text += " " + more.strip()
+        listed[found.group(1)] = [part.split()[0] for part in text.split("|")]
+    assert set(listed) == set(registries)
+    for name, registry in registries.items():
+        assert listed[name] == list(registry.names()), name
