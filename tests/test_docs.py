@@ -1,6 +1,7 @@
-"""The README's command tables against the parser the commands are built from: every command
-listed, every option a row names accepted by its command, every registry's choices spelled as
-the registries have them."""
+"""The README and docs/ against the code they describe: the command tables and every
+``drake-lvdt`` invocation against the parser, the registries' entries as the registries have
+them, the module paths and the Layout table against the package, the ``--set`` examples
+against the configuration tree."""
 
 import re
 from pathlib import Path
@@ -15,10 +16,14 @@ OPTION = re.compile(r"--[a-z][a-z0-9-]*")
 NAME = re.compile(r"`([a-z][a-z0-9_]*)`")
 
 
-def _subparsers():
+def _subparsers() -> dict:
+    """Each command's parser, by name (argparse has no public way to list them)."""
     parser = build_parser()
     (action,) = [a for a in parser._actions if a.dest == "subcommand"]
     return action.choices
+
+
+COMMANDS = _subparsers()
 
 
 def _rows(prefix: str):
@@ -31,39 +36,29 @@ def _options(parser) -> dict:
     return {s: a for a in parser._actions for s in a.option_strings}
 
 
-COMMAND_ROWS = {re.match(r"`drake-lvdt ([a-z-]+)", row[0]).group(1): row[0]
-                for row in _rows("drake-lvdt ")}
-
-
 def test_every_command_has_a_row():
-    assert set(COMMAND_ROWS) == set(_subparsers())
-
-
-@pytest.mark.parametrize("command", sorted(COMMAND_ROWS))
-def test_command_row_names_only_its_options(command):
-    known = _options(_subparsers()[command])
-    named = set(OPTION.findall(COMMAND_ROWS[command]))
-    assert named <= set(known), f"drake-lvdt {command}: {sorted(named - set(known))}"
+    listed = {re.match(r"`drake-lvdt ([a-z-]+)", row[0]).group(1)
+              for row in _rows("drake-lvdt ")}
+    assert listed == set(COMMANDS)
 
 
 STEP_ROWS = _rows("--")
+STEP = _options(COMMANDS["step"])
 
 
 def test_step_rows_name_step_options():
-    known = _options(_subparsers()["step"])
     for row in STEP_ROWS:
         named = set(OPTION.findall(row[0]))
-        assert named and named <= set(known), row[0]
+        assert named and named <= set(STEP), row[0]
 
 
 @pytest.mark.parametrize("row", [r for r in STEP_ROWS
-                                 if any(_options(_subparsers()["step"])[o].choices
-                                        for o in OPTION.findall(r[0]))],
+                                 if any(STEP[o].choices for o in OPTION.findall(r[0]))],
                          ids=lambda r: OPTION.findall(r[0])[0])
 def test_step_choices_are_the_registries(row):
     """The names a row gives are exactly the option's choices (its registry's entries)."""
-    (option,) = [o for o in OPTION.findall(row[0]) if _options(_subparsers()["step"])[o].choices]
-    choices = set(_options(_subparsers()["step"])[option].choices)
+    (option,) = [o for o in OPTION.findall(row[0]) if STEP[o].choices]
+    choices = set(STEP[option].choices)
     spelled = set(re.findall(r"[a-z][a-z0-9_]*", OPTION.sub("", row[0]))) | set(
         NAME.findall(row[1]))
     assert spelled == choices, option
@@ -135,3 +130,34 @@ def test_architecture_tree_lists_each_registry():
     assert set(listed) == set(registries)
     for name, registry in registries.items():
         assert listed[name] == list(registry.names()), name
+
+
+def _invocations(text: str):
+    """(command, the text that follows it) for each ``drake-lvdt COMMAND ...`` of a document,
+    to the end of its code span or line."""
+    for found in re.finditer(r"drake-lvdt ([a-z][a-z-]*)([^`\n]*)", text):
+        yield found.group(1), found.group(2)
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=lambda p: p.name)
+def test_every_invocation_uses_options_its_command_has(doc):
+    wrong = []
+    for command, rest in _invocations(doc.read_text()):
+        if command not in COMMANDS:
+            wrong.append(f"drake-lvdt {command}")
+            continue
+        known = _options(COMMANDS[command])
+        wrong += [f"drake-lvdt {command} {o}" for o in OPTION.findall(rest) if o not in known]
+    assert not wrong, wrong
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=lambda p: p.name)
+def test_every_set_example_is_a_valid_assignment(doc):
+    """Each concrete ``--set PATH=VALUE`` a document gives is accepted by the configuration
+    tree (placeholders in capitals are skipped)."""
+    from drake_lvdt.config import LoopConfig, update
+
+    for path, value in re.findall(r"--set ([a-z_.0-9]+)=([^\s`)|]+)", doc.read_text()):
+        if value.isupper():
+            continue
+        update(LoopConfig(), {path: value})
