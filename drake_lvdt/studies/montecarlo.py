@@ -357,7 +357,8 @@ def summarise(study: Study, rows: list[dict]) -> dict:
     good = [r for r in rows if not r["error"]]
     per, shares_all = {}, []
     paths = [r.path for r in study.rows]
-    # the regression of the shares has a coefficient per part and temperature, and a constant
+    # the shares' regression: a coefficient per part and the temperature, a constant, and one
+    # sample more than those unknowns
     contributor_samples = len(paths) + 3 if study.method == "mc" else 0
     if study.method == "mc":
         for name in study.algorithms:

@@ -72,11 +72,11 @@ def report_markdown(study, summary: dict) -> str:
                 lines.append(f"| {DEMODULATORS[name].label} | {rod} | "
                              f"{_f(e['error_pct_std'], '{:.3f}')} |")
     lines += ["", "## Largest contributors (share of the spread, mean over the demodulators)", ""]
-    if not summary["top_contributors"] and summary["method"] == "mc":
-        need = summary["contributor_min_samples"]
+    need, valid = summary["contributor_min_samples"], summary["samples"] - summary["failed_samples"]
+    if valid < need:
         lines.append(f"Not estimated: the regression on {need - 2} parameters (the tolerance "
                      f"rows and the temperature) needs at least {need} valid samples per "
-                     f"demodulator; this run has {summary['samples'] - summary['failed_samples']}.")
+                     f"demodulator; this run has {valid}.")
         return "\n".join(lines) + "\n"
     lines += ["| parameter | share |", "|---|---|"]
     lines += [f"| `{p}` | {s:.3f} |" for p, s in summary["top_contributors"]]
