@@ -48,9 +48,21 @@ def orifice_flow_shape(dp, dp_t):
     return dp / dm.sqrt(dm.sqrt(dp * dp + dp_t * dp_t))
 
 
-def hydraulic_derivatives(p1, p2, rod, rod_rate, spool, p: ActuatorParams):
-    """Second stage, chambers, rod and reflected surface load, for spool position ``spool``."""
+def supply_pressure(p: ActuatorParams, t=None):
+    """Ps [psi] at time ``t``: the steady supply, plus the pump ripple if there is one
+    (``ActuatorParams.supply_ripple``; generic arithmetic, ``t`` may be a symbolic Variable)."""
+    r = p.supply_ripple
+    if r is None:
+        return p.supply_pressure_psi
+    return p.supply_pressure_psi + r.amplitude_psi * dm.sin(2.0 * math.pi * r.frequency_hz * t)
+
+
+def hydraulic_derivatives(p1, p2, rod, rod_rate, spool, p: ActuatorParams, supply_psi=None):
+    """Second stage, chambers, rod and reflected surface load, for spool position ``spool``
+    (``supply_psi``: the supply pressure, if not the steady ``p.supply_pressure_psi``)."""
     ps, pr, dpt = p.supply_pressure_psi, p.return_pressure_psi, p.laminar_transition_psi
+    if supply_psi is not None:
+        ps = supply_psi
     kv = p.orifice_coefficient
     w = spool      # within the rated travel while the current is limited (params)
     # Land openings, smooth max(+-w, 0): w_pos - w_neg = w exactly (flow gain unchanged) and
@@ -105,11 +117,14 @@ def reflected_inertia(rod, p: ActuatorParams):
     return mass, dmass
 
 
-def actuator_derivatives(state, current_ma, p: ActuatorParams = ActuatorParams()):
+def actuator_derivatives(state, current_ma, p: ActuatorParams = ActuatorParams(),
+                         supply_psi=None):
     """Time derivative of the 7-element state (layout ``STATE_NAMES``) for servo current
-    ``current_ma``. Works on floats, AutoDiffXd and symbolic.Expression."""
+    ``current_ma`` (and supply pressure ``supply_psi``, default the steady one). Works on
+    floats, AutoDiffXd and symbolic.Expression."""
     fs = first_stage_derivatives(state[FLAPPER], state[FLAPPER_RATE], state[SPOOL], current_ma, p)
-    hy = hydraulic_derivatives(state[P1], state[P2], state[ROD], state[ROD_RATE], state[SPOOL], p)
+    hy = hydraulic_derivatives(state[P1], state[P2], state[ROD], state[ROD_RATE], state[SPOOL], p,
+                               supply_psi)
     return fs + hy
 
 
@@ -161,10 +176,22 @@ def make_hydraulics(p: ActuatorParams = ActuatorParams()) -> SymbolicVectorSyste
     z = [Variable(n) for n in STATE_NAMES[FIRST_STAGE_STATES:]]
     x = physical_state(z, rest_state(p)[FIRST_STAGE_STATES:], HYDRAULIC_STATE_UNITS)
     spool = Variable("spool_position_in")
-    rates = [r / unit for r, unit in zip(hydraulic_derivatives(*x, spool, p),
-                                         HYDRAULIC_STATE_UNITS)]
+    time = ripple_time(p)
+    rates = [r / unit for r, unit in zip(hydraulic_derivatives(
+        *x, spool, p, supply_pressure(p, time)), HYDRAULIC_STATE_UNITS)]
     return SymbolicVectorSystem(state=z, input=[spool], dynamics=rates,
-                                output=_mechanical_outputs(*x, p))
+                                output=_mechanical_outputs(*x, p), **time_argument(time))
+
+
+def ripple_time(p: ActuatorParams):
+    """The symbolic time of a system whose supply ripples, else None (a time-invariant
+    system)."""
+    return None if p.supply_ripple is None else Variable("t")
+
+
+def time_argument(time) -> dict:
+    """``SymbolicVectorSystem``'s ``time`` keyword when the system depends on time."""
+    return {} if time is None else {"time": time}
 
 
 def demux_outputs(builder, name, source_port, layout):

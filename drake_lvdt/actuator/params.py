@@ -13,11 +13,32 @@ from dataclasses import dataclass, field
 from drake_lvdt.actuator.aero import (CONDITIONS, FlightCondition, SurfaceAero,
                                      hinge_damping_inlb_s_per_rad, hinge_stiffness_inlb_per_rad)
 from drake_lvdt.actuator.kinematics import KinematicsParams
-from drake_lvdt.validation import (ParameterError, check_instance, check_nonnegative,
-                                   check_positive)
+from drake_lvdt.validation import (ParameterError, check_instance, check_int_at_least,
+                                   check_nonnegative, check_positive)
 
 GRAVITY_IN_PER_S2 = 386.088   # converts lb (mass) to lbf s^2/in
 IN3_PER_GAL = 231.0
+
+
+@dataclass(frozen=True)
+class SupplyRipple:
+    """The pump's pressure ripple at the actuator, Ps(t) = Ps + A sin(2 pi f t), f the
+    piston frequency (pistons x shaft speed; its harmonics are left out). Defaults: a
+    9-piston engine-driven pump at 3750 rpm, 562.5 Hz; the amplitude, 50 psi (1.7 % of the
+    supply), is assumed (no pump or system specification checked)."""
+
+    amplitude_psi: float = 50.0
+    pistons: int = 9
+    shaft_speed_rpm: float = 3750.0
+
+    def __post_init__(self):
+        check_nonnegative("amplitude_psi", self.amplitude_psi, "psi")
+        check_int_at_least("pistons", self.pistons, 1)
+        check_positive("shaft_speed_rpm", self.shaft_speed_rpm, "rpm")
+
+    @property
+    def frequency_hz(self) -> float:
+        return self.pistons * self.shaft_speed_rpm / 60.0
 
 
 @dataclass(frozen=True)
@@ -28,9 +49,13 @@ class ActuatorParams:
     MATLAB model, built on Constantino 2010); eq. numbers refer to the dissertation.
     """
 
-    # Hydraulic supply (B15).
+    # Hydraulic supply (B15). The valve's catalogue figures below (rated flow, null pressure
+    # gain) hold at the rating pressures ``rating_*``; another supply pressure keeps the same
+    # valve (its orifice coefficient and null clearance), so its flow and pressure gain follow.
     supply_pressure_psi: float = 3000.0
     return_pressure_psi: float = 150.0
+    rating_supply_pressure_psi: float = 3000.0
+    rating_return_pressure_psi: float = 150.0
     # Servo amplifier: rated current, the amplifier's saturation (B15).
     current_limit_ma: float = 10.0
     # EHSV first stage (B15; eq. 3.40: 1/K = 0.01075, J/K = 4.731e-8, B/K = 1.72e-4).
@@ -41,7 +66,8 @@ class ActuatorParams:
     feedback_wire_stiffness_inlb_per_in: float = 13.5
     first_stage_flow_gain_in3_per_s_per_in: float = 150.0   # eq. 3.42 numerator (B15)
     spool_end_area_in2: float = 0.026                        # eq. 3.42 (B15)
-    # Rated flow: the no-load flow at rated current (B15, 4 gpm = 15.4 in^3/s). The valve's
+    # Rated flow: the no-load flow at rated current at the rating pressures (B15, 4 gpm =
+    # 15.4 in^3/s; ``operating_rated_flow_gpm`` at another supply). The valve's
     # data are the rated flow and the rated spool travel, K_t i_rated / K_fw = 0.0185 in (the
     # torque motor and feedback wire above), so the flow gain at null follows from them,
     # 15.4 / 0.0185 = 832 in^3/s/in (``flow_gain_in3_per_s_per_in``). B15's 1030 in^3/s/in
@@ -101,9 +127,11 @@ class ActuatorParams:
     stop_stiffness_lbf_per_in: float = 2.05e5
     stop_damping_s_per_in: float = 0.5
     kinematics: KinematicsParams = field(default_factory=KinematicsParams)
+    # Pump ripple on the supply pressure (None: a steady supply).
+    supply_ripple: SupplyRipple | None = None
 
     def __post_init__(self):
-        for name in ("supply_pressure_psi", "current_limit_ma", "torque_motor_gain_inlb_per_ma",
+        for name in ("supply_pressure_psi", "rating_supply_pressure_psi", "current_limit_ma", "torque_motor_gain_inlb_per_ma",
                      "armature_stiffness_inlb_per_in", "armature_damping_inlb_s_per_in",
                      "armature_inertia_inlb_s2_per_in", "feedback_wire_stiffness_inlb_per_in",
                      "first_stage_flow_gain_in3_per_s_per_in", "spool_end_area_in2",
@@ -113,7 +141,8 @@ class ActuatorParams:
                      "bulk_modulus_psi", "piston_mass_lb", "friction_velocity_in_per_s",
                      "stop_stiffness_lbf_per_in"):
             check_positive(name, getattr(self, name))
-        for name in ("return_pressure_psi", "rod_damping_lbf_s_per_in", "coulomb_friction_lbf",
+        for name in ("return_pressure_psi", "rating_return_pressure_psi",
+                     "rod_damping_lbf_s_per_in", "coulomb_friction_lbf",
                      "leakage_in3_per_s_per_psi", "surface_inertia_lbf_in_s2",
                      "stop_damping_s_per_in"):
             check_nonnegative(name, getattr(self, name))
@@ -121,6 +150,16 @@ class ActuatorParams:
             raise ParameterError("return_pressure_psi", self.return_pressure_psi,
                                  f"is invalid: must be < supply_pressure_psi = "
                                  f"{self.supply_pressure_psi!r} psi", "psi")
+        if self.rating_return_pressure_psi >= self.rating_supply_pressure_psi:
+            raise ParameterError("rating_return_pressure_psi", self.rating_return_pressure_psi,
+                                 f"is invalid: must be < rating_supply_pressure_psi = "
+                                 f"{self.rating_supply_pressure_psi!r} psi", "psi")
+        check_instance("supply_ripple", self.supply_ripple, SupplyRipple, allow_none=True)
+        if (self.supply_ripple is not None and self.supply_ripple.amplitude_psi
+                >= self.supply_pressure_psi - self.return_pressure_psi):
+            raise ParameterError("supply_ripple.amplitude_psi", self.supply_ripple.amplitude_psi,
+                                 "is invalid: must be < supply_pressure_psi - "
+                                 "return_pressure_psi", "psi")
         check_instance("surface", self.surface, SurfaceAero)
         check_instance("condition", self.condition, FlightCondition)
         swept = self.piston_area_in2 * self.kinematics.stroke_in
@@ -160,13 +199,15 @@ class ActuatorParams:
 
     @property
     def null_clearance_in(self) -> float:
-        """Opening of each land at null, e, from the null pressure gain. With both lands of a
-        side open by e/2 at null the blocked-port load pressure is P_L = 2 (Ps - Pr) x_s / e
-        (linearised, turbulent orifices), so e = 2 (Ps - Pr) x_1 / (g Ps) with x_1 the spool
-        travel of 1 % of rated current and g ``null_pressure_gain_ratio``."""
+        """Opening of each land at null, e, from the null pressure gain at the rating
+        pressures. With both lands of a side open by e/2 at null the blocked-port load
+        pressure is P_L = 2 (Ps - Pr) x_s / e (linearised, turbulent orifices), so
+        e = 2 (Ps - Pr) x_1 / (g Ps) with x_1 the spool travel of 1 % of rated current and g
+        ``null_pressure_gain_ratio``, Ps and Pr the rating pressures. A geometric property of
+        the valve: the same at any supply pressure."""
         x1 = 0.01 * self.rated_spool_travel_in
-        return (2.0 * (self.supply_pressure_psi - self.return_pressure_psi) * x1
-                / (self.null_pressure_gain_ratio * self.supply_pressure_psi))
+        ps, pr = self.rating_supply_pressure_psi, self.rating_return_pressure_psi
+        return 2.0 * (ps - pr) * x1 / (self.null_pressure_gain_ratio * ps)
 
     @property
     def no_load_drop_psi(self) -> float:
@@ -176,8 +217,27 @@ class ActuatorParams:
     @property
     def orifice_coefficient(self) -> float:
         """Kv [in^3/s per in of opening per sqrt(psi)]: Q = Kv x_s sqrt(dp), chosen so that
-        the no-load flow gain dQ/dx_s = Kv sqrt((Ps - Pr)/2) is the rated figures' one."""
-        return self.flow_gain_in3_per_s_per_in / math.sqrt(self.no_load_drop_psi)
+        the no-load flow gain dQ/dx_s = Kv sqrt((Ps - Pr)/2) at the rating pressures is the
+        rated figures' one; a property of the valve, the same at any supply pressure."""
+        rated_drop = 0.5 * (self.rating_supply_pressure_psi - self.rating_return_pressure_psi)
+        return self.flow_gain_in3_per_s_per_in / math.sqrt(rated_drop)
+
+    @property
+    def operating_rated_flow_gpm(self) -> float:
+        """The no-load flow at rated current at this supply pressure, Kv x_rated
+        sqrt((Ps - Pr)/2): ``rated_flow_gpm`` at the rating pressures (3.2228 gpm at 2000 psi
+        for the default valve)."""
+        q = (self.orifice_coefficient * self.rated_spool_travel_in
+             * math.sqrt(self.no_load_drop_psi))
+        return q * 60.0 / IN3_PER_GAL
+
+    @property
+    def operating_null_pressure_gain_ratio(self) -> float:
+        """The null pressure gain at this supply pressure, 2 (Ps - Pr) x_1 / (e Ps), as a
+        fraction of this supply pressure (0.6816 at 2000 psi for the default valve)."""
+        x1 = 0.01 * self.rated_spool_travel_in
+        return (2.0 * (self.supply_pressure_psi - self.return_pressure_psi) * x1
+                / (self.null_clearance_in * self.supply_pressure_psi))
 
     @property
     def rated_flow_in3_per_s(self) -> float:

@@ -111,8 +111,11 @@ def find_trim(p: ActuatorParams = ActuatorParams(), surface_deg: float = 0.0) ->
         return np.array([d[FLAPPER_RATE], d[SPOOL], d[P1], d[P2], d[ROD_RATE]]) / scale
 
     sol = root(residual, [0.0, 0.0, x0[P1], x0[P2], 0.0], method="hybr")
-    x = state_of(sol.x)
     resid = float(np.max(np.abs(residual(sol.x) * scale)))
+    if not resid < 1e-6:       # near the stops the first solve can stop just short: polish
+        sol = root(residual, sol.x, method="lm", options={"xtol": 1e-15, "ftol": 1e-15})
+        resid = float(np.max(np.abs(residual(sol.x) * scale)))
+    x = state_of(sol.x)
     if not resid < 1e-6:
         raise RuntimeError(f"no trim found at {surface_deg} deg: residual {resid:.3g}")
     return Trim(float(surface_deg), rod, float(sol.x[4]), x, resid)
@@ -120,6 +123,8 @@ def find_trim(p: ActuatorParams = ActuatorParams(), surface_deg: float = 0.0) ->
 
 def _treated_params(p: ActuatorParams, friction: str, velocity_amplitude_in_per_s=None):
     check_choice("friction", friction, FRICTION_TREATMENTS)
+    if p.supply_ripple is not None:      # a disturbance, not part of the linear plant
+        p = replace(p, supply_ripple=None)
     if friction == "smoothed":
         return p
     extra = 0.0

@@ -62,7 +62,7 @@ from drake_lvdt.demod.post_filter import POST_FILTERS, NoPostFilter
 from drake_lvdt.demod.post_filter import state_space as post_filter_state_space
 from drake_lvdt.numerics import lti
 from drake_lvdt.validation import ParameterError, check_choice, check_int_at_least, \
-    check_positive
+    check_nonnegative, check_positive
 
 SENSOR_MODELS = ("ideal", "acquisition")
 
@@ -135,16 +135,52 @@ def pid_transfer(p: PidParams, z):
 
 # --- assembly with Drake ----------------------------------------------------------------
 
+@dataclass(frozen=True)
+class LoopIo:
+    """How a controller meets the plant beyond its law's matrices: the sampling instant and
+    the pressure it reads (one description with the Drake loop: a controller's registry
+    entry gives it, ``io(params, rod_in)``; :func:`loop_io`).
+
+    ``computation_delay_s``: the law samples its inputs at t_k - d and its current changes at
+    t_k (0 <= d < T; the position from the acquisition chain is already a frame old, so d
+    moves only the directly sampled signals: the pressure and, for the ideal sensor, the
+    rod). ``pressure_analog``: the continuous (A, B, C, D) from P1 - P2 [psi] to the
+    transducers' analog reading [psi] (None: P1 - P2 exactly); ``pressure_gain`` scales the
+    reading (calibration error, a gain schedule); ``analog_law``: a continuous (A, B, C, D)
+    from that reading to a current [mA] added to the law's (an analog pressure feedback in
+    the servo amplifier), None for none."""
+
+    computation_delay_s: float = 0.0
+    pressure_analog: tuple | None = None
+    pressure_gain: float = 1.0
+    analog_law: tuple | None = None
+
+    def __post_init__(self):
+        check_nonnegative("computation_delay_s", self.computation_delay_s, "s")
+        check_positive("pressure_gain", self.pressure_gain)
+
+
+def loop_io(controller, rod_in: float = 0.0) -> LoopIo:
+    """The controller's ``LoopIo`` at the rod position ``rod_in`` (its registry entry's
+    ``io``; the law alone, read at t_k, if it has none)."""
+    fn = CONTROLLERS.of(controller).functions.get("io")
+    return LoopIo() if fn is None else fn(controller, rod_in)
+
+
 @dataclass
 class SampledDataLoop:
     """Discrete models of the loop at period T (each (A, B, C, D)):
 
-    ``open_loop``: the loop broken at the plant input (the servo current), SISO: current
-    injected -> ZOH plant -> sensor (and load pressure) -> controller -> minus the current it
-    commands: L(z). Gain uncertainty of the valve and the amplifier sits at this point. (For a
-    controller that reads only the rod error it equals the loop broken at the error.)
+    ``open_loop``: the loop broken at the plant input (the controller's servo current),
+    SISO: current injected -> ZOH plant -> sensor (and load pressure) -> controller -> minus
+    the current it commands: L(z). Gain uncertainty of the valve and the amplifier sits at
+    this point. (For a controller that reads only the rod error it equals the loop broken at
+    the error; an analog pressure feedback, ``LoopIo.analog_law``, is part of the plant.)
     ``closed_loop``: surface command [deg] -> surface angle [deg] (command latch included).
     ``closed_loop_rod``: rod command at the controller [in] -> rod position [in] (no latch).
+    ``continuous``: (A, B) of the continuous part (plant, transducers, analog law), whose
+    states come first in the closed loops' state; ``hinge_input`` the column of an external
+    hinge moment [in lbf] on that state (``dynamic_stiffness``).
     """
 
     open_loop: tuple
@@ -155,6 +191,10 @@ class SampledDataLoop:
     sensor: SensorModel
     controller: object
     plant: LinearPlant
+    io: LoopIo = LoopIo()
+    continuous: tuple | None = None
+    hinge_input: np.ndarray | None = None
+    surface_row: np.ndarray | None = None      # surface angle [deg] on closed_loop_rod's state
 
     def L(self, freq_hz):
         return lti.frequency_response(*self.open_loop, freq_hz, self.period_s)
@@ -201,26 +241,91 @@ def controller_law(controller):
     return a, b[:, :W], c, d[:, :W]
 
 
+def io_plant(plant: LinearPlant, io: LoopIo):
+    """The continuous part the controller's current drives, (A, B, C, D) with outputs [rod
+    in, surface deg, pressure reading psi] and states [plant, transducers, analog law]: the
+    plant itself when ``io`` reads P1 - P2 exactly and has no analog law."""
+    a, b, c, d = plant.A, plant.B, plant.C, plant.D
+    if io.pressure_analog is None and io.analog_law is None:
+        if io.pressure_gain == 1.0:
+            return a, b, c, d
+        return a, b, np.vstack([c[:2], io.pressure_gain * c[2:]]), d
+    reading = (a, b, c[2:], d[2:])
+    if io.pressure_analog is not None:
+        reading = lti.series(reading, io.pressure_analog)
+    ar, br, cr, dr = reading
+    cr, dr = io.pressure_gain * cr, io.pressure_gain * dr
+    n, nr = a.shape[0], ar.shape[0]
+    rows = np.vstack([np.hstack([c[:2], np.zeros((2, nr - n))]), cr])
+    out_d = np.vstack([d[:2], dr])
+    if io.analog_law is None:
+        return ar, br, rows, out_d
+    # u = u_law + K_a(reading): the analog law closed around the plant (no feedthrough of
+    # the reading from the current: the plant's D is zero).
+    aa, ba, ca, da = io.analog_law
+    na = aa.shape[0]
+    a_cl = np.block([[ar + br @ da @ cr, br @ ca], [ba @ cr, aa]])
+    b_cl = np.vstack([br, np.zeros((na, 1))])
+    return a_cl, b_cl, np.hstack([rows, np.zeros((3, na))]), out_d
+
+
+def hinge_moment_input(plant: LinearPlant, states: int) -> np.ndarray:
+    """The column of an external hinge moment H [in lbf] on ``states`` continuous states
+    (the plant's first): it reaches the rod as -H / r (eq. 4.6's arm r, like the aerodynamic
+    hinge moment), so the rod's acceleration changes by -H / (r M), M the reflected inertia
+    (``hydraulics.reflected_inertia``)."""
+    from drake_lvdt.actuator.hydraulics import ROD_RATE, reflected_inertia
+    from drake_lvdt.actuator.kinematics import moment_arm_in
+
+    rod = plant.trim.rod_in
+    mass, _ = reflected_inertia(rod, plant.params)
+    column = np.zeros(states)
+    column[ROD_RATE] = -1.0 / (moment_arm_in(rod, plant.params.kinematics) * mass)
+    return column
+
+
+def sampled_rows(a, b, c, period_s: float, delay_s: float):
+    """(C_s, D_s, extra samples) reading the outputs ``c`` at t_k - ``delay_s``: the rows
+    themselves at t_k, or the outputs at t_(k-1) + T - d (``lti.weighted_samples``) one
+    sample later."""
+    if delay_s == 0.0:
+        return c, np.zeros((c.shape[0], b.shape[1])), 0
+    cw, dw = lti.weighted_samples(a, b, c, np.zeros((c.shape[0], b.shape[1])),
+                                  [period_s - delay_s], [1.0])
+    return cw, dw, 1
+
+
 def build_sampled_loop(plant: LinearPlant, controller=PidParams(),
-                       sensor: SensorModel = SensorModel()) -> SampledDataLoop:
+                       sensor: SensorModel = SensorModel(), io: LoopIo | None = None
+                       ) -> SampledDataLoop:
     """Assemble the discrete loop (module docstring): ZOH plant -> sensor and load pressure ->
-    controller -> plant. States [plant 7, frame delay, controller, (command latch)]."""
+    controller -> plant. States [continuous part, frame delay, controller, (command latch)];
+    ``io`` (default: the controller's, :func:`loop_io` at the trim) adds the sampling
+    instant, the pressure transducers and an analog law."""
     T = controller.period_s
+    io = loop_io(controller, plant.trim.rod_in) if io is None else io
+    if not io.computation_delay_s < T:
+        raise ParameterError("computation_delay_s", io.computation_delay_s,
+                             f"is invalid: must be below the control period {T:g} s", "s")
     law = controller_law(controller)
-    Ad, Bd, Cd, Dd = discretize_plant(plant, T)
-    if np.any(Dd != 0.0):
-        raise ParameterError("plant D", Dd.tolist(),
+    ac, bc, cc, dc = io_plant(plant, io)
+    if np.any(dc != 0.0):
+        raise ParameterError("plant D", dc.tolist(),
                              "is invalid: the plant's outputs must not feed through")
-    rod_c, rod_d = plant.C[:1], plant.D[:1]
+    Ad, Bd, Cd, Dd = _matrices(DiscreteTimeApproximation(LinearSystem(ac, bc, cc, dc), T))
+    rod_c, rod_d = cc[:1], dc[:1]
+    delay = io.computation_delay_s
     if sensor.kind == "ideal":
-        meas_c, meas_d = rod_c, rod_d
+        meas_c, meas_d, meas_delay = sampled_rows(ac, bc, rod_c, T, delay)
     else:
-        meas_c, meas_d = sensor.measurement(plant.A, plant.B, rod_c, rod_d)
-    # Outputs the controller reads: [measured rod, load pressure at t_k].
-    sensed = (Ad, Bd, np.vstack([meas_c, Cd[2:3]]), np.vstack([meas_d, Dd[2:3]]))
-    if sensor.delay_samples:
-        sensed = lti.series(sensed, lti.append(lti.delay(sensor.delay_samples),
-                                               lti.gain([[1.0]])))
+        (meas_c, meas_d), meas_delay = sensor.measurement(ac, bc, rod_c, rod_d), 0
+    meas_delay += sensor.delay_samples
+    p_c, p_d, p_delay = sampled_rows(ac, bc, Cd[2:3], T, delay)
+    # Outputs the controller reads: [measured rod, load pressure (reading)].
+    sensed = (Ad, Bd, np.vstack([meas_c, p_c]), np.vstack([meas_d, p_d]))
+    if meas_delay or p_delay:
+        sensed = lti.series(sensed, lti.append(*(lti.delay(m) if m else lti.gain([[1.0]])
+                                                 for m in (meas_delay, p_delay))))
     post = post_filter_state_space(sensor.post_filter, T) if sensor.kind != "ideal" else None
     if post is not None:
         sensed = lti.series(sensed, lti.append(post, lti.gain([[1.0]])))
@@ -241,7 +346,40 @@ def build_sampled_loop(plant: LinearPlant, controller=PidParams(),
     latch = (latch[0], latch[1], latch[2] * deg_to_in, latch[3])
     closed = lti.series(latch, surface_loop)
     return SampledDataLoop(open_loop, closed, rod_loop, (Ad, Bd, Cd, Dd), T, sensor, controller,
-                           plant)
+                           plant, io, (ac, bc), hinge_moment_input(plant, ac.shape[0]), pick[1:])
+
+
+def dynamic_stiffness(loop: SampledDataLoop, freq_hz) -> np.ndarray:
+    """|H / theta| [in lbf / rad] of the closed loop: an external hinge moment H e^{j w t} on
+    the surface against the surface angle theta at the sampling instants, exact for the
+    sampled-data loop: over one period the continuous part receives
+
+        int_0^T e^{A (T - s)} b_H e^{j w s} ds = e^{j w T} Gamma_{A - j w I}(T) b_H
+
+    per unit of H e^{j w t_k} (Gamma the zero-order-hold integral, by Van Loan's block
+    exponential). At 0 Hz the static stiffness (inf with integral action)."""
+    from scipy.linalg import expm
+
+    a, _ = loop.continuous
+    n = a.shape[0]
+    a_cl = loop.closed_loop_rod[0]
+    out = []
+    for f in np.atleast_1d(np.asarray(freq_hz, float)):
+        w = 2.0 * math.pi * f
+        z = np.exp(1j * w * loop.period_s)
+        block = np.zeros((n + 1, n + 1), complex)
+        block[:n, :n], block[:n, n] = a - 1j * w * np.eye(n), loop.hinge_input
+        forcing = z * expm(block * loop.period_s)[:n, n]
+        e = np.zeros(a_cl.shape[0], complex)
+        e[:n] = forcing
+        try:
+            x = np.linalg.solve(z * np.eye(a_cl.shape[0]) - a_cl, e)
+        except np.linalg.LinAlgError:          # a pole on the unit circle at f (integrator)
+            out.append(math.inf)
+            continue
+        theta_rad = abs(complex((loop.surface_row @ x)[0])) * math.pi / 180.0
+        out.append(math.inf if theta_rad < 1e-300 else 1.0 / theta_rad)
+    return np.array(out)
 
 
 # --- margins and loop metrics -------------------------------------------------------------

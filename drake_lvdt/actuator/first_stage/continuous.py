@@ -16,7 +16,8 @@ from pydrake.systems.primitives import SymbolicVectorSystem
 from drake_lvdt.actuator.first_stage import FIRST_STAGES
 from drake_lvdt.actuator.hydraulics import (
     MECHANICAL_LAYOUT, P1, P2, ROD, ROD_RATE, SPOOL, STATE_NAMES, _mechanical_outputs,
-    actuator_derivatives, demux_outputs, physical_state, rest_state)
+    actuator_derivatives, demux_outputs, physical_state, rest_state, ripple_time,
+    supply_pressure, time_argument)
 
 UNITS = (1.0,) * len(STATE_NAMES)
 BLOCK = "servo_actuator_dynamics"
@@ -34,9 +35,11 @@ def make_dynamics(p) -> SymbolicVectorSystem:
     z = [Variable(n) for n in STATE_NAMES]
     x = physical_state(z, rest_state(p), UNITS)
     i = Variable("servo_current")
+    time = ripple_time(p)
     return SymbolicVectorSystem(
-        state=z, input=[i], dynamics=actuator_derivatives(x, i, p),
-        output=_mechanical_outputs(x[P1], x[P2], x[ROD], x[ROD_RATE], p) + [x[SPOOL]])
+        state=z, input=[i], dynamics=actuator_derivatives(x, i, p, supply_pressure(p, time)),
+        output=_mechanical_outputs(x[P1], x[P2], x[ROD], x[ROD_RATE], p) + [x[SPOOL]],
+        **time_argument(time))
 
 
 def add(builder, p, variant: ContinuousFirstStage, hold_period_s: float, prefix: str = ""):
