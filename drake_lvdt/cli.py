@@ -5,8 +5,8 @@ Every parameter is checked, and every output path tried, before any simulation s
 one stops the command with exit status 2 and a message naming it. ``step``, ``run``,
 ``analyze`` and ``montecarlo`` build a :class:`~drake_lvdt.config.LoopConfig` from, in order:
 the defaults, ``--config FILE`` (TOML), the command's own options, and ``--set PATH=VALUE``
-(repeatable); ``--dump-config`` prints the result as TOML and stops. ``envelope`` takes
-``--config`` and ``--set`` for the base loop its grid varies.
+(repeatable); ``--dump-config`` prints the result as TOML and stops. ``envelope`` and
+``robustness`` take ``--config`` and ``--set`` for the base loop their grids vary.
 """
 
 from __future__ import annotations
@@ -403,6 +403,38 @@ def cmd_envelope(args) -> int:
     return 0
 
 
+def cmd_robustness(args) -> int:
+    """Worst-case margins over envelope x uncertainty set, the hybrid loop at the worst
+    points, dynamic stiffness (studies.robustness)."""
+    from drake_lvdt.studies import uncertainty
+    from drake_lvdt.studies.robustness import RobustnessGrid, run_robustness
+    from drake_lvdt.studies.robustness_report import per_controller
+    from drake_lvdt.validation import check_int_at_least
+
+    base = _finish_config(_base_config(args), args, [])
+    check_int_at_least("--jobs", args.jobs, 1)
+    uncertainty.load(args.uncertainty)                 # refused before any work
+    out = writable_dir("--out", args.out)
+    grid = RobustnessGrid.quick() if args.quick else RobustnessGrid()
+    res = run_robustness(out, base, grid, args.jobs, progress=True,
+                         uncertainty_file=args.uncertainty)
+    for e in per_controller(res["rows"]):
+        print(f"{e['controller']:>16s}: rows meeting the {e['requirement']} requirement "
+              f"{e['rows_meeting']}/{e['rows']}, min GM {_signed(e['gain_margin_db'], '.2f')} "
+              f"dB, min PM {_signed(e['phase_margin_deg'], '.1f')} deg, min disk margin "
+              f"{_signed(e['disk_margin'], '.3f')}")
+    cycles = sum(r["limit_cycle"] for r in res["hybrid"] if r["kind"] != "step_30deg")
+    print(f"hybrid runs {len(res['hybrid'])}, limit cycles {cycles}")
+    print(f"wrote {out / 'robustness.json'}, {out / 'robustness.md'}, "
+          f"{out / 'robustness_summary.json'}, {len(res['figures'])} figures and traces/ in "
+          f"{out}")
+    return 0
+
+
+def _signed(v, spec: str) -> str:
+    return "-" if v is None else format(v, "+" + spec)
+
+
 def cmd_readings(args) -> int:
     """Chapter 4 under each reading of the text, and the open-loop mechanisms."""
     from drake_lvdt.studies.chapter4_readings import SENSITIVITY_TABLES, run_readings
@@ -690,6 +722,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", metavar="PATH=VALUE", action="append", default=None,
                    help="set a parameter of the base loop (repeatable)")
     p.set_defaults(func=cmd_envelope)
+
+    p = sub.add_parser("robustness", help="worst-case margins over flight condition x trim "
+                       "x sensor x uncertainty set per controller; hybrid loop at the worst "
+                       "points; dynamic stiffness", formatter_class=HelpFormatter)
+    p.add_argument("--out", default="results/robustness", help="output folder")
+    p.add_argument("--jobs", type=int, default=2, help="parallel processes")
+    p.add_argument("--quick", action="store_true",
+                   help="ground and sizing, trims 0 and 33.2 deg, two sensors, three "
+                        "controllers, a short search, one hybrid point each")
+    p.add_argument("--uncertainty", metavar="FILE", default=None,
+                   help="uncertainty set (CSV; default drake_lvdt/studies/uncertainty.csv)")
+    p.add_argument("--config", metavar="FILE", default=None,
+                   help="TOML configuration of the base loop (the study sets condition, "
+                        "controller, sensor, command and the set's parameters)")
+    p.add_argument("--set", metavar="PATH=VALUE", action="append", default=None,
+                   help="set a parameter of the base loop (repeatable)")
+    p.set_defaults(func=cmd_robustness)
 
     p = sub.add_parser("readings", help="chapter 4 under each reading of the text "
                        "(sensitivity table) and the detectors' open-loop bias",

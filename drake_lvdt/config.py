@@ -178,6 +178,11 @@ def check_loop(cfg: LoopConfig) -> None:
             raise ParameterError("controller.period_s", period,
                                  f"is invalid: the controller runs once per ADC frame, whose "
                                  f"windows (acquisition.frame_windows) last {frame:g} s", "s")
+    if FIRST_STAGES.of(cfg.first_stage).held_current and not CONTROLLERS.of(
+            cfg.controller).functions.get("held_output", True):
+        raise ParameterError("first_stage", FIRST_STAGES.name_of(cfg.first_stage),
+                             f"is invalid with controller {CONTROLLERS.name_of(cfg.controller)!r}"
+                             ", whose current changes between samples: use 'continuous'")
     if cfg.actuator.current_limit_ma <= 0:
         raise ParameterError("actuator.current_limit_ma", cfg.actuator.current_limit_ma,
                              "is invalid: must be > 0", "mA")

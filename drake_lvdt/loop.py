@@ -36,7 +36,7 @@ from drake_lvdt.acquisition import make_acquisition_chain
 from drake_lvdt.actuator.kinematics import rod_in_from_surface_deg, surface_deg_from_rod_in
 from drake_lvdt.actuator.servo_actuator import add_servo_actuator
 from drake_lvdt.config import LoopConfig
-from drake_lvdt.control import CONTROLLERS
+from drake_lvdt.control import add_controller
 from drake_lvdt.control.command import (CommandSamples, ExternalCommand, TrimStepCommand,
                                        add_surface_command)
 from drake_lvdt.control.discrete_law import add_load_pressure
@@ -201,8 +201,7 @@ def build_loop(cfg: LoopConfig = LoopConfig()) -> Loop:
     builder = DiagramBuilder()
     period = cfg.control_period_s
     acq = cfg.acquisition
-    controller = CONTROLLERS.of(cfg.controller).add(builder, cfg.controller, PID,
-                                                    cfg.actuator.current_limit_ma)
+    controller = add_controller(builder, cfg, PID)
     actuator = add_servo_actuator(builder, cfg.actuator, cfg.first_stage, period, ACTUATOR)
     command = None
     held = {}
@@ -239,6 +238,8 @@ def build_loop(cfg: LoopConfig = LoopConfig()) -> Loop:
     if "load_pressure" in controller:           # pressure feedback: P1 - P2 at t_k
         builder.Connect(add_load_pressure(builder, actuator["chamber_pressures"]),
                         controller["load_pressure"])
+    if "chamber_pressures" in controller:       # the controller's own pressure transducers
+        builder.Connect(actuator["chamber_pressures"], controller["chamber_pressures"])
     held["current"] = current                      # what reaches the actuator
     if acq is not None:
         held["measured"] = measured
@@ -271,8 +272,10 @@ def simulator_config(cfg: LoopConfig) -> SimulatorConfig:
         own = FRONT_ENDS.of(acq.front_end).integrator(acq.front_end, cfg.control_period_s)
         if own is not None:
             return own
-    return SimulatorConfig(integration_scheme="runge_kutta3",
-                           max_step_size=cfg.control_period_s,
+    ripple = cfg.actuator.supply_ripple      # a step resolves the pump ripple's period
+    step = cfg.control_period_s if ripple is None else min(
+        cfg.control_period_s, 0.125 / ripple.frequency_hz)
+    return SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=step,
                            accuracy=cfg.simulation.accuracy, use_error_control=True)
 
 

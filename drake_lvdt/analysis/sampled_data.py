@@ -382,6 +382,145 @@ def dynamic_stiffness(loop: SampledDataLoop, freq_hz) -> np.ndarray:
     return np.array(out)
 
 
+class ModalLoop:
+    """The open loop L(z) of ``build_sampled_loop`` by modal sums, for studies that evaluate
+    many controllers and parameter points (a second formulation: ``tests/test_robustness.py``
+    checks the two agree). With A = V diag(lambda) V^-1 the continuous part's
+    (``io_plant``), a row c read at the instants tau_i (weights w_i) after t_k and m samples
+    later responds to the held current as
+
+        z^-m [ sum_j (cV)_j (sum_i w_i e^{lambda_j tau_i}) g_j(T) (V^-1 b)_j / (z - e^{lambda_j T})
+               + sum_j (cV)_j (sum_i w_i g_j(tau_i)) (V^-1 b)_j ],   g_j(t) = (e^{lambda_j t} - 1) / lambda_j
+
+    and the closed loop's poles come from its state-space (``stable``)."""
+
+    def __init__(self, plant: LinearPlant, sensor: SensorModel, io: LoopIo, period_s: float):
+        if not io.computation_delay_s < period_s:
+            raise ParameterError("computation_delay_s", io.computation_delay_s,
+                                 f"is invalid: must be below the control period {period_s:g} s",
+                                 "s")
+        self.period_s, self.sensor, self.io = period_s, sensor, io
+        a, b, c, _ = io_plant(plant, io)
+        self._abc = (a, b, c)
+        lam, vec = np.linalg.eig(a)
+        self._lam, self._cv, self._vinv = lam, c @ vec, np.linalg.inv(vec)
+        self._vb = self._vinv @ b[:, 0]
+        self._mu = np.exp(lam * period_s)
+        self._bd = self._g(period_s) * self._vb
+        d = io.computation_delay_s
+        sample = ([period_s - d], [1.0], 1) if d > 0.0 else ([0.0], [1.0], 0)
+        if sensor.kind == "ideal":
+            self._rod = sample
+        else:
+            taus, w = self._weights()
+            self._rod = (taus, w, sensor.delay_samples)
+        self._pressure = sample
+
+    def _g(self, t):
+        x = self._lam * t
+        small = np.abs(x) < 1e-9
+        safe = np.where(small, 1.0, self._lam)
+        return np.where(small, t * (1.0 + 0.5 * x), np.expm1(x) / safe)
+
+    def _weights(self):
+        s = self.sensor
+        fn = None if s.demodulator is None else getattr(DEMODULATORS[s.demodulator],
+                                                         "position_weights", None)
+        if fn is None:                       # the uniform window mean, on a fine midpoint grid
+            n = 240
+            return (np.arange(n) + 0.5) * s.window_s / n, np.full(n, 1.0 / n)
+        return fn(s.carrier_hz, s.window_s)
+
+    def _sums(self, reading):
+        taus, w, _ = reading
+        return (sum(wi * np.exp(self._lam * ti) for ti, wi in zip(taus, w)),
+                sum(wi * self._g(ti) for ti, wi in zip(taus, w)))
+
+    def _rows(self, row: int, reading):
+        """(C_w, D_w): the reading's weighted samples as rows on the state and the held
+        current (``lti.weighted_samples`` in modal form)."""
+        ew, gw = self._sums(reading)
+        cv = self._cv[row]
+        return (np.real((cv * ew) @ self._vinv)[None, :],
+                np.array([[np.real(np.sum(cv * gw * self._vb))]]))
+
+    def _response(self, row: int, reading, freq_hz) -> np.ndarray:
+        m = reading[2]
+        ew, gw = self._sums(reading)
+        cv = self._cv[row]
+        z = np.exp(2j * np.pi * np.asarray(freq_hz, float) * self.period_s)
+        h = ((cv * ew * self._bd)[None, :] / (z[:, None] - self._mu[None, :])).sum(axis=1)
+        return (h + np.sum(cv * gw * self._vb)) * z ** (-m)
+
+    def responses(self, freq_hz):
+        """(G_y, G_p): the held current to the measured rod and to the pressure reading."""
+        gy = self._response(0, self._rod, freq_hz)
+        post = post_filter_state_space(self.sensor.post_filter, self.period_s) \
+            if self.sensor.kind != "ideal" else None
+        if post is not None:
+            gy = gy * lti.frequency_response(*post, freq_hz, self.period_s)
+        return gy, self._response(2, self._pressure, freq_hz)
+
+    def open_loop(self, law, freq_hz, law_response=None) -> np.ndarray:
+        """L at ``freq_hz`` for the law (A, B, C, D) of ``controller_law``
+        (``law_response``: its ``law_responses`` at ``freq_hz``, if already computed)."""
+        gy, gp = self.responses(freq_hz)
+        ky, kp = law_responses(law, freq_hz, self.period_s) if law_response is None \
+            else law_response
+        return -(ky * gy + kp * gp)
+
+    def sensed(self):
+        """The discrete state-space the law reads, [measured rod, pressure reading]: the
+        same assembly as ``build_sampled_loop`` (scipy-free ZOH, ``lti.zoh``)."""
+        if not hasattr(self, "_sensed"):
+            a, b, _ = self._abc
+            T = self.period_s
+            ad, bd = lti.zoh(a, b, T)
+            (mc, md), (pc, pd) = self._rows(0, self._rod), self._rows(2, self._pressure)
+            mdelay, pdelay = self._rod[2], self._pressure[2]
+            sys = (ad, bd, np.vstack([mc, pc]), np.vstack([md, pd]))
+            if mdelay or pdelay:
+                sys = lti.series(sys, lti.append(*(lti.delay(m) if m else lti.gain([[1.0]])
+                                                   for m in (mdelay, pdelay))))
+            post = post_filter_state_space(self.sensor.post_filter, T) \
+                if self.sensor.kind != "ideal" else None
+            if post is not None:
+                sys = lti.series(sys, lti.append(post, lti.gain([[1.0]])))
+            self._sensed = sys
+        return self._sensed
+
+    def stable(self, law) -> bool:
+        """Whether the closed loop's poles are inside the unit circle."""
+        a, _ = lti.feedback(self.sensed(), law, n_ref=1)
+        return bool(np.max(np.abs(np.linalg.eigvals(a))) < 1.0)
+
+
+def law_responses(law, freq_hz, period_s: float):
+    """The law's responses (K_y, K_p) to the measured rod and the pressure reading at
+    ``freq_hz`` (one batched solve over the frequencies)."""
+    a, b, c, d = law
+    z = np.exp(2j * np.pi * np.asarray(freq_hz, float) * period_s)
+    n = a.shape[0]
+    cols = b[:, Y:Y + 2]
+    if n == 0:
+        return tuple(np.full(z.shape, complex(d[0, Y + k])) for k in range(2))
+    x = np.linalg.solve(z[:, None, None] * np.eye(n) - a,
+                        np.broadcast_to(cols, (z.size,) + cols.shape))
+    h = (c @ x)[:, 0, :] + d[0, Y:Y + 2]
+    return h[:, 0], h[:, 1]
+
+
+def margin_summary(freq_hz, L, stable: bool) -> dict:
+    """Gain, phase and disk margins of ``L`` with ``loop_metrics``' sign convention (negative
+    when the closed loop is unstable)."""
+    m = margins(freq_hz, L)
+    gm, pm = m["gain_margin_db"], m["phase_margin_deg"]
+    if not stable:
+        gm, pm = -abs(gm), -abs(pm)
+    return {"gain_margin_db": gm, "phase_margin_deg": pm,
+            "disk_margin": disk_margin(L) if stable else 0.0, "stable": stable}
+
+
 # --- margins and loop metrics -------------------------------------------------------------
 
 def _interp_log(f, y, k):

@@ -1,0 +1,101 @@
+"""PID with integral action and an analog dynamic pressure feedback in the servo amplifier.
+
+    digital (every T, sampled at t_k - d):  u_d = PD LP e + I LP e      (``servo_law``)
+    analog (continuous, in the amplifier):  u_a = -K s(y) F(s) (r1 - r2)
+    to the valve:                           sat(u_d + u_a)
+
+r1, r2 the chamber-pressure transducers' readings (no anti-alias filter: nothing is
+sampled), s(y) the stroke schedule set by the digital part every period, F = HP LP. The
+pressure loop, whose crossover reaches ~100 Hz at the stiff corners of the set, sees
+neither the 2 ms hold nor the computation delay (a digital feedback loses ~60 deg there:
+``docs/controllers.md``). When the transducers' monitor fails the digital part zeroes the
+analog gain and switches to the fallback law (``degraded``). The current authority is
+shared: the sum is saturated at the amplifier's limit, the digital part's back-calculation
+sees its own saturation. Needs the continuous first stage (the current changes between
+samples).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from drake_lvdt.control import CONTROLLERS
+from drake_lvdt.control.degraded import fallback_position
+from drake_lvdt.control.pid import RATED_CURRENT_MA, PidParams
+from drake_lvdt.control.servo_law import (PositionPath, PressureFeedbackPath, analog_law,
+                                          compose_law)
+from drake_lvdt.control.supervised import BlockDesign, add_supervised
+from drake_lvdt.sensor.pressure_transducer import PressureTransducerParams, analog_model
+from drake_lvdt.validation import check_instance, check_range
+
+
+def _position() -> PositionPath:
+    return PositionPath(pid=PidParams(kp_ma_per_in=60.0, ki=60.0, kd=0.095,
+                                      back_calculation_gain_per_s=0.0),
+                        error_lowpass_hz=None, integrator_band_in=0.02,
+                        command_rate_limit_in_per_s=None)
+
+
+@dataclass(frozen=True)
+class AnalogDpfParams:
+    """The digital position law, the analog pressure feedback, the transducers (no
+    anti-alias filter), the computation delay (nominal; the robustness set varies it) and
+    the fallback law."""
+
+    position: PositionPath = field(default_factory=_position)
+    pressure: PressureFeedbackPath = field(default_factory=lambda: PressureFeedbackPath(
+        gain_ma_per_psi=0.003, highpass_hz=15.0, highpass_order=2, lowpass_hz=80.0))
+    transducer: PressureTransducerParams = field(
+        default_factory=lambda: PressureTransducerParams(anti_alias_hz=None))
+    computation_delay_s: float = 0.5e-3
+    fallback: PositionPath = field(default_factory=fallback_position)
+
+    def __post_init__(self):
+        check_instance("position", self.position, PositionPath)
+        check_instance("pressure", self.pressure, PressureFeedbackPath)
+        check_instance("transducer", self.transducer, PressureTransducerParams)
+        check_instance("fallback", self.fallback, PositionPath)
+        check_range("computation_delay_s", self.computation_delay_s, 0.0,
+                    0.999 * self.period_s, "s")
+
+    @property
+    def period_s(self) -> float:
+        return self.position.pid.period_s
+
+
+def linear_model(params: AnalogDpfParams = AnalogDpfParams(),
+                 current_limit_ma: float = RATED_CURRENT_MA):
+    """The digital part's law (the analog part is in ``io``)."""
+    return compose_law(params.position, current_limit_ma)
+
+
+def io(params: AnalogDpfParams, rod_in: float = 0.0):
+    from drake_lvdt.analysis.sampled_data import LoopIo
+    return LoopIo(computation_delay_s=params.computation_delay_s,
+                  pressure_analog=analog_model(params.transducer),
+                  analog_law=analog_law(params.pressure, rod_in))
+
+
+def design(params: AnalogDpfParams) -> BlockDesign:
+    return BlockDesign(position=params.position, fallback=params.fallback,
+                       schedule=params.pressure, transducer=params.transducer,
+                       computation_delay_s=params.computation_delay_s)
+
+
+def add(builder, params, prefix, current_limit_ma):
+    from drake_lvdt.actuator.params import ActuatorParams
+    return add_in_loop(builder, params, prefix, current_limit_ma, ActuatorParams(), 0)
+
+
+def add_in_loop(builder, params: AnalogDpfParams, prefix: str, current_limit_ma: float,
+                actuator, seed: int) -> dict:
+    return add_supervised(builder, design(params), current_limit_ma, prefix, seed, actuator,
+                          analog=params.pressure)
+
+
+CONTROLLERS.register("pid_dpf_analog", AnalogDpfParams,
+                     label="PID + analog pressure feedback", color="tab:orange",
+                     add=add, add_in_loop=add_in_loop, linear_model=linear_model, io=io,
+                     held_output=False,
+                     doc="digital PID with integral action, analog DPF in the servo amplifier, "
+                         "fallback law on a transducer failure")

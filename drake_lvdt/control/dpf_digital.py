@@ -1,0 +1,84 @@
+"""PID with integral action and a digital dynamic pressure feedback, at the law's sampling
+instant, through the transducers' anti-alias filter.
+
+    u = PD LP e + I LP e - K s(y) F(z) (r1 - r2),   F = HP LP by Tustin     (``servo_law``)
+
+The same structure as ``pid_dpf_analog`` with the pressure loop sampled: it pays the 2 ms
+hold, the computation delay and the anti-alias filter (the pump ripple at 562 Hz would alias
+to ~62 Hz, onto the hydraulic mode). Kept to compare the two (``docs/controllers.md``). On a
+transducer failure it switches to the fallback law (``degraded``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from drake_lvdt.control import CONTROLLERS
+from drake_lvdt.control.degraded import fallback_position
+from drake_lvdt.control.dpf_analog import _position
+from drake_lvdt.control.pid import RATED_CURRENT_MA
+from drake_lvdt.control.servo_law import (PositionPath, PressureFeedbackPath, compose_law,
+                                          digital_pressure_part)
+from drake_lvdt.control.supervised import BlockDesign, add_supervised
+from drake_lvdt.sensor.pressure_transducer import PressureTransducerParams, analog_model
+from drake_lvdt.validation import check_instance, check_open_range, check_range
+
+
+@dataclass(frozen=True)
+class DigitalDpfParams:
+    """The law, the digital pressure feedback, the transducers with their anti-alias filter,
+    the computation delay (nominal) and the fallback law."""
+
+    position: PositionPath = field(default_factory=_position)
+    pressure: PressureFeedbackPath = field(default_factory=lambda: PressureFeedbackPath(
+        gain_ma_per_psi=0.00175, highpass_hz=15.0, highpass_order=1))
+    transducer: PressureTransducerParams = field(default_factory=PressureTransducerParams)
+    computation_delay_s: float = 0.5e-3
+    fallback: PositionPath = field(default_factory=fallback_position)
+
+    def __post_init__(self):
+        check_instance("position", self.position, PositionPath)
+        check_instance("pressure", self.pressure, PressureFeedbackPath)
+        check_instance("transducer", self.transducer, PressureTransducerParams)
+        check_instance("fallback", self.fallback, PositionPath)
+        check_range("computation_delay_s", self.computation_delay_s, 0.0,
+                    0.999 * self.period_s, "s")
+        check_open_range("pressure.highpass_hz", self.pressure.highpass_hz, 0.0,
+                         0.5 / self.period_s, "Hz")
+
+    @property
+    def period_s(self) -> float:
+        return self.position.pid.period_s
+
+
+def linear_model(params: DigitalDpfParams = DigitalDpfParams(),
+                 current_limit_ma: float = RATED_CURRENT_MA):
+    return compose_law(params.position, current_limit_ma,
+                       digital_pressure_part(params.pressure, params.period_s))
+
+
+def io(params: DigitalDpfParams, rod_in: float = 0.0):
+    from drake_lvdt.analysis.sampled_data import LoopIo
+    return LoopIo(computation_delay_s=params.computation_delay_s,
+                  pressure_analog=analog_model(params.transducer),
+                  pressure_gain=params.pressure.schedule(rod_in))
+
+
+def add(builder, params, prefix, current_limit_ma):
+    from drake_lvdt.actuator.params import ActuatorParams
+    return add_in_loop(builder, params, prefix, current_limit_ma, ActuatorParams(), 0)
+
+
+def add_in_loop(builder, params: DigitalDpfParams, prefix: str, current_limit_ma: float,
+                actuator, seed: int) -> dict:
+    design = BlockDesign(position=params.position, fallback=params.fallback,
+                         digital_pressure=params.pressure, transducer=params.transducer,
+                         computation_delay_s=params.computation_delay_s)
+    return add_supervised(builder, design, current_limit_ma, prefix, seed, actuator)
+
+
+CONTROLLERS.register("pid_dpf_digital", DigitalDpfParams,
+                     label="PID + digital pressure feedback", color="tab:cyan",
+                     add=add, add_in_loop=add_in_loop, linear_model=linear_model, io=io,
+                     doc="digital PID with integral action and digital DPF through the "
+                         "transducers' anti-alias filter; fallback law on a failure")
