@@ -6,7 +6,9 @@
 3. show what the friction treatment does to the plant and the margins;
 4. run the nonlinear hybrid loop with small sines and fit gain and phase (validation);
 5. check the margins against a small step in both models;
-6. write ``analysis.json`` (the summary: ideal sensor, 0 deg trim, Coulomb friction
+6. the dynamic stiffness |H / theta| from DC to 100 Hz, both sensor models
+   (``analysis.stiffness``);
+7. write ``analysis.json`` (the summary: ideal sensor, 0 deg trim, Coulomb friction
    removed), ``analysis_details.json`` (everything else), ``analysis.md`` and the figures.
 """
 
@@ -21,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from drake_lvdt.actuator.kinematics import moment_arm_in
-from drake_lvdt.analysis import figures
+from drake_lvdt.actuator.aero import name_of
+from drake_lvdt.analysis import figures, stiffness
 from drake_lvdt.analysis.linearize import (
     TRIM_POINTS_DEG, friction_comparison, linearize_actuator, trim_table)
 from drake_lvdt.analysis.sampled_data import (
@@ -30,6 +33,7 @@ from drake_lvdt.analysis.validation import (
     DEFAULT_AMPLITUDE_DEG, DEFAULT_FREQUENCIES_HZ, VALIDATION_SENSORS, run_validation,
     validation_configs)
 from drake_lvdt.config import LoopConfig
+from drake_lvdt.control import CONTROLLERS
 from drake_lvdt.control.command import StepCommand
 from drake_lvdt.loop import simulate
 from drake_lvdt.metrics import step_metrics
@@ -130,6 +134,10 @@ def run_analysis(base: LoopConfig = LoopConfig(), out: Path = Path("results/anal
         fits = run_validation(cfgs, jobs, progress)
         entries = validation_entries(fits, loops)
         clock["validation_s"] = time.perf_counter() - t1
+    curves = [stiffness.curve(loop, {"controller": CONTROLLERS.name_of(base.controller),
+                                     "condition": name_of(p.condition) or "custom",
+                                     "trim_deg": 0.0, "sensor": key})
+              for key, loop in loops.items()]
     t2 = time.perf_counter()
     step, (t_lin, y_lin, step_sim) = step_check(base, loops["ideal"], simulate_too=validate)
     clock["step_check_s"] = time.perf_counter() - t2
@@ -153,6 +161,7 @@ def run_analysis(base: LoopConfig = LoopConfig(), out: Path = Path("results/anal
         "friction_treatments": friction,
         "validation_points": [fit.as_dict() for fit in fits],
         "step_check": step,
+        "dynamic_stiffness": curves,
         "wall_s": clock,
     })
     (out / "analysis_details.json").write_text(json.dumps(details, indent=2) + "\n")
@@ -172,7 +181,10 @@ def run_analysis(base: LoopConfig = LoopConfig(), out: Path = Path("results/anal
         fig_dir / "plant_friction.png")
     figures.plot_step_check(t_lin, y_lin, step_sim, fig_dir / "step_check.png",
                             STEP_AMPLITUDE_DEG)
-    (out / "analysis.md").write_text(markdown_report(summary, details))
+    stiffness.figure(curves, fig_dir / "dynamic_stiffness.png")
+    (out / "analysis.md").write_text(markdown_report(summary, details) + "\n"
+                                     + stiffness.markdown(details["dynamic_stiffness"])
+                                     + "\nFigure: dynamic_stiffness.png.\n")
     return summary
 
 

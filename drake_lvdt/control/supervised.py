@@ -8,15 +8,16 @@ update per sample) reads what was sampled at t_k - d (d the computation delay: a
 outputs; with d = 0 it reads them at t_k), and:
 
 1. samples the transducers (``pressure_transducer.sample_readings``: failure, noise, ADC) and
-   runs their monitor; once it has failed ``monitor_persistence_samples`` samples in a row
-   the fallback law takes over for good (latched);
+   runs their monitor; a failing sample is not used (the last valid reading is held), and
+   once the monitor has failed ``monitor_persistence_samples`` samples in a row the fallback
+   law takes over for good (latched);
 2. moves the rate-limited command r_lim towards the rod command by at most rate * T;
 3. steps both laws (``servo_law`` parts, the matrices the analysis uses) on e = r_lim - y,
    with conditional integration as the anti-windup (Astrom & Hagglund, "Advanced PID
    Control", 2006, Sec. 3.5): the integrator's error input is zero outside
    |e| <= ``integrator_band_in`` and while the current is held at the limit by an error of
-   the same sign; at the switch the fallback's integrator takes up the difference between
-   its output and the applied current (bumpless transfer);
+   the same sign; at the switch the fallback's integrator takes over the normal law's
+   (the trim current it had found);
 4. holds the active law's current, saturated at the amplifier's limit, and the analog
    pressure feedback's gain s(y) (0 once the transducers have failed).
 
@@ -154,10 +155,12 @@ class SupervisedController(LeafSystem):
         r, y = float(self._r.Eval(context)[0]), float(self._y.Eval(context)[0])
         r_lim, u_n, u_f, u_app, valid, count, gain, p1, p2 = x[n1 + n2:]
         if self._p is not None:
-            p1, p2 = sample_readings(self._p.Eval(context), t - d.computation_delay_s, k,
+            r1, r2 = sample_readings(self._p.Eval(context), t - d.computation_delay_s, k,
                                      d.transducer, self._seed, self._rest)
-            ok = readings_valid(p1, p2, d.transducer, self._supply, self._return)
+            ok = readings_valid(r1, r2, d.transducer, self._supply, self._return)
             count = 0.0 if ok else count + 1.0
+            if ok:                   # a failing sample is never used: the last valid is held
+                p1, p2 = r1, r2
             if count >= d.transducer.monitor_persistence_samples and self._fallback is not None:
                 valid = 0.0
         rate = d.position.command_rate_limit_in_per_s
@@ -175,8 +178,8 @@ class SupervisedController(LeafSystem):
         # of the same sign (nor, in ``step``, outside the band).
         integrate = not (abs(u_app) >= self._lim and e * u_app > 0.0)
         switching = self._fallback is not None and valid == 0.0 and x[n1 + n2 + 4] == 1.0
-        if switching:            # bumpless: the fallback's integrator takes up the difference
-            x[n1 + self._fallback.integrator_index] += u_app - u_f
+        if switching:            # the fallback takes over the integrator's trim current
+            x[n1 + self._fallback.integrator_index] = x[self._normal.integrator_index]
         x_n, u_n = self._normal.step(x[:n1], e, s * (p1 - p2) * valid, integrate)
         u = u_n
         if self._fallback is not None:

@@ -18,7 +18,9 @@ Coulomb friction holding the rod). The 30 deg step at the sizing condition is ru
 
 Outputs in ``--out``: ``envelope.json`` (``{"rows": [...]}``, one row per grid point with
 the keys of ``ROW_KEYS``), ``envelope_hybrid.json``, ``envelope.md``, heat maps of the gain
-and phase margins, step traces (CSV) and their figure.
+and phase margins, step traces (CSV) and their figure, and the dynamic stiffness |H / theta|
+from DC to 100 Hz per controller and condition (``analysis.stiffness``: 0 deg, ideal sensor;
+``envelope_stiffness.json``, ``envelope_stiffness.png``, a table in ``envelope.md``).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_lvdt.actuator.aero import CONDITIONS, condition_named
+from drake_lvdt.analysis import stiffness
 from drake_lvdt.analysis.linearize import linearize_actuator
 from drake_lvdt.analysis.sampled_data import (SensorModel, acquisition_sensor,
                                               build_sampled_loop, frequency_grid, loop_metrics)
@@ -74,6 +77,7 @@ class EnvelopeGrid:
     def quick(cls) -> "EnvelopeGrid":
         return cls(conditions=("ground", "sizing"), trims_deg=(0.0, 30.0),
                    sensors=("ideal", "acquisition:oversampling_averaging"),
+                   controllers=("pid", "pid_tuned", "pid_notch", "pid_dpf"),
                    corner_trims_deg=(0.0,), corner_sensors=("ideal",),
                    sine_frequencies_hz=(2.0,))
 
@@ -149,6 +153,14 @@ def meets_requirement(row: dict) -> bool:
 
 # --- the hybrid corners -------------------------------------------------------------------------
 
+def _with_controller(cfg: LoopConfig, controller: str) -> LoopConfig:
+    """``cfg`` with the controller, and the continuous first stage if its current changes
+    between samples."""
+    if CONTROLLERS[controller].functions.get("held_output", True):
+        return update(cfg, {"controller": controller})
+    return update(cfg, {"first_stage": "continuous", "controller": controller})
+
+
 def _sensor_config(base: LoopConfig, sensor: str) -> LoopConfig:
     kind, demod = _split_sensor(sensor)
     if kind == "ideal":
@@ -162,8 +174,8 @@ def corner_configs(base: LoopConfig, grid: EnvelopeGrid) -> list[tuple[dict, Loo
     for condition in grid.corner_conditions:
         for sensor in grid.corner_sensors:
             for controller in grid.controllers:
-                cfg = update(_sensor_config(_with_condition(base, condition), sensor),
-                             {"controller": controller})
+                cfg = _with_controller(_sensor_config(_with_condition(base, condition),
+                                                      sensor), controller)
                 for trim in grid.corner_trims_deg:
                     if trim == 0.0:
                         cmd, duration = StepCommand(SMALL_STEP_DEG, 0.2), 2.0
@@ -281,6 +293,12 @@ def run_envelope(out: Path, base: LoopConfig | None = None, grid: EnvelopeGrid =
     (out / "envelope_hybrid.json").write_text(json.dumps(
         {"runs": [{k: v for k, v in r.items() if k != "traces"} for r in runs]}, indent=1) + "\n")
     figures = envelope_report.figures(out, rows, runs, grid)
-    md = envelope_report.markdown(rows, runs, grid)
+    curves = stiffness.curves(base.actuator, grid.controllers, grid.conditions)
+    (out / "envelope_stiffness.json").write_text(json.dumps(
+        {"curves": curves, "ratios": stiffness.ratios(curves)}, indent=1) + "\n")
+    figures.append(str(stiffness.figure(curves, out / "envelope_stiffness.png")))
+    md = envelope_report.markdown(rows, runs, grid) + "\n" + stiffness.markdown(
+        curves, "Dynamic stiffness, 0 deg, ideal sensor") + "\nFigure: envelope_stiffness.png.\n"
     (out / "envelope.md").write_text(md)
-    return {"rows": rows, "runs": runs, "figures": figures, "markdown": md}
+    return {"rows": rows, "runs": runs, "figures": figures, "markdown": md,
+            "stiffness": curves}

@@ -40,9 +40,9 @@ from scipy.optimize import minimize
 
 from drake_lvdt.actuator.aero import CONDITIONS, condition_named
 from drake_lvdt.actuator.first_stage.continuous import ContinuousFirstStage
+from drake_lvdt.analysis import stiffness
 from drake_lvdt.analysis.linearize import linearize_actuator
-from drake_lvdt.analysis.sampled_data import (ModalLoop, build_sampled_loop, controller_law,
-                                              dynamic_stiffness, frequency_grid,
+from drake_lvdt.analysis.sampled_data import (ModalLoop, controller_law, frequency_grid,
                                               law_responses, loop_io, margin_summary)
 from drake_lvdt.config import LoopConfig, update
 from drake_lvdt.control import CONTROLLERS
@@ -70,7 +70,6 @@ SMALL_STEP_DEG = 0.5
 TAIL_S = 0.5
 LIMIT_CYCLE_DEG = 0.005
 COMMAND_TRIM_LIMIT_DEG = 30.5          # |trim| the 0.5 deg step back towards 0 can reach
-STIFFNESS_FREQS_HZ = tuple(np.round(np.logspace(-1, 2, 31), 4))
 
 
 @dataclass(frozen=True)
@@ -257,48 +256,6 @@ def linear_rows(base, grid, uset, jobs, progress) -> list[dict]:
             for r in rows]
 
 
-# --- dynamic stiffness ----------------------------------------------------------------------
-
-def stiffness_rows(base: LoopConfig, grid: RobustnessGrid) -> list[dict]:
-    """|H / theta| from DC to 100 Hz per controller (and ``pid_tuned``, the reference) and
-    condition: nominal parameters, 0 deg, ideal sensor."""
-    from drake_lvdt.analysis.sampled_data import SensorModel
-
-    names = list(dict.fromkeys(("pid_tuned",) + tuple(grid.controllers)))
-    freqs = (0.0,) + STIFFNESS_FREQS_HZ
-    out = []
-    for condition in grid.conditions:
-        plant = linearize_actuator(replace(base.actuator, condition=CONDITIONS[condition]), 0.0)
-        for name in names:
-            loop = build_sampled_loop(plant, CONTROLLERS.default(name), SensorModel("ideal"))
-            k = dynamic_stiffness(loop, freqs)
-            out.append({"controller": name, "condition": condition, "trim_deg": 0.0,
-                        "sensor": "ideal", "stable": bool(loop.is_stable()),
-                        "freq_hz": list(freqs),
-                        "stiffness_inlb_per_rad": [_finite(v) for v in k]})
-    return out
-
-
-def stiffness_ratios(stiffness: list[dict], low_hz: float = 1.0, high_hz: float = 10.0):
-    """Per controller and condition: min over [low, high] Hz of its |H / theta| over
-    ``pid_tuned``'s (where ``pid_tuned``'s loop is stable; None otherwise)."""
-    ref = {r["condition"]: r for r in stiffness if r["controller"] == "pid_tuned"}
-    out = []
-    for r in stiffness:
-        base = ref.get(r["condition"])
-        f = np.array(r["freq_hz"])
-        band = (f >= low_hz) & (f <= high_hz)
-        ratio = None
-        if base is not None and base["stable"] and r["stable"]:
-            ratio = float(np.min(np.array(r["stiffness_inlb_per_rad"], float)[band]
-                                 / np.array(base["stiffness_inlb_per_rad"], float)[band]))
-        out.append({"controller": r["controller"], "condition": r["condition"],
-                    "min_ratio_to_pid_tuned_1_10_hz": ratio,
-                    "at_5_hz_inlb_per_rad": _finite(float(np.interp(
-                        5.0, f[1:], np.array(r["stiffness_inlb_per_rad"][1:], float))))})
-    return out
-
-
 # --- the hybrid loop --------------------------------------------------------------------------
 
 def _loop_config(base: LoopConfig, controller, condition: str, point: dict, sensor: str,
@@ -450,12 +407,13 @@ def run_robustness(out: Path, base: LoopConfig | None = None,
     uset = uncertainty.load(uncertainty_file)
     out = Path(out)
     rows = linear_rows(base, grid, uset, jobs, progress)
-    stiffness = stiffness_rows(base, grid)
+    names = tuple(dict.fromkeys((stiffness.REFERENCE,) + tuple(grid.controllers)))
+    curves = stiffness.curves(base.actuator, names, grid.conditions)
     runs = run_all(hybrid_run, hybrid_configs(base, rows, grid, uset), jobs, progress,
                    desc="hybrid runs", cost=_cost)
     result = {"rows": rows, "hybrid": [{k: v for k, v in r.items() if k != "traces"}
                                        for r in runs],
-              "stiffness": stiffness, "stiffness_ratios": stiffness_ratios(stiffness),
+              "stiffness": curves, "stiffness_ratios": stiffness.ratios(curves),
               "requirements": {"normal": list(NORMAL), "failure_state": list(FAILURE_STATE)},
               "uncertainty_set": [vars(r) for r in uset.ranges],
               "grid": {"conditions": list(grid.conditions), "trims_deg": list(grid.trims_deg),

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_lvdt.actuator.aero import CONDITIONS
+from drake_lvdt.analysis import stiffness
 from drake_lvdt.control import CONTROLLERS
 from drake_lvdt.plots import save, subplots
 
@@ -135,7 +136,7 @@ def stiffness_table(ratios: list[dict]) -> list[str]:
         cells = []
         for c in conditions:
             r = next(r for r in ratios if r["controller"] == name and r["condition"] == c)
-            v = r["min_ratio_to_pid_tuned_1_10_hz"]
+            v = r[f"min_ratio_to_{stiffness.REFERENCE}_1_10_hz"]
             cells.append("-" if v is None else f"{v:.2f}")
         lines.append(f"| `{name}` | " + " | ".join(cells) + " |")
     return lines
@@ -223,27 +224,6 @@ def margins_figure(rows, path: Path):
     return save(fig, path)
 
 
-def stiffness_figure(stiffness, path: Path):
-    conditions = [c for c in CONDITIONS if any(r["condition"] == c for r in stiffness)]
-    fig, axes = subplots(1, len(conditions), squeeze=False, sharey=True,
-                         figsize=(3.2 * len(conditions), 3.4))
-    for ax, c in zip(axes[0], conditions):
-        for r in (r for r in stiffness if r["condition"] == c):
-            f = np.array(r["freq_hz"][1:])
-            k = np.array([np.nan if v is None else v for v in r["stiffness_inlb_per_rad"][1:]])
-            entry = CONTROLLERS[r["controller"]]
-            ax.loglog(f, k, color=entry.color, lw=1,
-                      ls="-" if r["stable"] else ":", label=r["controller"])
-        ax.axvspan(1.0, 10.0, color="0.9")
-        ax.set_title(c, fontsize=9)
-        ax.set_xlabel("f [Hz]")
-        ax.grid(alpha=0.3, which="both")
-    axes[0][0].set_ylabel("|H / theta| [in lbf / rad]")
-    axes[0][0].legend(fontsize=6)
-    fig.suptitle("Dynamic stiffness, 0 deg, nominal (dotted: unstable loop)")
-    return save(fig, path)
-
-
 def hybrid_figure(runs, path: Path):
     sel = [r for r in runs if r["kind"] in ("worst_point", "degraded")]
     if not sel:
@@ -263,7 +243,7 @@ def hybrid_figure(runs, path: Path):
 
 def figures(out: Path, result: dict, runs: list[dict]) -> list[str]:
     paths = [margins_figure(result["rows"], out / "robustness_margins.png"),
-             stiffness_figure(result["stiffness"], out / "robustness_stiffness.png"),
+             stiffness.figure(result["stiffness"], out / "robustness_stiffness.png"),
              hybrid_figure(runs, out / "robustness_hybrid.png")]
     return [str(p) for p in paths if p is not None]
 
