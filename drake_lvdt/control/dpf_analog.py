@@ -29,11 +29,25 @@ from drake_lvdt.sensor.pressure_transducer import PressureTransducerParams, anal
 from drake_lvdt.validation import check_instance, check_range
 
 
+#: The structured tuning's result (``studies.robust_design.tune("analog", 0.45)``: the
+#: normalised margin 1.23 over its 1152 design points, the stiffness ratio 0.55), to 4
+#: figures; the large-error gain brings the 30 deg step's approach back to Kp ~ 60.
+TUNED = {"kp_ma_per_in": 34.93, "kd": 0.05108, "ki": 112.0, "gain_ma_per_kpsi": 3.256,
+         "highpass_hz": 22.12, "lowpass_hz": 21.00, "error_lowpass_hz": 57.20}
+
+
 def _position() -> PositionPath:
-    return PositionPath(pid=PidParams(kp_ma_per_in=60.0, ki=60.0, kd=0.095,
-                                      back_calculation_gain_per_s=0.0),
-                        error_lowpass_hz=None, integrator_band_in=0.02,
-                        command_rate_limit_in_per_s=None)
+    return PositionPath(pid=PidParams(kp_ma_per_in=TUNED["kp_ma_per_in"], ki=TUNED["ki"],
+                                      kd=TUNED["kd"], back_calculation_gain_per_s=0.0),
+                        error_lowpass_hz=TUNED["error_lowpass_hz"], integrator_band_in=0.02,
+                        command_rate_limit_in_per_s=None, large_error_gain_ma_per_in=25.0,
+                        large_error_in=0.05)
+
+
+def _pressure() -> PressureFeedbackPath:
+    return PressureFeedbackPath(gain_ma_per_psi=TUNED["gain_ma_per_kpsi"] * 1e-3,
+                                highpass_hz=TUNED["highpass_hz"], highpass_order=2,
+                                lowpass_hz=TUNED["lowpass_hz"])
 
 
 @dataclass(frozen=True)
@@ -43,8 +57,7 @@ class AnalogDpfParams:
     the fallback law."""
 
     position: PositionPath = field(default_factory=_position)
-    pressure: PressureFeedbackPath = field(default_factory=lambda: PressureFeedbackPath(
-        gain_ma_per_psi=0.003, highpass_hz=15.0, highpass_order=2, lowpass_hz=80.0))
+    pressure: PressureFeedbackPath = field(default_factory=_pressure)
     transducer: PressureTransducerParams = field(
         default_factory=lambda: PressureTransducerParams(anti_alias_hz=None))
     computation_delay_s: float = 0.5e-3

@@ -3,8 +3,8 @@ instant, through the transducers' anti-alias filter.
 
     u = PD LP e + I LP e - K s(y) F(z) (r1 - r2),   F = HP LP by Tustin     (``servo_law``)
 
-The same structure as ``pid_dpf_analog`` with the pressure loop sampled: it pays the 2 ms
-hold, the computation delay and the anti-alias filter (the pump ripple at 562 Hz would alias
+The same structure and numbers as ``pid_dpf_analog`` with the pressure loop sampled: it
+pays the 2 ms hold, the computation delay and the anti-alias filter (the pump ripple at 562 Hz would alias
 to ~62 Hz, onto the hydraulic mode). Kept to compare the two (``docs/controllers.md``). On a
 transducer failure it switches to the fallback law (``degraded``).
 """
@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 from drake_lvdt.control import CONTROLLERS
 from drake_lvdt.control.degraded import fallback_position
-from drake_lvdt.control.dpf_analog import _position
+from drake_lvdt.control.dpf_analog import _position, _pressure
 from drake_lvdt.control.pid import RATED_CURRENT_MA
 from drake_lvdt.control.servo_law import (PositionPath, PressureFeedbackPath, compose_law,
                                           digital_pressure_part)
@@ -30,8 +30,7 @@ class DigitalDpfParams:
     the computation delay (nominal) and the fallback law."""
 
     position: PositionPath = field(default_factory=_position)
-    pressure: PressureFeedbackPath = field(default_factory=lambda: PressureFeedbackPath(
-        gain_ma_per_psi=0.00175, highpass_hz=15.0, highpass_order=1))
+    pressure: PressureFeedbackPath = field(default_factory=_pressure)
     transducer: PressureTransducerParams = field(default_factory=PressureTransducerParams)
     computation_delay_s: float = 0.5e-3
     fallback: PositionPath = field(default_factory=fallback_position)

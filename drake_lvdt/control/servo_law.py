@@ -8,6 +8,8 @@ Position path, on the error e = r_lim - y (r_lim the rate-limited rod command):
     e_f = LP(z) e         second-order low-pass (Tustin of w^2 / (s^2 + 2 zeta w s + w^2)),
                           or e_f = e; it lowers the loop gain at the load resonance
     u_pd = PD(z) e_f      eq. 3.45 without its integrator: Kp + Kd N / (1 + N Ts/2 (z+1)/(z-1))
+    u_l = dKp (e - sat(e))  a large-error gain beyond |e| = ``large_error_in`` (a dead zone:
+                          zero in the small-signal regime, so not in the linear law)
     u_i = I(z) e_f        eq. 3.45's Tustin integrator, I[k] = I[k-1] + Ki Ts/2 (e[k] + e[k-1]),
                           a part of its own so the block can gate its input (conditional
                           integration, the anti-windup: ``control.supervised``); its
@@ -52,6 +54,10 @@ class PositionPath:
     error_lowpass_damping: float = 0.7
     integrator_band_in: float | None = 0.02        # 0.17 deg of surface at mid stroke
     command_rate_limit_in_per_s: float | None = None
+    # Large-error gain: Kp + dKp for the part of |e| beyond ``large_error_in`` (a dead-zone
+    # gain, inactive in the small-signal regime): a faster approach out of a saturated slew.
+    large_error_gain_ma_per_in: float = 0.0
+    large_error_in: float = 0.05
 
     def __post_init__(self):
         check_instance("pid", self.pid, PidParams)
@@ -64,6 +70,9 @@ class PositionPath:
         if self.command_rate_limit_in_per_s is not None:
             check_positive("command_rate_limit_in_per_s", self.command_rate_limit_in_per_s,
                            "in/s")
+        check_range("large_error_gain_ma_per_in", self.large_error_gain_ma_per_in, 0.0, 500.0,
+                    "mA/in")
+        check_positive("large_error_in", self.large_error_in, "in")
 
 
 @dataclass(frozen=True)

@@ -58,6 +58,7 @@ class StructuredLaw:
         self.sizes = [part[0].shape[0] for part in self.parts]
         self.band = position.integrator_band_in
         self.integrator_index = self.sizes[0] + self.sizes[1]     # its state I
+        self.large = (position.large_error_gain_ma_per_in, position.large_error_in)
 
     @property
     def state_size(self) -> int:
@@ -74,6 +75,9 @@ class StructuredLaw:
         out.append(a @ xl + b[:, 0] * e if a.size else xl)
         (a, b, c, d), xp = self.parts[1], xs[1]
         u = float((c @ xp)[0] + d[0, 0] * e_f)
+        gain, edge = self.large
+        if gain:
+            u += gain * (e - min(max(e, -edge), edge))
         out.append(a @ xp + b[:, 0] * e_f)
         gated = e_f if integrate and (self.band is None or abs(e) <= self.band) else 0.0
         (a, b, c, d), xi = self.parts[2], xs[2]

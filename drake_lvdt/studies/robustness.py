@@ -146,11 +146,10 @@ class PointEvaluator:
         return self._sensors[name]
 
     def margins(self, controller, sensor: str, point: dict) -> dict:
-        name = CONTROLLERS.name_of(controller)
-        if name not in self._laws:
+        if controller not in self._laws:
             law = controller_law(controller)
-            self._laws[name] = (law, law_responses(law, self.freqs, controller.period_s))
-        law, response = self._laws[name]
+            self._laws[controller] = (law, law_responses(law, self.freqs, controller.period_s))
+        law, response = self._laws[controller]
         plant = self.plant(point)
         io = uncertainty.io_at(loop_io(controller, plant.trim.rod_in), point)
         loop = ModalLoop(plant, self.sensor(sensor), io, controller.period_s)

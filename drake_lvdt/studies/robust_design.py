@@ -1,0 +1,169 @@
+"""Structured tuning of the robust laws on the sampled-data model over the uncertainty set
+(the design method of ``docs/controllers.md``).
+
+The structure is fixed (``control.servo_law``: PID with a low-pass on the error and
+conditional integration; pressure feedback -K s(y) HP2 LP1 on the readings, analog or
+digital); the tuning chooses its seven numbers x = (Kp, Kd, Ki, K, f_hp, f_lp, f_e) to
+
+    maximise  min( min_{p in P} m(x, p),  min_{1..10 Hz} |H/theta|_x / |H/theta|_pid_tuned / floor )
+
+m the normalised margin of ``robustness.normalised_margin`` (>= 1: GM >= 6 dB, PM >= 45 deg,
+disk margin >= 0.5), P the design points: the box's 64 corners (``uncertainty.csv``) at the
+conditions ground, approach and sizing, the trims -33.2, 0 and +33.2 deg, the ideal sensor
+and the full-wave analog demodulator (the longest sensor delay); the stiffness at the sizing
+point, nominal parameters, 0 deg. A max-min over many points is solved by outer
+approximation: evaluate every point, run Nelder-Mead (scipy) on the worst ones (the active
+set, in log coordinates), evaluate every point again, add the new worst to the active set,
+until the active set's optimum holds over all of P. ``robustness`` then checks the result
+over the whole grid (every condition, trim, sensor, and a search inside the box).
+
+    python -m drake_lvdt.studies.robust_design [analog|digital] [FLOOR] [OUT.json]
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from dataclasses import replace
+
+import numpy as np
+from scipy.optimize import minimize
+
+from drake_lvdt.analysis.linearize import linearize_actuator
+from drake_lvdt.analysis.sampled_data import (SensorModel, build_sampled_loop,
+                                              dynamic_stiffness, frequency_grid)
+from drake_lvdt.config import LoopConfig
+from drake_lvdt.control import CONTROLLERS
+from drake_lvdt.control.pid import PidParams
+from drake_lvdt.control.servo_law import PositionPath, PressureFeedbackPath
+from drake_lvdt.studies import uncertainty
+from drake_lvdt.studies.robustness import (NORMAL, PointEvaluator, normalised_margin)
+from drake_lvdt.validation import ParameterError
+
+DESIGN_CONDITIONS = ("ground", "approach", "sizing")
+DESIGN_TRIMS_DEG = (-33.2, 0.0, 33.2)
+DESIGN_SENSORS = ("ideal", "acquisition:full_wave")
+STIFFNESS_HZ = (1.0, 2.0, 3.5, 5.0, 7.0, 10.0)
+#: x's names and bounds (log coordinates are searched; a point outside is refused).
+VARIABLES = (("kp_ma_per_in", 20.0, 200.0), ("kd", 1e-4, 0.6), ("ki", 1.0, 600.0),
+             ("gain_ma_per_kpsi", 0.1, 20.0), ("highpass_hz", 0.5, 60.0),
+             ("lowpass_hz", 15.0, 2000.0), ("error_lowpass_hz", 5.0, 240.0))
+
+
+def law_of(kind: str, x) -> object:
+    """The controller of ``kind`` (``analog``: ``pid_dpf_analog``, ``digital``:
+    ``pid_dpf_digital``) with the seven numbers x."""
+    for (name, lo, hi), v in zip(VARIABLES, x):
+        if not lo <= v <= hi:
+            raise ParameterError(name, v, f"is outside the design range {lo:g} to {hi:g}")
+    kp, kd, ki, k, f_hp, f_lp, f_e = (float(v) for v in x)
+    base = CONTROLLERS.default({"analog": "pid_dpf_analog", "digital": "pid_dpf_digital"}[kind])
+    position = replace(base.position, pid=PidParams(kp_ma_per_in=kp, kd=kd, ki=ki,
+                                                    back_calculation_gain_per_s=0.0),
+                       error_lowpass_hz=f_e)
+    pressure = replace(base.pressure, gain_ma_per_psi=k * 1e-3, highpass_hz=f_hp,
+                       highpass_order=2, lowpass_hz=f_lp)
+    return replace(base, position=position, pressure=pressure)
+
+
+def x_of(controller) -> list[float]:
+    """The seven numbers of a structured DPF law (the inverse of ``law_of``)."""
+    pid, pr = controller.position.pid, controller.pressure
+    return [pid.kp_ma_per_in, pid.kd, pid.ki, pr.gain_ma_per_psi * 1e3, pr.highpass_hz,
+            pr.lowpass_hz, controller.position.error_lowpass_hz]
+
+
+class Design:
+    """The design points and the stiffness reference, evaluated for any x."""
+
+    def __init__(self, base: LoopConfig | None = None, uset=None, points: int = 700):
+        base = LoopConfig() if base is None else base
+        self.uset = uncertainty.load() if uset is None else uset
+        freqs = frequency_grid(base.control_period_s, points=points)
+        self.evaluators = {(c, t): PointEvaluator(base, c, t, freqs)
+                           for c in DESIGN_CONDITIONS for t in DESIGN_TRIMS_DEG}
+        corners = self.uset.corners(self.uset.linear_names())
+        self.points = [(c, t, s, p) for (c, t) in self.evaluators for s in DESIGN_SENSORS
+                       for p in corners]
+        self.nominal = linearize_actuator(base.actuator, 0.0)
+        self.reference = self.stiffness(CONTROLLERS.default("pid_tuned"))
+
+    def stiffness(self, controller) -> np.ndarray:
+        loop = build_sampled_loop(self.nominal, controller, SensorModel("ideal"))
+        return dynamic_stiffness(loop, STIFFNESS_HZ)
+
+    def margin(self, controller, k: int) -> float:
+        c, t, s, p = self.points[k]
+        return normalised_margin(self.evaluators[(c, t)].margins(controller, s, p), NORMAL)
+
+    def stiffness_ratio(self, controller) -> float:
+        return float(np.min(self.stiffness(controller) / self.reference))
+
+
+def tune(kind: str = "analog", floor: float = 0.8, start=None, rounds: int = 6,
+         active: int = 30, iterations: int = 300, design: Design | None = None,
+         progress: bool = True) -> dict:
+    """The outer-approximation max-min of the module docstring. Returns the tuned x, the
+    controller, its worst design point, margin and stiffness ratio, and the history."""
+    d = Design() if design is None else design
+    x = np.log(x_of(CONTROLLERS.default(f"pid_dpf_{kind}")) if start is None else start)
+
+    def evaluate_all(x):
+        c = law_of(kind, np.exp(x))
+        return c, np.array([d.margin(c, k) for k in range(len(d.points))])
+
+    def objective(x, idx):
+        try:
+            c = law_of(kind, np.exp(x))
+        except ParameterError:
+            return 10.0
+        worst = min(d.margin(c, k) for k in idx)
+        return -min(worst, d.stiffness_ratio(c) / floor)
+
+    c, m = evaluate_all(x)
+    idx = list(np.argsort(m)[:active])
+    history = []
+    for round_ in range(rounds):
+        res = minimize(objective, x, args=(idx,), method="Nelder-Mead",
+                       options={"maxiter": iterations, "xatol": 1e-3, "fatol": 1e-4,
+                                "adaptive": True})
+        x = res.x
+        c, m = evaluate_all(x)
+        ratio = d.stiffness_ratio(c)
+        worst = int(np.argmin(m))
+        history.append({"round": round_, "x": np.exp(x).tolist(), "active_objective":
+                        float(-res.fun), "min_margin": float(m[worst]),
+                        "stiffness_ratio": ratio})
+        if progress:
+            print(f"round {round_}: min normalised margin {m[worst]:.3f} at "
+                  f"{d.points[worst][:3]}, stiffness ratio {ratio:.3f}", flush=True)
+        if min(m[worst], ratio / floor) >= -res.fun - 2e-3:
+            break
+        idx = sorted(set(idx) | set(np.argsort(m)[:10].tolist()))
+    c, m = evaluate_all(x)
+    worst = int(np.argmin(m))
+    return {"kind": kind, "floor": floor, "x": dict(zip((v[0] for v in VARIABLES),
+                                                        np.exp(x).tolist())),
+            "min_margin": float(m[worst]), "worst_point": {
+                "condition": d.points[worst][0], "trim_deg": d.points[worst][1],
+                "sensor": d.points[worst][2], "point": d.points[worst][3]},
+            "stiffness_ratio": d.stiffness_ratio(c), "design_points": len(d.points),
+            "history": history}
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    kind = argv[0] if argv else "analog"
+    floor = float(argv[1]) if len(argv) > 1 else 0.8
+    result = tune(kind, floor)
+    text = json.dumps(result, indent=1)
+    if len(argv) > 2:
+        with open(argv[2], "w") as f:
+            f.write(text + "\n")
+    print(text)
+    return 0 if math.isfinite(result["min_margin"]) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
