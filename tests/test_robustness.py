@@ -311,3 +311,56 @@ def test_analog_dpf_needs_the_continuous_first_stage():
     with pytest.raises(ParameterError, match="first_stage"):
         configure(controller="pid_dpf_analog")
     configure(controller="pid_dpf_analog", first_stage="continuous")
+
+
+# --- the documentation ----------------------------------------------------------------------
+
+def test_the_documented_tables_are_the_committed_summary_s():
+    """docs/controllers.md's robustness tables are what the generator writes from the
+    committed study summary (a number typed into them, or a stale summary, fails)."""
+    import json
+    from pathlib import Path
+    from drake_lvdt.studies.robustness_report import BLOCK, fill_blocks
+
+    root = Path(__file__).resolve().parents[1]
+    doc = (root / "docs" / "controllers.md").read_text()
+    summary = json.loads((root / "docs" / "data" / "robustness_summary.json").read_text())
+    assert len(BLOCK.findall(doc)) == 5
+    assert fill_blocks(doc, summary) == doc
+
+
+def test_robustness_refuses_bad_inputs_before_work(tmp_path, capsys):
+    from drake_lvdt.cli import main
+    assert main(["robustness", "--out", str(tmp_path), "--jobs", "0"]) == 2
+    assert "--jobs" in capsys.readouterr().err
+    assert main(["robustness", "--out", str(tmp_path), "--uncertainty",
+                 str(tmp_path / "missing.csv")]) == 2
+    assert "cannot be read" in capsys.readouterr().err
+    assert main(["robustness", "--out", str(tmp_path), "--set",
+                 "actuator.bulk_modulus_psi=-1"]) == 2
+    assert not (tmp_path / "robustness.json").exists()
+
+
+@pytest.mark.parametrize("freq_hz", [1.0, 4.0])
+def test_hybrid_loop_follows_the_sampled_data_model(freq_hz):
+    """The structured digital law with its transducers and computation delay in the Drake
+    loop against the sampled-data model with the same LoopIo: closed-loop gain and phase of
+    a small sine (small enough for the integrator's gate and the large-error gain to stay
+    out of it)."""
+    from drake_lvdt.analysis.validation import fit_sine, run_length_s
+    from drake_lvdt.config import configure
+    from drake_lvdt.loop import simulate
+
+    duration, periods = run_length_s(freq_hz)
+    cfg = configure(acquisition="none", controller="pid_dpf_digital", command="sine",
+                    command__amplitude_deg=0.2, command__start_s=0.0,
+                    command__frequency_hz=freq_hz, simulation__duration_s=duration)
+    r = simulate(cfg)
+    at_samples = np.abs(r.t - np.round(r.t / T) * T) < 1e-9
+    sel = at_samples & (r.t >= duration - periods / freq_hz - 1e-9)
+    phasor, _ = fit_sine(r.t[sel], r.surface_deg[sel], freq_hz)
+    model = build_sampled_loop(linearize_actuator(cfg.actuator, 0.0), cfg.controller,
+                               SensorModel("ideal")).T([freq_hz])[0]
+    sim = phasor / 0.2
+    assert 20 * math.log10(abs(sim) / abs(model)) == pytest.approx(0.0, abs=0.1)
+    assert math.degrees(np.angle(sim / model)) == pytest.approx(0.0, abs=2.0)

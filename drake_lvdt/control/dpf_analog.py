@@ -22,11 +22,10 @@ from dataclasses import dataclass, field
 from drake_lvdt.control import CONTROLLERS
 from drake_lvdt.control.degraded import fallback_position
 from drake_lvdt.control.pid import RATED_CURRENT_MA, PidParams
-from drake_lvdt.control.servo_law import (PositionPath, PressureFeedbackPath, analog_law,
-                                          compose_law)
+from drake_lvdt.control.servo_law import (DpfLawFields, PositionPath,
+                                          PressureFeedbackPath, analog_law, compose_law)
 from drake_lvdt.control.supervised import BlockDesign, add_supervised
 from drake_lvdt.sensor.pressure_transducer import PressureTransducerParams, analog_model
-from drake_lvdt.validation import check_instance, check_range
 
 
 #: The structured tuning's result (``studies.robust_design.tune("analog", 0.45)``: the
@@ -51,29 +50,15 @@ def _pressure() -> PressureFeedbackPath:
 
 
 @dataclass(frozen=True)
-class AnalogDpfParams:
-    """The digital position law, the analog pressure feedback, the transducers (no
-    anti-alias filter), the computation delay (nominal; the robustness set varies it) and
-    the fallback law."""
+class AnalogDpfParams(DpfLawFields):
+    """``DpfLawFields`` with the tuned law and transducers without an anti-alias filter
+    (nothing of the pressure is sampled for the feedback)."""
 
     position: PositionPath = field(default_factory=_position)
     pressure: PressureFeedbackPath = field(default_factory=_pressure)
     transducer: PressureTransducerParams = field(
         default_factory=lambda: PressureTransducerParams(anti_alias_hz=None))
-    computation_delay_s: float = 0.5e-3
     fallback: PositionPath = field(default_factory=fallback_position)
-
-    def __post_init__(self):
-        check_instance("position", self.position, PositionPath)
-        check_instance("pressure", self.pressure, PressureFeedbackPath)
-        check_instance("transducer", self.transducer, PressureTransducerParams)
-        check_instance("fallback", self.fallback, PositionPath)
-        check_range("computation_delay_s", self.computation_delay_s, 0.0,
-                    0.999 * self.period_s, "s")
-
-    @property
-    def period_s(self) -> float:
-        return self.position.pid.period_s
 
 
 def linear_model(params: AnalogDpfParams = AnalogDpfParams(),

@@ -17,37 +17,27 @@ from drake_lvdt.control import CONTROLLERS
 from drake_lvdt.control.degraded import fallback_position
 from drake_lvdt.control.dpf_analog import _position, _pressure
 from drake_lvdt.control.pid import RATED_CURRENT_MA
-from drake_lvdt.control.servo_law import (PositionPath, PressureFeedbackPath, compose_law,
+from drake_lvdt.control.servo_law import (DpfLawFields, PositionPath,
+                                          PressureFeedbackPath, compose_law,
                                           digital_pressure_part)
 from drake_lvdt.control.supervised import BlockDesign, add_supervised
 from drake_lvdt.sensor.pressure_transducer import PressureTransducerParams, analog_model
-from drake_lvdt.validation import check_instance, check_open_range, check_range
+from drake_lvdt.validation import check_open_range
 
 
 @dataclass(frozen=True)
-class DigitalDpfParams:
-    """The law, the digital pressure feedback, the transducers with their anti-alias filter,
-    the computation delay (nominal) and the fallback law."""
+class DigitalDpfParams(DpfLawFields):
+    """``DpfLawFields`` with the tuned law and transducers with their anti-alias filter."""
 
     position: PositionPath = field(default_factory=_position)
     pressure: PressureFeedbackPath = field(default_factory=_pressure)
     transducer: PressureTransducerParams = field(default_factory=PressureTransducerParams)
-    computation_delay_s: float = 0.5e-3
     fallback: PositionPath = field(default_factory=fallback_position)
 
     def __post_init__(self):
-        check_instance("position", self.position, PositionPath)
-        check_instance("pressure", self.pressure, PressureFeedbackPath)
-        check_instance("transducer", self.transducer, PressureTransducerParams)
-        check_instance("fallback", self.fallback, PositionPath)
-        check_range("computation_delay_s", self.computation_delay_s, 0.0,
-                    0.999 * self.period_s, "s")
+        super().__post_init__()
         check_open_range("pressure.highpass_hz", self.pressure.highpass_hz, 0.0,
                          0.5 / self.period_s, "Hz")
-
-    @property
-    def period_s(self) -> float:
-        return self.position.pid.period_s
 
 
 def linear_model(params: DigitalDpfParams = DigitalDpfParams(),

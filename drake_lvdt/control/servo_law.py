@@ -174,3 +174,30 @@ def compose_law(position: PositionPath, current_limit_ma: float, pressure=None):
     parts = lti.append(parts, pressure if pressure is not None else lti.gain([[0.0]]))
     law = lti.series(law, lti.series(lti.gain(split), parts))
     return lti.series(law, lti.gain([[1.0, 1.0, 1.0]]))
+
+
+@dataclass(frozen=True)
+class DpfLawFields:
+    """The fields a structured DPF law's parameters share (each entry's dataclass derives
+    from it with its own defaults): the digital position law, the pressure feedback, the
+    transducers, the computation delay (nominal; the robustness set varies it) and the
+    fallback law."""
+
+    position: PositionPath = field(default_factory=PositionPath)
+    pressure: PressureFeedbackPath = field(default_factory=PressureFeedbackPath)
+    transducer: object = None
+    computation_delay_s: float = 0.5e-3
+    fallback: PositionPath = field(default_factory=PositionPath)
+
+    def __post_init__(self):
+        from drake_lvdt.sensor.pressure_transducer import PressureTransducerParams
+        check_instance("position", self.position, PositionPath)
+        check_instance("pressure", self.pressure, PressureFeedbackPath)
+        check_instance("transducer", self.transducer, PressureTransducerParams)
+        check_instance("fallback", self.fallback, PositionPath)
+        check_range("computation_delay_s", self.computation_delay_s, 0.0,
+                    0.999 * self.period_s, "s")
+
+    @property
+    def period_s(self) -> float:
+        return self.position.pid.period_s

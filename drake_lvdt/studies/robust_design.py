@@ -18,6 +18,7 @@ until the active set's optimum holds over all of P. ``robustness`` then checks t
 over the whole grid (every condition, trim, sensor, and a search inside the box).
 
     python -m drake_lvdt.studies.robust_design [analog|digital] [FLOOR] [OUT.json]
+    python -m drake_lvdt.studies.robust_design evaluate [analog|digital]   (the shipped law)
 """
 
 from __future__ import annotations
@@ -152,8 +153,25 @@ def tune(kind: str = "analog", floor: float = 0.8, start=None, rounds: int = 6,
             "history": history}
 
 
+def evaluate(kind: str = "analog", design: Design | None = None) -> dict:
+    """The shipped law of ``kind`` on the design points: its smallest normalised margin,
+    where, and its stiffness ratio."""
+    d = Design() if design is None else design
+    c = CONTROLLERS.default(f"pid_dpf_{kind}")
+    m = np.array([d.margin(c, k) for k in range(len(d.points))])
+    worst = int(np.argmin(m))
+    return {"kind": kind, "x": dict(zip((v[0] for v in VARIABLES), x_of(c))),
+            "min_margin": float(m[worst]), "worst_point": {
+                "condition": d.points[worst][0], "trim_deg": d.points[worst][1],
+                "sensor": d.points[worst][2], "point": d.points[worst][3]},
+            "stiffness_ratio": d.stiffness_ratio(c), "design_points": len(d.points)}
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "evaluate":
+        print(json.dumps(evaluate(argv[1] if len(argv) > 1 else "analog"), indent=1))
+        return 0
     kind = argv[0] if argv else "analog"
     floor = float(argv[1]) if len(argv) > 1 else 0.8
     result = tune(kind, floor)

@@ -45,7 +45,7 @@ def point_text(point: dict | None) -> str:
             v *= 1e3
         elif key == "bulk_modulus_psi":
             v /= 1e3
-        parts.append(f"{label.split(' ')[0]} {v:.3g}")
+        parts.append(f"{label.split(' ')[0]} {v:.4g}")
     return ", ".join(parts)
 
 
