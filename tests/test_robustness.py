@@ -302,8 +302,9 @@ def test_a_failed_transducer_is_detected_and_the_fallback_holds():
     sim.AdvanceTo(1.4)
     series = loop.log.read(sim.get_context())
     t, surface = series["surface"][0], series["surface"][1][0]
-    tail = t > 1.2
-    assert abs(np.mean(surface[tail]) - 9.5) < 0.05 and np.ptp(surface[tail]) < 0.005
+    tail = t > 1.2       # the fallback's slower approach to 9.5 deg, no oscillation
+    assert abs(np.mean(surface[tail]) - 9.5) < 0.02 and np.ptp(surface[tail]) < 0.01
+    assert np.all(np.diff(surface[tail]) <= 0.0)
 
 
 def test_analog_dpf_needs_the_continuous_first_stage():
@@ -341,26 +342,27 @@ def test_robustness_refuses_bad_inputs_before_work(tmp_path, capsys):
     assert not (tmp_path / "robustness.json").exists()
 
 
-@pytest.mark.parametrize("freq_hz", [1.0, 4.0])
+@pytest.mark.parametrize("freq_hz", [2.0, 8.0])
 def test_hybrid_loop_follows_the_sampled_data_model(freq_hz):
     """The structured digital law with its transducers and computation delay in the Drake
     loop against the sampled-data model with the same LoopIo: closed-loop gain and phase of
-    a small sine (small enough for the integrator's gate and the large-error gain to stay
-    out of it)."""
+    a 0.1 deg sine (small enough for the integrator's gate, |e| <= 0.02 in, to stay open;
+    Coulomb friction removed, as in the linear model). Measured: within 0.03 dB, 0.2 deg."""
     from drake_lvdt.analysis.validation import fit_sine, run_length_s
     from drake_lvdt.config import configure
     from drake_lvdt.loop import simulate
 
     duration, periods = run_length_s(freq_hz)
     cfg = configure(acquisition="none", controller="pid_dpf_digital", command="sine",
-                    command__amplitude_deg=0.2, command__start_s=0.0,
-                    command__frequency_hz=freq_hz, simulation__duration_s=duration)
+                    command__amplitude_deg=0.1, command__start_s=0.0,
+                    command__frequency_hz=freq_hz, simulation__duration_s=duration,
+                    actuator__coulomb_friction_lbf=0.0)
     r = simulate(cfg)
     at_samples = np.abs(r.t - np.round(r.t / T) * T) < 1e-9
     sel = at_samples & (r.t >= duration - periods / freq_hz - 1e-9)
     phasor, _ = fit_sine(r.t[sel], r.surface_deg[sel], freq_hz)
     model = build_sampled_loop(linearize_actuator(cfg.actuator, 0.0), cfg.controller,
                                SensorModel("ideal")).T([freq_hz])[0]
-    sim = phasor / 0.2
+    sim = phasor / 0.1
     assert 20 * math.log10(abs(sim) / abs(model)) == pytest.approx(0.0, abs=0.1)
-    assert math.degrees(np.angle(sim / model)) == pytest.approx(0.0, abs=2.0)
+    assert math.degrees(np.angle(sim / model)) == pytest.approx(0.0, abs=1.0)
