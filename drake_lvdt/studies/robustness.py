@@ -23,8 +23,8 @@ Hybrid part (``hybrid_runs``): the Drake loop at each controller's worst points 
 model their delay and transducers in the loop), a 0.5 deg step about the trim (trims beyond
 the 30 deg command limit are taken at +-30.5 deg), with the point's friction and with none;
 a residual peak to peak over the last 0.5 s below 0.005 deg is no limit cycle. The degraded
-mode: a transducer failure injected at the fallback law's worst point. The sizing-point
-performance (30 deg step, the current saturated for most of the slew) and the dynamic
+mode: a transducer failure injected at the fallback law's worst point. The pump ripple on the
+supply at the nominal point. The sizing-point performance (30 deg step, the current saturated for most of the slew) and the dynamic
 stiffness |H / theta| per controller and condition (``analysis.sampled_data``).
 """
 
@@ -317,7 +317,28 @@ def hybrid_configs(base: LoopConfig, rows: list[dict], grid: RobustnessGrid,
                               "sensor": r["sensor"], "worst": r["worst"],
                               "friction_lbf": friction}, cfg))
     runs += degraded_configs(base, rows, grid, uset, worst_friction)
+    runs += ripple_configs(base, grid, nominal_friction)
     runs += performance_configs(base, grid)
+    return runs
+
+
+def ripple_configs(base: LoopConfig, grid: RobustnessGrid, friction: float) -> list:
+    """Each pressure-feedback law at the nominal point, sizing, 0 deg, with the pump ripple on
+    the supply (``actuator.SupplyRipple``: 562.5 Hz, 50 psi), friction as nominal and none:
+    what the ripple (aliased to ~62 Hz by a sampled feedback) leaves on the surface."""
+    from drake_lvdt.actuator.params import SupplyRipple
+
+    runs = []
+    for name in grid.controllers:
+        controller = CONTROLLERS.default(name)
+        if getattr(controller, "transducer", None) is None:
+            continue
+        for fr in (friction, 0.0):
+            cfg = _loop_config(base, controller, "sizing", {}, "ideal", fr)
+            cfg = replace(cfg, actuator=replace(cfg.actuator, supply_ripple=SupplyRipple()))
+            runs.append(({"kind": "ripple", "controller": name, "condition": "sizing",
+                          "trim_deg": 0.0, "sensor": "ideal", "worst": {}, "friction_lbf": fr},
+                         small_step(cfg, 0.0)))
     return runs
 
 

@@ -106,7 +106,7 @@ def controllers_table(entries: list[dict]) -> list[str]:
     return lines
 
 
-def hybrid_table(runs: list[dict], kinds=("worst_point", "degraded")) -> list[str]:
+def hybrid_table(runs: list[dict], kinds=("worst_point", "degraded", "ripple")) -> list[str]:
     lines = ["| run | controller | condition | trim [deg] | sensor | friction [lbf] | "
              "p-p last 0.5 s [deg] | at [Hz] | limit cycle | max current [mA] |",
              "|---|---|---|---|---|---|---|---|---|---|"]
@@ -225,7 +225,7 @@ def margins_figure(rows, path: Path):
 
 
 def hybrid_figure(runs, path: Path):
-    sel = [r for r in runs if r["kind"] in ("worst_point", "degraded")]
+    sel = [r for r in runs if r["kind"] in ("worst_point", "degraded", "ripple")]
     if not sel:
         return None
     fig, axes = subplots(len(sel), 1, squeeze=False, figsize=(7, 1.9 * len(sel)))
