@@ -163,6 +163,21 @@ def test_stiffness_without_control_is_the_oil_spring_against_the_inertia():
     assert dynamic_stiffness(loop, [20.0])[0] == pytest.approx(want, rel=4e-3)
 
 
+@pytest.mark.parametrize("sensor", ["ideal", "oversampling_averaging"])
+def test_integral_action_makes_the_static_stiffness_unbounded(sensor):
+    # With an integrator in the law a constant hinge moment leaves no steady error: the
+    # stiffness grows as 1/f below the integrator's corner (Ki / Kp ~ 0.5 Hz) and is
+    # unbounded at DC, also when the law reads a delayed sample or the acquisition's window
+    # (the moment acts between the samples those readings are made of).
+    plant = linearize_actuator(ActuatorParams(), 0.0)
+    s = SensorModel("ideal") if sensor == "ideal" else acquisition_sensor(AcquisitionConfig(),
+                                                                          sensor)
+    loop = build_sampled_loop(plant, CONTROLLERS.default("pid_dpf_analog"), s)
+    k = dynamic_stiffness(loop, [0.0, 0.01, 0.1])
+    assert k[0] > 1e15
+    assert k[1] / k[2] == pytest.approx(10.0, rel=0.05)
+
+
 def test_stiffness_of_the_envelope_pid_matches_the_independent_check():
     # design.md: pid_tuned at sizing, 0 deg: 3.6e7 / 1.06e7 / 6.8e6 in lbf/rad at 1 / 5 / 10 Hz
     # (an independent continuous-time model); the sampled loop within 15 %.

@@ -153,6 +153,7 @@ def run_analysis(base: LoopConfig = LoopConfig(), out: Path = Path("results/anal
         "conditions": {"trim_deg": 0.0, "friction": "none (Coulomb friction removed)",
                        "rod_damping_lbf_s_per_in": p.rod_damping_lbf_s_per_in,
                        "pid": asdict(base.controller), "period_s": base.control_period_s,
+                       "controller": CONTROLLERS.name_of(base.controller),
                        "sensor_models": {k: asdict(loops[k].sensor) for k in loops},
                        "validation_amplitude_deg": amplitude_deg,
                        "describing_function_velocity_in_per_s": v_amp},
@@ -192,14 +193,29 @@ def _fmt(v, spec=".2f"):
     return "-" if v is None else format(v, spec)
 
 
+def _pid_gains(params: dict) -> dict:
+    """The eq. 3.45 gains inside a controller's parameters (the PID itself, or the one a
+    composite controller holds)."""
+    if "kp_ma_per_in" in params:
+        return params
+    for value in params.values():
+        if isinstance(value, dict):
+            found = _pid_gains(value)
+            if found:
+                return found
+    return {}
+
+
 def markdown_report(summary: dict, details: dict) -> str:
     """A short human-readable account of analysis.json and analysis_details.json."""
     m = details["loop_metrics"]
     c = details["conditions"]
+    pid = _pid_gains(c["pid"])
     lines = ["# Frequency analysis of the position loop", "",
              f"Trim 0 deg, Coulomb friction removed for the linearisation, rod damping "
-             f"{c['rod_damping_lbf_s_per_in']:g} lbf s/in, PID Kp {c['pid']['kp_ma_per_in']:g} "
-             f"mA/in, Kd {c['pid']['kd']:g} mA s/in, N {c['pid']['derivative_filter_n']:g} 1/s, "
+             f"{c['rod_damping_lbf_s_per_in']:g} lbf s/in, controller "
+             f"`{c.get('controller', 'pid')}`, its PID Kp {pid['kp_ma_per_in']:g} "
+             f"mA/in, Kd {pid['kd']:g} mA s/in, N {pid['derivative_filter_n']:g} 1/s, "
              f"T = {c['period_s'] * 1e3:g} ms.", "",
              "## Actuator trims (no Coulomb friction)", "",
              "| surface [deg] | rod [in] | trim current [mA] | P1-P2 [psi] | DC gain [in/mA] | "

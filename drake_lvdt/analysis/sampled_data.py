@@ -106,6 +106,17 @@ class SensorModel:
         taus, w = weights(self.carrier_hz, self.window_s)
         return lti.weighted_samples(a, b, c, d, taus, w)
 
+    def instants(self):
+        """(taus, weights) of the reading after t_k (its demodulator's weights, or a fine
+        midpoint grid of the uniform window): for what acts between samples
+        (``dynamic_stiffness``)."""
+        fn = None if self.demodulator is None else getattr(DEMODULATORS[self.demodulator],
+                                                           "position_weights", None)
+        if fn is None:
+            n = 240
+            return (np.arange(n) + 0.5) * self.window_s / n, np.full(n, 1.0 / n)
+        return fn(self.carrier_hz, self.window_s)
+
     @property
     def delay_samples(self) -> int:
         return 0 if self.kind == "ideal" else self.latency_frames + 1
@@ -195,6 +206,9 @@ class SampledDataLoop:
     continuous: tuple | None = None
     hinge_input: np.ndarray | None = None
     surface_row: np.ndarray | None = None      # surface angle [deg] on closed_loop_rod's state
+    # The sample registers: (state index, row on the continuous state, taus, weights) of each
+    # reading held in a register (read between samples, ``dynamic_stiffness``).
+    registers: tuple = ()
 
     def L(self, freq_hz):
         return lti.frequency_response(*self.open_loop, freq_hz, self.period_s)
@@ -345,8 +359,18 @@ def build_sampled_loop(plant: LinearPlant, controller=PidParams(),
     latch = lti.delay(1)
     latch = (latch[0], latch[1], latch[2] * deg_to_in, latch[3])
     closed = lti.series(latch, surface_loop)
+    n = Ad.shape[0]
+    registers = []
+    sample = ([T - delay], [1.0]) if delay > 0.0 else None
+    if meas_delay:
+        taus, w = sample if sensor.kind == "ideal" else sensor.instants()
+        registers.append((n, cc[0], np.asarray(taus, float), np.asarray(w, float)))
+    if p_delay:
+        registers.append((n + meas_delay, cc[2], np.asarray(sample[0], float),
+                          np.asarray(sample[1], float)))
     return SampledDataLoop(open_loop, closed, rod_loop, (Ad, Bd, Cd, Dd), T, sensor, controller,
-                           plant, io, (ac, bc), hinge_moment_input(plant, ac.shape[0]), pick[1:])
+                           plant, io, (ac, bc), hinge_moment_input(plant, ac.shape[0]), pick[1:],
+                           tuple(registers))
 
 
 def dynamic_stiffness(loop: SampledDataLoop, freq_hz) -> np.ndarray:
@@ -357,21 +381,30 @@ def dynamic_stiffness(loop: SampledDataLoop, freq_hz) -> np.ndarray:
         int_0^T e^{A (T - s)} b_H e^{j w s} ds = e^{j w T} Gamma_{A - j w I}(T) b_H
 
     per unit of H e^{j w t_k} (Gamma the zero-order-hold integral, by Van Loan's block
-    exponential). At 0 Hz the static stiffness (inf with integral action)."""
+    exponential), and a reading held in a register (a delayed sample, the acquisition's
+    window) its part of the same integral up to its instants. At 0 Hz the static stiffness
+    (inf with integral action)."""
     from scipy.linalg import expm
 
     a, _ = loop.continuous
     n = a.shape[0]
     a_cl = loop.closed_loop_rod[0]
     out = []
+
+    def received(w, tau):
+        """int_0^tau e^{A (tau - s)} b_H e^{j w s} ds."""
+        block = np.zeros((n + 1, n + 1), complex)
+        block[:n, :n], block[:n, n] = a - 1j * w * np.eye(n), loop.hinge_input
+        return np.exp(1j * w * tau) * expm(block * tau)[:n, n]
+
     for f in np.atleast_1d(np.asarray(freq_hz, float)):
         w = 2.0 * math.pi * f
         z = np.exp(1j * w * loop.period_s)
-        block = np.zeros((n + 1, n + 1), complex)
-        block[:n, :n], block[:n, n] = a - 1j * w * np.eye(n), loop.hinge_input
-        forcing = z * expm(block * loop.period_s)[:n, n]
         e = np.zeros(a_cl.shape[0], complex)
-        e[:n] = forcing
+        e[:n] = received(w, loop.period_s)
+        for index, row, taus, weights in loop.registers:   # readings made between samples
+            e[index] += sum(wi * (row @ received(w, ti)) for ti, wi in zip(taus, weights)
+                            if ti > 0.0)
         try:
             x = np.linalg.solve(z * np.eye(a_cl.shape[0]) - a_cl, e)
         except np.linalg.LinAlgError:          # a pole on the unit circle at f (integrator)
@@ -412,7 +445,7 @@ class ModalLoop:
         if sensor.kind == "ideal":
             self._rod = sample
         else:
-            taus, w = self._weights()
+            taus, w = sensor.instants()
             self._rod = (taus, w, sensor.delay_samples)
         self._pressure = sample
 
@@ -421,15 +454,6 @@ class ModalLoop:
         small = np.abs(x) < 1e-9
         safe = np.where(small, 1.0, self._lam)
         return np.where(small, t * (1.0 + 0.5 * x), np.expm1(x) / safe)
-
-    def _weights(self):
-        s = self.sensor
-        fn = None if s.demodulator is None else getattr(DEMODULATORS[s.demodulator],
-                                                         "position_weights", None)
-        if fn is None:                       # the uniform window mean, on a fine midpoint grid
-            n = 240
-            return (np.arange(n) + 0.5) * s.window_s / n, np.full(n, 1.0 / n)
-        return fn(s.carrier_hz, s.window_s)
 
     def _sums(self, reading):
         taus, w, _ = reading
