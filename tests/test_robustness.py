@@ -179,12 +179,14 @@ def test_integral_action_makes_the_static_stiffness_unbounded(sensor):
 
 
 def test_stiffness_of_the_envelope_pid_matches_the_independent_check():
-    # design.md: pid_tuned at sizing, 0 deg: 3.6e7 / 1.06e7 / 6.8e6 in lbf/rad at 1 / 5 / 10 Hz
-    # (an independent continuous-time model); the sampled loop within 15 %.
+    # An independent model (design notes): pid_tuned at sizing, 0 deg, 3.6e7 / 1.06e7 / 6.8e6
+    # in lbf/rad at 1 / 5 / 10 Hz; the sampled loop with the acquisition chain's sensor model
+    # within 3 % (with the ideal sensor 5 and 10 Hz are 6 and 14 % stiffer: less delay).
     plant = linearize_actuator(ActuatorParams(), 0.0)
     k = dynamic_stiffness(build_sampled_loop(plant, CONTROLLERS.default("pid_tuned"),
-                                             SensorModel("ideal")), [1.0, 5.0, 10.0])
-    np.testing.assert_allclose(k, [3.6e7, 1.06e7, 6.8e6], rtol=0.15)
+                                             acquisition_sensor(AcquisitionConfig())),
+                          [1.0, 5.0, 10.0])
+    np.testing.assert_allclose(k, [3.6e7, 1.06e7, 6.8e6], rtol=0.03)
 
 
 # --- the structured laws --------------------------------------------------------------------
