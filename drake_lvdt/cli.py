@@ -5,8 +5,8 @@ Every parameter is checked, and every output path tried, before any simulation s
 one stops the command with exit status 2 and a message naming it. ``step``, ``run``,
 ``analyze`` and ``montecarlo`` build a :class:`~drake_lvdt.config.LoopConfig` from, in order:
 the defaults, ``--config FILE`` (TOML), the command's own options, and ``--set PATH=VALUE``
-(repeatable); ``--dump-config`` prints the result as TOML and stops. ``envelope`` takes
-``--config`` and ``--set`` for the base loop its grid varies.
+(repeatable); ``--dump-config`` prints the result as TOML and stops. ``envelope`` and
+``robustness`` take ``--config`` and ``--set`` for the base loop their grids vary.
 """
 
 from __future__ import annotations
@@ -571,12 +571,7 @@ def cmd_envelope(args) -> int:
     from drake_lvdt.studies.envelope_report import summary
     from drake_lvdt.validation import check_int_at_least
 
-    for path, value in _parse_set(args.set):
-        for grid_path in ENVELOPE_GRID_PATHS:
-            if _overrides(path, grid_path) or _overrides(grid_path, path):
-                raise ParameterError("--set", f"{path}={value}", f"has no effect: the "
-                                     f"envelope's grid sets {grid_path} at every point "
-                                     "(conditions, controllers, sensors, commands)", None)
+    _refuse_grid_paths(args, "envelope", ENVELOPE_GRID_PATHS)
     base = _finish_config(_base_config(args), args, [])
     check_int_at_least("--jobs", args.jobs, 1)
     out = writable_dir("--out", args.out)
@@ -596,6 +591,22 @@ def cmd_envelope(args) -> int:
 #: What the envelope's grid sets at each of its points (a ``--set`` there has no effect).
 ENVELOPE_GRID_PATHS = ("actuator.condition", "controller", "command", "acquisition.demod",
                        "simulation.duration_s", "simulation.log_period_s")
+#: What the robustness study's grid and uncertainty set set at each of its points.
+ROBUSTNESS_GRID_PATHS = ENVELOPE_GRID_PATHS + (
+    "first_stage", "actuator.bulk_modulus_psi", "actuator.rated_flow_gpm",
+    "actuator.null_pressure_gain_ratio", "actuator.supply_pressure_psi",
+    "actuator.coulomb_friction_lbf")
+
+
+def _refuse_grid_paths(args, study: str, grid_paths) -> None:
+    """Refuse a ``--set`` that the study's grid overrides at every point."""
+    for path, value in _parse_set(args.set):
+        for grid_path in grid_paths:
+            if _overrides(path, grid_path) or _overrides(grid_path, path):
+                raise ParameterError("--set", f"{path}={value}", f"has no effect: the "
+                                     f"{study}'s grid sets {grid_path} at every point "
+                                     "(conditions, controllers, sensors, commands, the "
+                                     "uncertainty set)", None)
 
 
 def _study_base(args, default, check):
@@ -612,6 +623,39 @@ def _dump(base) -> int:
     from drake_lvdt.config import dump_toml
     print(dump_toml(base), end="")
     return 0
+
+
+def cmd_robustness(args) -> int:
+    """Worst-case margins over envelope x uncertainty set, the hybrid loop at the worst
+    points, dynamic stiffness (studies.robustness)."""
+    from drake_lvdt.studies import uncertainty
+    from drake_lvdt.studies.robustness import RobustnessGrid, run_robustness
+    from drake_lvdt.studies.robustness_report import per_controller
+    from drake_lvdt.validation import check_int_at_least
+
+    _refuse_grid_paths(args, "robustness study", ROBUSTNESS_GRID_PATHS)
+    base = _finish_config(_base_config(args), args, [])
+    check_int_at_least("--jobs", args.jobs, 1)
+    uncertainty.load(args.uncertainty)                 # refused before any work
+    out = writable_dir("--out", args.out)
+    grid = RobustnessGrid.quick() if args.quick else RobustnessGrid()
+    res = run_robustness(out, base, grid, args.jobs, progress=True,
+                         uncertainty_file=args.uncertainty)
+    for e in per_controller(res["rows"]):
+        print(f"{e['controller']:>16s}: rows meeting the {e['requirement']} requirement "
+              f"{e['rows_meeting']}/{e['rows']}, min GM {_signed(e['gain_margin_db'], '.2f')} "
+              f"dB, min PM {_signed(e['phase_margin_deg'], '.1f')} deg, min disk margin "
+              f"{_signed(e['disk_margin'], '.3f')}")
+    cycles = sum(r["limit_cycle"] for r in res["hybrid"] if r["kind"] != "step_30deg")
+    print(f"hybrid runs {len(res['hybrid'])}, limit cycles {cycles}")
+    print(f"wrote {out / 'robustness.json'}, {out / 'robustness.md'}, "
+          f"{out / 'robustness_summary.json'}, {len(res['figures'])} figures and traces/ in "
+          f"{out}")
+    return 0
+
+
+def _signed(v, spec: str) -> str:
+    return "-" if v is None else format(v, "+" + spec)
 
 
 def cmd_readings(args) -> int:
@@ -1000,6 +1044,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", metavar="PATH=VALUE", action="append", default=None,
                    help="set a parameter of the base loop (repeatable)")
     p.set_defaults(func=cmd_envelope)
+
+    p = sub.add_parser("robustness", help="worst-case margins over flight condition x trim "
+                       "x sensor x uncertainty set per controller; hybrid loop at the worst "
+                       "points; dynamic stiffness", formatter_class=HelpFormatter)
+    p.add_argument("--out", default="results/robustness", help="output folder")
+    p.add_argument("--jobs", type=int, default=2, help="parallel processes")
+    p.add_argument("--quick", action="store_true",
+                   help="ground and sizing, trims 0 and 33.2 deg, two sensors, three "
+                        "controllers, a short search, one hybrid point each")
+    p.add_argument("--uncertainty", metavar="FILE", default=None,
+                   help="uncertainty set (CSV; default drake_lvdt/studies/uncertainty.csv)")
+    p.add_argument("--config", metavar="FILE", default=None,
+                   help="TOML configuration of the base loop (the study sets condition, "
+                        "controller, sensor, command and the set's parameters)")
+    p.add_argument("--set", metavar="PATH=VALUE", action="append", default=None,
+                   help="set a parameter of the base loop (repeatable)")
+    p.set_defaults(func=cmd_robustness)
 
     p = sub.add_parser("readings", help="chapter 4 under each reading of the text "
                        "(sensitivity table) and the detectors' open-loop bias",

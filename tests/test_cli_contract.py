@@ -109,6 +109,13 @@ REFUSED = {
     ("envelope", "--config"): (["--config", "/nonexistent.toml"], "cannot be read"),
     ("envelope", "--set"): (["--set", "controller=pid"], "has no effect: the envelope's grid "
                                                          "sets controller"),
+    ("robustness", "--out"): (["--out", "/proc/x"], "--out = '/proc/x' is not writable"),
+    ("robustness", "--jobs"): (["--jobs", "0"], "--jobs = 0 is invalid"),
+    ("robustness", "--config"): (["--config", "/nonexistent.toml"], "cannot be read"),
+    ("robustness", "--set"): (["--set", "actuator.bulk_modulus_psi=120000"],
+                              "has no effect: the robustness study's grid sets "
+                              "actuator.bulk_modulus_psi"),
+    ("robustness", "--uncertainty"): (["--uncertainty", "/nonexistent.csv"], "--uncertainty"),
     ("readings", "--out"): (["--out", "/proc/x"], "--out = '/proc/x' is not writable"),
     ("readings", "--jobs"): (["--jobs", "0"], "--jobs = 0 is invalid"),
     ("readings", "--seeds"): (["--seeds", "0"], "--seeds = 0 is invalid"),
@@ -208,6 +215,8 @@ EFFECT = {
     ("bench", "--scaling"): "adds the duration, ADC-rate and --jobs scaling",
     ("diagram", "--no-render"): "writes the .dot files only (no graphviz)",
     ("envelope", "--quick"): "runs the quick grid (ground and sizing, two trims and sensors)",
+    ("robustness", "--quick"): "runs ground and sizing, two trims, two sensors, three "
+                               "controllers, a short search",
     ("demod-study", "--quick"): "runs 5 positions, 3 noise levels and 2 frequencies",
     ("identify", "--quick"): "runs 4-frame proxies, one refined chain, one candidate, one seed",
 }

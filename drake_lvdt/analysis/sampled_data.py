@@ -62,7 +62,7 @@ from drake_lvdt.demod.post_filter import POST_FILTERS, NoPostFilter
 from drake_lvdt.demod.post_filter import state_space as post_filter_state_space
 from drake_lvdt.numerics import lti
 from drake_lvdt.validation import ParameterError, check_choice, check_int_at_least, \
-    check_positive
+    check_nonnegative, check_positive
 
 SENSOR_MODELS = ("ideal", "acquisition")
 
@@ -106,6 +106,17 @@ class SensorModel:
         taus, w = weights(self.carrier_hz, self.window_s)
         return lti.weighted_samples(a, b, c, d, taus, w)
 
+    def instants(self):
+        """(taus, weights) of the reading after t_k (its demodulator's weights, or a fine
+        midpoint grid of the uniform window): for what acts between samples
+        (``dynamic_stiffness``)."""
+        fn = None if self.demodulator is None else getattr(DEMODULATORS[self.demodulator],
+                                                           "position_weights", None)
+        if fn is None:
+            n = 240
+            return (np.arange(n) + 0.5) * self.window_s / n, np.full(n, 1.0 / n)
+        return fn(self.carrier_hz, self.window_s)
+
     @property
     def delay_samples(self) -> int:
         return 0 if self.kind == "ideal" else self.latency_frames + 1
@@ -135,16 +146,52 @@ def pid_transfer(p: PidParams, z):
 
 # --- assembly with Drake ----------------------------------------------------------------
 
+@dataclass(frozen=True)
+class LoopIo:
+    """How a controller meets the plant beyond its law's matrices: the sampling instant and
+    the pressure it reads (one description with the Drake loop: a controller's registry
+    entry gives it, ``io(params, rod_in)``; :func:`loop_io`).
+
+    ``computation_delay_s``: the law samples its inputs at t_k - d and its current changes at
+    t_k (0 <= d < T; the position from the acquisition chain is already a frame old, so d
+    moves only the directly sampled signals: the pressure and, for the ideal sensor, the
+    rod). ``pressure_analog``: the continuous (A, B, C, D) from P1 - P2 [psi] to the
+    transducers' analog reading [psi] (None: P1 - P2 exactly); ``pressure_gain`` scales the
+    reading (calibration error, a gain schedule); ``analog_law``: a continuous (A, B, C, D)
+    from that reading to a current [mA] added to the law's (an analog pressure feedback in
+    the servo amplifier), None for none."""
+
+    computation_delay_s: float = 0.0
+    pressure_analog: tuple | None = None
+    pressure_gain: float = 1.0
+    analog_law: tuple | None = None
+
+    def __post_init__(self):
+        check_nonnegative("computation_delay_s", self.computation_delay_s, "s")
+        check_positive("pressure_gain", self.pressure_gain)
+
+
+def loop_io(controller, rod_in: float = 0.0) -> LoopIo:
+    """The controller's ``LoopIo`` at the rod position ``rod_in`` (its registry entry's
+    ``io``; the law alone, read at t_k, if it has none)."""
+    fn = CONTROLLERS.of(controller).functions.get("io")
+    return LoopIo() if fn is None else fn(controller, rod_in)
+
+
 @dataclass
 class SampledDataLoop:
     """Discrete models of the loop at period T (each (A, B, C, D)):
 
-    ``open_loop``: the loop broken at the plant input (the servo current), SISO: current
-    injected -> ZOH plant -> sensor (and load pressure) -> controller -> minus the current it
-    commands: L(z). Gain uncertainty of the valve and the amplifier sits at this point. (For a
-    controller that reads only the rod error it equals the loop broken at the error.)
+    ``open_loop``: the loop broken at the plant input (the controller's servo current),
+    SISO: current injected -> ZOH plant -> sensor (and load pressure) -> controller -> minus
+    the current it commands: L(z). Gain uncertainty of the valve and the amplifier sits at
+    this point. (For a controller that reads only the rod error it equals the loop broken at
+    the error; an analog pressure feedback, ``LoopIo.analog_law``, is part of the plant.)
     ``closed_loop``: surface command [deg] -> surface angle [deg] (command latch included).
     ``closed_loop_rod``: rod command at the controller [in] -> rod position [in] (no latch).
+    ``continuous``: (A, B) of the continuous part (plant, transducers, analog law), whose
+    states come first in the closed loops' state; ``hinge_input`` the column of an external
+    hinge moment [in lbf] on that state (``dynamic_stiffness``).
     """
 
     open_loop: tuple
@@ -155,6 +202,13 @@ class SampledDataLoop:
     sensor: SensorModel
     controller: object
     plant: LinearPlant
+    io: LoopIo = LoopIo()
+    continuous: tuple | None = None
+    hinge_input: np.ndarray | None = None
+    surface_row: np.ndarray | None = None      # surface angle [deg] on closed_loop_rod's state
+    # The sample registers: (state index, row on the continuous state, taus, weights) of each
+    # reading held in a register (read between samples, ``dynamic_stiffness``).
+    registers: tuple = ()
 
     def L(self, freq_hz):
         return lti.frequency_response(*self.open_loop, freq_hz, self.period_s)
@@ -201,26 +255,91 @@ def controller_law(controller):
     return a, b[:, :W], c, d[:, :W]
 
 
+def io_plant(plant: LinearPlant, io: LoopIo):
+    """The continuous part the controller's current drives, (A, B, C, D) with outputs [rod
+    in, surface deg, pressure reading psi] and states [plant, transducers, analog law]: the
+    plant itself when ``io`` reads P1 - P2 exactly and has no analog law."""
+    a, b, c, d = plant.A, plant.B, plant.C, plant.D
+    if io.pressure_analog is None and io.analog_law is None:
+        if io.pressure_gain == 1.0:
+            return a, b, c, d
+        return a, b, np.vstack([c[:2], io.pressure_gain * c[2:]]), d
+    reading = (a, b, c[2:], d[2:])
+    if io.pressure_analog is not None:
+        reading = lti.series(reading, io.pressure_analog)
+    ar, br, cr, dr = reading
+    cr, dr = io.pressure_gain * cr, io.pressure_gain * dr
+    n, nr = a.shape[0], ar.shape[0]
+    rows = np.vstack([np.hstack([c[:2], np.zeros((2, nr - n))]), cr])
+    out_d = np.vstack([d[:2], dr])
+    if io.analog_law is None:
+        return ar, br, rows, out_d
+    # u = u_law + K_a(reading): the analog law closed around the plant (no feedthrough of
+    # the reading from the current: the plant's D is zero).
+    aa, ba, ca, da = io.analog_law
+    na = aa.shape[0]
+    a_cl = np.block([[ar + br @ da @ cr, br @ ca], [ba @ cr, aa]])
+    b_cl = np.vstack([br, np.zeros((na, 1))])
+    return a_cl, b_cl, np.hstack([rows, np.zeros((3, na))]), out_d
+
+
+def hinge_moment_input(plant: LinearPlant, states: int) -> np.ndarray:
+    """The column of an external hinge moment H [in lbf] on ``states`` continuous states
+    (the plant's first): it reaches the rod as -H / r (eq. 4.6's arm r, like the aerodynamic
+    hinge moment), so the rod's acceleration changes by -H / (r M), M the reflected inertia
+    (``hydraulics.reflected_inertia``)."""
+    from drake_lvdt.actuator.hydraulics import ROD_RATE, reflected_inertia
+    from drake_lvdt.actuator.kinematics import moment_arm_in
+
+    rod = plant.trim.rod_in
+    mass, _ = reflected_inertia(rod, plant.params)
+    column = np.zeros(states)
+    column[ROD_RATE] = -1.0 / (moment_arm_in(rod, plant.params.kinematics) * mass)
+    return column
+
+
+def sampled_rows(a, b, c, period_s: float, delay_s: float):
+    """(C_s, D_s, extra samples) reading the outputs ``c`` at t_k - ``delay_s``: the rows
+    themselves at t_k, or the outputs at t_(k-1) + T - d (``lti.weighted_samples``) one
+    sample later."""
+    if delay_s == 0.0:
+        return c, np.zeros((c.shape[0], b.shape[1])), 0
+    cw, dw = lti.weighted_samples(a, b, c, np.zeros((c.shape[0], b.shape[1])),
+                                  [period_s - delay_s], [1.0])
+    return cw, dw, 1
+
+
 def build_sampled_loop(plant: LinearPlant, controller=PidParams(),
-                       sensor: SensorModel = SensorModel()) -> SampledDataLoop:
+                       sensor: SensorModel = SensorModel(), io: LoopIo | None = None
+                       ) -> SampledDataLoop:
     """Assemble the discrete loop (module docstring): ZOH plant -> sensor and load pressure ->
-    controller -> plant. States [plant 7, frame delay, controller, (command latch)]."""
+    controller -> plant. States [continuous part, frame delay, controller, (command latch)];
+    ``io`` (default: the controller's, :func:`loop_io` at the trim) adds the sampling
+    instant, the pressure transducers and an analog law."""
     T = controller.period_s
+    io = loop_io(controller, plant.trim.rod_in) if io is None else io
+    if not io.computation_delay_s < T:
+        raise ParameterError("computation_delay_s", io.computation_delay_s,
+                             f"is invalid: must be below the control period {T:g} s", "s")
     law = controller_law(controller)
-    Ad, Bd, Cd, Dd = discretize_plant(plant, T)
-    if np.any(Dd != 0.0):
-        raise ParameterError("plant D", Dd.tolist(),
+    ac, bc, cc, dc = io_plant(plant, io)
+    if np.any(dc != 0.0):
+        raise ParameterError("plant D", dc.tolist(),
                              "is invalid: the plant's outputs must not feed through")
-    rod_c, rod_d = plant.C[:1], plant.D[:1]
+    Ad, Bd, Cd, Dd = _matrices(DiscreteTimeApproximation(LinearSystem(ac, bc, cc, dc), T))
+    rod_c, rod_d = cc[:1], dc[:1]
+    delay = io.computation_delay_s
     if sensor.kind == "ideal":
-        meas_c, meas_d = rod_c, rod_d
+        meas_c, meas_d, meas_delay = sampled_rows(ac, bc, rod_c, T, delay)
     else:
-        meas_c, meas_d = sensor.measurement(plant.A, plant.B, rod_c, rod_d)
-    # Outputs the controller reads: [measured rod, load pressure at t_k].
-    sensed = (Ad, Bd, np.vstack([meas_c, Cd[2:3]]), np.vstack([meas_d, Dd[2:3]]))
-    if sensor.delay_samples:
-        sensed = lti.series(sensed, lti.append(lti.delay(sensor.delay_samples),
-                                               lti.gain([[1.0]])))
+        (meas_c, meas_d), meas_delay = sensor.measurement(ac, bc, rod_c, rod_d), 0
+    meas_delay += sensor.delay_samples
+    p_c, p_d, p_delay = sampled_rows(ac, bc, Cd[2:3], T, delay)
+    # Outputs the controller reads: [measured rod, load pressure (reading)].
+    sensed = (Ad, Bd, np.vstack([meas_c, p_c]), np.vstack([meas_d, p_d]))
+    if meas_delay or p_delay:
+        sensed = lti.series(sensed, lti.append(*(lti.delay(m) if m else lti.gain([[1.0]])
+                                                 for m in (meas_delay, p_delay))))
     post = post_filter_state_space(sensor.post_filter, T) if sensor.kind != "ideal" else None
     if post is not None:
         sensed = lti.series(sensed, lti.append(post, lti.gain([[1.0]])))
@@ -240,8 +359,190 @@ def build_sampled_loop(plant: LinearPlant, controller=PidParams(),
     latch = lti.delay(1)
     latch = (latch[0], latch[1], latch[2] * deg_to_in, latch[3])
     closed = lti.series(latch, surface_loop)
+    n = Ad.shape[0]
+    registers = []
+    sample = ([T - delay], [1.0]) if delay > 0.0 else None
+    if meas_delay:
+        taus, w = sample if sensor.kind == "ideal" else sensor.instants()
+        registers.append((n, cc[0], np.asarray(taus, float), np.asarray(w, float)))
+    if p_delay:
+        registers.append((n + meas_delay, cc[2], np.asarray(sample[0], float),
+                          np.asarray(sample[1], float)))
     return SampledDataLoop(open_loop, closed, rod_loop, (Ad, Bd, Cd, Dd), T, sensor, controller,
-                           plant)
+                           plant, io, (ac, bc), hinge_moment_input(plant, ac.shape[0]), pick[1:],
+                           tuple(registers))
+
+
+def dynamic_stiffness(loop: SampledDataLoop, freq_hz) -> np.ndarray:
+    """|H / theta| [in lbf / rad] of the closed loop: an external hinge moment H e^{j w t} on
+    the surface against the surface angle theta at the sampling instants, exact for the
+    sampled-data loop: over one period the continuous part receives
+
+        int_0^T e^{A (T - s)} b_H e^{j w s} ds = e^{j w T} Gamma_{A - j w I}(T) b_H
+
+    per unit of H e^{j w t_k} (Gamma the zero-order-hold integral, by Van Loan's block
+    exponential), and a reading held in a register (a delayed sample, the acquisition's
+    window) its part of the same integral up to its instants. At 0 Hz the static stiffness
+    (inf with integral action)."""
+    from scipy.linalg import expm
+
+    a, _ = loop.continuous
+    n = a.shape[0]
+    a_cl = loop.closed_loop_rod[0]
+    out = []
+
+    def received(w, tau):
+        """int_0^tau e^{A (tau - s)} b_H e^{j w s} ds."""
+        block = np.zeros((n + 1, n + 1), complex)
+        block[:n, :n], block[:n, n] = a - 1j * w * np.eye(n), loop.hinge_input
+        return np.exp(1j * w * tau) * expm(block * tau)[:n, n]
+
+    for f in np.atleast_1d(np.asarray(freq_hz, float)):
+        w = 2.0 * math.pi * f
+        z = np.exp(1j * w * loop.period_s)
+        e = np.zeros(a_cl.shape[0], complex)
+        e[:n] = received(w, loop.period_s)
+        for index, row, taus, weights in loop.registers:   # readings made between samples
+            e[index] += sum(wi * (row @ received(w, ti)) for ti, wi in zip(taus, weights)
+                            if ti > 0.0)
+        try:
+            x = np.linalg.solve(z * np.eye(a_cl.shape[0]) - a_cl, e)
+        except np.linalg.LinAlgError:          # a pole on the unit circle at f (integrator)
+            out.append(math.inf)
+            continue
+        theta_rad = abs(complex((loop.surface_row @ x)[0])) * math.pi / 180.0
+        out.append(math.inf if theta_rad < 1e-300 else 1.0 / theta_rad)
+    return np.array(out)
+
+
+class ModalLoop:
+    """The open loop L(z) of ``build_sampled_loop`` by modal sums, for studies that evaluate
+    many controllers and parameter points (a second formulation: ``tests/test_robustness.py``
+    checks the two agree). With A = V diag(lambda) V^-1 the continuous part's
+    (``io_plant``), a row c read at the instants tau_i (weights w_i) after t_k and m samples
+    later responds to the held current as
+
+        z^-m [ sum_j (cV)_j (sum_i w_i e^{lambda_j tau_i}) g_j(T) (V^-1 b)_j / (z - e^{lambda_j T})
+               + sum_j (cV)_j (sum_i w_i g_j(tau_i)) (V^-1 b)_j ],   g_j(t) = (e^{lambda_j t} - 1) / lambda_j
+
+    and the closed loop's poles come from its state-space (``stable``)."""
+
+    def __init__(self, plant: LinearPlant, sensor: SensorModel, io: LoopIo, period_s: float):
+        if not io.computation_delay_s < period_s:
+            raise ParameterError("computation_delay_s", io.computation_delay_s,
+                                 f"is invalid: must be below the control period {period_s:g} s",
+                                 "s")
+        self.period_s, self.sensor, self.io = period_s, sensor, io
+        a, b, c, _ = io_plant(plant, io)
+        self._abc = (a, b, c)
+        lam, vec = np.linalg.eig(a)
+        self._lam, self._cv, self._vinv = lam, c @ vec, np.linalg.inv(vec)
+        self._vb = self._vinv @ b[:, 0]
+        self._mu = np.exp(lam * period_s)
+        self._bd = self._g(period_s) * self._vb
+        d = io.computation_delay_s
+        sample = ([period_s - d], [1.0], 1) if d > 0.0 else ([0.0], [1.0], 0)
+        if sensor.kind == "ideal":
+            self._rod = sample
+        else:
+            taus, w = sensor.instants()
+            self._rod = (taus, w, sensor.delay_samples)
+        self._pressure = sample
+
+    def _g(self, t):
+        x = self._lam * t
+        small = np.abs(x) < 1e-9
+        safe = np.where(small, 1.0, self._lam)
+        return np.where(small, t * (1.0 + 0.5 * x), np.expm1(x) / safe)
+
+    def _sums(self, reading):
+        taus, w, _ = reading
+        return (sum(wi * np.exp(self._lam * ti) for ti, wi in zip(taus, w)),
+                sum(wi * self._g(ti) for ti, wi in zip(taus, w)))
+
+    def _rows(self, row: int, reading):
+        """(C_w, D_w): the reading's weighted samples as rows on the state and the held
+        current (``lti.weighted_samples`` in modal form)."""
+        ew, gw = self._sums(reading)
+        cv = self._cv[row]
+        return (np.real((cv * ew) @ self._vinv)[None, :],
+                np.array([[np.real(np.sum(cv * gw * self._vb))]]))
+
+    def _response(self, row: int, reading, freq_hz) -> np.ndarray:
+        m = reading[2]
+        ew, gw = self._sums(reading)
+        cv = self._cv[row]
+        z = np.exp(2j * np.pi * np.asarray(freq_hz, float) * self.period_s)
+        h = ((cv * ew * self._bd)[None, :] / (z[:, None] - self._mu[None, :])).sum(axis=1)
+        return (h + np.sum(cv * gw * self._vb)) * z ** (-m)
+
+    def responses(self, freq_hz):
+        """(G_y, G_p): the held current to the measured rod and to the pressure reading."""
+        gy = self._response(0, self._rod, freq_hz)
+        post = post_filter_state_space(self.sensor.post_filter, self.period_s) \
+            if self.sensor.kind != "ideal" else None
+        if post is not None:
+            gy = gy * lti.frequency_response(*post, freq_hz, self.period_s)
+        return gy, self._response(2, self._pressure, freq_hz)
+
+    def open_loop(self, law, freq_hz, law_response=None) -> np.ndarray:
+        """L at ``freq_hz`` for the law (A, B, C, D) of ``controller_law``
+        (``law_response``: its ``law_responses`` at ``freq_hz``, if already computed)."""
+        gy, gp = self.responses(freq_hz)
+        ky, kp = law_responses(law, freq_hz, self.period_s) if law_response is None \
+            else law_response
+        return -(ky * gy + kp * gp)
+
+    def sensed(self):
+        """The discrete state-space the law reads, [measured rod, pressure reading]: the
+        same assembly as ``build_sampled_loop`` (scipy-free ZOH, ``lti.zoh``)."""
+        if not hasattr(self, "_sensed"):
+            a, b, _ = self._abc
+            T = self.period_s
+            ad, bd = lti.zoh(a, b, T)
+            (mc, md), (pc, pd) = self._rows(0, self._rod), self._rows(2, self._pressure)
+            mdelay, pdelay = self._rod[2], self._pressure[2]
+            sys = (ad, bd, np.vstack([mc, pc]), np.vstack([md, pd]))
+            if mdelay or pdelay:
+                sys = lti.series(sys, lti.append(*(lti.delay(m) if m else lti.gain([[1.0]])
+                                                   for m in (mdelay, pdelay))))
+            post = post_filter_state_space(self.sensor.post_filter, T) \
+                if self.sensor.kind != "ideal" else None
+            if post is not None:
+                sys = lti.series(sys, lti.append(post, lti.gain([[1.0]])))
+            self._sensed = sys
+        return self._sensed
+
+    def stable(self, law) -> bool:
+        """Whether the closed loop's poles are inside the unit circle."""
+        a, _ = lti.feedback(self.sensed(), law, n_ref=1)
+        return bool(np.max(np.abs(np.linalg.eigvals(a))) < 1.0)
+
+
+def law_responses(law, freq_hz, period_s: float):
+    """The law's responses (K_y, K_p) to the measured rod and the pressure reading at
+    ``freq_hz`` (one batched solve over the frequencies)."""
+    a, b, c, d = law
+    z = np.exp(2j * np.pi * np.asarray(freq_hz, float) * period_s)
+    n = a.shape[0]
+    cols = b[:, Y:Y + 2]
+    if n == 0:
+        return tuple(np.full(z.shape, complex(d[0, Y + k])) for k in range(2))
+    x = np.linalg.solve(z[:, None, None] * np.eye(n) - a,
+                        np.broadcast_to(cols, (z.size,) + cols.shape))
+    h = (c @ x)[:, 0, :] + d[0, Y:Y + 2]
+    return h[:, 0], h[:, 1]
+
+
+def margin_summary(freq_hz, L, stable: bool) -> dict:
+    """Gain, phase and disk margins of ``L`` with ``loop_metrics``' sign convention (negative
+    when the closed loop is unstable)."""
+    m = margins(freq_hz, L)
+    gm, pm = m["gain_margin_db"], m["phase_margin_deg"]
+    if not stable:
+        gm, pm = -abs(gm), -abs(pm)
+    return {"gain_margin_db": gm, "phase_margin_deg": pm,
+            "disk_margin": disk_margin(L) if stable else 0.0, "stable": stable}
 
 
 # --- margins and loop metrics -------------------------------------------------------------
