@@ -7,6 +7,10 @@
 The front end is a variant of ``FRONT_ENDS`` (``frame``: the circuit propagated exactly once
 per frame; ``continuous``: the reference, integrated by Drake with a 1 MSPS sample-and-hold);
 everything from the frame buffer on is the same code.
+
+Two optional blocks, absent unless asked for (the redundant loop's faults the channel
+monitors cannot see, ``sensor.faults``): ``core_fault`` puts a ``CoreLink`` between the rod
+and the LVDT, ``ground_shift`` a ``GroundShiftStage`` between the front end and the ADCs.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from drake_lvdt.demod.monitors import nominal_sum_codes
 from drake_lvdt.demod.post_filter import NoPostFilter, coefficients
 from drake_lvdt.demod.system import Demodulator
 from drake_lvdt.frontends import FRONT_ENDS
+from drake_lvdt.sensor.faults import CoreLink, GroundShiftStage, ground_shift_gains
 from drake_lvdt.validation import check_int_at_least
 
 #: The chain's output ports, with their units.
@@ -29,14 +34,16 @@ OUTPUT_PORTS = {
 }
 
 
-def make_acquisition_chain(acq=None, seed: int = 0):
+def make_acquisition_chain(acq=None, seed: int = 0, core_fault=None, ground_shift=None):
     """Diagram of the chain for ``acq`` (a ``config.AcquisitionConfig``; default: the loop's).
 
     Inputs ``rod_position`` [in], ``rod_velocity`` [in/s]; outputs ``measured_rod_position``
     [in], ``channel_amplitudes`` [codes, 2], ``frame_valid``, ``frame_codes``,
     ``fault_status`` and ``servo_enable`` (monitors, see ``demod.monitors``), and the front
     end's own (``filter_output_frame`` of the frame front end, ``filter_output_voltages`` of
-    the continuous one). ``seed`` drives every random stream (series noise, ADC noise)."""
+    the continuous one). ``seed`` drives every random stream (series noise, ADC noise).
+    ``core_fault``: a ``sensor.faults.CoreFaultParams`` (its channel is the caller's
+    business); ``ground_shift``: a ``GroundShiftParams`` with its ``shift_v`` given."""
     from drake_lvdt.config import AcquisitionConfig
 
     acq = AcquisitionConfig() if acq is None else acq
@@ -45,8 +52,15 @@ def make_acquisition_chain(acq=None, seed: int = 0):
     stroke = acq.lvdt.stroke_in
     to_core = builder.AddNamedSystem("core_position_per_in", Gain(1.0 / stroke, 1))
     to_core_rate = builder.AddNamedSystem("core_velocity_per_in", Gain(1.0 / stroke, 1))
-    builder.ExportInput(to_core.get_input_port(), "rod_position")
-    builder.ExportInput(to_core_rate.get_input_port(), "rod_velocity")
+    if core_fault is None:
+        builder.ExportInput(to_core.get_input_port(), "rod_position")
+        builder.ExportInput(to_core_rate.get_input_port(), "rod_velocity")
+    else:
+        link = builder.AddNamedSystem("core_link", CoreLink(core_fault, acq.frame_period_s))
+        builder.ExportInput(link.GetInputPort("rod_position"), "rod_position")
+        builder.ExportInput(link.GetInputPort("rod_velocity"), "rod_velocity")
+        builder.Connect(link.GetOutputPort("core_rod_position"), to_core.get_input_port())
+        builder.Connect(link.GetOutputPort("core_rod_velocity"), to_core_rate.get_input_port())
 
     schedule = acq.schedule
     frame_voltages, extra = FRONT_ENDS.of(acq.front_end).build(
@@ -61,6 +75,11 @@ def make_acquisition_chain(acq=None, seed: int = 0):
     demod = builder.AddNamedSystem("demodulator", Demodulator(
         acq.demod, acq.frame_spec(), schedule, monitors=acq.monitors, nominal_sum_codes=nominal,
         post_filter=post))
+    if ground_shift is not None:
+        shift = builder.AddNamedSystem("ground_shift", GroundShiftStage(
+            ground_shift, ground_shift.shift_v, ground_shift_gains(acq), schedule))
+        builder.Connect(frame_voltages, shift.GetInputPort("frame_voltages"))
+        frame_voltages = shift.GetOutputPort("shifted_frame_voltages")
     builder.Connect(frame_voltages, conv.GetInputPort("frame_voltages"))
     builder.Connect(conv.GetOutputPort("window_codes"), demod.GetInputPort("window_codes"))
     builder.ExportOutput(demod.GetOutputPort("rod_position"), "measured_rod_position")

@@ -61,6 +61,8 @@ from drake_lvdt.demod.oversampling_averaging import OversamplingAveraging
 from drake_lvdt.demod.post_filter import POST_FILTERS, NoPostFilter, check_rate
 from drake_lvdt.frontends import FRONT_ENDS
 from drake_lvdt.frontends.frame import FrameFrontEndParams
+from drake_lvdt.redundancy.config import VARIANT_FIELDS as REDUNDANCY_VARIANT_FIELDS
+from drake_lvdt.redundancy.config import RedundancyConfig, check_redundancy
 from drake_lvdt.registry import Registry
 from drake_lvdt.sensor import TRANSIENT_FILTERS
 from drake_lvdt.sensor.faults import FaultParams
@@ -344,15 +346,18 @@ class LoopConfig:
     controller: object = PidParams()
     command: object = StepCommand()
     simulation: SimulationConfig = SimulationConfig()
+    redundancy: RedundancyConfig = RedundancyConfig()      # default: simplex
 
     def __post_init__(self):
         check_instance("acquisition", self.acquisition, AcquisitionConfig, allow_none=True)
         check_instance("actuator", self.actuator, ActuatorParams)
         check_instance("simulation", self.simulation, SimulationConfig)
+        check_instance("redundancy", self.redundancy, RedundancyConfig)
         FIRST_STAGES.of(self.first_stage)
         CONTROLLERS.of(self.controller)
         COMMANDS.of(self.command)
         check_loop(self)
+        check_redundancy(self)
 
     @property
     def sensor(self) -> str:
@@ -393,6 +398,7 @@ VARIANT_FIELDS = {
     (LoopConfig, "first_stage"): FIRST_STAGES,
     (LoopConfig, "controller"): CONTROLLERS,
     (LoopConfig, "command"): COMMANDS,
+    **REDUNDANCY_VARIANT_FIELDS,
 }
 #: Fields that also take a preset's name: (class, field name) -> {name: value}.
 PRESET_FIELDS = {

@@ -72,6 +72,10 @@ class LoopResult:
     fault_status: np.ndarray | None = None    # final demodulator status (monitors.STATUS_FIELDS)
     status_t: np.ndarray | None = None        # logged status over time (monitors on)
     status: np.ndarray | None = None          # (STATUS_SIZE, samples)
+    # redundant sensing (``redundancy``), on the log grid; None for the simplex loop
+    channel_rod_in: np.ndarray | None = None        # (channels, samples) each channel's [in]
+    channel_status: np.ndarray | None = None        # (channels x STATUS_SIZE, samples)
+    redundancy_status: np.ndarray | None = None     # (redundancy.monitor state, samples)
 
     def step_metrics(self, final_value: str = "tail_mean") -> StepMetrics:
         """Metrics of the step (a ``step`` command, or the small step of ``trim_step``
@@ -93,9 +97,13 @@ class LoopResult:
 
     def traces(self) -> dict:
         """The logged signals by name, with units in the names (for CSV/NPZ export)."""
-        return {"t_s": self.t, "command_deg": self.command_deg, "surface_deg": self.surface_deg,
-                "rod_in": self.rod_in, "measured_rod_in": self.measured_rod_in,
-                "servo_current_ma": self.servo_current_ma}
+        out = {"t_s": self.t, "command_deg": self.command_deg, "surface_deg": self.surface_deg,
+               "rod_in": self.rod_in, "measured_rod_in": self.measured_rod_in,
+               "servo_current_ma": self.servo_current_ma}
+        if self.channel_rod_in is not None:     # measured_rod_in is the consolidated one
+            out.update({f"channel_{k}_rod_in": row
+                        for k, row in enumerate(self.channel_rod_in, start=1)})
+        return out
 
 
 class LoopLog:
@@ -193,7 +201,8 @@ class Loop:
     diagram: object
     log: LoopLog
     actuator_state: object          # the system holding the actuator's mechanical state
-    chain: object | None            # the acquisition chain (None: ideal sensor)
+    chain: object | None            # the acquisition chain, channel 1's (None: ideal sensor)
+    channels: object | None = None  # redundancy.channels.RedundantSensing (None: simplex)
 
 
 def build_loop(cfg: LoopConfig = LoopConfig()) -> Loop:
@@ -216,34 +225,26 @@ def build_loop(cfg: LoopConfig = LoopConfig()) -> Loop:
         command = CommandSamples(cfg.command, period, cfg.actuator.kinematics,
                                  cfg.simulation.duration_s)
         builder.Connect(add_surface_command(builder, command), controller["rod_position_command"])
-    chain = None
     current = controller["servo_current"]
-    if acq is None:          # the dissertation's original path: the true rod position
-        measured = actuator["rod_position"]
-        status = builder.AddNamedSystem("fault_status_ideal_sensor", ConstantVectorSource(
-            initial_status())).get_output_port()
-    else:
-        chain = builder.AddSystem(make_acquisition_chain(acq, cfg.simulation.seed))
-        builder.Connect(actuator["rod_position"], chain.GetInputPort("rod_position"))
-        builder.Connect(actuator["rod_velocity"], chain.GetInputPort("rod_velocity"))
-        measured = chain.GetOutputPort("measured_rod_position")
-        status = chain.GetOutputPort("fault_status")
-        if acq.monitors is not None:
-            # passivation: the servo current times the demodulator's servo_enable
-            gate = builder.AddNamedSystem("passivation_gate", ServoCurrentGate())
+    sensing = _add_sensing(builder, cfg, actuator)
+    if sensing.gate is not None:
+        # passivation: the servo current times the sensing's servo_enable
+        gate = builder.AddNamedSystem("passivation_gate", ServoCurrentGate())
+        builder.Connect(current, gate.GetInputPort("servo_current"))
+        builder.Connect(sensing.gate, gate.GetInputPort("servo_enable"))
+        current = gate.GetOutputPort("gated_current")
+    if "load_pressure" in controller:           # pressure feedback: P1 - P2 at t_k
+        pressure, enable = _add_pressure(builder, cfg, actuator)
+        builder.Connect(pressure, controller["load_pressure"])
+        if enable is not None:
+            gate = builder.AddNamedSystem("pressure_passivation_gate", ServoCurrentGate())
             builder.Connect(current, gate.GetInputPort("servo_current"))
-            builder.Connect(chain.GetOutputPort("servo_enable"), gate.GetInputPort("servo_enable"))
+            builder.Connect(enable, gate.GetInputPort("servo_enable"))
             current = gate.GetOutputPort("gated_current")
     builder.Connect(current, actuator["servo_current"])
-    builder.Connect(measured, controller["measured_rod_position"])
-    if "load_pressure" in controller:           # pressure feedback: P1 - P2 at t_k
-        builder.Connect(add_load_pressure(builder, actuator["chamber_pressures"]),
-                        controller["load_pressure"])
+    builder.Connect(sensing.measured, controller["measured_rod_position"])
     held["current"] = current                      # what reaches the actuator
-    if acq is not None:
-        held["measured"] = measured
-        if acq.monitors is not None:
-            held["status"] = status
+    held.update(sensing.held)
     if command is None:
         held["command"] = to_rod.GetOutputPort("surface_command")
     per_step = acq is None or FRONT_ENDS.of(acq.front_end).integrator(
@@ -253,12 +254,72 @@ def build_loop(cfg: LoopConfig = LoopConfig()) -> Loop:
                   measured_is_rod=acq is None, per_step=per_step)
     for name, port in (("surface_angle", actuator["surface_angle"]),
                        ("rod_position", actuator["rod_position"]),
-                       ("measured_rod_position", measured), ("servo_current", current),
-                       ("fault_status", status)):
+                       ("measured_rod_position", sensing.measured), ("servo_current", current),
+                       ("fault_status", sensing.status), *sensing.exports.items()):
         builder.ExportOutput(port, name)
     diagram = builder.Build()
     diagram.set_name("position_loop")
-    return Loop(cfg, diagram, log, actuator["state_system"], chain)
+    return Loop(cfg, diagram, log, actuator["state_system"], sensing.chain, sensing.channels)
+
+
+@dataclass
+class _Sensing:
+    """What the loop's sensor gives the rest of the loop (``_add_sensing``)."""
+
+    measured: object                # the rod position the controller reads [in]
+    status: object                  # fault_status
+    gate: object | None             # servo_enable, or None (nothing passivates)
+    held: dict                      # logged signals by name
+    exports: dict                   # exported output ports beyond OUTPUT_PORTS
+    chain: object | None            # channel 1's chain (None: ideal sensor)
+    channels: object | None         # redundancy.channels.RedundantSensing, or None
+
+
+def _add_sensing(builder, cfg: LoopConfig, actuator) -> _Sensing:
+    """The ideal sensor, the simplex acquisition chain, or the redundant channels."""
+    acq = cfg.acquisition
+    if acq is None:          # the dissertation's original path: the true rod position
+        status = builder.AddNamedSystem("fault_status_ideal_sensor", ConstantVectorSource(
+            initial_status())).get_output_port()
+        return _Sensing(actuator["rod_position"], status, None, {}, {}, None, None)
+    if not cfg.redundancy.is_simplex_loop():
+        # --- redundant sensing (drake_lvdt.redundancy) ---
+        from drake_lvdt.redundancy.channels import add_redundant_sensing
+        red = add_redundant_sensing(builder, cfg, actuator["rod_position"],
+                                    actuator["rod_velocity"])
+        held = {"measured": red.measured, "channels": red.channel_positions,
+                "channel_status": red.channel_status, "redundancy": red.redundancy_status}
+        if acq.monitors is not None:
+            held["status"] = red.fault_status
+        exports = {"channel_rod_positions": red.channel_positions,
+                   "channel_fault_status": red.channel_status,
+                   "redundancy_status": red.redundancy_status}
+        return _Sensing(red.measured, red.fault_status, red.servo_enable, held, exports,
+                        red.chains[0], red)
+    chain = builder.AddSystem(make_acquisition_chain(acq, cfg.simulation.seed))
+    builder.Connect(actuator["rod_position"], chain.GetInputPort("rod_position"))
+    builder.Connect(actuator["rod_velocity"], chain.GetInputPort("rod_velocity"))
+    measured = chain.GetOutputPort("measured_rod_position")
+    status = chain.GetOutputPort("fault_status")
+    held = {"measured": measured}
+    gate = None
+    if acq.monitors is not None:
+        gate = chain.GetOutputPort("servo_enable")
+        held["status"] = status
+    return _Sensing(measured, status, gate, held, {}, chain, None)
+
+
+def _add_pressure(builder, cfg: LoopConfig, actuator):
+    """(load pressure port [psi], servo enable port or None): one pressure reading, or with
+    redundant channels one per channel, consolidated (``redundancy.channels``)."""
+    n = cfg.redundancy.channels
+    if n == 1:
+        return add_load_pressure(builder, actuator["chamber_pressures"]), None
+    # --- redundant pressure sensing (drake_lvdt.redundancy) ---
+    from drake_lvdt.redundancy.channels import add_redundant_pressure
+    ports = [add_load_pressure(builder, actuator["chamber_pressures"], f"load_pressure_{k}")
+             for k in range(1, n + 1)]
+    return add_redundant_pressure(builder, cfg, ports)
 
 
 def simulator_config(cfg: LoopConfig) -> SimulatorConfig:
@@ -304,6 +365,10 @@ def simulate(cfg: LoopConfig = LoopConfig(), progress: bool = False) -> LoopResu
         final = loop.diagram.GetOutputPort("fault_status").Eval(ctx)
         status = dict(fault_status=np.array(final), status_t=series["status"][0],
                       status=series["status"][1])
+    if "channels" in loop.log:
+        status.update(channel_rod_in=series["channels"][1],
+                      channel_status=series["channel_status"][1],
+                      redundancy_status=series["redundancy"][1])
     return LoopResult(cfg, t, surface[0], series["command"][1][0], series["current"][1][0],
                       series["rod"][1][0], series["measured"][1][0],
                       integ.get_num_steps_taken(), simulator.get_num_discrete_updates()

@@ -1,0 +1,148 @@
+"""The redundant sensing of the loop: N acquisition chains on one rod and their consolidation.
+
+:func:`add_redundant_sensing` adds to the loop's builder, for ``LoopConfig.redundancy``:
+
+    rod position, velocity --> chain 1 .. N (``acquisition.make_acquisition_chain``: each its
+        own LVDT, filter, converters, ADCs, demodulator, monitors, noise and faults)
+      --> channel positions [in] and channel status --> Consolidator (``consolidation``:
+          cross-channel monitor, mid-value select / mean, reconfiguration)
+      --> consolidated rod position [in] (what the controller reads) and servo enable
+
+with the flight phase (a constant source of the configuration's phase) and the arbiter's
+verdict (a constant "no verdict" unless the caller passes a port) as the consolidator's
+inputs. :func:`add_redundant_pressure` is the same consolidation for the load pressure the
+pressure-feedback controller reads: it takes one port per pressure channel from whatever
+provides them (a transducer model, or the actuator's chamber pressures directly).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
+
+from drake_lvdt.acquisition import make_acquisition_chain
+from drake_lvdt.demod.monitors import STATUS_SIZE
+from drake_lvdt.redundancy.config import (SENSOR_ARRANGEMENTS, channel_acquisitions,
+                                          channel_seed, flight_phase)
+from drake_lvdt.redundancy.consolidation import Consolidator, healthy_statuses, no_verdict
+from drake_lvdt.redundancy.monitor import FLIGHT, GROUND, MonitorStep
+from drake_lvdt.sensor.faults import blind_shift_v
+
+#: Name prefix of the redundant sensing's blocks (the drawings group them by it).
+SENSING = "redundant_sensing/"
+
+
+@dataclass
+class RedundantSensing:
+    """The ports and handles :func:`add_redundant_sensing` returns."""
+
+    measured: object              # consolidated rod position [in]
+    servo_enable: object          # 0/1
+    channel_positions: object     # [in, N]
+    channel_status: object        # [N x STATUS_SIZE]
+    redundancy_status: object
+    fault_status: object          # channel 1's own status
+    chains: list                  # the chain Diagrams, channel 1 first
+    consolidator: Consolidator
+
+
+def monitor_step(cfg, demods, threshold=None, period_s=None) -> MonitorStep:
+    """The ``MonitorStep`` of ``cfg.redundancy.monitor`` for channels with the demodulators
+    ``demods`` (``threshold``: given, else the monitor's, else the derived table's)."""
+    from drake_lvdt.redundancy.thresholds import threshold_in
+
+    p = cfg.redundancy.monitor
+    period = cfg.control_period_s if period_s is None else period_s
+    if threshold is None:
+        threshold = p.threshold_in if p.threshold_in is not None else threshold_in(demods)
+    return MonitorStep(threshold, p.confirm_frames, int(round(p.fade_s / period)),
+                       p.max_hold_frames)
+
+
+def _chain_faults(cfg, channel: int):
+    """(core fault, ground shift) of channel ``channel``'s chain."""
+    red = cfg.redundancy
+    core = red.core_fault
+    if core is not None and not (core.channel == channel or SENSOR_ARRANGEMENTS.of(
+            red.sensor).shared_core):
+        core = None
+    shift = red.ground_shift
+    if shift is not None and shift.shift_v is None:
+        shift = dataclasses.replace(shift, shift_v=blind_shift_v(
+            cfg.acquisition, cfg.actuator.kinematics.stroke_in))
+    return core, shift
+
+
+def add_redundant_sensing(builder, cfg, rod_position, rod_velocity,
+                          arbiter_verdict=None) -> RedundantSensing:
+    """The N chains and their consolidator (module docstring) in ``builder``, driven by the
+    ``rod_position`` [in] and ``rod_velocity`` [in/s] ports; ``arbiter_verdict``: an output
+    port [N + 1] of an arbiter (``consolidation``), or None (no verdict)."""
+    acqs = channel_acquisitions(cfg)
+    n = len(acqs)
+    values = builder.AddNamedSystem(SENSING + "channel_positions", Multiplexer([1] * n))
+    statuses = builder.AddNamedSystem(SENSING + "channel_status",
+                                      Multiplexer([STATUS_SIZE] * n))
+    chains = []
+    for k, acq in enumerate(acqs, start=1):
+        core, shift = _chain_faults(cfg, k)
+        chain = builder.AddNamedSystem(f"acquisition_chain_{k}", make_acquisition_chain(
+            acq, channel_seed(cfg.simulation.seed, k), core_fault=core, ground_shift=shift))
+        builder.Connect(rod_position, chain.GetInputPort("rod_position"))
+        builder.Connect(rod_velocity, chain.GetInputPort("rod_velocity"))
+        builder.Connect(chain.GetOutputPort("measured_rod_position"), values.get_input_port(k - 1))
+        builder.Connect(chain.GetOutputPort("fault_status"), statuses.get_input_port(k - 1))
+        chains.append(chain)
+    consolidator = builder.AddNamedSystem(SENSING + "consolidator", Consolidator(
+        n, monitor_step(cfg, [a.demod for a in acqs]), cfg.control_period_s))
+    builder.Connect(values.get_output_port(0), consolidator.GetInputPort("channel_values"))
+    builder.Connect(statuses.get_output_port(0), consolidator.GetInputPort("channel_status"))
+    _constant_inputs(builder, consolidator, cfg, n, arbiter_verdict, SENSING)
+    return RedundantSensing(
+        consolidator.GetOutputPort("consolidated_value"),
+        consolidator.GetOutputPort("servo_enable"), values.get_output_port(0),
+        statuses.get_output_port(0), consolidator.GetOutputPort("redundancy_status"),
+        chains[0].GetOutputPort("fault_status"), chains, consolidator)
+
+
+def _constant_inputs(builder, consolidator, cfg, n, arbiter_verdict, prefix):
+    phase = GROUND if flight_phase(cfg) == "ground" else FLIGHT
+    source = builder.AddNamedSystem(prefix + "flight_phase", ConstantVectorSource([phase]))
+    builder.Connect(source.get_output_port(), consolidator.GetInputPort("flight_phase"))
+    if arbiter_verdict is None:
+        arbiter_verdict = builder.AddNamedSystem(
+            prefix + "arbiter_verdict", ConstantVectorSource(no_verdict(n))).get_output_port()
+    builder.Connect(arbiter_verdict, consolidator.GetInputPort("arbiter_verdict"))
+
+
+#: Name prefix of the redundant pressure sensing's blocks.
+PRESSURE = "redundant_pressure/"
+
+
+def add_redundant_pressure(builder, cfg, pressure_ports: list):
+    """The consolidation of the load pressure [psi] read by ``pressure_ports`` (one per
+    pressure channel, e.g. one transducer each): (consolidated port, servo enable port). The
+    channels have no own monitors here (constant healthy status): the cross-channel
+    comparison at ``redundancy.monitor.pressure_threshold_psi`` (None: half a percent of the
+    supply pressure per channel, 0.5 % FS being a usual aerospace transducer accuracy class
+    (assumed, no datasheet checked), so two channels may differ by twice that)."""
+    n = len(pressure_ports)
+    mux = builder.AddNamedSystem(PRESSURE + "channel_pressures", Multiplexer([1] * n))
+    for k, port in enumerate(pressure_ports):
+        builder.Connect(port, mux.get_input_port(k))
+    p = cfg.redundancy.monitor
+    threshold = p.pressure_threshold_psi
+    if threshold is None:
+        threshold = 2 * 0.005 * cfg.actuator.supply_pressure_psi
+    consolidator = builder.AddNamedSystem(PRESSURE + "consolidator", Consolidator(
+        n, monitor_step(cfg, None, threshold=threshold), cfg.control_period_s))
+    builder.Connect(mux.get_output_port(0), consolidator.GetInputPort("channel_values"))
+    status = builder.AddNamedSystem(PRESSURE + "channel_status",
+                                    ConstantVectorSource(healthy_statuses(n)))
+    builder.Connect(status.get_output_port(), consolidator.GetInputPort("channel_status"))
+    _constant_inputs(builder, consolidator, cfg, n, None, PRESSURE)
+    return (consolidator.GetOutputPort("consolidated_value"),
+            consolidator.GetOutputPort("servo_enable"))
+

@@ -1,0 +1,288 @@
+"""Redundant position sensing as configuration (``LoopConfig.redundancy``).
+
+    RedundancyConfig
+      channels        1 (simplex: the loop as without redundancy), 2 (duplex), 3 (triplex)
+      sensor*         separate_sensors (one LVDT per channel) | dual_winding (one LVDT, one
+                      core, a winding set per channel)
+      excitation*     separate (each channel its own oscillator) | shared (one source: its
+                      fault, ``SharedExcitation.fault``, reaches every channel)
+      lane_2, lane_3  LaneConfig: what channels 2 and 3 have of their own (channel 1 is
+                      ``LoopConfig.acquisition``): demodulator, wiring fault, lightning
+                      injection, parts (a tolerance draw)
+      monitor         CrossChannelParams: the cross-channel threshold (None: the derived
+                      table, ``redundancy.thresholds``), confirmation, fade, hold
+      flight_phase    "auto" (ground below GROUND_AIRSPEED_M_S, else flight) | ground | flight
+      core_fault      CoreFaultParams or None: a channel's core stops following the rod
+      ground_shift    GroundShiftParams or None: a DC shift in series with every secondary
+
+(* a variant, see ``registry``.)
+
+Every channel is the chain of ``acquisition.make_acquisition_chain``: its own LVDT, filter,
+range converters, ADC pair (channel k's INL tables are ``inl_seed + 2 (k - 1)``), demodulator,
+monitors (channel 1's parameters), noise and ADC streams (:func:`channel_seed`), tolerance
+parts and faults. The common-mode paths are modelled by what the channels share: a shared
+excitation's parts (its tolerance rows) and its fault, a dual-winding LVDT's core (its
+rigging rows, ``coupling_*``, and a core fault), the ground (``ground_shift``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from drake_lvdt.demod import DEMODULATORS
+from drake_lvdt.registry import Registry
+from drake_lvdt.sensor.faults import CoreFaultParams, FaultParams, GroundShiftParams
+from drake_lvdt.sensor.lightning import InjectionParams
+from drake_lvdt.validation import (ParameterError, check_choice, check_instance,
+                                   check_int_at_least, check_positive, check_range)
+
+CHANNEL_COUNTS = (1, 2, 3)
+ARCHITECTURE_NAMES = {1: "simplex", 2: "duplex", 3: "triplex"}
+PHASES = ("auto", "ground", "flight")
+#: Weight on wheels is not modelled: the phase follows the airspeed of the flight condition,
+#: ground below 40 m/s (78 kt: the taxi condition is ground, approach at 70 m/s is flight),
+#: under the rotation speed of transport aircraft (about 120-160 kt).
+GROUND_AIRSPEED_M_S = 40.0
+#: The seed stream of the channels' seeds (``channel_seed``): above the model's own streams
+#: (20: series noise, 10 + k: converter k).
+CHANNEL_STREAM = 30
+
+SENSOR_ARRANGEMENTS = Registry("sensor arrangement", requires=("common_rows", "shared_core"))
+EXCITATIONS = Registry("excitation", requires=("common_rows",))
+
+
+@dataclass(frozen=True)
+class SeparateSensors:
+    """One LVDT per channel, each on its own core and rigged on its own."""
+
+
+@dataclass(frozen=True)
+class DualWindingLvdt:
+    """One LVDT body and core with a primary and a secondary pair per channel: the rigging
+    (the coupling's gradient) and the core are common to the channels."""
+
+
+@dataclass(frozen=True)
+class SeparateExcitation:
+    """Each channel's own oscillator and driver: an excitation fault is the channel's own
+    (its ``fault`` with channel ``"excitation"``)."""
+
+
+@dataclass(frozen=True)
+class SharedExcitation:
+    """One oscillator and driver for every channel: its parts are common, and ``fault`` (a
+    ``FaultParams`` on the ``"excitation"`` wire, upstream of the split) reaches every
+    channel."""
+
+    fault: FaultParams | None = None
+
+    def __post_init__(self):
+        check_instance("fault", self.fault, FaultParams, allow_none=True)
+        if self.fault is not None and self.fault.channel != "excitation":
+            raise ParameterError("fault.channel", self.fault.channel,
+                                 "is invalid: the shared excitation's fault is on the "
+                                 "'excitation' wire (a channel's own wires are its own fault)")
+
+
+#: Tolerance rows common to the channels (``tolerance/tolerances.csv`` paths).
+EXCITATION_ROWS = ("acquisition.lvdt.excitation_rms_v", "acquisition.lvdt.excitation_hz")
+CORE_ROWS = ("acquisition.lvdt.coupling_min", "acquisition.lvdt.coupling_max")
+
+SENSOR_ARRANGEMENTS.register("separate_sensors", SeparateSensors, label="separate LVDTs",
+                             common_rows=(), shared_core=False,
+                             doc="one LVDT per channel")
+SENSOR_ARRANGEMENTS.register("dual_winding", DualWindingLvdt,
+                             label="dual-winding LVDT (one core)", common_rows=CORE_ROWS,
+                             shared_core=True, doc="one core, a winding set per channel")
+EXCITATIONS.register("separate", SeparateExcitation, label="separate excitation",
+                     common_rows=(), doc="each channel its own oscillator")
+EXCITATIONS.register("shared", SharedExcitation, label="shared excitation",
+                     common_rows=EXCITATION_ROWS, doc="one oscillator for every channel")
+
+
+@dataclass(frozen=True)
+class LaneConfig:
+    """What channel 2 or 3 has of its own; the rest is channel 1's design
+    (``LoopConfig.acquisition`` without its fault and injection, with the channel's own ADC
+    INL tables). ``demod`` None: channel 1's demodulator; ``fault``, ``injection``: the
+    channel's wiring fault and lightning injection; ``parts``: ((path, value), ...) of the
+    channel's own parts, paths into the acquisition tree (``lvdt.secondary_a_inductance_h``):
+    a tolerance draw."""
+
+    demod: object | None = None
+    fault: FaultParams | None = None
+    injection: InjectionParams | None = None
+    parts: tuple = ()
+
+    def __post_init__(self):
+        if self.demod is not None:
+            DEMODULATORS.of(self.demod)
+        check_instance("fault", self.fault, FaultParams, allow_none=True)
+        check_instance("injection", self.injection, InjectionParams, allow_none=True)
+        if not (isinstance(self.parts, tuple) and all(
+                isinstance(p, tuple) and len(p) == 2 and isinstance(p[0], str)
+                for p in self.parts)):
+            raise ParameterError("parts", self.parts,
+                                 "is invalid: must be ((path, value), ...)")
+
+
+@dataclass(frozen=True)
+class CrossChannelParams:
+    """The cross-channel monitor and the reconfiguration (``redundancy.monitor``).
+
+    ``threshold_in``: the largest healthy disagreement between two channels [in]; None: the
+    derived table for the channels' demodulators (``redundancy.thresholds``, written by
+    ``drake-lvdt thresholds``). ``confirm_frames``: consecutive frames beyond it that confirm
+    a disagreement (the derivation's false-alarm budget assumes this count). ``fade_s``: a
+    reconfiguration's step in the consolidated position, if within the threshold, fades out
+    linearly over this time. ``max_hold_frames``: frames the consolidated position may be
+    held with no usable channel before the actuator is passivated (the channel monitors'
+    ``hold_frames``). ``pressure_threshold_psi``: the same threshold for the duplicated
+    load-pressure sensing."""
+
+    threshold_in: float | None = None
+    confirm_frames: int = 4
+    fade_s: float = 0.1
+    max_hold_frames: int = 5
+    pressure_threshold_psi: float | None = None
+
+    def __post_init__(self):
+        if self.threshold_in is not None:
+            check_positive("threshold_in", self.threshold_in, "in")
+        check_int_at_least("confirm_frames", self.confirm_frames, 1)
+        check_range("fade_s", self.fade_s, 0.0, 10.0, "s")
+        check_int_at_least("max_hold_frames", self.max_hold_frames, 0)
+        if self.pressure_threshold_psi is not None:
+            check_positive("pressure_threshold_psi", self.pressure_threshold_psi, "psi")
+
+
+@dataclass(frozen=True)
+class RedundancyConfig:
+    """N acquisition channels on one rod (see the module docstring). The default is the
+    simplex loop: one channel, nothing added to the diagram."""
+
+    channels: int = 1
+    sensor: object = SeparateSensors()
+    excitation: object = SeparateExcitation()
+    lane_2: LaneConfig = LaneConfig()
+    lane_3: LaneConfig = LaneConfig()
+    monitor: CrossChannelParams = CrossChannelParams()
+    flight_phase: str = "auto"
+    core_fault: CoreFaultParams | None = None
+    ground_shift: GroundShiftParams | None = None
+
+    def __post_init__(self):
+        check_choice("channels", self.channels, CHANNEL_COUNTS)
+        SENSOR_ARRANGEMENTS.of(self.sensor)
+        EXCITATIONS.of(self.excitation)
+        for name in ("lane_2", "lane_3"):
+            check_instance(name, getattr(self, name), LaneConfig)
+        check_instance("monitor", self.monitor, CrossChannelParams)
+        check_choice("flight_phase", self.flight_phase, PHASES)
+        check_instance("core_fault", self.core_fault, CoreFaultParams, allow_none=True)
+        check_instance("ground_shift", self.ground_shift, GroundShiftParams, allow_none=True)
+        if self.core_fault is not None and self.core_fault.channel > self.channels:
+            raise ParameterError("core_fault.channel", self.core_fault.channel,
+                                 f"is invalid: must be a channel 1 .. {self.channels}")
+
+    @property
+    def architecture(self) -> str:
+        return ARCHITECTURE_NAMES[self.channels]
+
+    @property
+    def lanes(self) -> tuple:
+        """The LaneConfigs of channels 2 .. N."""
+        return (self.lane_2, self.lane_3)[:self.channels - 1]
+
+    def is_simplex_loop(self) -> bool:
+        """One channel and nothing added: the loop is built exactly as without redundancy."""
+        return (self.channels == 1 and self.core_fault is None and self.ground_shift is None
+                and getattr(self.excitation, "fault", None) is None)
+
+
+#: The variant fields of this tree, for ``config.VARIANT_FIELDS``.
+VARIANT_FIELDS = {
+    (RedundancyConfig, "sensor"): SENSOR_ARRANGEMENTS,
+    (RedundancyConfig, "excitation"): EXCITATIONS,
+    (LaneConfig, "demod"): DEMODULATORS,
+}
+
+
+# ------------------------------------------------------------------------------ channels
+
+def channel_seed(seed: int, channel: int) -> int:
+    """The seed of channel ``channel``'s random streams: the run's seed for channel 1 (the
+    simplex loop's numbers), else from ``SeedSequence([seed, CHANNEL_STREAM, channel])``."""
+    check_int_at_least("channel", channel, 1)
+    if channel == 1:
+        return int(seed)
+    words = np.random.SeedSequence([int(seed), CHANNEL_STREAM, int(channel)]).generate_state(1)
+    return int(words[0] & 0x7FFFFFFF)
+
+
+def _own_adcs(adc: tuple, channel: int) -> tuple:
+    return tuple(dataclasses.replace(a, inl_seed=a.inl_seed + 2 * (channel - 1)) for a in adc)
+
+
+def _lane_acquisition(acq, lane: LaneConfig, channel: int, prefix: str):
+    from drake_lvdt.config import update
+
+    try:
+        out = dataclasses.replace(acq, fault=None, injection=None,
+                                  adc=_own_adcs(acq.adc, channel))
+        if lane.parts:
+            out = update(out, list(lane.parts))
+        changes = {k: getattr(lane, k) for k in ("demod", "fault", "injection")
+                   if getattr(lane, k) is not None}
+        return dataclasses.replace(out, **changes) if changes else out
+    except ParameterError as err:
+        raise err.within(prefix) from None
+
+
+def channel_acquisitions(cfg) -> tuple:
+    """The AcquisitionConfig of each channel of ``cfg`` (a LoopConfig): channel 1's is
+    ``cfg.acquisition``; a shared excitation's fault is put on every channel."""
+    red = cfg.redundancy
+    acq = cfg.acquisition
+    out = [acq] + [_lane_acquisition(acq, lane, k, f"redundancy.lane_{k}")
+                   for k, lane in enumerate(red.lanes, start=2)]
+    shared = getattr(red.excitation, "fault", None)
+    if shared is not None:
+        for k, chain in enumerate(out, start=1):
+            if chain.fault is not None or chain.injection is not None:
+                where = "acquisition" if k == 1 else f"redundancy.lane_{k}"
+                raise ParameterError(f"{where}.fault", type(chain.fault or
+                                                            chain.injection).__name__,
+                                     "is invalid together with the shared excitation's "
+                                     "fault (redundancy.excitation.fault): a chain has one "
+                                     "wiring fault or injection")
+        out = [dataclasses.replace(chain, fault=shared) for chain in out]
+    return tuple(out)
+
+
+def flight_phase(cfg) -> str:
+    """``"ground"`` or ``"flight"`` (``redundancy.flight_phase``; auto: by the airspeed)."""
+    phase = cfg.redundancy.flight_phase
+    if phase != "auto":
+        return phase
+    return "ground" if cfg.actuator.condition.airspeed_m_s < GROUND_AIRSPEED_M_S else "flight"
+
+
+def check_redundancy(cfg) -> None:
+    """The rules between the redundancy tree and the rest of the loop (``config.check_loop``):
+    a redundant loop needs the acquisition chain; every channel's chain must be valid; the
+    cross-channel threshold must be given or derived for the channels' demodulators."""
+    red = cfg.redundancy
+    if red.is_simplex_loop():
+        return
+    if cfg.acquisition is None:
+        raise ParameterError("redundancy.channels", red.channels,
+                             "is invalid with the ideal sensor (acquisition = none): the "
+                             "channels are acquisition chains")
+    chains = channel_acquisitions(cfg)
+    if red.channels > 1 and red.monitor.threshold_in is None:
+        from drake_lvdt.redundancy.thresholds import threshold_in
+        threshold_in([c.demod for c in chains])
