@@ -530,6 +530,22 @@ def cmd_faults(args) -> int:
     return 0 if ok else 1
 
 
+def cmd_thresholds(args) -> int:
+    """The cross-channel thresholds of the redundant sensing, from the healthy spread."""
+    from drake_lvdt.studies.redundancy_thresholds import (Derivation, derive, format_table,
+                                                          write_table)
+    from drake_lvdt.validation import check_int_at_least
+
+    study = Derivation(samples=args.samples, seed=args.seed, noise_frames=args.noise_frames)
+    check_int_at_least("--jobs", args.jobs, 1)
+    out = writable_dir("--out", args.out)
+    table = derive(study, jobs=args.jobs, progress=True)
+    path, md = write_table(table, out)
+    print(format_table(table))
+    print(f"wrote {path} and {md} (the loop reads drake_lvdt/redundancy/thresholds.json)")
+    return 0
+
+
 # --- the parser ----------------------------------------------------------------------------
 
 def _config_options(p, temperature: bool = True) -> None:
@@ -764,6 +780,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="smoke run: the first fault time, 1 s runs, two waveforms, 1 s "
                         "false-trip runs")
     p.set_defaults(func=cmd_faults)
+
+    p = sub.add_parser("thresholds", help="cross-channel thresholds of the redundant sensing "
+                       "from the healthy spread (tolerances, noise, rate)",
+                       formatter_class=HelpFormatter)
+    p.add_argument("--out", default="results/thresholds",
+                   help="output folder (drake_lvdt/redundancy: the table the loop reads)")
+    p.add_argument("--samples", type=int, default=200, help="tolerance pairs per filter")
+    p.add_argument("--noise-frames", type=int, default=200,
+                   help="frames per position and noise level")
+    p.add_argument("--seed", type=int, default=0, help="seed of the tolerance draws")
+    p.add_argument("--jobs", type=int, default=2, help="parallel processes")
+    p.set_defaults(func=cmd_thresholds)
     return parser
 
 

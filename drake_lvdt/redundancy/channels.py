@@ -4,6 +4,7 @@
 
     rod position, velocity --> chain 1 .. N (``acquisition.make_acquisition_chain``: each its
         own LVDT, filter, converters, ADCs, demodulator, monitors, noise and faults)
+      --> rigging (each channel's calibration, if ``redundancy.rigging`` is given)
       --> channel positions [in] and channel status --> Consolidator (``consolidation``:
           cross-channel monitor, mid-value select / mean, reconfiguration)
       --> consolidated rod position [in] (what the controller reads) and servo enable
@@ -20,9 +21,11 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
+import numpy as np
+from pydrake.systems.primitives import AffineSystem, ConstantVectorSource, Multiplexer
 
 from drake_lvdt.acquisition import make_acquisition_chain
+from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.monitors import STATUS_SIZE
 from drake_lvdt.redundancy.config import (SENSOR_ARRANGEMENTS, channel_acquisitions,
                                           channel_seed, flight_phase)
@@ -48,17 +51,19 @@ class RedundantSensing:
     consolidator: Consolidator
 
 
-def monitor_step(cfg, demods, threshold=None, period_s=None) -> MonitorStep:
-    """The ``MonitorStep`` of ``cfg.redundancy.monitor`` for channels with the demodulators
-    ``demods`` (``threshold``: given, else the monitor's, else the derived table's)."""
+def monitor_step(cfg, acqs, threshold=None, period_s=None) -> MonitorStep:
+    """The ``MonitorStep`` of ``cfg.redundancy.monitor`` for channels with the acquisition
+    configurations ``acqs`` (``threshold``: given, else the monitor's, else the derived
+    table's)."""
     from drake_lvdt.redundancy.thresholds import threshold_in
 
     p = cfg.redundancy.monitor
     period = cfg.control_period_s if period_s is None else period_s
     if threshold is None:
-        threshold = p.threshold_in if p.threshold_in is not None else threshold_in(demods)
+        threshold = p.threshold_in if p.threshold_in is not None else threshold_in(acqs)
+    gain = period / p.equalization_s if p.equalization_s > 0.0 else 0.0
     return MonitorStep(threshold, p.confirm_frames, int(round(p.fade_s / period)),
-                       p.max_hold_frames)
+                       p.max_hold_frames, gain)
 
 
 def _chain_faults(cfg, channel: int):
@@ -92,11 +97,19 @@ def add_redundant_sensing(builder, cfg, rod_position, rod_velocity,
             acq, channel_seed(cfg.simulation.seed, k), core_fault=core, ground_shift=shift))
         builder.Connect(rod_position, chain.GetInputPort("rod_position"))
         builder.Connect(rod_velocity, chain.GetInputPort("rod_velocity"))
-        builder.Connect(chain.GetOutputPort("measured_rod_position"), values.get_input_port(k - 1))
+        position = chain.GetOutputPort("measured_rod_position")
+        if cfg.redundancy.rigging:      # x -> (x - offset) / gain, a static C++ block
+            offset, gain = cfg.redundancy.rigging[k - 1]
+            rig = builder.AddNamedSystem(f"{SENSING}rigging_{k}", AffineSystem(
+                np.zeros((0, 0)), np.zeros((0, 1)), np.zeros(0), np.zeros((1, 0)),
+                [[1.0 / gain]], [-offset / gain]))
+            builder.Connect(position, rig.get_input_port())
+            position = rig.get_output_port()
+        builder.Connect(position, values.get_input_port(k - 1))
         builder.Connect(chain.GetOutputPort("fault_status"), statuses.get_input_port(k - 1))
         chains.append(chain)
     consolidator = builder.AddNamedSystem(SENSING + "consolidator", Consolidator(
-        n, monitor_step(cfg, [a.demod for a in acqs]), cfg.control_period_s))
+        n, monitor_step(cfg, acqs), cfg.control_period_s))
     builder.Connect(values.get_output_port(0), consolidator.GetInputPort("channel_values"))
     builder.Connect(statuses.get_output_port(0), consolidator.GetInputPort("channel_status"))
     _constant_inputs(builder, consolidator, cfg, n, arbiter_verdict, SENSING)
@@ -105,6 +118,27 @@ def add_redundant_sensing(builder, cfg, rod_position, rod_velocity,
         consolidator.GetOutputPort("servo_enable"), values.get_output_port(0),
         statuses.get_output_port(0), consolidator.GetOutputPort("redundancy_status"),
         chains[0].GetOutputPort("fault_status"), chains, consolidator)
+
+
+def rig_channels(cfg, acqs=None, frames: int = 4) -> tuple:
+    """The rigging of each channel of ``cfg`` (``config.rigging_of``): its chain at rest,
+    without injected noise, at the ends of the +-30 deg command travel, read by its
+    demodulator (``studies.open_loop.estimates_at_rest``, the mean of ``frames`` frames).
+    ``acqs``: the channels' configurations at room temperature (default: ``cfg``'s)."""
+    from drake_lvdt.actuator.kinematics import rod_in_from_surface_deg
+    from drake_lvdt.redundancy.config import rigging_of
+    from drake_lvdt.studies.open_loop import estimates_at_rest
+
+    acqs = channel_acquisitions(cfg) if acqs is None else acqs
+    full = float(rod_in_from_surface_deg(30.0, cfg.actuator.kinematics))
+    out = []
+    for acq in acqs:
+        quiet = dataclasses.replace(acq, noise=dataclasses.replace(acq.noise, rms_v=0.0),
+                                    fault=None, injection=None)
+        name = DEMODULATORS.name_of(acq.demod)
+        x = estimates_at_rest(quiet, (-full, full), frames, [0, 0], {name: acq.demod})[name]
+        out.append(rigging_of(x.mean(axis=1), (-full, full)))
+    return tuple(out)
 
 
 def _constant_inputs(builder, consolidator, cfg, n, arbiter_verdict, prefix):

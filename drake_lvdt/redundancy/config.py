@@ -12,6 +12,8 @@
       monitor         CrossChannelParams: the cross-channel threshold (None: the derived
                       table, ``redundancy.thresholds``), confirmation, fade, hold
       flight_phase    "auto" (ground below GROUND_AIRSPEED_M_S, else flight) | ground | flight
+      rigging         ((offset_in, gain) per channel) or (): each channel's rigging
+                      calibration, x -> (x - offset) / gain (``rigging_of``)
       core_fault      CoreFaultParams or None: a channel's core stops following the rod
       ground_shift    GroundShiftParams or None: a DC shift in series with every secondary
 
@@ -140,13 +142,16 @@ class CrossChannelParams:
     reconfiguration's step in the consolidated position, if within the threshold, fades out
     linearly over this time. ``max_hold_frames``: frames the consolidated position may be
     held with no usable channel before the actuator is passivated (the channel monitors'
-    ``hold_frames``). ``pressure_threshold_psi``: the same threshold for the duplicated
-    load-pressure sensing."""
+    ``hold_frames``). ``equalization_s``: the time constant of the channels' equalization
+    (``monitor``; 0: none): long beside the confirmation (a fault's change is not absorbed
+    in it: 4 frames of 2 ms are 0.8 % of 1 s) and short beside a held trim.
+    ``pressure_threshold_psi``: the threshold of the duplicated load-pressure sensing."""
 
     threshold_in: float | None = None
     confirm_frames: int = 4
     fade_s: float = 0.1
     max_hold_frames: int = 5
+    equalization_s: float = 1.0
     pressure_threshold_psi: float | None = None
 
     def __post_init__(self):
@@ -155,6 +160,7 @@ class CrossChannelParams:
         check_int_at_least("confirm_frames", self.confirm_frames, 1)
         check_range("fade_s", self.fade_s, 0.0, 10.0, "s")
         check_int_at_least("max_hold_frames", self.max_hold_frames, 0)
+        check_range("equalization_s", self.equalization_s, 0.0, 1e4, "s")
         if self.pressure_threshold_psi is not None:
             check_positive("pressure_threshold_psi", self.pressure_threshold_psi, "psi")
 
@@ -171,6 +177,7 @@ class RedundancyConfig:
     lane_3: LaneConfig = LaneConfig()
     monitor: CrossChannelParams = CrossChannelParams()
     flight_phase: str = "auto"
+    rigging: tuple = ()
     core_fault: CoreFaultParams | None = None
     ground_shift: GroundShiftParams | None = None
 
@@ -184,6 +191,14 @@ class RedundancyConfig:
         check_choice("flight_phase", self.flight_phase, PHASES)
         check_instance("core_fault", self.core_fault, CoreFaultParams, allow_none=True)
         check_instance("ground_shift", self.ground_shift, GroundShiftParams, allow_none=True)
+        if self.rigging:
+            if not (isinstance(self.rigging, tuple) and len(self.rigging) == self.channels
+                    and all(isinstance(r, tuple) and len(r) == 2 for r in self.rigging)):
+                raise ParameterError("rigging", self.rigging, f"is invalid: must be () or "
+                                     f"{self.channels} pairs (offset_in, gain)")
+            for k, (offset, gain) in enumerate(self.rigging):
+                check_range(f"rigging.{k}.offset_in", offset, -1.0, 1.0, "in")
+                check_range(f"rigging.{k}.gain", gain, 0.5, 2.0)
         if self.core_fault is not None and self.core_fault.channel > self.channels:
             raise ParameterError("core_fault.channel", self.core_fault.channel,
                                  f"is invalid: must be a channel 1 .. {self.channels}")
@@ -212,6 +227,22 @@ VARIANT_FIELDS = {
 
 
 # ------------------------------------------------------------------------------ channels
+
+def rigging_of(measured_in, true_in) -> tuple:
+    """(offset_in, gain) of a two-point rigging: a channel that reads ``measured_in`` [in]
+    at the rod positions ``true_in`` (two of them, e.g. the ends of the command travel,
+    measured at room temperature at installation) is corrected by
+    x -> (x - offset) / gain, which reads them right."""
+    (m_lo, m_hi), (t_lo, t_hi) = measured_in, true_in
+    gain = (m_hi - m_lo) / (t_hi - t_lo)
+    return float(m_lo - gain * t_lo), float(gain)
+
+
+def rigged(x, rigging: tuple):
+    """``x`` [in] corrected by a rigging (offset_in, gain)."""
+    offset, gain = rigging
+    return (np.asarray(x, dtype=float) - offset) / gain
+
 
 def channel_seed(seed: int, channel: int) -> int:
     """The seed of channel ``channel``'s random streams: the run's seed for channel 1 (the
@@ -285,4 +316,4 @@ def check_redundancy(cfg) -> None:
     chains = channel_acquisitions(cfg)
     if red.channels > 1 and red.monitor.threshold_in is None:
         from drake_lvdt.redundancy.thresholds import threshold_in
-        threshold_in([c.demod for c in chains])
+        threshold_in(chains)

@@ -29,10 +29,18 @@ in order:
 3. **No usable channel**: the consolidated value is held for up to ``max_hold_frames``
    frames (a common transient, e.g. lightning on every harness), then the actuator is
    passivated; with every channel isolated, at once.
-4. **Bumpless reconfiguration.** When the set of channels used changes, the step between the
-   last consolidated value and the new one is faded out linearly over ``fade_s`` if it is
-   within the threshold (a healthy channel's offset); a larger step is taken at once (the
-   last value was the faulty channel's).
+4. **Bumpless reconfiguration.** Healthy channels differ by their parts (offsets and gains
+   of a few hundredths of an inch): losing one of two would move the mean by half their
+   difference. So each channel in use is *equalized*: a correction e_c, integrated with the
+   time constant ``equalization_s`` towards the channel's difference from the consolidated
+   value while two or more channels are in use (frozen otherwise), limited to half the
+   threshold, is subtracted from it before consolidation; the channels' mean is unchanged
+   by it (their corrections sum to zero), and the channel that remains after a fault
+   carries the consolidated value on. The comparison of rule 2 uses the raw values, so the
+   correction cannot hide a fault. What step is left when the set of channels used changes
+   (noise, a correction that has not caught up during a manoeuvre) is faded out linearly
+   over ``fade_s`` if it is within the threshold; a larger step is taken at once (the last
+   value was the faulty channel's).
 
 The state is a float vector (:data:`STATE_FIELDS`, then per channel :data:`CHANNEL_FIELDS`),
 the Drake system's discrete state and its ``redundancy_status`` output.
@@ -48,7 +56,8 @@ from drake_lvdt.demod.monitors import NORMAL, PASSIVATED, STATUS_FIELDS
 STATE_FIELDS = ("mode", "channels_in_use", "output", "fade", "fade_step", "held_frames",
                 "disagree_frames", "passivation_s", "cause", "used_mask")
 #: Per channel, after the global part.
-CHANNEL_FIELDS = ("isolated_s", "excluded_s", "exceed_frames", "isolation_cause")
+CHANNEL_FIELDS = ("isolated_s", "excluded_s", "exceed_frames", "isolation_cause",
+                  "equalization")
 #: Modes: every channel in use, fewer (control continues), output held, passivated.
 ALL_IN_USE, DEGRADED, HELD, PASSIVATED_MODE = 0, 1, 2, 3
 MODE_NAMES = {ALL_IN_USE: "all_in_use", DEGRADED: "degraded", HELD: "held",
@@ -106,12 +115,14 @@ def consolidate(values) -> float:
 
 class MonitorStep:
     """:func:`monitor_step`'s fixed arguments: ``threshold`` [the value's unit],
-    ``confirm_frames``, ``fade_frames``, ``max_hold_frames``."""
+    ``confirm_frames``, ``fade_frames``, ``max_hold_frames`` and ``equalization_gain`` (the
+    frame period over the equalization's time constant; 0: none)."""
 
     def __init__(self, threshold: float, confirm_frames: int, fade_frames: int,
-                 max_hold_frames: int):
+                 max_hold_frames: int, equalization_gain: float = 0.0):
         self.threshold, self.confirm = float(threshold), int(confirm_frames)
         self.fade_frames, self.max_hold = max(int(fade_frames), 1), int(max_hold_frames)
+        self.gain = float(equalization_gain)
 
     def __call__(self, state, values, statuses, t, phase=FLIGHT, verdict=None):
         return monitor_step(state, values, statuses, t, phase, verdict, self)
@@ -227,7 +238,13 @@ def _output(s, x, use, n, t, p: MonitorStep):
             return s, last, 0.0
         return s, last, 1.0
     s[i["held_frames"]] = 0
-    raw = consolidate(x[use])
+    e = np.array([s[_at(c, "equalization")] for c in use])
+    raw = consolidate(x[use] - e)
+    if len(use) >= 2 and p.gain > 0.0:
+        limit = 0.5 * p.threshold
+        for c, ec in zip(use, e):
+            s[_at(c, "equalization")] = min(max(ec + p.gain * (x[c] - ec - raw), -limit),
+                                            limit)
     mask = float(sum(2 ** c for c in use))
     if mask != s[i["used_mask"]]:
         jump = last - raw
