@@ -19,7 +19,7 @@ from pathlib import Path
 from drake_lvdt.validation import ParameterError
 
 #: Options of ``step`` that only mean something with the acquisition chain.
-ACQUISITION_OPTIONS = ("algorithm", "decimation", "noise_vrms", "front_end")
+ACQUISITION_OPTIONS = ("algorithm", "decimation", "noise_vrms", "front_end", "channels")
 #: Command-profile options and the profiles that use them.
 COMMAND_OPTIONS = {"amplitude": ("step", "ramp", "sine", "doublet", "trim_step"),
                    "start": ("step", "ramp", "sine", "doublet", "trim_step"),
@@ -142,6 +142,7 @@ def step_config(args):
     for option, path in (("algorithm", "acquisition.demod"), ("front_end", "acquisition.front_end"),
                          ("decimation", "acquisition.demod.decimation"),
                          ("noise_vrms", "acquisition.noise.rms_v"),
+                         ("channels", "redundancy.channels"),
                          ("first_stage", "first_stage"), ("controller", "controller"),
                          ("duration", "simulation.duration_s"), ("seed", "simulation.seed")):
         if _given(args, option):
@@ -255,18 +256,23 @@ def cmd_run(args) -> int:
     from drake_lvdt.plots import plot_steps, sensor_style
     from drake_lvdt.studies.runner import run_all
 
-    base = _finish_config(_base_config(args), args, [])
+    channels = [("redundancy.channels", args.channels)] if args.channels is not None else []
+    base = _finish_config(_base_config(args), args, channels)
     out = writable_dir("--out", args.out)
     if args.dump_config:
         print(dump_toml(base), end="")
         return 0
     acq = base.acquisition if base.acquisition is not None else _default_acquisition()
-    configs = [replace(base, acquisition=None)] + [
+    names, left_out = _run_demodulators(base, acq)
+    configs = [replace(base, acquisition=None, redundancy=type(base.redundancy)())] + [
         replace(base, acquisition=replace(acq, demod=DEMODULATORS.default(a)))
-        for a in DEMODULATORS.names()]
+        for a in names]
     print(f"{base.command.amplitude_deg:g} deg step at {base.command.start_s:g} s, "
           f"{base.simulation.duration_s:g} s runs: ideal sensor and each demodulator "
           f"({args.jobs} parallel jobs)")
+    if left_out:
+        print(f"{base.redundancy.channels} channels each: left out, no derived cross-channel "
+              f"threshold (drake-lvdt thresholds): {', '.join(left_out)}")
     results = run_all(simulate, configs, args.jobs, desc="runs")
     lines = ["| sensor | settled | steady state or final value [deg] | error [%] | "
              "settling (1 %) [s] | overshoot [%] |", "|---|---|---|---|---|---|"]
@@ -285,6 +291,29 @@ def cmd_run(args) -> int:
     print(f"table: {out / 'step_comparison.md'}\nplot:  {out / 'step_comparison.png'}\n"
           "Dissertation tables and figures: drake-lvdt reproduce --out results --jobs 2")
     return 0
+
+
+def _run_demodulators(base, acq) -> tuple:
+    """(the demodulators ``run`` compares, those left out): with redundant channels, those
+    whose pair has a derived threshold (unless ``redundancy.monitor.threshold_in`` is
+    given)."""
+    from dataclasses import replace
+
+    from drake_lvdt.demod import DEMODULATORS
+
+    if base.redundancy.channels == 1 or base.redundancy.monitor.threshold_in is not None:
+        return DEMODULATORS.names(), []
+    from drake_lvdt.redundancy.thresholds import threshold_in
+
+    names, left = [], []
+    for a in DEMODULATORS.names():
+        chain = replace(acq, demod=DEMODULATORS.default(a))
+        try:
+            threshold_in([chain, chain])
+            names.append(a)
+        except ParameterError:
+            left.append(a)
+    return names, left
 
 
 def cmd_reproduce(args) -> int:
@@ -507,13 +536,23 @@ def cmd_faults(args) -> int:
     check_nonnegative("--false-trip-s", args.false_trip_s, "s")
     check_int_at_least("--seed", args.seed, 0)
     check_int_at_least("--jobs", args.jobs, 1)
+    check_int_at_least("--healthy-runs", args.healthy_runs, 0)
+    check_positive("--healthy-s", args.healthy_s, "s")
+    if args.healthy_only and not args.healthy_runs:
+        raise ParameterError("--healthy-runs", args.healthy_runs,
+                             "is invalid with --healthy-only: give at least one run")
     out = writable_dir("--out", args.out)
+    architectures = tuple(args.architecture) if args.architecture else None
+    if args.healthy_only:
+        return _faults_healthy(args, out, architectures)
     print(f"fault catalogue: times {', '.join(f'{t:g}' for t in times)} s, {args.duration} s "
           f"runs, {args.noise_vrms} Vrms, {args.false_trip_s} s false-trip runs "
           f"({args.jobs} parallel jobs)")
     res = run_faults(out, jobs=args.jobs, times=times, duration_s=args.duration,
                      noise_vrms=args.noise_vrms, false_trip_s=args.false_trip_s,
-                     algorithm=args.algorithm, seed=args.seed, quick=args.quick)
+                     algorithm=args.algorithm, seed=args.seed, quick=args.quick,
+                     architectures=architectures, healthy=args.healthy_runs,
+                     healthy_s=args.healthy_s)
     print(res["table"])
     print()
     print(format_false_trips(res["false_trips"], 1.12))
@@ -521,13 +560,38 @@ def cmd_faults(args) -> int:
     print(format_bench(res["bench"]))
     print()
     print(format_summary(res["summary"]))
+    if res["redundancy_table"]:
+        print()
+        print(res["redundancy_table"])
     print(f"table: {out / 'faults_table.md'}, data: {out / 'faults.json'}, figures: "
-          f"{', '.join(res['figures'])} in {out / 'figures'}")
+          f"{', '.join(res['figures'])} in {out / 'figures'}"
+          + (f", redundant architectures: {out / 'redundancy_table.md'}"
+             if res["redundancy_table"] else ""))
     s = res["summary"]
     ok = (s["excursion_ok"] and s["shorts_opens_detected_within_6ms"]
           and s["appendix_a_hardover_without_monitors"] and s["false_trip_runs_ok"]
           and s["lightning_within_ratings"])
+    red = res["redundancy_summary"]
+    if red is not None:
+        ok = ok and red["false_isolations"] == 0 and (
+            red["architectures"]["duplex"]["single_faults"] == 0
+            or red["duplex_single_faults_ok"])
     return 0 if ok else 1
+
+
+def _faults_healthy(args, out, architectures) -> int:
+    """``faults --healthy-only``: the false-isolation campaign."""
+    from drake_lvdt.studies.faults import run_faults
+
+    names = architectures or ("duplex",)
+    print(f"healthy runs: {args.healthy_runs} of {args.healthy_s:g} s per architecture "
+          f"({', '.join(names)}), {args.jobs} parallel jobs")
+    res = run_faults(out, jobs=args.jobs, seed=args.seed, architectures=names,
+                     healthy=args.healthy_runs, healthy_s=args.healthy_s, healthy_only=True,
+                     noise_vrms=args.noise_vrms)
+    print(res["redundancy_table"])
+    print(f"data: {out / 'faults.json'}, table: {out / 'redundancy_table.md'}")
+    return 0 if res["redundancy_summary"]["false_isolations"] == 0 else 1
 
 
 def cmd_thresholds(args) -> int:
@@ -592,6 +656,9 @@ def build_parser() -> argparse.ArgumentParser:
                        formatter_class=HelpFormatter)
     p.add_argument("--out", default="results", help="output folder")
     p.add_argument("--jobs", type=int, default=2, help="parallel processes")
+    p.add_argument("--channels", type=int, default=None,
+                   help="redundant acquisition channels of each demodulator's run, 1 to 3 "
+                        "(default: the configuration's, 1)")
     _config_options(p)
     p.set_defaults(func=cmd_run)
 
@@ -612,6 +679,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="series noise at the LVDT [Vrms] (default: 0)")
     p.add_argument("--front-end", choices=FRONT_ENDS.names(), default=None,
                    help="analog front end formulation (default: frame)")
+    p.add_argument("--channels", type=int, default=None,
+                   help="redundant acquisition channels on the rod, 1 (simplex) to 3, "
+                        "consolidated (default: 1)")
     p.add_argument("--first-stage", choices=FIRST_STAGES.names(), default=None,
                    help="EHSV first stage formulation (default: exact)")
     p.add_argument("--controller", choices=CONTROLLERS.names(), default=None,
@@ -641,8 +711,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", default=None, metavar="FILE",
                    help="write a figure of the response (.png, .svg or .pdf)")
     p.add_argument("--traces", default=None, metavar="FILE",
-                   help="write t, command, surface, rod, measured rod and servo current "
-                        "(.csv or .npz)")
+                   help="write t, command, surface, rod, measured rod and servo current, and "
+                        "with redundant channels each channel's rod position (.csv or .npz)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.set_defaults(func=cmd_step)
 
@@ -778,7 +848,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of every random stream")
     p.add_argument("--quick", action="store_true",
                    help="smoke run: the first fault time, 1 s runs, two waveforms, 1 s "
-                        "false-trip runs")
+                        "false-trip runs, the duplex with one 1 s healthy run")
+    p.add_argument("--architecture", action="append", default=None,
+                   choices=("simplex", "duplex", "duplex_dissimilar", "triplex"),
+                   help="redundant architecture of the catalogue (repeatable; default all; "
+                        "with --healthy-only: duplex)")
+    p.add_argument("--healthy-runs", type=int, default=4,
+                   help="healthy runs per redundant architecture (installations, "
+                        "temperatures, noise up to 0.238 Vrms, flight conditions, commands)")
+    p.add_argument("--healthy-s", type=float, default=10.0,
+                   help="simulated seconds of each healthy run")
+    p.add_argument("--healthy-only", action="store_true",
+                   help="the healthy runs alone: the false-isolation campaign")
     p.set_defaults(func=cmd_faults)
 
     p = sub.add_parser("thresholds", help="cross-channel thresholds of the redundant sensing "

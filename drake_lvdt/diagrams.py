@@ -47,6 +47,9 @@ PORT_UNITS = {
     "spool_position_command": "in", "flapper_and_spool": "in",
     "fault_status": "status", "servo_enable": "0/1", "filter_output_frame": "V",
     "surface_command": "deg", "gated_current": "mA",
+    "channel_values": "in", "channel_status": "status", "flight_phase": "0 ground, 1 flight",
+    "arbiter_verdict": "valid, trust", "consolidated_value": "in",
+    "redundancy_status": "status",
 }
 
 # Names for generic ports that no exported or connected port names (block name without its
@@ -299,6 +302,15 @@ def _position_loop():
                                               "front end)"), "TB"
 
 
+def _redundant_loop():
+    from drake_lvdt.config import configure
+    from drake_lvdt.loop import build_loop
+
+    cfg = configure(redundancy__channels=2, acquisition__monitors__sum_band=0.2)
+    return build_loop(cfg).diagram, ("position loop with duplex sensing (redundancy.channels "
+                                     "= 2: two acquisition chains, consolidator)"), "TB"
+
+
 def _acquisition(front_end: str):
     def build():
         from drake_lvdt.acquisition import make_acquisition_chain
@@ -329,6 +341,7 @@ def _actuator(first_stage: str):
 
 DIAGRAMS = {
     "position_loop": _position_loop,
+    "position_loop_duplex": _redundant_loop,
     "acquisition_chain": _acquisition("continuous"),
     "acquisition_chain_frame": _acquisition("frame"),
     "servo_actuator": _actuator("continuous"),

@@ -108,12 +108,14 @@ def test_architecture_tree_lists_each_registry():
     from drake_lvdt.demod import DEMODULATORS
     from drake_lvdt.demod.post_filter import POST_FILTERS
     from drake_lvdt.frontends import FRONT_ENDS
+    from drake_lvdt.redundancy.config import EXCITATIONS, SENSOR_ARRANGEMENTS
     from drake_lvdt.sensor import TRANSIENT_FILTERS
 
     registries = {"DEMODULATORS": DEMODULATORS, "COMMANDS": COMMANDS,
                   "CONTROLLERS": CONTROLLERS, "FRONT_ENDS": FRONT_ENDS,
                   "FIRST_STAGES": FIRST_STAGES, "TRANSIENT_FILTERS": TRANSIENT_FILTERS,
-                  "POST_FILTERS": POST_FILTERS}
+                  "POST_FILTERS": POST_FILTERS, "SENSOR_ARRANGEMENTS": SENSOR_ARRANGEMENTS,
+                  "EXCITATIONS": EXCITATIONS}
     tree = (ROOT / "docs" / "architecture.md").read_text().split("```\nLoopConfig", 1)[1]
     tree = tree.split("```", 1)[0].splitlines()
     listed = {}

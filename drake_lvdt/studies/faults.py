@@ -25,6 +25,12 @@ within 3 frames (6 ms); without monitors the Appendix-A run goes hard over (> 33
 Separately, 10 simulated seconds at 1.12 Vrms of injected noise (Table 4.11's worst level,
 worst-case ADC errors) with each demodulator must give zero monitor trips, and the level-3
 WF3/WF4 bench (Fig. 2.22) must keep the filter output within the ratings of ``RATINGS``.
+
+The same catalogue on the redundant architectures (duplex, duplex with dissimilar
+demodulators, triplex), double faults, the common-mode cases and healthy runs are
+``studies.redundancy_faults``; their rows go into ``faults.json`` under ``redundancy`` (the
+simplex rows are the monitored runs above), the per-architecture and single-fault tables into
+``redundancy_table.md``.
 """
 
 from __future__ import annotations
@@ -283,13 +289,26 @@ def lightning_bench(level: int = 3) -> list[dict]:
 def run_faults(out_dir: Path, jobs: int = 2, times=DEFAULT_TIMES, duration_s: float = 2.0,
                noise_vrms: float = 0.12, false_trip_s: float = 10.0,
                algorithm: str = "oversampling_averaging", seed: int = 0,
-               progress: bool = True, quick: bool = False) -> dict:
+               progress: bool = True, quick: bool = False, architectures=None,
+               healthy: int = 4, healthy_s: float = 10.0, healthy_only: bool = False) -> dict:
     """Everything ``drake-lvdt faults`` does; writes the table, JSON and figures in out_dir.
 
     ``quick``: the first fault time only, 1 s runs, WF3 1 MHz and WF4 only, 1 s false-trip
-    runs (a smoke run)."""
+    runs, the duplex alone with one 1 s healthy run (a smoke run). ``architectures``: the
+    redundant architectures' catalogue (``redundancy_faults.ARCHITECTURES``; default all,
+    () none), with ``healthy`` healthy runs of ``healthy_s`` per redundant architecture;
+    ``healthy_only``: the healthy runs alone (the false-isolation campaign)."""
+    from drake_lvdt.studies import redundancy_faults as rf
+
     check_int_at_least("jobs", jobs, 1)
     check_nonnegative("false_trip_s", false_trip_s, "s")
+    check_int_at_least("healthy", healthy, 0)
+    check_positive("healthy_s", healthy_s, "s")
+    architectures = tuple(rf.ARCHITECTURES) if architectures is None else tuple(architectures)
+    for name in architectures:
+        if name not in rf.ARCHITECTURES:
+            raise ParameterError("--architecture", name, "is unknown: choose one of "
+                                 + ", ".join(map(repr, rf.ARCHITECTURES)))
     out_dir = Path(out_dir)
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
@@ -298,10 +317,21 @@ def run_faults(out_dir: Path, jobs: int = 2, times=DEFAULT_TIMES, duration_s: fl
         times, duration_s = times[:1], min(duration_s, max(1.0, times[0] + 0.5))
         false_trip_s = min(false_trip_s, 1.0)
         kw = dict(waveforms=("wf3_1mhz", "wf4"))
+        architectures = tuple(a for a in architectures if a == "duplex")
+        healthy, healthy_s = min(healthy, 1), min(healthy_s, 1.0)
+    if healthy_only:
+        return _run_healthy(out_dir, jobs, architectures, healthy, healthy_s, noise_vrms, seed,
+                            progress)
     cases = catalogue(times, duration_s, noise_vrms, algorithm, seed, **kw)
     trips = false_trip_runs(false_trip_s, seed=seed) if false_trip_s > 0 else []
+    red_cases = rf.catalogue(protected_config(True, duration_s, noise_vrms, algorithm, seed),
+                             architectures, times, FAULT_KINDS, FAULT_CHANNELS,
+                             kw.get("waveforms", WAVEFORMS), seed, healthy,
+                             healthy_s) if architectures else []
     bench = lightning_bench()
-    runs = run_all(run_case, cases + trips, jobs, progress, "fault catalogue")
+    runs = run_all(_run_any, cases + trips + red_cases, jobs, progress, "fault catalogue")
+    red_runs = runs[len(cases) + len(trips):]
+    runs = runs[:len(cases) + len(trips)]
     cat_runs, trip_runs = runs[:len(cases)], runs[len(cases):]
     refs = {r["monitors"]: r for r in cat_runs if r["event"] == "none"}
     rows = [metrics(r, refs.get(r["monitors"]) if r["filter"] == "complete" else None)
@@ -322,13 +352,61 @@ def run_faults(out_dir: Path, jobs: int = 2, times=DEFAULT_TIMES, duration_s: fl
         table + "\n\n" + format_false_trips(trip_rows, noise=1.12) + "\n\n"
         + format_bench(bench) + "\n\n" + format_summary(summary) + "\n")
     json_rows = [{k: v for k, v in r.items()} for r in rows]
+    red_rows = rf.simplex_rows(rows) + rf.rows_of(red_runs) if architectures else []
+    red_summary = rf.summary(red_rows, [r for r in red_rows if r["architecture"] == "simplex"
+                                        and r["channel"] == "1"], rf.accuracy(red_runs)) \
+        if architectures else None
+    red_table = _write_redundancy_table(out_dir, red_rows, red_summary, architectures)
     (out_dir / "faults.json").write_text(json.dumps(dict(
         catalogue=json_rows, false_trips=trip_rows, summary=summary,
-        lightning=[{k: v for k, v in b.items() if k != "record"} for b in bench]),
+        lightning=[{k: v for k, v in b.items() if k != "record"} for b in bench],
+        redundancy=red_rows, redundancy_summary=red_summary),
         indent=2, default=_jsonable))
     figures = write_figures(cat_runs, rows, bench, fig_dir)
     return dict(rows=rows, false_trips=trip_rows, bench=bench, summary=summary, table=table,
-                figures=figures)
+                figures=figures, redundancy=red_rows, redundancy_summary=red_summary,
+                redundancy_table=red_table)
+
+
+def _run_any(case):
+    """One run of either catalogue (the runner takes one function)."""
+    from drake_lvdt.studies import redundancy_faults as rf
+
+    return rf.run_case(case) if isinstance(case, rf.RedundancyCase) else run_case(case)
+
+
+def _write_redundancy_table(out_dir: Path, rows: list, summary: dict | None,
+                            architectures) -> str:
+    """``redundancy_table.md``: the per-architecture table and each redundant
+    architecture's single-fault table (empty without architectures)."""
+    from drake_lvdt.studies import redundancy_faults as rf
+
+    if summary is None:
+        return ""
+    parts = [rf.format_architectures(summary)]
+    parts += [rf.format_single_faults(rows, a) for a in architectures if a != "simplex"]
+    parts.append(rf.format_summary(summary))
+    text = "\n\n".join(parts)
+    (out_dir / "redundancy_table.md").write_text(text + "\n")
+    return text
+
+
+def _run_healthy(out_dir: Path, jobs: int, architectures, healthy: int, healthy_s: float,
+                 noise_vrms: float, seed: int, progress: bool) -> dict:
+    """The healthy runs alone: ``faults.json`` holds their rows (``redundancy``) and the
+    false-isolation count."""
+    from drake_lvdt.studies import redundancy_faults as rf
+
+    base = protected_config(True, healthy_s, noise_vrms, seed=seed)
+    cases = [c for name in architectures if name != "simplex"
+             for c in rf.healthy_cases(name, base, healthy, healthy_s, seed)]
+    runs = run_all(rf.run_case, cases, jobs, progress, "healthy runs")
+    rows = rf.rows_of(runs)
+    summary = rf.summary(rows, [], {})
+    text = _write_redundancy_table(out_dir, rows, summary, ())
+    (out_dir / "faults.json").write_text(json.dumps(dict(
+        redundancy=rows, redundancy_summary=summary), indent=2, default=_jsonable))
+    return dict(redundancy=rows, redundancy_summary=summary, redundancy_table=text)
 
 
 def _jsonable(o):

@@ -40,7 +40,6 @@ import dataclasses
 import itertools
 import json
 import math
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -276,7 +275,6 @@ def derive(d: Derivation = Derivation(), jobs: int = 2, progress: bool = True,
     check_int_at_least("--jobs", jobs, 1)
     out = {"settings": {**dataclasses.asdict(d), "derivation": "studies.redundancy_thresholds"},
            "pairs": {}, "hardware": {}}
-    start = time.perf_counter()
     for flt, base in hardware().items():
         if filters is not None and flt not in filters:
             continue
@@ -307,7 +305,6 @@ def derive(d: Derivation = Derivation(), jobs: int = 2, progress: bool = True,
         out["hardware"][flt] = dict(filter=TRANSIENT_FILTERS.name_of(
             base.acquisition.transient_filter), rows=[r.path for r in rows],
             positions_in=list(positions), rate_in_per_s=ramp["rate_in_per_s"])
-    out["settings"]["wall_s"] = time.perf_counter() - start
     return out
 
 
