@@ -189,6 +189,8 @@ def cmd_step(args) -> int:
     else:
         out.update(final_surface_deg=float(result.surface_deg[-1]),
                    max_abs_surface_deg=float(abs(result.surface_deg).max()))
+    if result.redundancy_status is not None:
+        out["redundancy"] = _redundancy_outcome(result.redundancy_status[:, -1])
     out.update(integrator_steps=result.steps, events=result.events,
                timing={"wall_s": result.wall_s})
     if args.json:
@@ -205,6 +207,18 @@ def cmd_step(args) -> int:
         if not args.json:
             print(f"traces written to {traces}")
     return 0
+
+
+def _redundancy_outcome(state) -> dict:
+    """The redundant sensing's final state: mode, channels in use, isolations."""
+    from drake_lvdt.redundancy.monitor import CAUSE_NAMES, MODE_NAMES, channel_field, field
+
+    causes = channel_field(state, "isolation_cause")
+    return {"mode": MODE_NAMES[int(field(state, "mode"))],
+            "channels_in_use": int(field(state, "channels_in_use")),
+            "isolated": {f"channel_{k + 1}": CAUSE_NAMES[int(c)]
+                         for k, c in enumerate(causes) if c > 0},
+            "passivation": CAUSE_NAMES[int(field(state, "cause"))]}
 
 
 def format_metrics(m: dict) -> str:
@@ -227,6 +241,11 @@ def format_metrics(m: dict) -> str:
     else:
         lines += [f"{'final surface':>24s}: {m['final_surface_deg']:.4f} deg",
                   f"{'largest |surface|':>24s}: {m['max_abs_surface_deg']:.4f} deg"]
+    if "redundancy" in m:
+        r = m["redundancy"]
+        isolated = ", ".join(f"{k} ({v})" for k, v in r["isolated"].items()) or "none"
+        lines.append(f"{'redundant sensing':>24s}: {r['mode']}, {r['channels_in_use']} "
+                     f"channels in use, isolated: {isolated}")
     lines += [f"{'integrator steps':>24s}: {m['integrator_steps']}",
               f"{'events':>24s}: {m['events']}",
               f"{'wall time':>24s}: {m['timing']['wall_s']:.2f} s"]

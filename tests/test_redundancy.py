@@ -260,3 +260,24 @@ def test_duplex_rides_through_a_channel_short_within_the_other_channels_noise():
     before = (r.t > 0.25) & (r.t < 0.3)
     assert r.measured_rod_in[before] == pytest.approx(
         r.channel_rod_in[:, before].mean(axis=0), abs=1e-9)
+
+
+def test_duplicated_pressure_is_consolidated_for_the_pressure_feedback():
+    """pid_dpf with two channels: one pressure reading per channel, consolidated; with two
+    ideal readings the consolidated pressure is P1 - P2 itself."""
+    from drake_lvdt.loop import make_simulator
+
+    cfg = configure(controller="pid_dpf", redundancy__channels=2, simulation__duration_s=0.3)
+    loop = build_loop(cfg)
+    sim = make_simulator(loop)
+    sim.AdvanceTo(0.25)
+    root = sim.get_context()
+    systems = {s.get_name(): s for s in loop.diagram.GetSystems()}
+    cons = systems["redundant_pressure/consolidator"]
+    p = cons.GetOutputPort("consolidated_value").Eval(cons.GetMyContextFromRoot(root))[0]
+    hyd = systems["servo_actuator/outputs"]
+    chambers = [hyd.get_output_port(k) for k in range(hyd.num_output_ports())
+                if hyd.get_output_port(k).size() == 2][0].Eval(hyd.GetMyContextFromRoot(root))
+    assert abs(p) > 1.0                                   # the load is not zero
+    assert p == pytest.approx(chambers[0] - chambers[1], rel=1e-12)
+    assert cons.GetOutputPort("servo_enable").Eval(cons.GetMyContextFromRoot(root))[0] == 1.0
