@@ -14,7 +14,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from drake_lvdt.cli import main
 from drake_lvdt.config import LoopConfig, configure, dump_toml, load_toml
-from drake_lvdt.demod.monitors import HOLD, PASSIVATED, STATUS_FIELDS, STATUS_SIZE, \
+from drake_lvdt.demod.monitors import HOLD, PASSIVATED, STATUS_FIELDS, \
     initial_status
 from drake_lvdt.loop import build_loop, simulate
 from drake_lvdt.redundancy import monitor as m
@@ -238,9 +238,10 @@ def _duplex(**kw):
 
 
 def test_duplex_rides_through_a_channel_short_within_the_other_channels_noise():
-    """An open B wire on channel 1 at 0.3003 s (settled, the step at 0.202 s... slewing):
-    the channel is excluded within 3 frames by its own monitors, control continues, and
-    the consolidated position stays within 5 sd of channel 2's own noise about the rod."""
+    """An open B wire on channel 1 at 0.3003 s, in the slew of the step at 0.202 s: the
+    channel is excluded within 3 frames by its own monitors, control continues, the surface
+    stays within 0.25 deg of the fault-free run, and the consolidated position within 5 sd
+    of channel 2's own noise."""
     healthy = _duplex()
     faulty = dataclasses.replace(healthy, acquisition=dataclasses.replace(
         healthy.acquisition, fault=FaultParams("open", "b", 0.3003)))

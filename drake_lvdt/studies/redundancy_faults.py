@@ -10,11 +10,11 @@ and ADC streams; the thresholds are the derived ones (``redundancy.thresholds``)
 
 * every single fault of the catalogue on channel 1 (wiring faults at the three times,
   lightning injections), and a core that stops following the rod (``CoreFaultParams``,
-  which no channel monitor sees);
+  which no channel monitor sees; on the simplex too);
 * double faults: a short on channel 1 before the step, then an open on channel 2 in the
   settled state;
-* common-mode cases, at the middle fault time: loss of the shared excitation (``SharedExcitation`` with an open
-  excitation), lightning on every harness at once, the ground shift that makes the
+* common-mode cases, at the middle fault time: loss of the shared excitation
+  (``SharedExcitation`` with an open excitation), lightning on every harness at once, the ground shift that makes the
   zero-crossing demodulators misread while no channel monitor sees it
   (``GroundShiftParams``: the common software defect, the same demodulator given the same
   pathological input), and the dual-winding LVDT's shared core stopping;
@@ -42,13 +42,14 @@ from drake_lvdt.config import LoopConfig, update
 from drake_lvdt.control.command import DoubletCommand, SineCommand, StepCommand
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.redundancy.channels import rig_channels
-from drake_lvdt.redundancy.config import (EXCITATIONS, SENSOR_ARRANGEMENTS, LaneConfig,
-                                          SeparateExcitation, SeparateSensors, SharedExcitation,
-                                          DualWindingLvdt)
+from drake_lvdt.redundancy.config import (EXCITATIONS, SENSOR_ARRANGEMENTS, DualWindingLvdt,
+                                          LaneConfig, SeparateExcitation, SeparateSensors,
+                                          SharedExcitation)
 from drake_lvdt.redundancy.monitor import (CAUSE_NAMES, MODE_NAMES, PASSIVATED_MODE,
                                            STATE_FIELDS, channel_field)
 from drake_lvdt.sensor.faults import CoreFaultParams, FaultParams, GroundShiftParams
 from drake_lvdt.sensor.lightning import InjectionParams
+from drake_lvdt.studies.faults import _fmt as _f
 from drake_lvdt.tolerance.model import ROOM_C, TEMPERATURE_RANGE_C, apply, draw_sample, \
     nominal_config
 
@@ -233,6 +234,8 @@ def catalogue(base: LoopConfig, architectures, times, kinds, wires, waveforms, s
             cases += single_fault_cases(name, cfg, times, kinds, wires, waveforms)
             if cfg.redundancy.channels >= 2:
                 cases.append(double_fault_case(name, cfg, times[0], times[-1]))
+        else:                                 # but for the core, which it cannot see
+            cases += single_fault_cases(name, cfg, times, (), (), ())
         cases += common_mode_cases(name, base, seed, times[len(times) // 2])
         if name != "simplex":
             cases += healthy_cases(name, base, healthy, healthy_s, seed)
@@ -384,7 +387,7 @@ def summary(rows: list, simplex_rows: list, acc: dict) -> dict:
     for name in ARCHITECTURES:
         rs = [r for r in rows if r["architecture"] == name]
         if name == "simplex":
-            rs = simplex_rows + [r for r in rs if r["channel"] == "all"]
+            rs = simplex_rows + [r for r in rs if r["channel"] == "all" or r["fault"] == "core"]
         single = [r for r in rs if r["channel"] == "1" and r.get("fault") != "core"]
         core = [r for r in rs if r.get("fault") == "core"]
         double = [r for r in rs if r["channel"] == "1+2"]
@@ -450,14 +453,6 @@ def simplex_rows(catalogue_rows: list) -> list:
                         control_continues=not passivated, false_isolation=r["false_trip"],
                         mode=r["mode"]))
     return out
-
-
-def _f(v, spec=".2f"):
-    if v is None:
-        return "-"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    return format(v, spec)
 
 
 def format_architectures(s: dict) -> str:
