@@ -19,6 +19,13 @@ and the handles of its parts. Output ports: ``surface_angle`` [deg], ``rod_posit
 ``fault_status`` (``demod.monitors.STATUS_FIELDS``; the initial status without monitors).
 With ``command=ExternalCommand()`` the loop has the input port ``surface_command`` [deg]
 instead of its own command source.
+
+Redundant sensing (``LoopConfig.redundancy``, ``drake_lvdt.redundancy``; the default is the
+simplex loop above, built as it always was): N chains on the rod and their consolidator
+(``redundancy.channels.add_redundant_sensing``, in ``_add_sensing``), one load-pressure
+reading per channel consolidated the same way (``_add_pressure``). ``measured_rod_position``
+is then the consolidated position, ``fault_status`` channel 1's own, and the loop adds the
+ports ``channel_rod_positions`` [in, N], ``channel_fault_status`` and ``redundancy_status``.
 """
 
 from __future__ import annotations

@@ -282,3 +282,59 @@ def test_duplicated_pressure_is_consolidated_for_the_pressure_feedback():
     assert abs(p) > 1.0                                   # the load is not zero
     assert p == pytest.approx(chambers[0] - chambers[1], rel=1e-12)
     assert cons.GetOutputPort("servo_enable").Eval(cons.GetMyContextFromRoot(root))[0] == 1.0
+
+
+def _chain_run(acq, rod, frames, **faults):
+    """(codes (frames, 2, window), positions [in]) of a chain driven by ``rod``."""
+    from pydrake.systems.primitives import LogVectorOutput
+
+    from drake_lvdt.acquisition import make_acquisition_chain
+
+    builder = DiagramBuilder()
+    chain = builder.AddSystem(make_acquisition_chain(acq, 0, **faults))
+    x = builder.AddSystem(TrajectorySource(rod))
+    v = builder.AddSystem(TrajectorySource(rod.derivative(1)))
+    builder.Connect(x.get_output_port(), chain.GetInputPort("rod_position"))
+    builder.Connect(v.get_output_port(), chain.GetInputPort("rod_velocity"))
+    log = LogVectorOutput(chain.GetOutputPort("measured_rod_position"), builder, 0.002)
+    codes = LogVectorOutput(chain.GetOutputPort("frame_codes"), builder, 0.002)
+    sim = Simulator(builder.Build())
+    sim.AdvanceTo(frames * 0.002)
+    ctx = sim.get_context()
+    return (codes.FindLog(ctx).data().T, log.FindLog(ctx).data()[0],
+            log.FindLog(ctx).sample_times())
+
+
+def test_core_link_holds_the_core_where_it_stopped():
+    """The rod ramps 0 -> 2 in over 0.1 s; the core stops at 0.05 s: the chain keeps reading
+    the rod at the last frame instant before (0.048 s: 0.96 in), within its noise-free error."""
+    from drake_lvdt.config import AcquisitionConfig
+    from drake_lvdt.sensor.faults import CoreFaultParams
+
+    rod = PiecewisePolynomial.FirstOrderHold([0.0, 0.1, 1.0], np.array([[0.0, 2.0, 2.0]]))
+    _, x, t = _chain_run(AcquisitionConfig(), rod, 60,
+                         core_fault=CoreFaultParams(1, 0.05))
+    late = t > 0.06
+    assert x[late] == pytest.approx(0.96, abs=0.01)
+    assert x[(t > 0.03) & (t < 0.045)].max() < 0.9          # it followed the rod before
+
+
+def test_ground_shift_moves_the_codes_by_its_dc_gain_from_its_time():
+    from drake_lvdt.config import AcquisitionConfig
+    from drake_lvdt.sensor.faults import GroundShiftParams
+
+    acq = AcquisitionConfig()
+    rod = PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.array([[1.0, 1.0]]))
+    plain, _, _ = _chain_run(acq, rod, 8)
+    shift = GroundShiftParams(0.5, 0.0101)
+    shifted, _, _ = _chain_run(acq, rod, 8, ground_shift=shift)
+    n = acq.schedule.samples_per_frame
+    expected = ground_shift_gains(acq)[0] * 0.5 / acq.adc[0].lsb_v      # about -222 codes
+    # the frame the converter delivers at 12 ms (frame index 5, as the demodulator's update
+    # reads it) holds the samples of [10, 12) ms: the shift from 10.1 ms on
+    k = 6
+    d = shifted[k, :n] - plain[k, :n]
+    assert np.all(np.abs(d[:100]) <= 1.0)                    # before: the same, but noise
+    assert np.median(d[101:1200]) == pytest.approx(expected, abs=1.0)
+    assert np.median(shifted[k + 1, :1200] - plain[k + 1, :1200]) == pytest.approx(expected,
+                                                                                  abs=1.0)
