@@ -338,3 +338,19 @@ def test_ground_shift_moves_the_codes_by_its_dc_gain_from_its_time():
     assert np.median(d[101:1200]) == pytest.approx(expected, abs=1.0)
     assert np.median(shifted[k + 1, :1200] - plain[k + 1, :1200]) == pytest.approx(expected,
                                                                                   abs=1.0)
+
+
+def test_one_channel_through_the_consolidator_runs_as_the_simplex_loop():
+    """A ground shift on a simplex puts its one channel through the consolidator (threshold
+    0: nothing to compare); before the shift the surface is the plain simplex loop's."""
+    from drake_lvdt.redundancy.thresholds import threshold_in
+    from drake_lvdt.sensor.faults import GroundShiftParams
+
+    assert threshold_in([configure().acquisition]) == 0.0
+    plain = configure(simulation__duration_s=0.3)
+    shifted = configure(simulation__duration_s=0.3,
+                        redundancy__ground_shift=GroundShiftParams(0.5, 0.29))
+    a, b = simulate(plain), simulate(shifted)
+    before = a.t < 0.29
+    assert b.surface_deg[before] == pytest.approx(a.surface_deg[before], abs=1e-9)
+    assert b.redundancy_status is not None

@@ -215,7 +215,7 @@ class RedundancyConfig:
     def is_simplex_loop(self) -> bool:
         """One channel and nothing added: the loop is built exactly as without redundancy."""
         return (self.channels == 1 and self.core_fault is None and self.ground_shift is None
-                and getattr(self.excitation, "fault", None) is None)
+                and not self.rigging and getattr(self.excitation, "fault", None) is None)
 
 
 #: The variant fields of this tree, for ``config.VARIANT_FIELDS``.

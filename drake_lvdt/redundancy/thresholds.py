@@ -39,9 +39,10 @@ def pair_key(filter_name: str, a: str, b: str) -> str:
 
 def threshold_in(acqs, table=None) -> float:
     """The threshold [in] for channels with the acquisition configurations ``acqs``: the
-    largest of their pairs' derived thresholds (a channel is compared with each other one)."""
+    largest of their pairs' derived thresholds (a channel is compared with each other one);
+    0 for a single channel (nothing to compare: a step after a hold is not faded)."""
     table = load_table() if table is None else table
-    values = []
+    values = [0.0]
     for a, b in itertools.combinations(acqs, 2):
         flt = TRANSIENT_FILTERS.name_of(a.transient_filter)
         names = DEMODULATORS.name_of(a.demod), DEMODULATORS.name_of(b.demod)
