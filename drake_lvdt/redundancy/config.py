@@ -254,7 +254,8 @@ def channel_seed(seed: int, channel: int) -> int:
     return int(words[0] & 0x7FFFFFFF)
 
 
-def _own_adcs(adc: tuple, channel: int) -> tuple:
+def own_adcs(adc: tuple, channel: int) -> tuple:
+    """The ADC pair of channel ``channel``: channel 1's with its own INL tables."""
     return tuple(dataclasses.replace(a, inl_seed=a.inl_seed + 2 * (channel - 1)) for a in adc)
 
 
@@ -263,7 +264,7 @@ def _lane_acquisition(acq, lane: LaneConfig, channel: int, prefix: str):
 
     try:
         out = dataclasses.replace(acq, fault=None, injection=None,
-                                  adc=_own_adcs(acq.adc, channel))
+                                  adc=own_adcs(acq.adc, channel))
         if lane.parts:
             out = update(out, list(lane.parts))
         changes = {k: getattr(lane, k) for k in ("demod", "fault", "injection")

@@ -48,7 +48,7 @@ from scipy.stats import chi2, norm
 
 from drake_lvdt.config import LoopConfig, configure, get_path
 from drake_lvdt.demod import DEMODULATORS
-from drake_lvdt.redundancy.config import channel_seed, rigged, rigging_of
+from drake_lvdt.redundancy.config import channel_seed, own_adcs, rigged, rigging_of
 from drake_lvdt.redundancy.thresholds import TABLE, pair_key
 from drake_lvdt.sensor import TRANSIENT_FILTERS
 from drake_lvdt.studies.runner import run_all
@@ -134,9 +134,7 @@ def _errors(acq, positions, frames: int, seeds, names) -> dict:
 
 
 def _own_adcs(acq, channel: int):
-    from drake_lvdt.redundancy.config import _own_adcs as own
-
-    return dataclasses.replace(acq, adc=own(acq.adc, channel))
+    return dataclasses.replace(acq, adc=own_adcs(acq.adc, channel))
 
 
 def _rigs(acq, positions, names) -> dict:
