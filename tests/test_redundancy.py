@@ -354,3 +354,51 @@ def test_one_channel_through_the_consolidator_runs_as_the_simplex_loop():
     before = a.t < 0.29
     assert b.surface_deg[before] == pytest.approx(a.surface_deg[before], abs=1e-9)
     assert b.redundancy_status is not None
+
+
+def test_noise_z_meets_its_false_alarm_budget_on_white_noise():
+    """The noise term's z: on independent normal frames, windows of ``confirm_frames``
+    consecutive |d| > z sd occur at the budgeted rate (a budget large enough to count:
+    100 windows expected in 4e5 frames, two confirmation frames), within 4 Poisson sd."""
+    from drake_lvdt.studies.redundancy_thresholds import Derivation, _z_noise
+
+    frames, expected = 400_000, 100.0
+    frame_s = 1.8                      # 2000 frames an "hour": 0.5 per hour is 100 windows
+    d = Derivation(confirm_frames=2, false_alarms_per_hour=0.5)
+    z, n_eff = _z_noise(d, 0.0, frame_s)
+    assert n_eff == 2.0
+    x = np.random.default_rng(1).standard_normal(frames)
+    over = np.abs(x) > z
+    windows = int(np.sum(over[1:] & over[:-1]))
+    assert abs(windows - expected) < 4 * np.sqrt(expected)
+
+
+def test_threshold_is_the_sum_of_its_terms_by_hand():
+    """pair_terms on made-up data: design 0.01 (the ramp's 0.02 beyond it after start-up),
+    tolerance |mean| + z_s sd_upper, noise bias and sd, by hand."""
+    from scipy.stats import chi2, norm
+
+    from drake_lvdt.studies.redundancy_thresholds import Derivation, _z_noise, pair_terms
+
+    positions = (-1.0, 1.0)
+    nominal = {"a": {"x": [0.01, 0.0]}, "b": {"y": [0.0, 0.0]}}
+    samples = [{"a": {"x": [0.01 + dv, 0.0]}, "b": {"y": [0.0, 0.0]}}
+               for dv in (0.01, 0.02, 0.03)]
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(0.0, 0.01, (2, 2, 500))
+    level = {"rms_v": 0.2, "a": {"x": (a + 0.01 + np.array([[0.0], [0.004]])).tolist()},
+             "b": {"y": b.tolist()}}
+    noise = {"nominal": nominal, "levels": [level]}
+    ramp = {"x": [0.5] * 5 + [0.02, 0.0], "y": [0.0] * 7}     # the first 5: start-up
+    d = Derivation(samples=3)
+    t = pair_terms(d, "x", "y", samples, noise, ramp, positions, 0.002)
+    assert t["design_in"] == pytest.approx(0.02)
+    z_s = norm.isf(0.5e-4)
+    sd_up = 0.01 * np.sqrt(2 / chi2.ppf(0.05, 2))
+    assert t["tolerance_in"] == pytest.approx(0.02 + z_s * sd_up)
+    diff = np.array(level["a"]["x"]) - np.array(level["b"]["y"])
+    bias = np.max(np.abs(diff.mean(axis=1) - np.array([0.01, 0.0])))
+    assert t["noise_bias_in"] == pytest.approx(bias)
+    sd = np.max(diff.std(axis=1, ddof=1))
+    z_n, _ = _z_noise(d, t["noise_lag1"], 0.002)
+    assert t["threshold_in"] == pytest.approx(0.02 + 0.02 + z_s * sd_up + bias + z_n * sd)
