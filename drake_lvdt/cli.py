@@ -557,6 +557,10 @@ def cmd_faults(args) -> int:
     check_int_at_least("--jobs", args.jobs, 1)
     check_int_at_least("--healthy-runs", args.healthy_runs, 0)
     check_positive("--healthy-s", args.healthy_s, "s")
+    check_int_at_least("--healthy-start", args.healthy_start, 0)
+    if args.healthy_start and not args.healthy_only:
+        raise ParameterError("--healthy-start", args.healthy_start,
+                             "has no effect without --healthy-only")
     if args.healthy_only and not args.healthy_runs:
         raise ParameterError("--healthy-runs", args.healthy_runs,
                              "is invalid with --healthy-only: give at least one run")
@@ -607,7 +611,7 @@ def _faults_healthy(args, out, architectures) -> int:
           f"({', '.join(names)}), {args.jobs} parallel jobs")
     res = run_faults(out, jobs=args.jobs, seed=args.seed, architectures=names,
                      healthy=args.healthy_runs, healthy_s=args.healthy_s, healthy_only=True,
-                     noise_vrms=args.noise_vrms)
+                     noise_vrms=args.noise_vrms, healthy_start=args.healthy_start)
     print(res["redundancy_table"])
     print(f"data: {out / 'faults.json'}, table: {out / 'redundancy_table.md'}")
     return 0 if res["redundancy_summary"]["false_isolations"] == 0 else 1
@@ -879,6 +883,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="simulated seconds of each healthy run")
     p.add_argument("--healthy-only", action="store_true",
                    help="the healthy runs alone: the false-isolation campaign")
+    p.add_argument("--healthy-start", type=int, default=0,
+                   help="with --healthy-only: the index of the first healthy run (a campaign "
+                        "in parts: each run is defined by --seed and its index)")
     p.set_defaults(func=cmd_faults)
 
     p = sub.add_parser("thresholds", help="cross-channel thresholds of the redundant sensing "

@@ -290,19 +290,22 @@ def run_faults(out_dir: Path, jobs: int = 2, times=DEFAULT_TIMES, duration_s: fl
                noise_vrms: float = 0.12, false_trip_s: float = 10.0,
                algorithm: str = "oversampling_averaging", seed: int = 0,
                progress: bool = True, quick: bool = False, architectures=None,
-               healthy: int = 4, healthy_s: float = 10.0, healthy_only: bool = False) -> dict:
+               healthy: int = 4, healthy_s: float = 10.0, healthy_only: bool = False,
+               healthy_start: int = 0) -> dict:
     """Everything ``drake-lvdt faults`` does; writes the table, JSON and figures in out_dir.
 
     ``quick``: the first fault time only, 1 s runs, WF3 1 MHz and WF4 only, 1 s false-trip
     runs, the duplex alone with one 1 s healthy run (a smoke run). ``architectures``: the
     redundant architectures' catalogue (``redundancy_faults.ARCHITECTURES``; default all,
     () none), with ``healthy`` healthy runs of ``healthy_s`` per redundant architecture;
-    ``healthy_only``: the healthy runs alone (the false-isolation campaign)."""
+    ``healthy_only``: the healthy runs alone (the false-isolation campaign), from run
+    ``healthy_start`` of it (a campaign in parts)."""
     from drake_lvdt.studies import redundancy_faults as rf
 
     check_int_at_least("jobs", jobs, 1)
     check_nonnegative("false_trip_s", false_trip_s, "s")
     check_int_at_least("healthy", healthy, 0)
+    check_int_at_least("healthy_start", healthy_start, 0)
     check_positive("healthy_s", healthy_s, "s")
     architectures = tuple(rf.ARCHITECTURES) if architectures is None else tuple(architectures)
     for name in architectures:
@@ -321,7 +324,7 @@ def run_faults(out_dir: Path, jobs: int = 2, times=DEFAULT_TIMES, duration_s: fl
         healthy, healthy_s = min(healthy, 1), min(healthy_s, 1.0)
     if healthy_only:
         return _run_healthy(out_dir, jobs, architectures, healthy, healthy_s, noise_vrms, seed,
-                            progress)
+                            progress, healthy_start)
     cases = catalogue(times, duration_s, noise_vrms, algorithm, seed, **kw)
     trips = false_trip_runs(false_trip_s, seed=seed) if false_trip_s > 0 else []
     red_cases = rf.catalogue(protected_config(True, duration_s, noise_vrms, algorithm, seed),
@@ -392,14 +395,14 @@ def _write_redundancy_table(out_dir: Path, rows: list, summary: dict | None,
 
 
 def _run_healthy(out_dir: Path, jobs: int, architectures, healthy: int, healthy_s: float,
-                 noise_vrms: float, seed: int, progress: bool) -> dict:
+                 noise_vrms: float, seed: int, progress: bool, start: int = 0) -> dict:
     """The healthy runs alone: ``faults.json`` holds their rows (``redundancy``) and the
     false-isolation count."""
     from drake_lvdt.studies import redundancy_faults as rf
 
     base = protected_config(True, healthy_s, noise_vrms, seed=seed)
     cases = [c for name in architectures if name != "simplex"
-             for c in rf.healthy_cases(name, base, healthy, healthy_s, seed)]
+             for c in rf.healthy_cases(name, base, healthy, healthy_s, seed, start)]
     runs = run_all(rf.run_case, cases, jobs, progress, "healthy runs")
     rows = rf.rows_of(runs)
     summary = rf.summary(rows, [], {})

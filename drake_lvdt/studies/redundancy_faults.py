@@ -131,6 +131,7 @@ class RedundancyCase:
     config: LoopConfig
     second_time_s: float = -1.0
     reference: bool = False
+    run_index: int = -1        # a healthy run's index in its campaign
 
 
 def _with_channel_fault(cfg: LoopConfig, channel: int, **fields) -> LoopConfig:
@@ -197,8 +198,9 @@ def common_mode_cases(name: str, base: LoopConfig, seed: int, t: float,
 
 
 def healthy_cases(name: str, base: LoopConfig, count: int, duration_s: float,
-                  seed: int) -> list:
-    """``count`` healthy runs. Run i: its own installation (from ``SeedSequence(seed,
+                  seed: int, start: int = 0) -> list:
+    """``count`` healthy runs, runs ``start`` .. ``start + count - 1`` of the campaign (so
+    that it can be run in parts). Run i: its own installation (from ``SeedSequence(seed,
     spawn_key=(i,))``, as its temperature, drawn over the range, and its noise seed), and a
     full factorial of the flight conditions (``CONDITIONS``, fastest), the commands
     (``HEALTHY_COMMANDS``) and the noise levels (``HEALTHY_NOISE_VRMS``, slowest) over
@@ -207,7 +209,7 @@ def healthy_cases(name: str, base: LoopConfig, count: int, duration_s: float,
     lo, hi = TEMPERATURE_RANGE_C
     nc, nm = len(conditions), len(HEALTHY_COMMANDS)
     cases = []
-    for i in range(count):
+    for i in range(start, start + count):
         parts, temp, noise = np.random.SeedSequence(seed, spawn_key=(i,)).spawn(3)
         temperature = float(np.random.default_rng(temp).uniform(lo, hi))
         run = update(base, {"acquisition.noise.rms_v": HEALTHY_NOISE_VRMS[
@@ -218,7 +220,7 @@ def healthy_cases(name: str, base: LoopConfig, count: int, duration_s: float,
                             "simulation.seed": int(noise.generate_state(1)[0] & 0x7FFFFFFF)})
         cfg = installation(run, ARCHITECTURES[name], int(parts.generate_state(1)[0]),
                            temperature_c=temperature)
-        cases.append(RedundancyCase(name, "none", "-", -1.0, cfg))
+        cases.append(RedundancyCase(name, "none", "-", -1.0, cfg, run_index=i))
     return cases
 
 
@@ -330,7 +332,7 @@ def row(run: dict, reference: dict | None) -> dict:
         isolation_causes=[CAUSE_NAMES[int(c)] for c in causes],
         final_deg=float(y[-1]))
     if case.fault == "none":
-        out.update(temperature_note="installation drawn", duration_s=float(t[-1]),
+        out.update(run_index=case.run_index, duration_s=float(t[-1]),
                    command=type(cfg.command).__name__)
     return out
 
