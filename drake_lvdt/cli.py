@@ -22,7 +22,7 @@ from pathlib import Path
 from drake_lvdt.validation import ParameterError
 
 #: Options of ``step`` that only mean something with the acquisition chain.
-ACQUISITION_OPTIONS = ("algorithm", "decimation", "noise_vrms", "front_end")
+ACQUISITION_OPTIONS = ("algorithm", "decimation", "noise_vrms", "front_end", "channels")
 #: Command-profile options and the profiles that use them.
 COMMAND_OPTIONS = {"amplitude": ("step", "ramp", "sine", "doublet", "trim_step"),
                    "start": ("step", "ramp", "sine", "doublet", "trim_step"),
@@ -185,7 +185,8 @@ def refuse_with_dump_config(args, names) -> None:
 #: ``step``'s options that set one path of the tree.
 STEP_PATHS = (("algorithm", "acquisition.demod"), ("front_end", "acquisition.front_end"),
               ("decimation", "acquisition.demod.decimation"),
-              ("noise_vrms", "acquisition.noise.rms_v"), ("first_stage", "first_stage"),
+              ("noise_vrms", "acquisition.noise.rms_v"), ("channels", "redundancy.channels"),
+              ("first_stage", "first_stage"),
               ("controller", "controller"), ("duration", "simulation.duration_s"),
               ("seed", "simulation.seed"))
 
@@ -270,6 +271,8 @@ def cmd_step(args) -> int:
     else:
         out.update(final_surface_deg=float(result.surface_deg[-1]),
                    max_abs_surface_deg=float(abs(result.surface_deg).max()))
+    if result.redundancy_status is not None:
+        out["redundancy"] = _redundancy_outcome(result.redundancy_status[:, -1])
     out.update(integrator_steps=result.steps, events=result.events,
                timing={"wall_s": result.wall_s})
     if args.json:
@@ -291,6 +294,18 @@ def cmd_step(args) -> int:
 def _step_time(command) -> float:
     """When the step of a step-like profile happens [s]."""
     return getattr(command, "step_time_s", getattr(command, "start_s", 0.0))
+
+
+def _redundancy_outcome(state) -> dict:
+    """The redundant sensing's final state: mode, channels in use, isolations."""
+    from drake_lvdt.redundancy.monitor import CAUSE_NAMES, MODE_NAMES, channel_field, field
+
+    causes = channel_field(state, "isolation_cause")
+    return {"mode": MODE_NAMES[int(field(state, "mode"))],
+            "channels_in_use": int(field(state, "channels_in_use")),
+            "isolated": {f"channel_{k + 1}": CAUSE_NAMES[int(c)]
+                         for k, c in enumerate(causes) if c > 0},
+            "passivation": CAUSE_NAMES[int(field(state, "cause"))]}
 
 
 def format_metrics(m: dict) -> str:
@@ -321,6 +336,11 @@ def format_metrics(m: dict) -> str:
     else:
         lines += [f"{'final surface':>24s}: {m['final_surface_deg']:.4f} deg",
                   f"{'largest |surface|':>24s}: {m['max_abs_surface_deg']:.4f} deg"]
+    if "redundancy" in m:
+        r = m["redundancy"]
+        isolated = ", ".join(f"{k} ({v})" for k, v in r["isolated"].items()) or "none"
+        lines.append(f"{'redundant sensing':>24s}: {r['mode']}, {r['channels_in_use']} "
+                     f"channels in use, isolated: {isolated}")
     lines += [f"{'integrator steps':>24s}: {m['integrator_steps']}",
               f"{'events':>24s}: {m['events']}",
               f"{'wall time':>24s}: {m['timing']['wall_s']:.2f} s"]
@@ -362,8 +382,10 @@ def run_configs(base) -> list:
                              "ideal sensor beside every demodulator: drop it (step --sensor "
                              "ideal runs the ideal sensor alone)", None)
     acq = base.acquisition
-    return [replace(base, acquisition=None)] + [
-        replace(base, acquisition=replace(acq, demod=d)) for d in each_demodulator(acq)]
+    names, left_out = _run_demodulators(base, acq)
+    configs = [replace(base, acquisition=None, redundancy=type(base.redundancy)())] + [
+        replace(base, acquisition=replace(acq, demod=d)) for d in each_demodulator(acq, names)]
+    return configs, left_out
 
 
 def cmd_run(args) -> int:
@@ -376,8 +398,9 @@ def cmd_run(args) -> int:
 
     refuse_with_dump_config(args, ("out", "jobs"))
     check_int_at_least("--jobs", args.jobs, 1)
-    base = _finish_config(_base_config(args), args, [])
-    configs = run_configs(base)
+    channels = [("redundancy.channels", args.channels)] if _given(args, "channels") else []
+    base = _finish_config(_base_config(args), args, channels)
+    configs, left_out = run_configs(base)
     if args.dump_config:
         print(dump_toml(base), end="")
         return 0
@@ -386,6 +409,9 @@ def cmd_run(args) -> int:
     print(f"{base.command.amplitude_deg:g} deg step at {base.command.start_s:g} s, "
           f"{base.simulation.duration_s:g} s runs: ideal sensor and each demodulator "
           f"({args.jobs} parallel jobs)")
+    if left_out:
+        print(f"{base.redundancy.channels} channels each: left out, no derived cross-channel "
+              f"threshold (drake-lvdt thresholds): {', '.join(left_out)}")
     changed = changed_fields(base.acquisition.demod)
     if changed:
         print("demodulator parameters from the configuration: " + ", ".join(
@@ -432,6 +458,29 @@ def saturation_warning(cfg, frames: int = 3) -> float:
               f"stroke end, {frames} frames): the demodulators see a saturated signal",
               file=sys.stderr)
     return clipped
+
+
+def _run_demodulators(base, acq) -> tuple:
+    """(the demodulators ``run`` compares, those left out): with redundant channels, those
+    whose pair has a derived threshold (unless ``redundancy.monitor.threshold_in`` is
+    given)."""
+    from dataclasses import replace
+
+    from drake_lvdt.demod import DEMODULATORS
+
+    if base.redundancy.channels == 1 or base.redundancy.monitor.threshold_in is not None:
+        return DEMODULATORS.names(), []
+    from drake_lvdt.redundancy.thresholds import threshold_in
+
+    names, left = [], []
+    for a in DEMODULATORS.names():
+        chain = replace(acq, demod=DEMODULATORS.default(a))
+        try:
+            threshold_in([chain, chain])
+            names.append(a)
+        except ParameterError:
+            left.append(a)
+    return names, left
 
 
 def cmd_reproduce(args) -> int:
@@ -832,10 +881,16 @@ def cmd_faults(args) -> int:
     """Wiring faults and DO-160 lightning: the catalogue with and without monitors."""
     from drake_lvdt.studies.faults import (DEFAULT_TIMES, format_bench, format_false_trips,
                                            format_summary, run_faults)
-    from drake_lvdt.validation import check_int_at_least, check_nonnegative, check_open_range
+    from drake_lvdt.validation import (check_int_at_least, check_nonnegative, check_open_range,
+                                       check_positive, check_range)
 
-    from drake_lvdt.validation import check_range
-
+    if args.healthy_only:
+        for name in ("times", "duration", "false_trip_s", "algorithm", "quick"):
+            if _given(args, name):
+                raise ParameterError(_option(name), getattr(args, name), "has no effect with "
+                                     "--healthy-only (the healthy runs alone: --healthy-runs, "
+                                     "--healthy-s, --healthy-start, --architecture, "
+                                     "--noise-vrms, --seed)", None)
     if args.quick:
         for name in ("times", "duration", "false_trip_s"):
             if getattr(args, name) is not None:
@@ -853,7 +908,19 @@ def cmd_faults(args) -> int:
     check_range("--false-trip-s", false_trip_s, 0.0, 3600.0, "s")
     check_int_at_least("--seed", args.seed, 0)
     check_int_at_least("--jobs", args.jobs, 1)
+    check_int_at_least("--healthy-runs", args.healthy_runs, 0)
+    check_positive("--healthy-s", args.healthy_s, "s")
+    check_int_at_least("--healthy-start", args.healthy_start, 0)
+    if args.healthy_start and not args.healthy_only:
+        raise ParameterError("--healthy-start", args.healthy_start,
+                             "has no effect without --healthy-only")
+    if args.healthy_only and not args.healthy_runs:
+        raise ParameterError("--healthy-runs", args.healthy_runs,
+                             "is invalid with --healthy-only: give at least one run")
     out = writable_dir("--out", args.out)
+    architectures = tuple(args.architecture) if args.architecture else None
+    if args.healthy_only:
+        return _faults_healthy(args, out, architectures)
     if args.quick:
         times, duration = times[:1], min(duration, max(1.0, times[0] + 0.5))
         false_trip_s = min(false_trip_s, 1.0)
@@ -862,7 +929,9 @@ def cmd_faults(args) -> int:
           f"Vrms, {false_trip_s:g} s false-trip runs ({args.jobs} parallel jobs)")
     res = run_faults(out, jobs=args.jobs, times=times, duration_s=duration,
                      noise_vrms=args.noise_vrms, false_trip_s=false_trip_s,
-                     algorithm=args.algorithm, seed=args.seed, quick=args.quick)
+                     algorithm=args.algorithm, seed=args.seed, quick=args.quick,
+                     architectures=architectures, healthy=args.healthy_runs,
+                     healthy_s=args.healthy_s)
     print(res["table"])
     print()
     print(format_false_trips(res["false_trips"], 1.12))
@@ -870,13 +939,54 @@ def cmd_faults(args) -> int:
     print(format_bench(res["bench"]))
     print()
     print(format_summary(res["summary"]))
+    if res["redundancy_table"]:
+        print()
+        print(res["redundancy_table"])
     print(f"table: {out / 'faults_table.md'}, data: {out / 'faults.json'}, figures: "
-          f"{', '.join(res['figures'])} in {out / 'figures'}")
+          f"{', '.join(res['figures'])} in {out / 'figures'}"
+          + (f", redundant architectures: {out / 'redundancy_table.md'}"
+             if res["redundancy_table"] else ""))
     s = res["summary"]
     ok = (s["excursion_ok"] and s["shorts_opens_detected_within_6ms"]
           and s["appendix_a_hardover_without_monitors"] and s["false_trip_runs_ok"]
           and s["lightning_within_ratings"])
+    red = res["redundancy_summary"]
+    if red is not None:
+        ok = ok and red["false_isolations"] == 0 and (
+            red["architectures"]["duplex"]["single_faults"] == 0
+            or red["duplex_single_faults_ok"])
     return 0 if ok else 1
+
+
+def _faults_healthy(args, out, architectures) -> int:
+    """``faults --healthy-only``: the false-isolation campaign."""
+    from drake_lvdt.studies.faults import run_faults
+
+    names = architectures or ("duplex",)
+    print(f"healthy runs: {args.healthy_runs} of {args.healthy_s:g} s per architecture "
+          f"({', '.join(names)}), {args.jobs} parallel jobs")
+    res = run_faults(out, jobs=args.jobs, seed=args.seed, architectures=names,
+                     healthy=args.healthy_runs, healthy_s=args.healthy_s, healthy_only=True,
+                     noise_vrms=args.noise_vrms, healthy_start=args.healthy_start)
+    print(res["redundancy_table"])
+    print(f"data: {out / 'faults.json'}, table: {out / 'redundancy_table.md'}")
+    return 0 if res["redundancy_summary"]["false_isolations"] == 0 else 1
+
+
+def cmd_thresholds(args) -> int:
+    """The cross-channel thresholds of the redundant sensing, from the healthy spread."""
+    from drake_lvdt.studies.redundancy_thresholds import (Derivation, derive, format_table,
+                                                          write_table)
+    from drake_lvdt.validation import check_int_at_least
+
+    study = Derivation(samples=args.samples, seed=args.seed, noise_frames=args.noise_frames)
+    check_int_at_least("--jobs", args.jobs, 1)
+    out = writable_dir("--out", args.out)
+    table = derive(study, jobs=args.jobs, progress=True)
+    path, md = write_table(table, out)
+    print(format_table(table))
+    print(f"wrote {path} and {md} (the loop reads drake_lvdt/redundancy/thresholds.json)")
+    return 0
 
 
 # --- the parser ----------------------------------------------------------------------------
@@ -926,6 +1036,9 @@ def build_parser() -> argparse.ArgumentParser:
                        formatter_class=HelpFormatter)
     p.add_argument("--out", default="results", help="output folder")
     p.add_argument("--jobs", type=int, default=2, help="parallel processes")
+    p.add_argument("--channels", type=int, default=None,
+                   help="redundant acquisition channels of each demodulator's run, 1 to 3 "
+                        "(default: the configuration's, 1)")
     _config_options(p)
     p.set_defaults(func=cmd_run)
 
@@ -946,6 +1059,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="series noise at the LVDT [Vrms] (default: 0)")
     p.add_argument("--front-end", choices=FRONT_ENDS.names(), default=None,
                    help="analog front end formulation (default: frame)")
+    p.add_argument("--channels", type=int, default=None,
+                   help="redundant acquisition channels on the rod, 1 (simplex) to 3, "
+                        "consolidated (default: 1)")
     p.add_argument("--first-stage", choices=FIRST_STAGES.names(), default=None,
                    help="EHSV first stage formulation (default: exact)")
     p.add_argument("--controller", choices=CONTROLLERS.names(), default=None,
@@ -975,8 +1091,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", default=None, metavar="FILE",
                    help="write a figure of the response (.png, .svg or .pdf)")
     p.add_argument("--traces", default=None, metavar="FILE",
-                   help="write t, command, surface, rod, measured rod and servo current "
-                        "(.csv or .npz)")
+                   help="write t, command, surface, rod, measured rod and servo current, and "
+                        "with redundant channels each channel's rod position (.csv or .npz)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.set_defaults(func=cmd_step)
 
@@ -1167,8 +1283,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of every random stream")
     p.add_argument("--quick", action="store_true",
                    help="smoke run: the first fault time, 1 s runs, two waveforms, 1 s "
-                        "false-trip runs")
+                        "false-trip runs, the duplex with one 1 s healthy run")
+    p.add_argument("--architecture", action="append", default=None,
+                   choices=("simplex", "duplex", "duplex_dissimilar", "triplex"),
+                   help="redundant architecture of the catalogue (repeatable; default all; "
+                        "with --healthy-only: duplex)")
+    p.add_argument("--healthy-runs", type=int, default=4,
+                   help="healthy runs per redundant architecture (installations, "
+                        "temperatures, noise up to 0.238 Vrms, flight conditions, commands)")
+    p.add_argument("--healthy-s", type=float, default=10.0,
+                   help="simulated seconds of each healthy run")
+    p.add_argument("--healthy-only", action="store_true",
+                   help="the healthy runs alone: the false-isolation campaign")
+    p.add_argument("--healthy-start", type=int, default=0,
+                   help="with --healthy-only: the index of the first healthy run (a campaign "
+                        "in parts: each run is defined by --seed and its index)")
     p.set_defaults(func=cmd_faults)
+
+    p = sub.add_parser("thresholds", help="cross-channel thresholds of the redundant sensing "
+                       "from the healthy spread (tolerances, noise, rate)",
+                       formatter_class=HelpFormatter)
+    p.add_argument("--out", default="results/thresholds",
+                   help="output folder (drake_lvdt/redundancy: the table the loop reads)")
+    p.add_argument("--samples", type=int, default=200, help="tolerance pairs per filter")
+    p.add_argument("--noise-frames", type=int, default=200,
+                   help="frames per position and noise level")
+    p.add_argument("--seed", type=int, default=0, help="seed of the tolerance draws")
+    p.add_argument("--jobs", type=int, default=2, help="parallel processes")
+    p.set_defaults(func=cmd_thresholds)
     parser.commands = dict(sub.choices)        # for join_dashed_values
     return parser
 
