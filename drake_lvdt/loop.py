@@ -196,14 +196,20 @@ class Loop:
     chain: object | None            # the acquisition chain (None: ideal sensor)
 
 
-def build_loop(cfg: LoopConfig = LoopConfig()) -> Loop:
-    """The whole loop as one Diagram (module docstring)."""
+def build_loop(cfg: LoopConfig = LoopConfig(), splice=None) -> Loop:
+    """The whole loop as one Diagram (module docstring).
+
+    ``splice``: failure cases and monitors put between the controller and the actuator and
+    between the sensor and the controller (``monitoring.splice.LoopSplice``: it may build the
+    actuator, ``add_actuator``, and replaces the servo current and the measured position
+    before they are connected, ``connect``); None, the default, leaves the loop as it is."""
     builder = DiagramBuilder()
     period = cfg.control_period_s
     acq = cfg.acquisition
     controller = CONTROLLERS.of(cfg.controller).add(builder, cfg.controller, PID,
                                                     cfg.actuator.current_limit_ma)
-    actuator = add_servo_actuator(builder, cfg.actuator, cfg.first_stage, period, ACTUATOR)
+    actuator = (add_servo_actuator if splice is None else splice.add_actuator)(
+        builder, cfg.actuator, cfg.first_stage, period, ACTUATOR)
     command = None
     held = {}
     if isinstance(cfg.command, ExternalCommand):
@@ -234,6 +240,8 @@ def build_loop(cfg: LoopConfig = LoopConfig()) -> Loop:
             builder.Connect(current, gate.GetInputPort("servo_current"))
             builder.Connect(chain.GetOutputPort("servo_enable"), gate.GetInputPort("servo_enable"))
             current = gate.GetOutputPort("gated_current")
+    if splice is not None:
+        current, measured = splice.connect(builder, cfg, current, measured, actuator)
     builder.Connect(current, actuator["servo_current"])
     builder.Connect(measured, controller["measured_rod_position"])
     if "load_pressure" in controller:           # pressure feedback: P1 - P2 at t_k

@@ -1,0 +1,198 @@
+"""The monitor's decision tests on its residuals, and their critical values.
+
+Each test is a per-frame statistic compared with a threshold, written once as a step function
+the Drake monitor calls every frame (``ofc_step``, ``persistence_step``) and as the critical
+value of a whole record, the largest threshold at which the test would have fired
+(``ofc_critical``, ``persistence_critical``): the healthy campaign derives the thresholds from
+the critical values' distribution, and a run raises a false alarm at a threshold below its
+critical value.
+
+* OFC (Goupil, Control Eng. Practice 18, 2010, the A380's decision test): the low-passed
+  position residual's overshoots of +-theta are counted when their sign alternates (an
+  oscillation's successive half-waves); the count restarts after ``timeout_frames`` without
+  a counted overshoot; ``count`` overshoots confirm the OFC. Four alternating overshoots are
+  1.5 periods after the first, so a large OFC is confirmed within 2 periods of its onset.
+* position residual (runaway, jam, sensor failures): |mean of the last two residuals| above
+  theta for ``frames`` consecutive frames; classified as a jam when the measured rod moved
+  less than the model over the last ``JAM_WINDOW_FRAMES`` (the response did not follow the
+  command), else a runaway.
+* current: |commanded - delivered current| above theta for ``frames`` consecutive frames.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import butter
+
+from drake_lvdt.validation import check_int_at_least, check_positive
+
+OFC, RUNAWAY, JAM, CURRENT = 1, 2, 4, 8
+TEST_NAMES = {OFC: "ofc", RUNAWAY: "runaway", JAM: "jam", CURRENT: "current"}
+#: The window over which the jam classification compares the model's and the rod's travel.
+JAM_WINDOW_FRAMES = 10
+
+
+def test_names(bits: int) -> list[str]:
+    return [name for bit, name in TEST_NAMES.items() if int(bits) & bit]
+
+
+@dataclass(frozen=True)
+class DecisionParams:
+    """The tests' structure (their thresholds come from the healthy campaign): the
+    residual's low-pass corner for the OFC test (a second-order Butterworth), the OFC
+    confirmation count and time-out, the persistence of the position and current tests."""
+
+    lowpass_hz: float = 12.0
+    ofc_count: int = 4
+    ofc_timeout_frames: int = 600
+    position_frames: int = 2
+    current_frames: int = 2
+
+    def __post_init__(self):
+        check_positive("lowpass_hz", self.lowpass_hz, "Hz")
+        check_int_at_least("ofc_count", self.ofc_count, 2)
+        check_int_at_least("ofc_timeout_frames", self.ofc_timeout_frames, 1)
+        check_int_at_least("position_frames", self.position_frames, 1)
+        check_int_at_least("current_frames", self.current_frames, 1)
+
+
+def lowpass(params: DecisionParams, period_s: float):
+    """(b, a) of the second-order Butterworth low-pass at ``lowpass_hz`` (bilinear, as
+    scipy's ``butter``)."""
+    return butter(2, params.lowpass_hz, fs=1.0 / period_s)
+
+
+def biquad_step(b, a, z: np.ndarray, x: float) -> tuple[float, np.ndarray]:
+    """One sample of the filter (b, a) in transposed direct form II (state ``z``, 2):
+    what ``scipy.signal.lfilter`` computes."""
+    y = b[0] * x + z[0]
+    return y, np.array([b[1] * x - a[1] * y + z[1], b[2] * x - a[2] * y])
+
+
+# ------------------------------------------------------------------------------- OFC
+
+#: OFC counter state: [count, sign of the last counted overshoot (0 none), frames since it].
+OFC_STATE = 3
+
+
+def ofc_initial() -> np.ndarray:
+    return np.array([0.0, 0.0, 0.0])
+
+
+def ofc_step(state: np.ndarray, residual: float, threshold: float,
+             params: DecisionParams) -> tuple[np.ndarray, bool]:
+    """(new counter state, confirmed) after one frame of the low-passed residual."""
+    count, sign, since = state
+    since += 1.0
+    if since > params.ofc_timeout_frames:
+        count, sign = 0.0, 0.0
+    s = 1.0 if residual > threshold else (-1.0 if residual < -threshold else 0.0)
+    if s != 0.0 and s != sign:
+        count, sign, since = count + 1.0, s, 0.0
+    return np.array([count, sign, since]), count >= params.ofc_count
+
+
+def ofc_first(residual: np.ndarray, threshold: float, params: DecisionParams) -> int | None:
+    """The first frame at which the OFC test confirms at ``threshold`` (None: never)."""
+    state = ofc_initial()
+    for k, r in enumerate(residual):
+        state, hit = ofc_step(state, float(r), threshold, params)
+        if hit:
+            return k
+    return None
+
+
+def ofc_critical(residual: np.ndarray, params: DecisionParams, rel_tol: float = 1e-3) -> float:
+    """The largest threshold at which the OFC test confirms somewhere in ``residual``, by
+    bisection between 0 and max |residual| (0: never, even at threshold 0). The count at a
+    threshold is not strictly monotone in it (a counted overshoot restarts the time-out), so
+    the bisection finds one threshold of the boundary; ``tests/test_monitoring.py`` checks
+    it against the step function on either side."""
+    r = np.asarray(residual, dtype=float)
+    hi = float(np.max(np.abs(r))) if r.size else 0.0
+    if hi == 0.0 or ofc_first(r, 0.0, params) is None:
+        return 0.0
+    lo = 0.0
+    while hi - lo > rel_tol * hi:
+        mid = 0.5 * (lo + hi)
+        if ofc_first(r, mid, params) is None:
+            hi = mid
+        else:
+            lo = mid
+    return lo
+
+
+# ----------------------------------------------------------------------- persistence
+
+def persistence_step(run: float, statistic: float, threshold: float,
+                     frames: int) -> tuple[float, bool]:
+    """(new run length, fired): ``statistic`` above ``threshold`` for ``frames`` frames."""
+    run = run + 1.0 if statistic > threshold else 0.0
+    return run, run >= frames
+
+
+def persistence_critical(statistic: np.ndarray, frames: int) -> float:
+    """The largest threshold at which ``statistic`` stays above it for ``frames`` consecutive
+    frames: max over k of the minimum over frames k - frames + 1 .. k (0 if too short)."""
+    s = np.asarray(statistic, dtype=float)
+    if s.size < frames:
+        return 0.0
+    windows = np.lib.stride_tricks.sliding_window_view(s, frames)
+    return float(np.max(np.min(windows, axis=1)))
+
+
+def position_statistic(residual: np.ndarray) -> np.ndarray:
+    """|mean of the last two residuals| per frame (the first frame: its own)."""
+    r = np.asarray(residual, dtype=float)
+    prev = np.concatenate([r[:1], r[:-1]])
+    return np.abs(0.5 * (r + prev))
+
+
+# ------------------------------------------------------------------------- thresholds
+
+@dataclass(frozen=True)
+class Thresholds:
+    """Thresholds that follow the flight condition: ``ofc_in`` and ``position_in`` at each
+    dynamic pressure of ``dynamic_pressure_pa`` (increasing; linear between, held beyond),
+    ``current_ma`` everywhere. Generated by ``drake-lvdt fdi`` from the healthy campaign
+    (``studies.fdi.derive_thresholds``): a file, never typed in."""
+
+    dynamic_pressure_pa: tuple = (0.0,)
+    ofc_in: tuple = (math.inf,)
+    position_in: tuple = (math.inf,)
+    current_ma: float = math.inf
+    budget_per_fh: float | None = None
+    source: str = ""
+
+    def __post_init__(self):
+        n = len(self.dynamic_pressure_pa)
+        if not (n >= 1 and len(self.ofc_in) == n and len(self.position_in) == n):
+            from drake_lvdt.validation import ParameterError
+            raise ParameterError("thresholds", (n, len(self.ofc_in), len(self.position_in)),
+                                 "is invalid: one ofc_in and one position_in per "
+                                 "dynamic_pressure_pa")
+        if any(b <= a for a, b in zip(self.dynamic_pressure_pa, self.dynamic_pressure_pa[1:])):
+            from drake_lvdt.validation import ParameterError
+            raise ParameterError("thresholds.dynamic_pressure_pa", self.dynamic_pressure_pa,
+                                 "is invalid: must increase")
+
+    def at(self, dynamic_pressure_pa: float) -> tuple[float, float]:
+        """(OFC threshold [in], position threshold [in]) at the dynamic pressure."""
+        q = self.dynamic_pressure_pa
+        return (float(np.interp(dynamic_pressure_pa, q, self.ofc_in)),
+                float(np.interp(dynamic_pressure_pa, q, self.position_in)))
+
+    def as_dict(self) -> dict:
+        return {"dynamic_pressure_pa": list(self.dynamic_pressure_pa),
+                "ofc_in": list(self.ofc_in), "position_in": list(self.position_in),
+                "current_ma": self.current_ma, "budget_per_fh": self.budget_per_fh,
+                "source": self.source}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Thresholds":
+        return cls(tuple(d["dynamic_pressure_pa"]), tuple(d["ofc_in"]),
+                   tuple(d["position_in"]), float(d["current_ma"]), d.get("budget_per_fh"),
+                   d.get("source", ""))
