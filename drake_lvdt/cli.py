@@ -530,6 +530,60 @@ def cmd_faults(args) -> int:
     return 0 if ok else 1
 
 
+def cmd_fdi(args) -> int:
+    """The model-based monitor's campaigns (healthy, detection) on Dask."""
+    from drake_lvdt.studies.fdi import Campaign, run_campaign
+    from drake_lvdt.validation import check_int_at_least
+
+    if args.workers is not None:
+        check_int_at_least("--workers", args.workers, 1)
+    options = {"seed": args.seed, "sensor": args.sensor}
+    if args.runs is not None:
+        options["runs"] = args.runs
+    campaign = Campaign.quick(**options) if args.quick else Campaign(**options)
+    out = writable_dir("--out", args.out)
+    print(f"fdi campaign into {out}: {campaign.calibration_runs} calibration, "
+          f"{campaign.runs} healthy ({campaign.sensor}), {campaign.validation_runs} paired "
+          f"validation runs, the failure cases at {', '.join(campaign.detection_conditions)}")
+    try:
+        result = run_campaign(campaign, out, scheduler=args.scheduler, workers=args.workers)
+    except (KeyboardInterrupt, SystemExit):
+        print(f"interrupted: the finished runs are kept in {out} (one table per phase); the "
+              "same command resumes", file=sys.stderr)
+        return 130
+    h = result["healthy"]
+    print(f"healthy: {h['runs']} runs, {h['flight_hours']:.3f} flight hours, "
+          f"{h['false_alarms']} false alarms, 95 % upper bound "
+          f"{h['false_alarm_rate_upper95_per_fh']:.3g} per flight hour")
+    print(f"wrote {out / 'fdi.json'}, {out / 'fdi.md'}, {out / 'thresholds.json'} and "
+          f"{out / 'figures'}")
+    return 0
+
+
+def cmd_safety(args) -> int:
+    """Probability per flight hour of losing the surface and of uncommanded motion."""
+    import json
+
+    from drake_lvdt.studies.safety import assess, load_coverage, load_rates
+    from drake_lvdt.validation import check_positive
+
+    check_positive("--flight-hours", args.flight_hours, "h")
+    rates = load_rates(args.rates)
+    coverage = load_coverage(args.fdi)
+    out = writable_dir("--out", args.out)
+    result = assess(rates, coverage, args.flight_hours)
+    (out / "safety.json").write_text(json.dumps(result, indent=1))
+    from drake_lvdt.studies.safety_report import write_report
+    write_report(result, out)
+    for r in result["rows"]:
+        print(f"{r['architecture']:>8s}: loss {r['p_loss_per_fh']:.3g} /FH (dominant "
+              f"{r['dominant']['loss'][0][0]}), uncommanded > {result['uncommanded_deg']:g} "
+              f"deg {r['p_uncommanded_per_fh']:.3g} /FH (dominant "
+              f"{r['dominant']['uncommanded'][0][0]})")
+    print(f"wrote {out / 'safety.json'} and {out / 'safety.md'}")
+    return 0
+
+
 # --- the parser ----------------------------------------------------------------------------
 
 def _config_options(p, temperature: bool = True) -> None:
@@ -764,6 +818,38 @@ def build_parser() -> argparse.ArgumentParser:
                    help="smoke run: the first fault time, 1 s runs, two waveforms, 1 s "
                         "false-trip runs")
     p.set_defaults(func=cmd_faults)
+
+    p = sub.add_parser("fdi", help="model-based monitoring: healthy (false alarms) and failure "
+                       "(detection) campaigns on Dask", formatter_class=HelpFormatter)
+    p.add_argument("--out", default="results/fdi",
+                   help="output folder (a run into the same folder resumes)")
+    p.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="an existing Dask scheduler, e.g. tcp://HOST:8786 (default: a "
+                        "LocalCluster on this machine)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="LocalCluster worker processes (default: the CPUs)")
+    p.add_argument("--runs", type=int, default=None,
+                   help="healthy runs of 10 s (default 2000; --quick 6); may grow on resume")
+    p.add_argument("--sensor", choices=("surrogate", "chain"), default="surrogate",
+                   help="the healthy and calibration runs' sensor: the chain's surrogate "
+                        "(its timing, static error and noise) or the chain itself")
+    p.add_argument("--seed", type=int, default=0, help="seed of every draw")
+    p.add_argument("--quick", action="store_true",
+                   help="smoke run: 12 calibration, 6 healthy runs, one validation pair, one "
+                        "condition, one OFC frequency, two amplitudes")
+    p.set_defaults(func=cmd_fdi)
+
+    p = sub.add_parser("safety", help="probability per flight hour of losing the surface and "
+                       "of uncommanded motion, per architecture", formatter_class=HelpFormatter)
+    p.add_argument("--out", default="results/safety", help="output folder")
+    p.add_argument("--fdi", default=None, metavar="FILE",
+                   help="the coverage: a drake-lvdt fdi fdi.json (default: the packaged "
+                        "drake_lvdt/studies/fdi_coverage.json)")
+    p.add_argument("--rates", default=None, metavar="FILE",
+                   help="failure-rate table (CSV; default drake_lvdt/studies/failure_rates.csv)")
+    p.add_argument("--flight-hours", type=float, default=3.0,
+                   help="exposure time per flight [h]")
+    p.set_defaults(func=cmd_safety)
     return parser
 
 

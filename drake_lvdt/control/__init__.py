@@ -17,4 +17,4 @@ from drake_lvdt.registry import Registry
 CONTROLLERS = Registry("controller", requires=("add", "linear_model"))
 COMMANDS = Registry("command", requires=("surface_deg",))
 
-from drake_lvdt.control import pid, notch, pressure_feedback, command  # noqa: E402,F401  (they register the entries)
+from drake_lvdt.control import pid, notch, pressure_feedback, command, turbulence  # noqa: E402,F401  (they register the entries)

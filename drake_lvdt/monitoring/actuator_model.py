@@ -38,10 +38,16 @@ SensorModel``: the controller at t_k reads the window [t_{k-2}, t_{k-2} + T_w]),
 prediction is the model's position at t_k - 2T + T_w/2, interpolated in its history; the
 ideal sensor reads x(t_k).
 
-The estimate is pulled towards the measurement with a slow gain, 1 - exp(-2 pi f_c T)
-(``correction_hz``): without it the servovalve's null bias and the driver's offset (which the
-controller's integrator compensates and the model cannot know) integrate into a drifting
-residual. The residual is therefore high-passed at f_c, far below the 0.5-20 Hz of the OFC.
+The estimate is pulled towards the measurement by a slow type-2 correction: the rod's
+estimate by 2 w_c r and a velocity bias by w_c^2 r per second (a critically damped loop at
+w_c = 2 pi ``correction_hz``), r the residual. The bias takes what the model cannot know and
+the controller's integrator compensates: the servo driver's offset, the servovalve's null
+bias, the leakage of an unmodelled load (0.17 mA of offset is 0.14 in/s of model drift: a
+position-only correction at 0.1 Hz would leave 0.22 in of residual). The residual is
+therefore high-passed twice at f_c, (s / (s + w_c))^2, far below the 0.5-20 Hz of an OFC
+(0.96 at 0.5 Hz). After power-up the bias is unknown: for ``alignment_s`` the correction runs
+at ``alignment_hz`` (the monitor's decisions are disarmed meanwhile, ``monitor``), then at
+``correction_hz``.
 """
 
 from __future__ import annotations
@@ -63,9 +69,10 @@ from drake_lvdt.validation import ParameterError, check_nonnegative, check_posit
 #: Layout of the model's state: first stage [flapper in, flapper rate in/s, spool in], rod
 #: [in], rod velocity [in/s], the rod one and two periods ago [in].
 MODEL_STATE = ("flapper_in", "flapper_rate_in_per_s", "spool_in", "rod_in", "flow_in",
-               "flow_velocity_in_per_s", "rod_prev_in", "rod_prev2_in")
+               "flow_velocity_in_per_s", "rod_prev_in", "rod_prev2_in",
+               "bias_velocity_in_per_s")
 MODEL_SIZE = len(MODEL_STATE)
-_ROD, _FLOW, _VEL, _PREV, _PREV2 = 3, 4, 5, 6, 7
+_ROD, _FLOW, _VEL, _PREV, _PREV2, _BIAS = 3, 4, 5, 6, 7, 8
 
 
 @dataclass(frozen=True)
@@ -75,9 +82,13 @@ class ModelParams:
 
     actuator: ActuatorParams = ActuatorParams()
     correction_hz: float = 0.1
+    alignment_s: float = 2.0
+    alignment_hz: float = 2.0
 
     def __post_init__(self):
         check_nonnegative("correction_hz", self.correction_hz, "Hz")
+        check_nonnegative("alignment_s", self.alignment_s, "s")
+        check_nonnegative("alignment_hz", self.alignment_hz, "Hz")
 
 
 class ReducedActuatorModel:
@@ -98,7 +109,10 @@ class ReducedActuatorModel:
         spool_row = np.array([[0.0, 0.0, 1.0]])
         c_mean, d_mean = window_average(a, b[:, None], spool_row, np.zeros((1, 1)), period_s)
         self._c_mean, self._d_mean = c_mean[0], float(d_mean[0, 0])
-        self._gain = 1.0 - math.exp(-2.0 * math.pi * params.correction_hz * period_s)
+        #: (position gain, velocity-bias gain [1/s]) of the correction per step, aligning and
+        #: armed
+        self._gains = tuple((2.0 * w * period_s, w * w * period_s) for w in (
+            2.0 * math.pi * params.alignment_hz, 2.0 * math.pi * params.correction_hz))
         self._delay = _prediction_delay(sensor, period_s)
         self._conditions: dict = {}
 
@@ -149,7 +163,9 @@ class ReducedActuatorModel:
         stroke = p.kinematics.stroke_in
         out = np.empty(MODEL_SIZE)
         out[:3] = self._phi @ z + self._gamma * i
-        out[_FLOW] = min(max(state[_FLOW] + self.period_s * v, -stroke), stroke)
+        out[_FLOW] = min(max(state[_FLOW] + self.period_s * (v + state[_BIAS]), -stroke),
+                         stroke)
+        out[_BIAS] = state[_BIAS]
         out[_VEL] = v
         out[_ROD] = min(max(out[_FLOW] - self.compliance_in_per_psi(rod, p)
                             * self.load_pressure_psi(rod, v, p), -stroke), stroke)
@@ -164,11 +180,21 @@ class ReducedActuatorModel:
         frac = self._delay - k
         return (1.0 - frac) * history[k] + frac * history[k + 1] if frac > 0 else history[k]
 
-    def correct(self, state: np.ndarray, residual_in: float) -> np.ndarray:
-        """The rod's estimate (and its history) moved by the correction gain times the
-        residual."""
+    def aligning(self, t: float) -> bool:
+        """Whether ``t`` [s] is within the alignment after power-up."""
+        return t < self.params.alignment_s - 1e-9
+
+    def correction_gains(self, t: float) -> tuple[float, float]:
+        """(position gain, velocity-bias gain [1/s]) per step at time ``t``."""
+        return self._gains[0 if self.aligning(t) else 1]
+
+    def correct(self, state: np.ndarray, residual_in: float, t: float) -> np.ndarray:
+        """The rod's estimate (and its history) and the velocity bias moved by the
+        correction's gains at ``t`` times the residual."""
         out = state.copy()
-        out[[_ROD, _FLOW, _PREV, _PREV2]] += self._gain * residual_in
+        g_position, g_bias = self.correction_gains(t)
+        out[[_ROD, _FLOW, _PREV, _PREV2]] += g_position * residual_in
+        out[_BIAS] += g_bias * residual_in
         return out
 
 

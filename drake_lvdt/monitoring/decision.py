@@ -7,6 +7,15 @@ value of a whole record, the largest threshold at which the test would have fire
 the critical values' distribution, and a run raises a false alarm at a threshold below its
 critical value.
 
+The model's velocity gain is known only within the actuators' spread (the servovalve's rated
+flow alone is +-10 %), so while the surface manoeuvres the residual carries a fraction of the
+model's own motion. The thresholds grow with that motion, theta + kappa |m| (an adaptive
+threshold; Ball et al., "The development of an adaptive threshold for model-based fault
+detection of a nonlinear electro-hydraulic system", Control Eng. Practice 13, 2005): m is the
+model's predicted reading through the same high-pass as the residual (and the same low-pass
+for the OFC test), kappa (``Thresholds.motion_ratio``) the relative uncertainty the healthy
+runs show. A test compares the *excess* residual, sign(r) max(|r| - kappa |m|, 0), with theta.
+
 * OFC (Goupil, Control Eng. Practice 18, 2010, the A380's decision test): the low-passed
   position residual's overshoots of +-theta are counted when their sign alternates (an
   oscillation's successive half-waves); the count restarts after ``timeout_frames`` without
@@ -25,6 +34,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.signal import butter
 
 from drake_lvdt.validation import check_int_at_least, check_positive
@@ -35,7 +45,7 @@ TEST_NAMES = {OFC: "ofc", RUNAWAY: "runaway", JAM: "jam", CURRENT: "current"}
 JAM_WINDOW_FRAMES = 10
 
 
-def test_names(bits: int) -> list[str]:
+def fired_tests(bits: int) -> list[str]:
     return [name for bit, name in TEST_NAMES.items() if int(bits) & bit]
 
 
@@ -65,11 +75,11 @@ def lowpass(params: DecisionParams, period_s: float):
     return butter(2, params.lowpass_hz, fs=1.0 / period_s)
 
 
-def biquad_step(b, a, z: np.ndarray, x: float) -> tuple[float, np.ndarray]:
+def biquad_step(b, a, z, x: float) -> tuple[float, tuple]:
     """One sample of the filter (b, a) in transposed direct form II (state ``z``, 2):
     what ``scipy.signal.lfilter`` computes."""
     y = b[0] * x + z[0]
-    return y, np.array([b[1] * x - a[1] * y + z[1], b[2] * x - a[2] * y])
+    return y, (b[1] * x - a[1] * y + z[1], b[2] * x - a[2] * y)
 
 
 # ------------------------------------------------------------------------------- OFC
@@ -82,27 +92,45 @@ def ofc_initial() -> np.ndarray:
     return np.array([0.0, 0.0, 0.0])
 
 
-def ofc_step(state: np.ndarray, residual: float, threshold: float,
-             params: DecisionParams) -> tuple[np.ndarray, bool]:
-    """(new counter state, confirmed) after one frame of the low-passed residual."""
-    count, sign, since = state
+@njit(cache=True)
+def ofc_update(count: float, sign: float, since: float, residual: float, threshold: float,
+               ofc_count: int, timeout_frames: int) -> tuple[float, float, float]:
+    """One frame of the counter on plain floats: (count, sign, frames since). Compiled
+    (numba): the Drake monitor calls it every frame, ``ofc_first`` over a record."""
     since += 1.0
-    if since > params.ofc_timeout_frames:
+    if since > timeout_frames:
         count, sign = 0.0, 0.0
     s = 1.0 if residual > threshold else (-1.0 if residual < -threshold else 0.0)
     if s != 0.0 and s != sign:
         count, sign, since = count + 1.0, s, 0.0
+    return count, sign, since
+
+
+def ofc_step(state: np.ndarray, residual: float, threshold: float,
+             params: DecisionParams) -> tuple[np.ndarray, bool]:
+    """(new counter state, confirmed) after one frame of the low-passed residual."""
+    count, sign, since = ofc_update(float(state[0]), float(state[1]), float(state[2]),
+                                    residual, threshold, params.ofc_count,
+                                    params.ofc_timeout_frames)
     return np.array([count, sign, since]), count >= params.ofc_count
+
+
+@njit(cache=True)
+def _ofc_scan(residual, threshold, ofc_count, timeout_frames) -> int:
+    count = sign = since = 0.0
+    for k in range(residual.size):
+        count, sign, since = ofc_update(count, sign, since, residual[k], threshold, ofc_count,
+                                        timeout_frames)
+        if count >= ofc_count:
+            return k
+    return -1
 
 
 def ofc_first(residual: np.ndarray, threshold: float, params: DecisionParams) -> int | None:
     """The first frame at which the OFC test confirms at ``threshold`` (None: never)."""
-    state = ofc_initial()
-    for k, r in enumerate(residual):
-        state, hit = ofc_step(state, float(r), threshold, params)
-        if hit:
-            return k
-    return None
+    k = _ofc_scan(np.ascontiguousarray(residual, dtype=float), float(threshold),
+                  params.ofc_count, params.ofc_timeout_frames)
+    return None if k < 0 else int(k)
 
 
 def ofc_critical(residual: np.ndarray, params: DecisionParams, rel_tol: float = 1e-3) -> float:
@@ -144,11 +172,33 @@ def persistence_critical(statistic: np.ndarray, frames: int) -> float:
     return float(np.max(np.min(windows, axis=1)))
 
 
-def position_statistic(residual: np.ndarray) -> np.ndarray:
-    """|mean of the last two residuals| per frame (the first frame: its own)."""
+def position_statistic(residual: np.ndarray, motion: np.ndarray | None = None,
+                       motion_ratio: float = 0.0) -> np.ndarray:
+    """|mean of the last two residuals| - kappa |m| per frame (the first frame: its own)."""
     r = np.asarray(residual, dtype=float)
     prev = np.concatenate([r[:1], r[:-1]])
-    return np.abs(0.5 * (r + prev))
+    out = np.abs(0.5 * (r + prev))
+    return out if motion is None else out - motion_ratio * np.abs(np.asarray(motion, float))
+
+
+def excess(residual, motion, motion_ratio: float):
+    """sign(r) max(|r| - kappa |m|, 0): the residual beyond what the model's motion explains
+    (floats or arrays)."""
+    if isinstance(residual, float):
+        e = max(abs(residual) - motion_ratio * abs(motion), 0.0)
+        return math.copysign(e, residual) if e > 0.0 else 0.0
+    r = np.asarray(residual, dtype=float)
+    e = np.sign(r) * np.maximum(np.abs(r) - motion_ratio * np.abs(np.asarray(motion, float)),
+                                0.0)
+    return float(e) if e.ndim == 0 else e
+
+
+def gain_error(residual, motion) -> float:
+    """The least-squares ratio of the residual to the model's motion over a record (the
+    run's effective velocity-gain error): sum r m / sum m^2 (0 without motion)."""
+    r, m = np.asarray(residual, float), np.asarray(motion, float)
+    den = float(m @ m)
+    return float(r @ m) / den if den > 0.0 else 0.0
 
 
 # ------------------------------------------------------------------------- thresholds
@@ -157,13 +207,14 @@ def position_statistic(residual: np.ndarray) -> np.ndarray:
 class Thresholds:
     """Thresholds that follow the flight condition: ``ofc_in`` and ``position_in`` at each
     dynamic pressure of ``dynamic_pressure_pa`` (increasing; linear between, held beyond),
-    ``current_ma`` everywhere. Generated by ``drake-lvdt fdi`` from the healthy campaign
+    ``current_ma`` everywhere, ``motion_ratio`` the kappa of the adaptive part. Generated by ``drake-lvdt fdi`` from the healthy campaign
     (``studies.fdi.derive_thresholds``): a file, never typed in."""
 
     dynamic_pressure_pa: tuple = (0.0,)
     ofc_in: tuple = (math.inf,)
     position_in: tuple = (math.inf,)
     current_ma: float = math.inf
+    motion_ratio: float = 0.0
     budget_per_fh: float | None = None
     source: str = ""
 
@@ -188,11 +239,12 @@ class Thresholds:
     def as_dict(self) -> dict:
         return {"dynamic_pressure_pa": list(self.dynamic_pressure_pa),
                 "ofc_in": list(self.ofc_in), "position_in": list(self.position_in),
-                "current_ma": self.current_ma, "budget_per_fh": self.budget_per_fh,
-                "source": self.source}
+                "current_ma": self.current_ma, "motion_ratio": self.motion_ratio,
+                "budget_per_fh": self.budget_per_fh, "source": self.source}
 
     @classmethod
     def from_dict(cls, d: dict) -> "Thresholds":
         return cls(tuple(d["dynamic_pressure_pa"]), tuple(d["ofc_in"]),
-                   tuple(d["position_in"]), float(d["current_ma"]), d.get("budget_per_fh"),
+                   tuple(d["position_in"]), float(d["current_ma"]),
+                   float(d.get("motion_ratio", 0.0)), d.get("budget_per_fh"),
                    d.get("source", ""))

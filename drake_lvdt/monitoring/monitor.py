@@ -15,8 +15,9 @@ controller reads):
                                       or arbitration stage (a duplex lane's own monitor)
              residuals                ``RESIDUAL_FIELDS``, for logs and the campaigns
 
-All outputs are state (no feedthrough). The first test that fires latches its bit, the time
-and, unless ``FdiParams.passivate`` is False (the campaigns' observing runs), the
+All outputs are state (no feedthrough). During the model's alignment after power-up
+(``ModelParams.alignment_s``) the tests run but are disarmed. The first test that fires
+latches its bit, the time and, unless ``FdiParams.passivate`` is False (the campaigns' observing runs), the
 passivation: the driver's output is cut, the critically centred valve closes and the
 actuator holds the surface.
 """
@@ -35,7 +36,8 @@ from drake_lvdt.monitoring.actuator_model import (MODEL_SIZE, ModelParams,
                                                   ReducedActuatorModel, model_state_at_rest)
 from drake_lvdt.monitoring.decision import (CURRENT, JAM, JAM_WINDOW_FRAMES, OFC, OFC_STATE,
                                             RUNAWAY, DecisionParams, Thresholds, biquad_step,
-                                            lowpass, ofc_initial, ofc_step, persistence_step)
+                                            excess, lowpass, ofc_initial, ofc_step,
+                                            persistence_step)
 from drake_lvdt.validation import check_bool, check_instance, check_positive
 
 #: The packaged thresholds, written by ``drake-lvdt fdi`` (``studies.fdi``).
@@ -44,8 +46,8 @@ THRESHOLDS_FILE = Path(__file__).with_name("thresholds.json")
 NORMAL, PASSIVATED = 0, 2
 FDI_STATUS_FIELDS = ("mode", "bits", "first_detection_s", "passivation_s", "ofc_count")
 RESIDUAL_FIELDS = ("residual_in", "filtered_residual_in", "predicted_rod_in",
-                   "position_statistic_in", "current_statistic_ma", "ofc_threshold_in",
-                   "position_threshold_in")
+                   "motion_in", "filtered_motion_in", "current_statistic_ma",
+                   "ofc_threshold_in", "position_threshold_in")
 
 
 def load_thresholds(path=None) -> Thresholds:
@@ -73,11 +75,14 @@ class FdiParams:
         check_bool("passivate", self.passivate)
 
 
-# State layout: model | biquad (2) | OFC counter | position run, current run | verdict (4) |
-# residuals | measured and predicted histories (JAM_WINDOW_FRAMES + 1 each) | previous r
+# State layout: model | biquads of r and m (2 + 2), the prediction's slow tracker (position,
+# velocity) | OFC counter | position run, current run | verdict (4) | residuals | measured and
+# predicted histories (JAM_WINDOW_FRAMES + 1 each) | previous r
 _M = 0
 _F = _M + MODEL_SIZE
-_O = _F + 2
+_FM = _F + 2
+_MEAN = _FM + 2
+_O = _MEAN + 2
 _RUNS = _O + OFC_STATE
 _V = _RUNS + 2
 _R = _V + 4
@@ -106,6 +111,7 @@ class ActuatorMonitor(LeafSystem):
         self._p = params
         self._model = ReducedActuatorModel(params.model, period_s, sensor)
         self._b, self._a = lowpass(params.decision, period_s)
+        self._at = {}
         self._ports = {name: self.DeclareVectorInputPort(name, 1) for name in (
             "commanded_current", "coil_current", "measured_rod_position",
             "dynamic_pressure", "airspeed")}
@@ -132,28 +138,50 @@ class ActuatorMonitor(LeafSystem):
         model = self._model.step(s[_M:_F], cmd, params)
         predicted = self._model.predicted(model)
         r = y - predicted
-        s[_M:_F] = self._model.correct(model, r)
-        filtered, s[_F:_O] = biquad_step(self._b, self._a, s[_F:_O], r)
-        ofc_threshold, position_threshold = self._p.thresholds.at(q)
-        s[_O:_RUNS], ofc_hit = ofc_step(s[_O:_RUNS], filtered, ofc_threshold, d)
-        position = abs(0.5 * (r + s[_PREV_R]))
+        t = context.get_time()
+        s[_M:_F] = self._model.correct(model, r, t)
+        # the model's own motion through the residual's high-pass: the same type-2 loop
+        # tracking the prediction
+        s[_MEAN] += self._model.period_s * s[_MEAN + 1]
+        motion = predicted - s[_MEAN]
+        g_position, g_bias = self._model.correction_gains(t)
+        s[_MEAN] += g_position * motion
+        s[_MEAN + 1] += g_bias * motion
+        filtered, s[_F:_FM] = biquad_step(self._b, self._a, (s[_F], s[_F + 1]), r)
+        filtered_motion, s[_FM:_MEAN] = biquad_step(self._b, self._a, (s[_FM], s[_FM + 1]),
+                                                    motion)
+        th = self._p.thresholds
+        kappa = th.motion_ratio
+        ofc_threshold, position_threshold = self._thresholds_at(q)
+        s[_O:_RUNS], ofc_hit = ofc_step(s[_O:_RUNS], excess(float(filtered),
+                                                            float(filtered_motion), kappa),
+                                        ofc_threshold, d)
+        position = abs(0.5 * (r + s[_PREV_R])) - kappa * abs(motion)
         s[_RUNS], pos_hit = persistence_step(s[_RUNS], position, position_threshold,
                                              d.position_frames)
         current = abs(cmd - coil)
         s[_RUNS + 1], cur_hit = persistence_step(s[_RUNS + 1], current,
                                                  self._p.thresholds.current_ma, d.current_frames)
-        s[_HY:_HP] = np.roll(s[_HY:_HP], 1)
-        s[_HP:_PREV_R] = np.roll(s[_HP:_PREV_R], 1)
+        s[_HY + 1:_PREV_R] = s[_HY:_PREV_R - 1]      # both histories one frame older
         s[_HY], s[_HP] = y, predicted
+        armed = not self._model.aligning(t)
+        if not armed:                       # the tests start afresh when armed
+            s[_O:_RUNS], s[_RUNS], s[_RUNS + 1] = ofc_initial(), 0.0, 0.0
+            ofc_hit = pos_hit = cur_hit = False
         bits = (OFC if ofc_hit else 0) | (CURRENT if cur_hit else 0)
         if pos_hit:
             moved, expected = abs(y - s[_HP - 1]), abs(predicted - s[_PREV_R - 1])
             bits |= JAM if moved < expected else RUNAWAY
-        self._verdict(s, bits, context.get_time())
-        s[_R:_HY] = (r, filtered, predicted, position, current, ofc_threshold,
+        self._verdict(s, bits, t)
+        s[_R:_HY] = (r, filtered, predicted, motion, filtered_motion, current, ofc_threshold,
                      position_threshold)
         s[_PREV_R] = r
         discrete_state.get_mutable_vector(self._state).SetFromVector(s)
+
+    def _thresholds_at(self, q: float) -> tuple[float, float]:
+        if q not in self._at:
+            self._at[q] = self._p.thresholds.at(q)
+        return self._at[q]
 
     def _verdict(self, s, bits: int, t: float) -> None:
         if not bits:

@@ -86,18 +86,24 @@ class SensorSurrogate(LeafSystem):
         self.DeclareStateOutputPort("measured_rod_position", state)
         self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
         self._state = state
+        self._normals = np.empty(0)
+
+    def _normal(self, k: int) -> float:
+        """Frame ``k``'s standard normal: element k of the seed's sequence, a function of
+        (seed, k) alone (the sequence is drawn in blocks as the run goes; a longer draw
+        starts with the shorter one), so repeated or skipped updates cannot shift it."""
+        if k >= self._normals.size:
+            n = max(2 * self._normals.size, k + 1, 8192)
+            self._normals = np.random.default_rng(self._p.seed).standard_normal(n)
+        return float(self._normals[k])
 
     def _update(self, context, discrete_state):
         p = self._p
         k = int(round(context.get_time() / self._period))
         x = float(self._x.Eval(context)[0]) - float(self._v.Eval(context)[0]) * (
             self._period - 0.5 * p.window_s)
-        noise = p.noise_sd_in * _normal(p.seed, k)
+        noise = p.noise_sd_in * self._normal(k)
         discrete_state.get_mutable_vector(self._state).SetAtIndex(
             0, (1.0 + p.gain_error) * x + p.offset_in + noise)
 
 
-def _normal(seed: int, k: int) -> float:
-    """The standard normal of frame ``k`` of stream ``seed``: a function of (seed, k) alone,
-    so a simulator's repeated or skipped evaluations cannot shift the sequence."""
-    return float(np.random.default_rng([seed, k]).standard_normal())
