@@ -604,6 +604,14 @@ def _config_options(p, temperature: bool = True) -> None:
     _condition_options(p)
 
 
+def _dask_options(p) -> None:
+    p.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="an existing Dask scheduler, e.g. tcp://HOST:8786 (default: a "
+                        "LocalCluster on this machine)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="LocalCluster worker processes (default: the CPUs)")
+
+
 def _condition_options(p) -> None:
     from drake_lvdt.actuator.aero import CONDITIONS, MAX_ALTITUDE_M
 
@@ -777,11 +785,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Monte Carlo, root-sum-square of sensitivities, or worst case")
     p.add_argument("--out", default="results/montecarlo",
                    help="output folder (a run into the same folder resumes)")
-    p.add_argument("--scheduler", default=None, metavar="ADDR",
-                   help="an existing Dask scheduler, e.g. tcp://HOST:8786 (default: a "
-                        "LocalCluster on this machine)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="LocalCluster worker processes (default: the CPUs)")
+    _dask_options(p)
     p.add_argument("--seed", type=int, default=0, help="seed of the samples")
     p.add_argument("--temperature-c", type=float, default=None,
                    help="one temperature for every sample [degC]")
@@ -823,11 +827,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "(detection) campaigns on Dask", formatter_class=HelpFormatter)
     p.add_argument("--out", default="results/fdi",
                    help="output folder (a run into the same folder resumes)")
-    p.add_argument("--scheduler", default=None, metavar="ADDR",
-                   help="an existing Dask scheduler, e.g. tcp://HOST:8786 (default: a "
-                        "LocalCluster on this machine)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="LocalCluster worker processes (default: the CPUs)")
+    _dask_options(p)
     p.add_argument("--runs", type=int, default=None,
                    help="healthy runs of 10 s (default 2000; --quick 6); may grow on resume")
     p.add_argument("--sensor", choices=("surrogate", "chain"), default="surrogate",

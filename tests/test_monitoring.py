@@ -213,3 +213,38 @@ def test_rod_jam_stops_the_rod():
     assert 0.5 * static < deviation <= static + kinetic
     free = 0.6 * math.sin(2 * math.pi * 0.6)          # about where the command goes
     assert abs(rod[-1] - rod[k0]) < 0.1 < abs(free - rod[k0])
+
+
+def test_driver_hardover_caught_by_the_current_test():
+    """The driver's output at its limit: the current test sees |commanded - coil| of about
+    10 mA from the onset's frame, confirms on the second (4 ms) and cuts the coil; the rod
+    can have travelled at most its no-load speed for those frames and the valve's closing
+    (a few ms): well under 1 deg of surface."""
+    from drake_lvdt.actuator.kinematics import moment_arm_in
+
+    onset = 2.2
+    th = Thresholds((0.0,), (1.0,), (10.0,), 1.0)
+    run = _run(F.DriverHardover(onset, 1), onset + 0.3, th)
+    mode, bits, first, t_pass, _ = run["status"]
+    assert bits == 8 and mode == 2
+    assert 0.0 <= first - onset <= 2 * T + 1e-9
+    t, y = run["t_s"], run["surface_deg"]
+    p = ActuatorParams()
+    bound = math.degrees((first - onset + 0.01) * p.no_load_velocity_in_per_s
+                         / moment_arm_in(0.0, p.kinematics))
+    excursion = np.max(np.abs(y[t >= onset] - y[np.searchsorted(t, onset)]))
+    assert excursion < bound < 1.0
+
+
+def test_surrogate_gain_is_the_lvdt_ratio():
+    """The chain's static gain, measured open loop by ``chain_characteristics``, is the
+    LVDT's own full-stroke ratio over eq. 4.9's 0.5 (0.50070 / 0.5), within 0.02 %."""
+    from drake_lvdt.config import AcquisitionConfig
+    from drake_lvdt.demod.synchronous import Synchronous
+    from drake_lvdt.monitoring.surrogate import chain_characteristics
+
+    acq = AcquisitionConfig(demod=Synchronous())
+    sur = chain_characteristics(acq)
+    expected = acq.lvdt.full_stroke_ratio / acq.full_scale_ratio - 1.0
+    assert sur.gain_error == pytest.approx(expected, abs=2e-4)
+    assert abs(sur.offset_in) < 2e-3 and sur.noise_sd_in < 1e-3      # no noise source

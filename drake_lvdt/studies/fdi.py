@@ -275,7 +275,7 @@ def residual_statistics(log: dict, decision: DecisionParams) -> dict:
 
 def evaluate_healthy(task: dict) -> dict:
     """One healthy run (a row): the draw, the critical values, the online verdict."""
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     draw = healthy_draw(task["seed"], task["phase"], task["index"])
     row = {"sample": task["sample"], "phase": task["phase"], "index": task["index"],
            "sensor": task["sensor"], "condition": draw["condition"],
@@ -301,7 +301,7 @@ def evaluate_healthy(task: dict) -> dict:
                    false_alarm=bool(task.get("thresholds")) and status[2] >= 0.0)
     except ParameterError as err:
         row["error"] = str(err)
-    row["wall_s"] = time.perf_counter() - start
+    row.update(wall_s=time.perf_counter() - start, cpu_s=time.process_time() - cpu)
     return row
 
 
@@ -415,7 +415,7 @@ def _kind(failure) -> str:
 
 def evaluate_detection(task: dict) -> dict:
     """One failure case (a row of ``fdi.json``'s ``detection``)."""
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     failure = task["failure"]
     onset = _onset(failure)
     row = {"sample": task["sample"], "case": F.FAILURES.name_of(failure),
@@ -430,7 +430,7 @@ def evaluate_detection(task: dict) -> dict:
         row.update(detection_metrics(run, task, onset))
     except ParameterError as err:
         row["error"] = str(err)
-    row["wall_s"] = time.perf_counter() - start
+    row.update(wall_s=time.perf_counter() - start, cpu_s=time.process_time() - cpu)
     return row
 
 

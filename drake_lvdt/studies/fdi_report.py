@@ -93,27 +93,38 @@ def _other_cases(detection: list[dict]) -> list[str]:
     return lines
 
 
-def _throughput(calibration, validation, healthy, detection, result) -> list[str]:
-    def median(rows, sensor=None):
-        w = [r["wall_s"] for r in rows if not r["error"] and (sensor is None or
-                                                             r.get("sensor") == sensor)]
-        return float(np.median(w)) if w else None, float(np.sum(w)) if w else 0.0
+def _cost(rows, sensor=None):
+    """(median CPU seconds per run, total CPU seconds, median wall seconds): CPU time where
+    the rows have it (the wall time on this shared machine is CPU time over the share of
+    the cores the run got)."""
+    mine = [r for r in rows if not r["error"] and (sensor is None or r.get("sensor") == sensor)]
+    cpu = [r.get("cpu_s") for r in mine if r.get("cpu_s") is not None]
+    wall = [r["wall_s"] for r in mine]
+    if not wall:
+        return None, 0.0, None
+    return (float(np.median(cpu)) if cpu else None, float(np.sum(cpu)) if cpu else 0.0,
+            float(np.median(wall)))
 
-    sur, sur_total = median(healthy + calibration, "surrogate")
-    chain, _ = median(validation, "chain")
-    det, det_total = median(detection)
-    lines = ["| runs | median wall per run [s] | total [CPU s] |", "|---|---|---|",
-             f"| healthy + calibration ({result['campaign']['sensor']}) | {_f(sur, '{:.1f}')} "
-             f"| {sur_total:.0f} |",
-             f"| validation through the chain | {_f(chain, '{:.1f}')} | - |",
-             f"| detection (chain, 0.238 Vrms) | {_f(det, '{:.1f}')} | {det_total:.0f} |"]
+
+def _throughput(calibration, validation, healthy, detection, result) -> list[str]:
+    sur = _cost(healthy + calibration, result["campaign"]["sensor"])
+    chain = _cost(validation, "chain")
+    det = _cost(detection)
+    lines = ["| runs | median CPU per run [s] | total CPU [s] | median wall per run [s] |",
+             "|---|---|---|---|"]
+    for label, c in ((f"healthy + calibration ({result['campaign']['sensor']})", sur),
+                     ("validation through the chain", chain),
+                     ("detection (chain, 0.238 Vrms)", det)):
+        lines.append(f"| {label} | {_f(c[0], '{:.1f}')} | {c[1]:.0f} | {_f(c[2], '{:.1f}')} |")
     n = 2000
-    if chain and sur:
-        lines += ["", f"2000 healthy runs of 10 s would cost {n * chain / 3600:.1f} CPU hours "
-                  f"through the chain and {n * sur / 3600:.1f} through the surrogate at these "
-                  "medians (this machine's 2 cores are shared: wall time is CPU time over the "
-                  "cores this run gets); on a cluster of K single-threaded workers "
-                  "(`--scheduler`) divide by K: the runs are independent."]
+    per = {"chain": chain[0], "surrogate": sur[0] if result["campaign"]["sensor"] ==
+           "surrogate" else None}
+    if all(per.values()):
+        lines += ["", f"{n} healthy runs of 10 s cost {n * per['chain'] / 3600:.1f} CPU hours "
+                  f"through the chain and {n * per['surrogate'] / 3600:.1f} through the "
+                  "surrogate at these medians: on this machine's 2 cores, alone, half that in "
+                  "wall time; on a cluster of K single-threaded workers (`--scheduler`) 1/K "
+                  "(the runs are independent)."]
     return lines
 
 

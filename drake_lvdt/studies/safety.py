@@ -244,10 +244,13 @@ def _channel_events(rates, measured, hours, tag):
     return lost, erroneous, latent
 
 
-def _shared_events(rates, measured, hours):
+def _single_events(rates, measured, hours, scope):
+    """(lost, moving the surface) events of the parts of ``scope`` when one of them is all
+    there is: any failure loses the surface; it moves when undetected and moving
+    (``MOVES``) or detected too late."""
     lost, moves = [], []
     for r in rates:
-        if r.scope != "shared":
+        if r.scope != scope:
             continue
         c, late = effect_coverage(r.effect, measured)
         lost.append(Basic(r.name, r.part, per_flight(r.per_h, hours)))
@@ -256,16 +259,13 @@ def _shared_events(rates, measured, hours):
     return lost, moves
 
 
+def _shared_events(rates, measured, hours):
+    return _single_events(rates, measured, hours, "shared")
+
+
 def simplex(rates, measured, hours=FLIGHT_H):
     shared_lost, shared_moves = _shared_events(rates, measured, hours)
-    lost, moves = [], []
-    for r in rates:
-        if r.scope != "channel":
-            continue
-        c, late = effect_coverage(r.effect, measured)
-        lost.append(Basic(r.name, r.part, per_flight(r.per_h, hours)))
-        moves.append(Basic(f"{r.name} moving the surface", r.part, per_flight(
-            r.per_h * ((1.0 - c) * MOVES[r.effect] + c * late), hours)))
+    lost, moves = _single_events(rates, measured, hours, "channel")
     return OR(*lost, *shared_lost, _alarm(hours)), OR(*moves, *shared_moves)
 
 
