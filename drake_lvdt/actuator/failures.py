@@ -64,16 +64,26 @@ def _check_onset(p) -> None:
 
 
 @dataclass(frozen=True)
-class PositionOscillation:
-    """An OFC on the measured rod position: ``amplitude_in`` [in] at ``frequency_hz``."""
+class Oscillation:
+    """An OFC from ``onset_s`` at ``frequency_hz``; its amplitude is its subclass's (in the
+    signal's unit)."""
 
     onset_s: float = 1.0
     frequency_hz: float = 2.0
-    amplitude_in: float = 0.024
 
     def __post_init__(self):
         _check_onset(self)
         check_range("frequency_hz", self.frequency_hz, 1e-3, 100.0, "Hz")
+
+
+@dataclass(frozen=True)
+class PositionOscillation(Oscillation):
+    """An OFC on the measured rod position: ``amplitude_in`` [in]."""
+
+    amplitude_in: float = 0.024
+
+    def __post_init__(self):
+        super().__post_init__()
         check_nonnegative("amplitude_in", self.amplitude_in, "in")
 
     @property
@@ -82,16 +92,13 @@ class PositionOscillation:
 
 
 @dataclass(frozen=True)
-class CurrentOscillation:
-    """An OFC in the servo driver: ``amplitude_ma`` [mA] at ``frequency_hz``."""
+class CurrentOscillation(Oscillation):
+    """An OFC in the servo driver: ``amplitude_ma`` [mA]."""
 
-    onset_s: float = 1.0
-    frequency_hz: float = 2.0
     amplitude_ma: float = 0.9
 
     def __post_init__(self):
-        _check_onset(self)
-        check_range("frequency_hz", self.frequency_hz, 1e-3, 100.0, "Hz")
+        super().__post_init__()
         check_nonnegative("amplitude_ma", self.amplitude_ma, "mA")
 
     @property

@@ -60,6 +60,7 @@ from drake_lvdt.monitoring.monitor import FdiParams
 from drake_lvdt.monitoring.splice import FdiSetup
 from drake_lvdt.monitoring.surrogate import chain_characteristics
 from drake_lvdt.studies.dask_runner import run_samples
+from drake_lvdt.studies.montecarlo import _check_resume as check_resume
 from drake_lvdt.tolerance.model import (TEMPERATURE_RANGE_C, apply, draw_sample,
                                         load_tolerances, nominal_config)
 from drake_lvdt.validation import ParameterError, check_choice, check_int_at_least
@@ -479,27 +480,14 @@ def healthy_tasks(c: Campaign, phase: str, n: int, sensor: str, thresholds=None,
                  thresholds=thresholds) for i in range(n)]
 
 
-def _check_resume(out: Path, c: Campaign) -> None:
-    path = out / "campaign.json"
-    settings = c.settings()
-    if path.is_file():
-        old = json.loads(path.read_text())
-        changed = sorted(k for k in settings if old.get(k) != settings[k])
-        if changed:
-            raise ParameterError("--out", str(out), "holds a campaign with other settings ("
-                                 + ", ".join(changed) + "): choose another folder, or the "
-                                 "same settings to resume")
-    else:
-        out.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(settings, indent=1))
-
-
 def run_campaign(c: Campaign, out_dir, scheduler=None, workers=None,
                  progress: bool = True) -> dict:
-    """All phases into ``out_dir`` (resumable): ``thresholds.json``, ``fdi.json``, the
-    phases' tables, the report and figures. Returns ``fdi.json``'s content."""
+    """All phases into ``out_dir`` (resumable): ``thresholds.json``, ``fdi.json``,
+    ``coverage.json`` (``drake-lvdt safety --fdi`` reads either), the phases' tables, the
+    report and figures. Returns ``fdi.json``'s content."""
     out = Path(out_dir)
-    _check_resume(out, c)
+    out.mkdir(parents=True, exist_ok=True)
+    check_resume(out, c)          # the tolerance study's record of its settings, run.json
     start = time.perf_counter()
     run = dict(scheduler=scheduler, workers=workers, progress=progress)
     calibration, _ = run_samples(evaluate_healthy, healthy_tasks(
@@ -534,15 +522,25 @@ def run_campaign(c: Campaign, out_dir, scheduler=None, workers=None,
                              out / "healthy", desc="healthy runs", **run)
     result = {"healthy": false_alarm_summary(healthy),
               "detection": [{k: r.get(k) for k in DETECTION_KEYS} for r in detection],
-              "thresholds": th, "validation": validation_summary(validation),
+              "thresholds": th,
+              "validation": validation_summary(validation, thresholds.motion_ratio),
               "references": [{"condition": r["condition"],
                               "false_alarm": r["first_detection_s"] >= 0.0}
                              for r in references],
               "campaign": c.settings(), "wall_s": time.perf_counter() - start}
     (out / "fdi.json").write_text(json.dumps(result, indent=1))
+    write_coverage(result, out / "coverage.json", str(out / "fdi.json"))
     from drake_lvdt.studies.fdi_report import write_report
     write_report(result, calibration, validation, healthy, detection, out)
     return result
+
+
+def write_coverage(result: dict, path, source: str) -> None:
+    """The summary ``drake-lvdt safety`` reads: each effect's coverage and late fraction."""
+    from drake_lvdt.studies.safety import coverage_from_fdi
+
+    Path(path).write_text(json.dumps({"coverage": coverage_from_fdi(result),
+                                      "source": source}, indent=1))
 
 
 DETECTION_KEYS = ("case", "location", "kind", "frequency_hz", "amplitude", "unit",
@@ -550,10 +548,11 @@ DETECTION_KEYS = ("case", "location", "kind", "frequency_hz", "amplitude", "unit
                   "tests", "false_alarm_before_onset", "error")
 
 
-def validation_summary(rows: list[dict]) -> dict:
-    """The paired runs, chain against surrogate: per statistic the two means, the paired
-    differences' mean and its 95 % interval, and a two-sample Kolmogorov-Smirnov test of the
-    pooled per-frame residual (from the histograms)."""
+def validation_summary(rows: list[dict], kappa: float = 0.0) -> dict:
+    """The paired runs, chain against surrogate: per statistic (the critical values at the
+    thresholds' motion ratio ``kappa``) the two means, the paired differences' mean and its
+    95 % interval, and a two-sample Kolmogorov-Smirnov test of the pooled per-frame residual
+    (from the histograms)."""
     from scipy.stats import ks_2samp, t as student
 
     chain = {r["index"]: r for r in rows if r["sensor"] == "chain" and not r["error"]}
@@ -563,7 +562,7 @@ def validation_summary(rows: list[dict]) -> dict:
     if len(pairs) < 2:
         return out
     for key in ("residual_sd_in", "filtered_sd_in", "residual_max_in", "filtered_max_in",
-                crit_column("ofc", 0.0), crit_column("position", 0.0), "crit_current_ma",
+                crit_column("ofc", kappa), crit_column("position", kappa), "crit_current_ma",
                 "gain_error"):
         a = np.array([chain[i][key] for i in pairs])
         b = np.array([sur[i][key] for i in pairs])

@@ -226,8 +226,9 @@ def _threshold_figure(result, healthy, calibration, path: Path):
         axes[0].axvline(p, color="tab:purple", lw=0.6, ls="--")
     axes[0].set_xlabel("residual [in]")
     axes[0].set_ylabel("density [1/in]")
-    axes[0].set_title("healthy residuals; thresholds per condition\n(red: OFC theta_0, "
-                      "purple: position theta_0)", fontsize=9)
+    axes[0].set_title("healthy residuals (clipped at +-0.06 in); thresholds per condition\n"
+                      "(red: OFC theta_0, purple: position theta_0; the tests add kappa |m|)",
+                      fontsize=9)
     axes[0].legend(fontsize=8)
     for ax, test, key in ((axes[1], "ofc", "ofc_in"), (axes[2], "position", "position_in")):
         for (name, cond), theta in zip(sorted(CONDITIONS.items(), key=lambda c: c[1].q_pa),
@@ -252,7 +253,7 @@ def _threshold_figure(result, healthy, calibration, path: Path):
     return save(fig, path)
 
 
-def _surrogate_figure(validation, path: Path):
+def _surrogate_figure(validation, kappa: float, path: Path):
     from drake_lvdt.studies.fdi import HIST_EDGES_IN, crit_column
 
     fig, axes = subplots(1, 2, figsize=(11, 4.5))
@@ -272,8 +273,8 @@ def _surrogate_figure(validation, path: Path):
     chain = {r["index"]: r for r in validation if r["sensor"] == "chain" and not r["error"]}
     sur = {r["index"]: r for r in validation if r["sensor"] == "surrogate" and not r["error"]}
     pairs = sorted(set(chain) & set(sur))
-    for key, marker in ((crit_column("ofc", 0.0), "o"), (crit_column("position", 0.0), "s"),
-                        ("residual_sd_in", "^")):
+    for key, marker in ((crit_column("ofc", kappa), "o"),
+                        (crit_column("position", kappa), "s"), ("residual_sd_in", "^")):
         a = [chain[i][key] for i in pairs]
         b = [sur[i][key] for i in pairs]
         axes[1].loglog(a, b, marker, ms=4, ls="none", label=key)
@@ -295,6 +296,7 @@ def write_report(result, calibration, validation, healthy, detection, out) -> No
     if healthy and calibration:
         _threshold_figure(result, healthy, calibration, figures / "thresholds.png")
     if validation:
-        _surrogate_figure(validation, figures / "surrogate.png")
+        _surrogate_figure(validation, result["thresholds"]["motion_ratio"],
+                          figures / "surrogate.png")
     (out / "fdi.md").write_text(report_markdown(result, calibration, validation, healthy,
                                                 detection))
