@@ -542,6 +542,8 @@ def cmd_fdi(args) -> int:
         options["runs"] = args.runs
     campaign = Campaign.quick(**options) if args.quick else Campaign(**options)
     out = writable_dir("--out", args.out)
+    import logging
+    logging.getLogger("distributed").setLevel(logging.ERROR)   # the cluster's shutdown chatter
     print(f"fdi campaign into {out}: {campaign.calibration_runs} calibration, "
           f"{campaign.runs} healthy ({campaign.sensor}), {campaign.validation_runs} paired "
           f"validation runs, the failure cases at {', '.join(campaign.detection_conditions)}")

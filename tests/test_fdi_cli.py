@@ -21,7 +21,7 @@ from drake_lvdt.cli import main
 def test_bad_input_exits_2(args, message, capsys, tmp_path):
     assert main(args + ["--out", str(tmp_path / "out")]) == 2
     assert message in capsys.readouterr().err
-    assert not (tmp_path / "out" / "campaign.json").exists()
+    assert not (tmp_path / "out" / "run.json").exists()
 
 
 def test_safety_writes_its_rows(tmp_path, capsys):

@@ -168,8 +168,8 @@ def _run(failure, t_end, thresholds, cfg_updates=None):
 def test_large_ofc_detected_within_two_periods():
     """A 0.1 in liquid OFC at 5 Hz on the measured position, the OFC threshold at 0.02 in
     (the others out of reach): the counter confirms at the fourth overshoot, 1.5 periods
-    after the first (at 0.03 periods), behind the 12 Hz low-pass (about 0.1 period at 5 Hz)
-    and a frame: between 1.5 and 2 periods; the monitor passivates there."""
+    after the first (at 0.03 periods), behind the OFC band-pass and a frame: between 1.5 and
+    2 periods; the monitor passivates there."""
     f, onset = 5.0, 2.2
     th = Thresholds((0.0,), (0.02,), (10.0,), 100.0)
     run = _run(F.LiquidPositionOscillation(onset, f, 0.1), onset + 2.5 / f, th)

@@ -16,6 +16,8 @@ driver_stuck           current     the driver's output held at a value (or at it
 driver_hardover        current     the driver's output at its limit (a runaway)
 torque_motor_open      current     no current in the torque motor (an open coil)
 rod_jam                actuator    the rod (and the surface tied to it) stops where it is
+spool_jam              actuator    the servovalve's spool stuck open (a runaway the current
+                                   cannot show)
 lvdt_core_disconnect   measured    the measured position frozen at its onset value
 lvdt_gain_drift        measured    y (1 + rate (t - onset)): a slow gain drift
 =====================  ==========  ===========================================================
@@ -183,6 +185,20 @@ class GainDrift:
     def __post_init__(self):
         _check_onset(self)
         check_range("rate_per_s", self.rate_per_s, -1.0, 1.0, "1/s")
+
+
+@dataclass(frozen=True)
+class SpoolJam:
+    """The servovalve's spool seized at ``opening_fraction`` of its rated travel (signed):
+    the valve passes that share of its flow whatever the current (contamination; Moog's
+    servovalve failure modes). A runaway at a fraction of the rod's no-load speed."""
+
+    onset_s: float = 1.0
+    opening_fraction: float = 0.2
+
+    def __post_init__(self):
+        _check_onset(self)
+        check_range("opening_fraction", self.opening_fraction, -1.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -402,13 +418,17 @@ def make_jammed_hydraulics(p: ActuatorParams, jam: RodJam) -> SymbolicVectorSyst
         output=_mechanical_outputs(*x, p))
 
 
+def _require_exact(first_stage, failure: str) -> None:
+    if not isinstance(FIRST_STAGES.resolve(first_stage), ExactFirstStage):
+        raise ParameterError("first_stage", FIRST_STAGES.name_of(FIRST_STAGES.resolve(
+            first_stage)), f"is invalid with {failure}: the failed actuator uses 'exact'")
+
+
 def add_jammed_actuator(builder, p: ActuatorParams, jam: RodJam, first_stage,
                         hold_period_s: float, prefix: str = "") -> dict:
     """``servo_actuator.add_servo_actuator`` with the jammed hydraulics and its latch (the
     exact first stage only); the same ports."""
-    if not isinstance(FIRST_STAGES.resolve(first_stage), ExactFirstStage):
-        raise ParameterError("first_stage", FIRST_STAGES.name_of(FIRST_STAGES.resolve(
-            first_stage)), "is invalid with rod_jam: the jammed actuator uses 'exact'")
+    _require_exact(first_stage, "rod_jam")
     from pydrake.systems.primitives import Multiplexer
 
     hyd = builder.AddNamedSystem(prefix + HYDRAULICS_BLOCK, make_jammed_hydraulics(p, jam))
@@ -427,3 +447,50 @@ def add_jammed_actuator(builder, p: ActuatorParams, jam: RodJam, first_stage,
 
 
 _register("rod_jam", RodJam, "actuator", "rod jam", add_actuator=add_jammed_actuator)
+
+
+class SpoolHold(LeafSystem):
+    """Input ``spool_position`` [in]; output ``held_spool_position`` [in]: the input, and
+    from the first control instant at or after the jam's onset the jammed opening."""
+
+    def __init__(self, jam: SpoolJam, period_s: float, opening_in: float):
+        super().__init__()
+        self._jam, self._opening = jam, opening_in
+        self._in = self.DeclareVectorInputPort("spool_position", 1)
+        self._state = self.DeclareDiscreteState(1)
+        self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
+        self.DeclareVectorOutputPort("held_spool_position", 1, self._calc,
+                                     prerequisites_of_calc={self.xd_ticket(),
+                                                            self._in.ticket()})
+
+    def _update(self, context, discrete_state):
+        engaged = context.get_discrete_state(self._state).get_value()[0]
+        discrete_state.get_mutable_vector(self._state).SetAtIndex(
+            0, 1.0 if engaged or active(self._jam, context.get_time()) else 0.0)
+
+    def _calc(self, context, output: BasicVector):
+        engaged = context.get_discrete_state(self._state).get_value()[0]
+        output.SetAtIndex(0, self._opening if engaged else float(self._in.Eval(context)[0]))
+
+
+def add_spool_jam_actuator(builder, p: ActuatorParams, jam: SpoolJam, first_stage,
+                           hold_period_s: float, prefix: str = "") -> dict:
+    """The actuator with the exact first stage's spool through ``SpoolHold``; the same
+    ports."""
+    from drake_lvdt.actuator.hydraulics import add_hydraulics
+
+    _require_exact(first_stage, "spool_jam")
+    solution = held_current_solution(p, hold_period_s)
+
+    def first_stage_with_jam(b):
+        spool, current = add_exact_first_stage(b, p, solution, prefix)
+        hold = b.AddNamedSystem(prefix + "spool_jam", SpoolHold(
+            jam, hold_period_s, jam.opening_fraction * p.rated_spool_travel_in))
+        b.Connect(spool, hold.get_input_port())
+        return hold.get_output_port(), current
+
+    return add_hydraulics(builder, p, first_stage_with_jam, prefix)
+
+
+_register("spool_jam", SpoolJam, "actuator", "servovalve spool jam",
+          add_actuator=add_spool_jam_actuator)

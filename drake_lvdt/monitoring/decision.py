@@ -16,15 +16,20 @@ model's predicted reading through the same high-pass as the residual (and the sa
 for the OFC test), kappa (``Thresholds.motion_ratio``) the relative uncertainty the healthy
 runs show. A test compares the *excess* residual, sign(r) max(|r| - kappa |m|, 0), with theta.
 
-* OFC (Goupil, Control Eng. Practice 18, 2010, the A380's decision test): the low-passed
-  position residual's overshoots of +-theta are counted when their sign alternates (an
-  oscillation's successive half-waves); the count restarts after ``timeout_frames`` without
-  a counted overshoot; ``count`` overshoots confirm the OFC. Four alternating overshoots are
-  1.5 periods after the first, so a large OFC is confirmed within 2 periods of its onset.
-* position residual (runaway, jam, sensor failures): |mean of the last two residuals| above
-  theta for ``frames`` consecutive frames; classified as a jam when the measured rod moved
-  less than the model over the last ``JAM_WINDOW_FRAMES`` (the response did not follow the
-  command), else a runaway.
+* OFC (Goupil, Control Eng. Practice 18, 2010, the A380's decision test): the position
+  residual band-passed to the OFC's band (``band_hz``, 0.4-12 Hz: a second-order Butterworth
+  band-pass, fourth order in all; below the band the manoeuvres and the model's drift, above
+  it the sensor's noise) has its overshoots of +-theta counted when their sign alternates (an
+  oscillation's successive half-waves); the count restarts after ``ofc_timeout_frames``
+  without a counted overshoot; ``ofc_count`` overshoots confirm the OFC. Four alternating
+  overshoots are 1.5 periods after the first, so a large OFC is confirmed within 2 periods of
+  its onset.
+* position residual (runaway, jam, sensor failures): |mean of the last
+  ``position_average_frames`` residuals| above theta for ``position_frames`` consecutive
+  frames (the mean divides the sensor's frame-to-frame noise by the root of its length for
+  an extra half-length of delay, 7 ms for 8 frames); classified as a jam when the measured
+  rod moved less than the model over the last ``JAM_WINDOW_FRAMES`` (the response did not
+  follow the command), else a runaway.
 * current: |commanded - delivered current| above theta for ``frames`` consecutive frames.
 """
 
@@ -37,7 +42,7 @@ import numpy as np
 from numba import njit
 from scipy.signal import butter
 
-from drake_lvdt.validation import check_int_at_least, check_positive
+from drake_lvdt.validation import check_int_at_least, check_positive, check_range
 
 OFC, RUNAWAY, JAM, CURRENT = 1, 2, 4, 8
 TEST_NAMES = {OFC: "ofc", RUNAWAY: "runaway", JAM: "jam", CURRENT: "current"}
@@ -51,35 +56,44 @@ def fired_tests(bits: int) -> list[str]:
 
 @dataclass(frozen=True)
 class DecisionParams:
-    """The tests' structure (their thresholds come from the healthy campaign): the
-    residual's low-pass corner for the OFC test (a second-order Butterworth), the OFC
-    confirmation count and time-out, the persistence of the position and current tests."""
+    """The tests' structure (their thresholds come from the healthy campaign): the OFC
+    test's band, confirmation count and time-out, the position test's mean and
+    persistence, the current test's persistence."""
 
-    lowpass_hz: float = 12.0
+    band_hz: tuple = (0.4, 12.0)
     ofc_count: int = 4
     ofc_timeout_frames: int = 600
+    position_average_frames: int = 8
     position_frames: int = 2
     current_frames: int = 2
 
     def __post_init__(self):
-        check_positive("lowpass_hz", self.lowpass_hz, "Hz")
+        lo, hi = self.band_hz
+        check_positive("band_hz low", lo, "Hz")
+        check_range("band_hz high", hi, lo, 250.0, "Hz")
+        check_int_at_least("position_average_frames", self.position_average_frames, 1)
         check_int_at_least("ofc_count", self.ofc_count, 2)
         check_int_at_least("ofc_timeout_frames", self.ofc_timeout_frames, 1)
         check_int_at_least("position_frames", self.position_frames, 1)
         check_int_at_least("current_frames", self.current_frames, 1)
 
 
-def lowpass(params: DecisionParams, period_s: float):
-    """(b, a) of the second-order Butterworth low-pass at ``lowpass_hz`` (bilinear, as
-    scipy's ``butter``)."""
-    return butter(2, params.lowpass_hz, fs=1.0 / period_s)
+def bandpass(params: DecisionParams, period_s: float) -> np.ndarray:
+    """The OFC band's Butterworth band-pass as second-order sections (bilinear, scipy's
+    ``butter(2, band, "bandpass", output="sos")``), shape (2, 6)."""
+    return butter(2, params.band_hz, btype="bandpass", fs=1.0 / period_s, output="sos")
 
 
-def biquad_step(b, a, z, x: float) -> tuple[float, tuple]:
-    """One sample of the filter (b, a) in transposed direct form II (state ``z``, 2):
-    what ``scipy.signal.lfilter`` computes."""
-    y = b[0] * x + z[0]
-    return y, (b[1] * x - a[1] * y + z[1], b[2] * x - a[2] * y)
+def sos_step(sos: np.ndarray, z, x: float) -> tuple[float, list]:
+    """One sample through the sections ``sos`` in transposed direct form II (state ``z``,
+    two per section): what ``scipy.signal.sosfilt`` computes."""
+    out = []
+    for k, (b0, b1, b2, _, a1, a2) in enumerate(sos):
+        z0, z1 = z[2 * k], z[2 * k + 1]
+        y = b0 * x + z0
+        out += [b1 * x - a1 * y + z1, b2 * x - a2 * y]
+        x = y
+    return x, out
 
 
 # ------------------------------------------------------------------------------- OFC
@@ -172,12 +186,16 @@ def persistence_critical(statistic: np.ndarray, frames: int) -> float:
     return float(np.max(np.min(windows, axis=1)))
 
 
-def position_statistic(residual: np.ndarray, motion: np.ndarray | None = None,
-                       motion_ratio: float = 0.0) -> np.ndarray:
-    """|mean of the last two residuals| - kappa |m| per frame (the first frame: its own)."""
+def position_statistic(residual: np.ndarray, average_frames: int,
+                       motion: np.ndarray | None = None, motion_ratio: float = 0.0) -> np.ndarray:
+    """|mean of the last ``average_frames`` residuals| - kappa |m| per frame (the first
+    frames: the mean of those there are, as the monitor's zero-filled history gives at rest,
+    the record's start being its power-up)."""
     r = np.asarray(residual, dtype=float)
-    prev = np.concatenate([r[:1], r[:-1]])
-    out = np.abs(0.5 * (r + prev))
+    csum = np.concatenate([[0.0], np.cumsum(r)])
+    k = np.arange(1, r.size + 1)
+    lo = np.maximum(k - average_frames, 0)
+    out = np.abs((csum[k] - csum[lo]) / average_frames)
     return out if motion is None else out - motion_ratio * np.abs(np.asarray(motion, float))
 
 

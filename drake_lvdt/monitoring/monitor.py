@@ -35,9 +35,9 @@ from drake_lvdt.analysis.sampled_data import SensorModel
 from drake_lvdt.monitoring.actuator_model import (MODEL_SIZE, ModelParams,
                                                   ReducedActuatorModel, model_state_at_rest)
 from drake_lvdt.monitoring.decision import (CURRENT, JAM, JAM_WINDOW_FRAMES, OFC, OFC_STATE,
-                                            RUNAWAY, DecisionParams, Thresholds, biquad_step,
-                                            excess, lowpass, ofc_initial, ofc_step,
-                                            persistence_step)
+                                            RUNAWAY, DecisionParams, Thresholds, bandpass,
+                                            excess, ofc_initial, ofc_step, persistence_step,
+                                            sos_step)
 from drake_lvdt.validation import check_bool, check_instance, check_positive
 
 #: The packaged thresholds, written by ``drake-lvdt fdi`` (``studies.fdi``).
@@ -75,13 +75,14 @@ class FdiParams:
         check_bool("passivate", self.passivate)
 
 
-# State layout: model | biquads of r and m (2 + 2), the prediction's slow tracker (position,
-# velocity) | OFC counter | position run, current run | verdict (4) | residuals | measured and
-# predicted histories (JAM_WINDOW_FRAMES + 1 each) | previous r
+# State layout: model | band-passes of r and m (4 + 4), the prediction's slow tracker
+# (position, velocity) | OFC counter | position run, current run | verdict (4) | residuals |
+# measured and predicted histories (JAM_WINDOW_FRAMES + 1 each) | the last residuals
+# (AVERAGE_HISTORY, for the position test's mean)
 _M = 0
 _F = _M + MODEL_SIZE
-_FM = _F + 2
-_MEAN = _FM + 2
+_FM = _F + 4
+_MEAN = _FM + 4
 _O = _MEAN + 2
 _RUNS = _O + OFC_STATE
 _V = _RUNS + 2
@@ -89,7 +90,9 @@ _R = _V + 4
 _HY = _R + len(RESIDUAL_FIELDS)
 _HP = _HY + JAM_WINDOW_FRAMES + 1
 _PREV_R = _HP + JAM_WINDOW_FRAMES + 1
-STATE_SIZE = _PREV_R + 1
+#: The longest mean of residuals the position test can take [frames].
+AVERAGE_HISTORY = 32
+STATE_SIZE = _PREV_R + AVERAGE_HISTORY
 
 
 def initial_state() -> np.ndarray:
@@ -110,7 +113,12 @@ class ActuatorMonitor(LeafSystem):
         check_positive("period_s", period_s, "s")
         self._p = params
         self._model = ReducedActuatorModel(params.model, period_s, sensor)
-        self._b, self._a = lowpass(params.decision, period_s)
+        self._sos = bandpass(params.decision, period_s)
+        if params.decision.position_average_frames > AVERAGE_HISTORY:
+            from drake_lvdt.validation import ParameterError
+            raise ParameterError("decision.position_average_frames",
+                                 params.decision.position_average_frames,
+                                 f"is invalid: the monitor keeps {AVERAGE_HISTORY} residuals")
         self._at = {}
         self._ports = {name: self.DeclareVectorInputPort(name, 1) for name in (
             "commanded_current", "coil_current", "measured_rod_position",
@@ -147,16 +155,18 @@ class ActuatorMonitor(LeafSystem):
         g_position, g_bias = self._model.correction_gains(t)
         s[_MEAN] += g_position * motion
         s[_MEAN + 1] += g_bias * motion
-        filtered, s[_F:_FM] = biquad_step(self._b, self._a, (s[_F], s[_F + 1]), r)
-        filtered_motion, s[_FM:_MEAN] = biquad_step(self._b, self._a, (s[_FM], s[_FM + 1]),
-                                                    motion)
+        filtered, s[_F:_FM] = sos_step(self._sos, s[_F:_FM], r)
+        filtered_motion, s[_FM:_MEAN] = sos_step(self._sos, s[_FM:_MEAN], motion)
         th = self._p.thresholds
         kappa = th.motion_ratio
         ofc_threshold, position_threshold = self._thresholds_at(q)
         s[_O:_RUNS], ofc_hit = ofc_step(s[_O:_RUNS], excess(float(filtered),
                                                             float(filtered_motion), kappa),
                                         ofc_threshold, d)
-        position = abs(0.5 * (r + s[_PREV_R])) - kappa * abs(motion)
+        s[_PREV_R + 1:] = s[_PREV_R:-1]              # the residuals one frame older
+        s[_PREV_R] = r
+        position = abs(float(np.mean(s[_PREV_R:_PREV_R + d.position_average_frames]))) \
+            - kappa * abs(motion)
         s[_RUNS], pos_hit = persistence_step(s[_RUNS], position, position_threshold,
                                              d.position_frames)
         current = abs(cmd - coil)
@@ -175,7 +185,6 @@ class ActuatorMonitor(LeafSystem):
         self._verdict(s, bits, t)
         s[_R:_HY] = (r, filtered, predicted, motion, filtered_motion, current, ofc_threshold,
                      position_threshold)
-        s[_PREV_R] = r
         discrete_state.get_mutable_vector(self._state).SetFromVector(s)
 
     def _thresholds_at(self, q: float) -> tuple[float, float]:

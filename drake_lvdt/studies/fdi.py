@@ -252,21 +252,23 @@ def crit_column(test: str, kappa: float) -> str:
 
 def residual_statistics(log: dict, decision: DecisionParams) -> dict:
     """The critical value of each test (the OFC and position tests at each motion ratio of
-    ``MOTION_RATIOS``), the run's gain error, the residuals' spread and histograms."""
+    ``MOTION_RATIOS``) over the armed part of the record, the run's gain error, the
+    residuals' spread and histograms."""
     armed = log["t_s"] >= ALIGNMENT_S - 1e-9
-    log = {k: v[armed] for k, v in log.items()}
-    r, rf = log["residual_in"], log["filtered_residual_in"]
-    m, mf = log["motion_in"], log["filtered_motion_in"]
-    out = {"crit_current_ma": persistence_critical(log["current_statistic_ma"],
+    r, m = log["residual_in"], log["motion_in"]
+    rf, mf = log["filtered_residual_in"][armed], log["filtered_motion_in"][armed]
+    out = {"crit_current_ma": persistence_critical(log["current_statistic_ma"][armed],
                                                    decision.current_frames),
            "gain_error": gain_error(rf, mf), "motion_rms_in": float(np.sqrt(np.mean(mf ** 2))),
-           "residual_sd_in": float(np.std(r)), "filtered_sd_in": float(np.std(rf)),
-           "residual_max_in": float(np.max(np.abs(r))),
+           "residual_sd_in": float(np.std(r[armed])), "filtered_sd_in": float(np.std(rf)),
+           "residual_max_in": float(np.max(np.abs(r[armed]))),
            "filtered_max_in": float(np.max(np.abs(rf)))}
     for kappa in MOTION_RATIOS:
         out[crit_column("ofc", kappa)] = ofc_critical(excess(rf, mf, kappa), decision)
-        out[crit_column("position", kappa)] = persistence_critical(
-            position_statistic(r, m, kappa), decision.position_frames)
+        # the mean over the whole record (as the monitor's history), judged when armed
+        out[crit_column("position", kappa)] = persistence_critical(position_statistic(
+            r, decision.position_average_frames, m, kappa)[armed], decision.position_frames)
+    r = r[armed]
     for name, x in (("r", r), ("rf", rf)):
         counts, _ = np.histogram(np.clip(x, HIST_EDGES_IN[0], HIST_EDGES_IN[-1]),
                                  HIST_EDGES_IN)
@@ -397,6 +399,8 @@ def detection_cases(c: Campaign) -> list[dict]:
     others = [(F.DriverHardover(onset, 1), None, ""), (F.DriverHardover(onset, -1), None, ""),
               (F.DriverStuck(onset, 3.0), 3.0, "mA"), (F.DriverStuck(onset, None), None, ""),
               (F.TorqueMotorOpen(onset), None, ""), (F.RodJam(onset), None, ""),
+              (F.SpoolJam(onset, 0.2), 0.2, "of rated travel"),
+              (F.SpoolJam(onset, -0.05), -0.05, "of rated travel"),
               (F.CoreDisconnect(onset), None, ""), (F.GainDrift(onset, 0.01), 0.01, "1/s"),
               (F.GainDrift(onset, 0.001), 0.001, "1/s")]
     for failure, amplitude, unit in others:

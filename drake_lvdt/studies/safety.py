@@ -62,7 +62,7 @@ TARGET_PER_FH = 1e-9
 #: What the effects do when undetected: move the surface beyond the angle (1) or hold it (0).
 MOVES = {"wiring": 1.0, "gain_drift": 1.0, "lvdt_core_disconnect": 1.0, "lane": 1.0,
          "driver_hardover": 1.0, "driver_stuck": 1.0, "ofc_liquid_current": 1.0,
-         "torque_motor_open": 0.0, "pressure_loss": 1.0, "rod_jam": 0.0}
+         "torque_motor_open": 0.0, "pressure_loss": 1.0, "rod_jam": 0.0, "spool_jam": 1.0}
 #: Stated assumptions (not measured here), each with its reason.
 ASSUMPTIONS = {
     "lane_coverage": (0.99, "the lane's own BIT and watchdog detect 99 % of its failures"),
