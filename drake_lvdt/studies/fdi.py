@@ -13,10 +13,10 @@ Phases, in this order (each resumable):
 
 1. ``calibration``: healthy runs (their own seeds, the noise at 0.238 Vrms, the range's
    worst) with the monitor observing (no passivation); per run the critical value of each test (``decision``: the largest threshold
-   that would have fired). ``derive_thresholds`` fits a Gumbel distribution (the law of a
-   maximum) to each flight condition's critical values and sets each threshold where a run
-   exceeds it with probability ``budget / 3 x run hours`` (``BUDGET_PER_FH`` shared by the
-   three threshold families), written to ``thresholds.json``.
+   that would have fired). ``derive_thresholds`` fits an exponential tail to the upper half of
+   each flight condition's critical values (``tail_quantile``) and sets each threshold where
+   a run exceeds it with probability ``budget / 3 x run hours`` (``BUDGET_PER_FH`` shared by
+   the three threshold families), written to ``thresholds.json``.
 2. ``validation``: paired healthy runs, through the acquisition chain and through the
    sensor surrogate (``monitoring.surrogate``: the chain's timing, static error and noise,
    measured on the same parts), same draws and seeds; the residuals' distributions side by
@@ -45,7 +45,6 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import gumbel_r
 
 from drake_lvdt.actuator import failures as F
 from drake_lvdt.actuator.aero import CONDITIONS
@@ -314,9 +313,8 @@ def derive_thresholds(rows: list[dict], budget_per_fh: float = BUDGET_PER_FH,
                       duration_s: float = HEALTHY_DURATION_S) -> Thresholds:
     """Thresholds from healthy runs (module docstring): kappa, the smallest of
     ``MOTION_RATIOS`` at or above every run's gain error (runs that moved), then per flight
-    condition the Gumbel fit's quantile of the critical values at kappa at a per-run
-    exceedance of budget / 3 x duration; the current's over all conditions. Sorted by
-    dynamic pressure."""
+    condition the critical values' ``tail_quantile`` at kappa at a per-run exceedance of
+    budget / 3 x duration; the current's over all conditions. Sorted by dynamic pressure."""
     p_run = budget_per_fh / len(THRESHOLD_FAMILIES) * duration_s / 3600.0
     good = [r for r in rows if not r["error"]]
     moved = [abs(r["gain_error"]) for r in good if r["motion_rms_in"] >= MOTION_FOR_GAIN_IN]
@@ -327,28 +325,38 @@ def derive_thresholds(rows: list[dict], budget_per_fh: float = BUDGET_PER_FH,
         mine = [r for r in good if r["condition"] == name]
         if len(mine) < 2:
             continue
-        by_q[CONDITIONS[name].q_pa] = [gumbel_quantile([r[crit_column(k, kappa)] for r in mine],
-                                                       p_run) for k in ("ofc", "position")]
+        by_q[CONDITIONS[name].q_pa] = [tail_quantile([r[crit_column(k, kappa)] for r in mine],
+                                                     p_run) for k in ("ofc", "position")]
     if not by_q:
         raise ParameterError("calibration runs", len(good), "are too few: need two per "
                              "flight condition")
     q = sorted(by_q)
-    current = gumbel_quantile([r["crit_current_ma"] for r in good], p_run)
+    current = tail_quantile([r["crit_current_ma"] for r in good], p_run)
     return Thresholds(tuple(q), tuple(by_q[k][0] for k in q), tuple(by_q[k][1] for k in q),
                       current, kappa, budget_per_fh,
                       f"{len(good)} healthy runs: kappa above the largest gain error "
-                      f"{worst:.3f}; Gumbel fits of the critical values, per-run exceedance "
+                      f"{worst:.3f}; exponential tails of the critical values, per-run exceedance "
                       f"{p_run:.3g} per test family")
 
 
-def gumbel_quantile(values, p_exceed: float) -> float:
-    """The value a Gumbel (max-stable) fit of ``values`` exceeds with probability
-    ``p_exceed`` (the largest value if they do not vary)."""
-    v = np.asarray(values, dtype=float)
-    if np.ptp(v) == 0.0:
+#: The share of the critical values whose exceedances the tail is fitted to.
+TAIL_FRACTION = 0.5
+
+
+def tail_quantile(values, p_exceed: float, tail_fraction: float = TAIL_FRACTION) -> float:
+    """The value exceeded with probability ``p_exceed``, from an exponential tail fitted to
+    the upper ``tail_fraction`` of ``values``: P(X > x) = f exp(-(x - u) / beta) beyond the
+    (1 - f) quantile u, beta the exceedances' mean (its maximum-likelihood estimate). A
+    maximum of many light-tailed (Gaussian, bounded) terms is in the Gumbel's domain, whose
+    excesses over a high level are exponential (Pickands; Balkema and de Haan); the fit to
+    the upper part alone is not pulled by the lower tail, which false alarms never see.
+    Where the values do not vary, their largest."""
+    v = np.sort(np.asarray(values, dtype=float))
+    u = float(np.quantile(v, 1.0 - tail_fraction))
+    excess = v[v > u] - u
+    if excess.size == 0 or p_exceed >= tail_fraction:
         return float(v.max())
-    loc, scale = gumbel_r.fit(v)
-    return float(gumbel_r.isf(p_exceed, loc, scale))
+    return u + float(excess.mean()) * math.log(tail_fraction / p_exceed)
 
 
 def false_alarm_summary(rows: list[dict]) -> dict:

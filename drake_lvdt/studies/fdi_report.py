@@ -8,7 +8,6 @@ import math
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import gumbel_r
 
 from drake_lvdt.actuator.aero import CONDITIONS
 from drake_lvdt.plots import save, subplots
@@ -208,7 +207,7 @@ def _detection_figure(detection, path: Path):
 
 
 def _threshold_figure(result, healthy, calibration, path: Path):
-    from drake_lvdt.studies.fdi import HIST_EDGES_IN, crit_column
+    from drake_lvdt.studies.fdi import HIST_EDGES_IN, TAIL_FRACTION, crit_column
 
     th = result["thresholds"]
     kappa = th["motion_ratio"]
@@ -239,15 +238,17 @@ def _threshold_figure(result, healthy, calibration, path: Path):
                 continue
             survival = 1.0 - np.arange(1, crit.size + 1) / (crit.size + 1)
             line, = ax.semilogy(crit, survival, "o", ms=3, label=name)
-            if np.ptp(crit) > 0:
-                loc, scale = gumbel_r.fit(crit)
-                x = np.linspace(crit.min(), max(theta, crit.max()) * 1.05, 200)
-                ax.semilogy(x, gumbel_r.sf(x, loc, scale), color=line.get_color(), lw=0.8)
+            u = float(np.quantile(crit, 1.0 - TAIL_FRACTION))
+            excess = crit[crit > u] - u
+            if excess.size:
+                x = np.linspace(u, max(theta, crit.max()) * 1.05, 200)
+                ax.semilogy(x, TAIL_FRACTION * np.exp(-(x - u) / excess.mean()),
+                            color=line.get_color(), lw=0.8)
             ax.axvline(theta, color=line.get_color(), ls=":", lw=0.8)
         ax.set_ylim(1e-10, 1.0)
         ax.set_xlabel(f"per-run critical value of the {test} test [in] (kappa {kappa:g})")
         ax.set_ylabel("fraction of runs above")
-        ax.set_title(f"{test} test: calibration runs, Gumbel fits, thresholds (dotted)",
+        ax.set_title(f"{test} test: calibration runs, exponential tails, thresholds (dotted)",
                      fontsize=9)
         ax.legend(fontsize=7)
     return save(fig, path)
