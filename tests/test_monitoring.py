@@ -248,3 +248,28 @@ def test_surrogate_gain_is_the_lvdt_ratio():
     expected = acq.lvdt.full_stroke_ratio / acq.full_scale_ratio - 1.0
     assert sur.gain_error == pytest.approx(expected, abs=2e-4)
     assert abs(sur.offset_in) < 2e-3 and sur.noise_sd_in < 1e-3      # no noise source
+
+
+def test_tail_quantile_of_an_exponential_sample():
+    """For an exponential sample of scale beta the fitted tail gives the exact quantile,
+    beta ln(1 / p), within the scale's sampling error (10,000 excesses: 1 %)."""
+    from drake_lvdt.studies.fdi import tail_quantile
+
+    x = np.random.default_rng(3).exponential(2.0, 20000)
+    for p in (1e-3, 1e-6, 1e-9):
+        assert tail_quantile(x, p) == pytest.approx(2.0 * math.log(1.0 / p), rel=0.03)
+    assert tail_quantile(np.full(10, 0.3), 1e-6) == 0.3
+
+
+def test_false_alarm_bound():
+    """No alarm in H hours: 3 / H (the rule of three); one: the exact Poisson 95 % bound,
+    chi2(0.95, 4) / 2 = 4.744 events, over H."""
+    from drake_lvdt.studies.fdi import false_alarm_summary
+
+    rows = [dict(error="", duration_s=3600.0, false_alarm=False) for _ in range(4)]
+    s = false_alarm_summary(rows)
+    assert (s["runs"], s["flight_hours"], s["false_alarms"]) == (4, 4.0, 0)
+    assert s["false_alarm_rate_upper95_per_fh"] == pytest.approx(0.75)
+    rows[0]["false_alarm"] = True
+    assert false_alarm_summary(rows)["false_alarm_rate_upper95_per_fh"] == pytest.approx(
+        4.744 / 4.0, rel=1e-3)

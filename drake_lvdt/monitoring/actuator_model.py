@@ -1,7 +1,7 @@
 """The actuator model the monitor runs in the controller: discrete, at the control rate.
 
-Analytical redundancy (Goupil, Control Eng. Practice 18, 2010: the A380's OFC detection runs a
-nonlinear hydraulic actuator model in the flight-control computer, driven by the commanded
+Analytical redundancy (Goupil, Control Engineering Practice, 2010: the A380's OFC detection
+runs a nonlinear hydraulic actuator model in the flight-control computer, driven by the commanded
 current and the aerodynamic load). This model is the plant's own physics reduced:
 
 * first stage (torque motor, armature-flapper, spool; ``actuator.ehsv``): exact, its

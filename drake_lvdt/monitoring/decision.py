@@ -11,12 +11,12 @@ The model's velocity gain is known only within the actuators' spread (the servov
 flow alone is +-10 %), so while the surface manoeuvres the residual carries a fraction of the
 model's own motion. The thresholds grow with that motion, theta + kappa |m| (an adaptive
 threshold; Ball et al., "The development of an adaptive threshold for model-based fault
-detection of a nonlinear electro-hydraulic system", Control Eng. Practice 13, 2005): m is the
-model's predicted reading through the same high-pass as the residual (and the same low-pass
+detection of a nonlinear electro-hydraulic system", 2005): m is the
+model's predicted reading through the same high-pass as the residual (and the same band-pass
 for the OFC test), kappa (``Thresholds.motion_ratio``) the relative uncertainty the healthy
 runs show. A test compares the *excess* residual, sign(r) max(|r| - kappa |m|, 0), with theta.
 
-* OFC (Goupil, Control Eng. Practice 18, 2010, the A380's decision test): the position
+* OFC (Goupil, the A380's decision test, Control Engineering Practice, 2010): the position
   residual band-passed to the OFC's band (``band_hz``, 0.4-12 Hz: a second-order Butterworth
   band-pass, fourth order in all; below the band the manoeuvres and the model's drift, above
   it the sensor's noise) has its overshoots of +-theta counted when their sign alternates (an
@@ -122,7 +122,7 @@ def ofc_update(count: float, sign: float, since: float, residual: float, thresho
 
 def ofc_step(state: np.ndarray, residual: float, threshold: float,
              params: DecisionParams) -> tuple[np.ndarray, bool]:
-    """(new counter state, confirmed) after one frame of the low-passed residual."""
+    """(new counter state, confirmed) after one frame of the band-passed residual."""
     count, sign, since = ofc_update(float(state[0]), float(state[1]), float(state[2]),
                                     residual, threshold, params.ofc_count,
                                     params.ofc_timeout_frames)

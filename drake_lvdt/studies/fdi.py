@@ -99,7 +99,7 @@ DETECTION_ONSET_S = ALIGNMENT_S + 1.0
 #: thresholds take the smallest at or above the calibration's gain errors
 #: (``derive_thresholds``).
 MOTION_RATIOS = (0.0, 0.05, 0.1, 0.13, 0.16, 0.2, 0.25)
-#: Runs whose model moved less than this [in rms, low-passed] say nothing of the gain error.
+#: Runs whose model moved less than this [in rms, band-passed] say nothing of the gain error.
 MOTION_FOR_GAIN_IN = 0.05
 #: Histogram bins of the residual [in] (per run, for the pooled distributions).
 HIST_EDGES_IN = np.linspace(-0.06, 0.06, 61)

@@ -213,7 +213,7 @@ def _threshold_figure(result, healthy, calibration, path: Path):
     kappa = th["motion_ratio"]
     fig, axes = subplots(1, 3, figsize=(15, 4.5))
     centres = 0.5 * (HIST_EDGES_IN[1:] + HIST_EDGES_IN[:-1])
-    for name, label in (("r", "residual"), ("rf", "low-passed residual")):
+    for name, label in (("r", "residual"), ("rf", "band-passed residual")):
         cols = [f"hist_{name}_{k:02d}" for k in range(centres.size)]
         counts = np.sum([[r[c] for c in cols] for r in healthy if not r["error"]], axis=0)
         if np.sum(counts):
@@ -267,7 +267,7 @@ def _surrogate_figure(validation, kappa: float, path: Path):
             if counts is not None and np.sum(counts):
                 axes[0].semilogy(centres, counts / np.sum(counts) / np.diff(HIST_EDGES_IN),
                                  ls=ls, drawstyle="steps-mid", label=f"{sensor}, {name}")
-    axes[0].set_xlabel("residual [in] (r; rf low-passed)")
+    axes[0].set_xlabel("residual [in] (r; rf band-passed)")
     axes[0].set_ylabel("density [1/in]")
     axes[0].legend(fontsize=8)
     axes[0].set_title("pooled healthy residuals, paired runs", fontsize=9)
