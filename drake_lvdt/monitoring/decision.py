@@ -28,8 +28,8 @@ runs show. A test compares the *excess* residual, sign(r) max(|r| - kappa |m|, 0
   ``position_average_frames`` residuals| above theta for ``position_frames`` consecutive
   frames (the mean divides the sensor's frame-to-frame noise by the root of its length for
   an extra half-length of delay, 7 ms for 8 frames); classified as a jam when the measured
-  rod moved less than the model over the last ``JAM_WINDOW_FRAMES`` (the response did not
-  follow the command), else a runaway.
+  rod moved less far than the model, and not against it, over the last
+  ``JAM_WINDOW_FRAMES`` (the response did not follow the command), else a runaway.
 * current: |commanded - delivered current| above theta for ``frames`` consecutive frames.
 """
 

@@ -180,8 +180,9 @@ class ActuatorMonitor(LeafSystem):
             ofc_hit = pos_hit = cur_hit = False
         bits = (OFC if ofc_hit else 0) | (CURRENT if cur_hit else 0)
         if pos_hit:
-            moved, expected = abs(y - s[_HP - 1]), abs(predicted - s[_PREV_R - 1])
-            bits |= JAM if moved < expected else RUNAWAY
+            moved, expected = y - s[_HP - 1], predicted - s[_PREV_R - 1]
+            # a jam: the rod followed the model less far, not against it
+            bits |= JAM if abs(moved) < abs(expected) and moved * expected >= 0.0 else RUNAWAY
         self._verdict(s, bits, t)
         s[_R:_HY] = (r, filtered, predicted, motion, filtered_motion, current, ofc_threshold,
                      position_threshold)

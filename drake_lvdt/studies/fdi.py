@@ -93,6 +93,8 @@ SENSORS = ("surrogate", "chain")
 #: How long after the passivation the excursion is still counted (the valve closes within a
 #: few ms; the rod stops within about 20 ms).
 SETTLE_S = 0.05
+#: How long a detection run goes on after the passivation, to see that the surface is held.
+HOLD_CHECK_S = 0.3
 DETECTION_NOISE_VRMS = 0.238
 DETECTION_ONSET_S = ALIGNMENT_S + 1.0
 #: The motion ratios kappa at which each healthy run's critical values are computed; the
@@ -439,7 +441,7 @@ def evaluate_detection(task: dict) -> dict:
         cfg = detection_config(task["condition"], task["seed"])
         thresholds = Thresholds.from_dict(task["thresholds"])
         setup = FdiSetup(failure=failure, monitor=FdiParams(thresholds=thresholds))
-        run = simulate_case(cfg, setup, onset + task["window_s"], SETTLE_S)
+        run = simulate_case(cfg, setup, onset + task["window_s"] + HOLD_CHECK_S, HOLD_CHECK_S)
         row.update(detection_metrics(run, task, onset))
     except ParameterError as err:
         row["error"] = str(err)
@@ -459,15 +461,18 @@ def detection_metrics(run: dict, task: dict, onset: float) -> dict:
         fired = fired_tests(int(log["bits"][k]))
     t, y = run["t_s"], run["surface_deg"]
     ref_t, ref = np.asarray(task["reference_t_s"]), np.asarray(task["reference_surface_deg"])
-    end = t_pass + SETTLE_S if t_pass >= 0.0 else t[-1]
+    end = t_pass + SETTLE_S if t_pass >= 0.0 else onset + task["window_s"]
     sel = (t >= onset) & (t <= end + 1e-9)
     deviation = np.abs(y[sel] - np.interp(t[sel], ref_t, ref))
+    # after the passivation the surface should stay where it is (a held actuator)
+    drift = float(abs(y[-1] - y[sel][-1])) if t_pass >= 0.0 and sel.any() else None
     f = task["frequency_hz"]
     dt = first - onset if detected else None
     return {"detected": detected, "detection_time_s": dt,
             "periods": dt * f if (dt is not None and f) else None,
             "excursion_deg": float(deviation.max()) if deviation.size else 0.0,
             "tests": ",".join(fired), "false_alarm_before_onset": bool(0.0 <= first < onset),
+            "drift_after_passivation_deg": drift,
             "passivation_s": float(t_pass) if t_pass >= 0.0 else None,
             "end_s": run["end_s"]}
 
@@ -509,7 +514,7 @@ def run_campaign(c: Campaign, out_dir, scheduler=None, workers=None,
     (out / "thresholds.json").write_text(json.dumps(thresholds.as_dict(), indent=1))
     th = thresholds.as_dict()
     cases = detection_cases(c)
-    longest = max(case["window_s"] for case in cases) + DETECTION_ONSET_S
+    longest = max(case["window_s"] for case in cases) + DETECTION_ONSET_S + HOLD_CHECK_S
     references, _ = run_samples(evaluate_reference, [
         dict(sample=k, condition=name, seed=c.seed + k, thresholds=th, duration_s=longest)
         for k, name in enumerate(c.detection_conditions)], out / "references",
@@ -557,7 +562,7 @@ def write_coverage(result: dict, path, source: str) -> None:
 
 DETECTION_KEYS = ("case", "location", "kind", "frequency_hz", "amplitude", "unit",
                   "condition", "detected", "detection_time_s", "periods", "excursion_deg",
-                  "tests", "false_alarm_before_onset", "error")
+                  "drift_after_passivation_deg", "tests", "false_alarm_before_onset", "error")
 
 
 def validation_summary(rows: list[dict], kappa: float = 0.0) -> dict:
