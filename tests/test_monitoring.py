@@ -273,3 +273,29 @@ def test_false_alarm_bound():
     rows[0]["false_alarm"] = True
     assert false_alarm_summary(rows)["false_alarm_rate_upper95_per_fh"] == pytest.approx(
         4.744 / 4.0, rel=1e-3)
+
+
+def test_spool_jam_runs_at_its_opening():
+    """A spool stuck at 20 % of its rated travel passes 20 % of the rated flow whatever the
+    current: right after the jam the rod moves at 0.2 x the no-load velocity, slowed by the
+    load pressure's square root, sqrt(1 - P_L / (Ps - Pr)), within 3 %."""
+    from drake_lvdt.config import configure
+    from drake_lvdt.loop import build_loop, make_simulator
+    from drake_lvdt.monitoring.splice import FdiSetup
+
+    cfg = configure(acquisition="none", command="step", command__amplitude_deg=0.0,
+                    simulation__duration_s=0.8)
+    loop = build_loop(cfg, FdiSetup(failure=F.SpoolJam(0.5, 0.2), monitor=None).splice())
+    sim = make_simulator(loop)
+    sim.AdvanceTo(0.8)
+    log = loop.log.read(sim.get_context())
+    t, rod = log["rod"][0], log["rod"][1][0]
+    sel = (t >= 0.55) & (t <= 0.6)
+    speed = np.polyfit(t[sel], rod[sel], 1)[0]
+    p = cfg.actuator
+    m = ReducedActuatorModel(ModelParams(), T)
+    load = m.load_pressure_psi(float(np.mean(rod[sel])), speed, m.at_condition(
+        p.condition.q_pa, p.condition.airspeed_m_s))
+    expected = 0.2 * p.no_load_velocity_in_per_s * math.sqrt(
+        1.0 - load / (p.supply_pressure_psi - p.return_pressure_psi))
+    assert speed == pytest.approx(expected, rel=0.03)
