@@ -543,7 +543,10 @@ def cmd_fdi(args) -> int:
     campaign = Campaign.quick(**options) if args.quick else Campaign(**options)
     out = writable_dir("--out", args.out)
     import logging
-    logging.getLogger("distributed").setLevel(logging.ERROR)   # the cluster's shutdown chatter
+
+    import distributed  # noqa: F401  (its import sets its loggers' levels: quiet them after)
+    for name in [n for n in logging.root.manager.loggerDict if n.startswith("distributed")]:
+        logging.getLogger(name).setLevel(logging.ERROR)   # the cluster's shutdown chatter
     print(f"fdi campaign into {out}: {campaign.calibration_runs} calibration, "
           f"{campaign.runs} healthy ({campaign.sensor}), {campaign.validation_runs} paired "
           f"validation runs, the failure cases at {', '.join(campaign.detection_conditions)}")
