@@ -213,13 +213,19 @@ class Loop:
     channels: object | None = None  # redundancy.channels.RedundantSensing (None: simplex)
 
 
-def build_loop(cfg: LoopConfig = LoopConfig()) -> Loop:
-    """The whole loop as one Diagram (module docstring)."""
+def build_loop(cfg: LoopConfig = LoopConfig(), splice=None) -> Loop:
+    """The whole loop as one Diagram (module docstring).
+
+    ``splice``: failure cases and monitors put between the controller and the actuator and
+    between the sensor and the controller (``monitoring.splice.LoopSplice``: it may build the
+    actuator, ``add_actuator``, and replaces the servo current and the measured position
+    before they are connected, ``connect``); None, the default, leaves the loop as it is."""
     builder = DiagramBuilder()
     period = cfg.control_period_s
     acq = cfg.acquisition
     controller = add_controller(builder, cfg, PID)
-    actuator = add_servo_actuator(builder, cfg.actuator, cfg.first_stage, period, ACTUATOR)
+    actuator = (add_servo_actuator if splice is None else splice.add_actuator)(
+        builder, cfg.actuator, cfg.first_stage, period, ACTUATOR)
     command = None
     held = {}
     if isinstance(cfg.command, ExternalCommand):
@@ -248,12 +254,17 @@ def build_loop(cfg: LoopConfig = LoopConfig()) -> Loop:
             builder.Connect(current, gate.GetInputPort("servo_current"))
             builder.Connect(enable, gate.GetInputPort("servo_enable"))
             current = gate.GetOutputPort("gated_current")
+    measured = sensing.measured
+    if splice is not None:
+        current, measured = splice.connect(builder, cfg, current, measured, actuator)
     builder.Connect(current, actuator["servo_current"])
-    builder.Connect(sensing.measured, controller["measured_rod_position"])
+    builder.Connect(measured, controller["measured_rod_position"])
     if "chamber_pressures" in controller:       # the controller's own pressure transducers
         builder.Connect(actuator["chamber_pressures"], controller["chamber_pressures"])
     held["current"] = current                      # what reaches the actuator
     held.update(sensing.held)
+    if "measured" in held:
+        held["measured"] = measured                # what the controller reads
     if command is None:
         held["command"] = to_rod.GetOutputPort("surface_command")
     per_step = acq is None or FRONT_ENDS.of(acq.front_end).integrator(
@@ -263,7 +274,7 @@ def build_loop(cfg: LoopConfig = LoopConfig()) -> Loop:
                   measured_is_rod=acq is None, per_step=per_step)
     for name, port in (("surface_angle", actuator["surface_angle"]),
                        ("rod_position", actuator["rod_position"]),
-                       ("measured_rod_position", sensing.measured), ("servo_current", current),
+                       ("measured_rod_position", measured), ("servo_current", current),
                        ("fault_status", sensing.status), *sensing.exports.items()):
         builder.ExportOutput(port, name)
     diagram = builder.Build()

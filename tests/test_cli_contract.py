@@ -10,9 +10,14 @@ with its refusal case.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from drake_lvdt.cli import build_parser, main
+
+#: A coverage file for ``safety`` (full coverage; a fixture, not a campaign's result).
+COVERAGE_FIXTURE = Path(__file__).with_name("data") / "coverage_fixture.json"
 
 # (command, option): (argv after the command, words of the message)
 REFUSED = {
@@ -124,6 +129,19 @@ REFUSED = {
     ("thresholds", "--noise-frames"): (["--noise-frames", "5"], "--noise-frames = 5 is invalid"),
     ("thresholds", "--seed"): (["--seed", "-1"], "--seed = -1 is invalid"),
     ("thresholds", "--jobs"): (["--jobs", "0"], "--jobs = 0 is invalid"),
+    ("fdi", "--out"): (["--out", "/proc/x"], "--out = '/proc/x' is not writable"),
+    ("fdi", "--scheduler"): (["--scheduler", "foo"], "--scheduler = 'foo' is invalid"),
+    ("fdi", "--workers"): (["--workers", "0"], "--workers = 0 is invalid"),
+    ("fdi", "--runs"): (["--runs", "0"], "--runs = 0 is invalid"),
+    ("fdi", "--sensor"): (["--sensor", "lvdt"], "argument --sensor: invalid choice"),
+    ("fdi", "--seed"): (["--seed", "-2"], "seed = -2 is invalid"),
+    ("safety", "--out"): (["--out", "/proc/x", "--fdi", str(COVERAGE_FIXTURE)],
+                          "--out = '/proc/x' is not writable"),
+    ("safety", "--fdi"): (["--fdi", "/nonexistent.json"], "--fdi = '/nonexistent.json' is "
+                                                          "not a file"),
+    ("safety", "--rates"): (["--rates", "/nonexistent.csv"], "--rates = '/nonexistent.csv' "
+                                                             "is invalid: no such file"),
+    ("safety", "--flight-hours"): (["--flight-hours", "0"], "--flight-hours = 0.0 h is invalid"),
     ("robustness", "--out"): (["--out", "/proc/x"], "--out = '/proc/x' is not writable"),
     ("robustness", "--jobs"): (["--jobs", "0"], "--jobs = 0 is invalid"),
     ("robustness", "--config"): (["--config", "/nonexistent.toml"], "cannot be read"),
@@ -230,6 +248,8 @@ EFFECT = {
     ("bench", "--scaling"): "adds the duration, ADC-rate and --jobs scaling",
     ("diagram", "--no-render"): "writes the .dot files only (no graphviz)",
     ("envelope", "--quick"): "runs the quick grid (ground and sizing, two trims and sensors)",
+    ("fdi", "--quick"): "runs 12 calibration and 6 healthy runs, one condition, one OFC "
+                        "frequency",
     ("robustness", "--quick"): "runs ground and sizing, two trims, two sensors, three "
                                "controllers, a short search",
     ("demod-study", "--quick"): "runs 5 positions, 3 noise levels and 2 frequencies",
