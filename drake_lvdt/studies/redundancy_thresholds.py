@@ -46,7 +46,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import chi2, norm
 
-from drake_lvdt.config import LoopConfig, configure, get_path
+from drake_lvdt.config import LoopConfig, configure
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.redundancy.config import channel_seed, own_adcs, rigged, rigging_of
 from drake_lvdt.redundancy.thresholds import TABLE, pair_key
@@ -107,8 +107,8 @@ def positions_in(cfg: LoopConfig) -> tuple:
 
 
 def tolerance_rows(cfg: LoopConfig) -> tuple:
-    """The tolerance table's rows that apply to ``cfg``'s hardware, each about ``cfg``'s own
-    value (the table's nominals are the default chain's)."""
+    """The tolerance table's rows that apply to ``cfg``'s hardware (``apply`` varies each
+    about ``cfg``'s own value; the table's nominals are the default chain's)."""
     rows = []
     for r in load_tolerances():
         if r.demod_fields:
@@ -117,7 +117,7 @@ def tolerance_rows(cfg: LoopConfig) -> tuple:
             check_rows([r], cfg)
         except ParameterError:
             continue                   # a part this hardware does not have
-        rows.append(dataclasses.replace(r, nominal=float(get_path(cfg, r.paths[0]))))
+        rows.append(r)
     return tuple(rows)
 
 
