@@ -1,4 +1,4 @@
-"""The chapter-4 readings (issue 14): each choice reaches the configuration, seeds aggregate
+"""The chapter-4 readings: each choice reaches the configuration, seeds aggregate
 as they should, and the readings study runs."""
 
 import math

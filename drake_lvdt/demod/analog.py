@@ -1,4 +1,4 @@
-"""Analog demodulators before the ADC (issue 13, the dissertation's Section 5.1): a rectifier
+"""Analog demodulators before the ADC (the dissertation's Section 5.1): a rectifier
 or a +-1 synchronous switch per secondary, a low-pass filter and an output amplifier, whose
 DC outputs the range converter and the two ADCs digitise as they do the carrier.
 
