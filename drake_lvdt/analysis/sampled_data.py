@@ -13,7 +13,7 @@ plant:
 2. Sensor. ``ideal``: the PID at t_k reads the rod at t_k (the continuous state, before any
    update at t_k). ``acquisition``: the demodulator updates once per frame; at t_k it turns the
    samples of frame k-1 into a position that the PID reads at t_{k+1} (same-instant events
-   read the pre-update state, ``demodulator.py``). So the PID at t_k uses the window
+   read the pre-update state, ``demod/system.py``). So the PID at t_k uses the window
    [t_{k-2}, t_{k-2} + T_w], T_w = 1.2 ms of channel-0 samples. The demodulators are
    amplitude averages over that window (rectified half-waves, or a least-squares fit at the
    carrier), and the ratio (Va - Vb)/(Va + Vb) is linear in small position changes, so the

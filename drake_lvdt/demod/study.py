@@ -10,7 +10,7 @@ comparison with the closed-loop results).
 
 Amplitudes follow the ratiometric law: with a constant sum Va + Vb = ``sum_amplitude_codes``
 (2426 codes: the largest and smallest carrier amplitudes 1820 + 606 of Table 4.1 mapped to
-codes, see :mod:`drake_lvdt.demod.algorithms`), the position x gives r = x / S_max * r_max and
+codes, see :mod:`drake_lvdt.demod.zero_crossings`), the position x gives r = x / S_max * r_max and
 Va = sum (1 + r) / 2, Vb = sum (1 - r) / 2 (inverse of eqs. 4.1, 4.9).
 """
 

@@ -162,8 +162,8 @@ def scan_blocks(squares, forced):
     """:func:`scan_forced` of blocks: ``squares`` (blocks, levels, >= n, >= n), Phi^(2^k) of
     each block (the top-left n x n is used, so a block's squarings of a larger state can be
     passed as they are), ``forced`` (blocks, n, m). The products are :func:`fused_product`'s,
-    so the numbers are those of the numpy scan this replaces (``docs/performance.md``, item
-    13)."""
+    so the numbers are those of the numpy scan this replaces (``docs/performance.md``).
+    """
     blocks, n, m = forced.shape
     levels = squares.shape[1]
     s = np.zeros((blocks, n, m + 1))
@@ -188,7 +188,7 @@ def fused_product(a, x, out, width):
     """out[:, :width] = a @ x[:, :width], each entry's sum over l in order: a[i, 0] x[0, j]
     rounded, then one fused multiply-add (one rounding) per further l. That is what numpy's
     matmul got from OpenBLAS's dgemm for the products of 5 and 20 terms the compiled kernels
-    replace (``docs/performance.md``, item 13), so they kept its numbers, and it no longer
+    replace (``docs/performance.md``), so they kept its numbers, and it no longer
     depends on which BLAS kernel a machine picks; each row is vectorised over j."""
     for i in range(a.shape[0]):
         _scaled(out[i], a[i, 0], x[0], width)
