@@ -347,8 +347,8 @@ class SimulationConfig:
     seed: int = 0
     log_period_s: float = 1e-3
     # RK3 target accuracy. Convergence study, 2 s ideal-sensor step against 1e-8 (max surface
-    # difference / integrator steps): 1e-2 1.0e-3 deg / 1915, 1e-3 1.2e-4 / 1857,
-    # 5e-4 5.7e-5 / 1833, 1e-4 7.5e-6 / 2125 (docs/performance.md).
+    # difference / integrator steps): 1e-2 1.1e-3 deg / 1902, 1e-3 1.4e-4 / 1859,
+    # 5e-4 6.8e-5 / 1943, 1e-4 7.4e-6 / 2109 (docs/performance.md).
     accuracy: float = 5e-4
 
     def __post_init__(self):
