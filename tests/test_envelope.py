@@ -31,7 +31,7 @@ def test_rows_have_exactly_the_issue_keys(envelope):
 
 
 def test_no_airflow_no_dynamic_pressure_and_the_dissertation_pid_is_unstable(envelope):
-    # The issue's independent check: with no airflow the hydraulic mode has almost no damping
+    # An independent check: with no airflow the hydraulic mode has almost no damping
     # and the dissertation's PID (ideal sensor) is unstable at 0 deg; at the sizing point it is
     # stable.
     _, data, runs = envelope

@@ -441,7 +441,7 @@ def assess(tables: dict) -> list[dict]:
 
 
 def targets(tables: dict) -> dict:
-    """The issue's numeric targets on Tables 4.10 and 4.11: the Peak Detector's sign and
+    """The identification's numeric targets on Tables 4.10 and 4.11: the Peak Detector's sign and
     factor of two per level, Oversampling/Averaging within 0.5 pp per level."""
     pd = [(_err(tables, "4.10", v), DISSERTATION["4.10"][v]["steady_state_error_pct"])
           for v in NOISE_LEVELS]

@@ -12,7 +12,7 @@ import numpy as np
 from drake_lvdt.actuator.aero import CONDITIONS
 from drake_lvdt.plots import save, subplots
 
-#: The issue's targets: OFC within 3 periods at 0.024 in (0.6 mm) and 0.9 mA.
+#: The campaign's targets: OFC within 3 periods at 0.024 in (0.6 mm) and 0.9 mA.
 TARGET_PERIODS = 3.0
 TARGET_AMPLITUDE = {"in": 0.024, "mA": 0.9}
 OFC_CASES = ("ofc_liquid_position", "ofc_solid_position", "ofc_liquid_current",

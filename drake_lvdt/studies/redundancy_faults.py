@@ -384,7 +384,7 @@ def accuracy(runs: list, window_s: float = 0.5) -> dict:
 # ---------------------------------------------------------------------------------- summary
 
 def summary(rows: list, simplex_rows: list, acc: dict) -> dict:
-    """The per-architecture table's numbers and the issue's checks."""
+    """The per-architecture table's numbers and the study's checks."""
     out = {"architectures": {}}
     for name in ARCHITECTURES:
         rs = [r for r in rows if r["architecture"] == name]

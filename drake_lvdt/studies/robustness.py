@@ -17,7 +17,7 @@ of the binding (smallest normalised) margin.
 Requirements: MIL-F-9490D / SAE AS94900's 6 dB and 45 deg, and a disk margin of 0.5, for the
 normal laws; for the fallback law (``pid_lowpass``, the degraded mode) the failure-state
 requirement ``FAILURE_STATE``: the search tool did not find MIL-F-9490D's failure-state
-figure, so 3 dB / 30 deg (the issue's fallback), no disk-margin requirement.
+figure, so 3 dB / 30 deg (the study's assumed fallback), no disk-margin requirement.
 
 Hybrid part (``hybrid_runs``): the Drake loop at each controller's worst points (those that
 model their delay and transducers in the loop), a 0.5 deg step about the trim (trims beyond
@@ -52,13 +52,13 @@ from drake_lvdt.studies.envelope import sensor_model
 from drake_lvdt.studies.runner import run_all
 from drake_lvdt.validation import ParameterError, check_int_at_least
 
-#: The keys every row of ``robustness.json`` has (first those the issue names).
+#: The keys every row of ``robustness.json`` has (first the headline ones).
 ROW_KEYS = ("controller", "condition", "trim_deg", "sensor", "worst", "gain_margin_db",
             "phase_margin_deg", "disk_margin", "stable", "worst_by_margin", "requirement",
             "meets", "evaluations")
 #: (GM dB, PM deg, disk margin) required of a normal law (MIL-F-9490D / SAE AS94900).
 NORMAL = (6.0, 45.0, 0.5)
-#: The failure-state requirement: MIL-F-9490D's figure not found, the issue's 3 dB / 30 deg.
+#: The failure-state requirement: MIL-F-9490D's figure not found, 3 dB / 30 deg assumed.
 FAILURE_STATE = (3.0, 30.0, None)
 #: Laws judged by the failure-state requirement (the degraded mode).
 FALLBACK_LAWS = ("pid_lowpass",)
