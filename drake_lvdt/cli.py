@@ -1063,6 +1063,17 @@ def _config_options(p, temperature: bool = True, condition: bool = True) -> None
         _condition_options(p)
 
 
+def _grid_study_options(p, out: str, quick: str, grid_sets: str) -> None:
+    """The options of a study over a grid about a base loop (envelope, robustness)."""
+    p.add_argument("--out", default=out, help="output folder")
+    p.add_argument("--jobs", type=int, default=2, help="parallel processes")
+    p.add_argument("--quick", action="store_true", help=quick)
+    p.add_argument("--config", metavar="FILE", default=None,
+                   help=f"TOML configuration of the base loop ({grid_sets})")
+    p.add_argument("--set", metavar="PATH=VALUE", action="append", default=None,
+                   help="set a parameter of the base loop (repeatable)")
+
+
 def _dask_options(p) -> None:
     p.add_argument("--scheduler", default=None, metavar="ADDR",
                    help="an existing Dask scheduler, e.g. tcp://HOST:8786 (default: a "
@@ -1211,32 +1222,21 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("envelope", help="margins over flight condition, trim, sensor and "
                        "controller; hybrid checks at the corners", formatter_class=HelpFormatter)
-    p.add_argument("--out", default="results/envelope", help="output folder")
-    p.add_argument("--jobs", type=int, default=2, help="parallel processes")
-    p.add_argument("--quick", action="store_true",
-                   help="ground and sizing, trims 0 and 30 deg, two sensors, one sine")
-    p.add_argument("--config", metavar="FILE", default=None,
-                   help="TOML configuration of the base loop (the grid sets condition, "
-                        "controller, sensor and command)")
-    p.add_argument("--set", metavar="PATH=VALUE", action="append", default=None,
-                   help="set a parameter of the base loop (repeatable)")
+    _grid_study_options(p, "results/envelope",
+                        "ground and sizing, trims 0 and 30 deg, two sensors, one sine",
+                        "the grid sets condition, controller, sensor and command")
     p.set_defaults(func=cmd_envelope)
 
     p = sub.add_parser("robustness", help="worst-case margins over flight condition x trim "
                        "x sensor x uncertainty set per controller; hybrid loop at the worst "
                        "points; dynamic stiffness", formatter_class=HelpFormatter)
-    p.add_argument("--out", default="results/robustness", help="output folder")
-    p.add_argument("--jobs", type=int, default=2, help="parallel processes")
-    p.add_argument("--quick", action="store_true",
-                   help="ground and sizing, trims 0 and 33.2 deg, two sensors, three "
-                        "controllers, a short search, one hybrid point each")
+    _grid_study_options(p, "results/robustness",
+                        "ground and sizing, trims 0 and 33.2 deg, two sensors, three "
+                        "controllers, a short search, one hybrid point each",
+                        "the study sets condition, controller, sensor, command and the set's "
+                        "parameters")
     p.add_argument("--uncertainty", metavar="FILE", default=None,
                    help="uncertainty set (CSV; default drake_lvdt/studies/uncertainty.csv)")
-    p.add_argument("--config", metavar="FILE", default=None,
-                   help="TOML configuration of the base loop (the study sets condition, "
-                        "controller, sensor, command and the set's parameters)")
-    p.add_argument("--set", metavar="PATH=VALUE", action="append", default=None,
-                   help="set a parameter of the base loop (repeatable)")
     p.set_defaults(func=cmd_robustness)
 
     p = sub.add_parser("readings", help="chapter 4 under each reading of the text "
