@@ -137,9 +137,11 @@ def dask_setup(worker) -> None:
     """Dask's preload hook (``WORKER_CONFIG``'s ``distributed.worker.preload`` names this
     module): the LocalCluster's workers ignore Ctrl-C, which reaches every process of the
     terminal's group; the client decides what happens (it writes the finished rows and
-    closes the cluster)."""
+    closes the cluster). A task the client cancels on its way out is expected: the worker's
+    own warning about it is not printed."""
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+    logging.getLogger("distributed.worker.state_machine").setLevel(logging.ERROR)
 
 
 def client_for(scheduler: str | None, workers: int | None):
