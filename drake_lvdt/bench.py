@@ -40,6 +40,7 @@ from pydrake.systems.primitives import LinearSystem, Sine, ZeroOrderHold
 
 from drake_lvdt.config import LoopConfig, configure
 from drake_lvdt.loop import build_loop, make_simulator
+from drake_lvdt.sensor.lvdt import LvdtParams
 from drake_lvdt.validation import check_int_at_least
 
 
@@ -48,7 +49,7 @@ def _floor_once(span_s: float):
     a = -np.diag([1e3, 2e3, 3e3, 4e3, 5e3]) + np.diag(np.full(4, 5e2), 1)
     plant = builder.AddSystem(LinearSystem(a, np.ones((5, 1)), np.ones((2, 5)) / 5.0,
                                            np.zeros((2, 1))))
-    sine = builder.AddSystem(Sine(1.0, 2 * np.pi * 3000.0, 0.0, 1))
+    sine = builder.AddSystem(Sine(1.0, 2 * np.pi * LvdtParams.excitation_hz, 0.0, 1))
     zoh = builder.AddSystem(ZeroOrderHold(1e-6, 2))
     builder.Connect(sine.get_output_port(0), plant.get_input_port())
     builder.Connect(plant.get_output_port(), zoh.get_input_port())

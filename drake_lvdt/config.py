@@ -69,7 +69,7 @@ from drake_lvdt.sensor.faults import FaultParams
 from drake_lvdt.sensor.lightning import BiasParams, InjectionParams
 from drake_lvdt.sensor.lvdt import LvdtParams
 from drake_lvdt.sensor.noise import NoiseParams
-from drake_lvdt.sensor.range_converter import RangeConverterParams
+from drake_lvdt.sensor.range_converter import RangeConverterParams, digital_offset_code
 from drake_lvdt.sensor.transient_filter import TransientFilterParams
 from drake_lvdt.validation import (ParameterError, check_instance, check_int_at_least,
                                    check_positive, check_range, is_number)
@@ -239,7 +239,7 @@ class AcquisitionConfig:
     front_end: object = FrameFrontEndParams()
     demod: object = OversamplingAveraging()
     post_filter: object = NoPostFilter()
-    full_scale_ratio: float = 0.5
+    full_scale_ratio: float = FrameSpec.r_max
     noise: NoiseParams = NoiseParams()
     monitors: MonitorParams | None = None
     fault: FaultParams | None = None
@@ -300,7 +300,6 @@ class AcquisitionConfig:
 
     def frame_spec(self) -> FrameSpec:
         """What the demodulator and the monitors know of the frame."""
-        from drake_lvdt.demod.system import digital_offset_code
         from drake_lvdt.demod.whitened import ChainNoise
 
         carrier = self.firmware_carrier_hz

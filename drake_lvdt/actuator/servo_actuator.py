@@ -59,20 +59,23 @@ from drake_lvdt.actuator.first_stage import FIRST_STAGES
 from drake_lvdt.actuator.first_stage.continuous import ContinuousFirstStage
 from drake_lvdt.actuator.hydraulics import initial_state
 from drake_lvdt.actuator.params import ActuatorParams
+from drake_lvdt.control.pid import PidParams
 
 OUTPUT_PORTS = ("rod_position", "rod_velocity", "spool_position", "chamber_pressures",
                 "surface_angle")
 
 
-def add_servo_actuator(builder, p: ActuatorParams = ActuatorParams(), first_stage=None,
-                       current_hold_period_s: float = 0.002, prefix: str = "") -> dict:
+def add_servo_actuator(builder, p: ActuatorParams, first_stage,
+                       current_hold_period_s: float = PidParams.period_s,
+                       prefix: str = "") -> dict:
     """The actuator's blocks, added to ``builder`` with names prefixed by ``prefix`` (the loop
     adds them to its own diagram: every nested Diagram costs each integrator stage, measured
     ~15 % of the ideal loop for three of them).
 
-    ``first_stage`` is a variant of ``FIRST_STAGES`` (its parameter dataclass or its name;
-    default the continuous reference, which takes any current; the loop uses ``exact``); ``current_hold_period_s`` is how long the servo current is held
-    between changes (the controller's period; used by the exact first stage).
+    ``first_stage`` is a variant of ``FIRST_STAGES`` (its parameter dataclass or its name:
+    the loop passes its configuration's); ``current_hold_period_s`` is how long the servo
+    current is held between changes (the controller's period, default the default
+    controller's; used by the exact first stage).
 
     Returns the ports by name: input ``servo_current`` [mA]; outputs ``rod_position`` [in],
     ``rod_velocity`` [in/s], ``spool_position`` [in], ``chamber_pressures`` [psi, 2] and
@@ -83,15 +86,18 @@ def add_servo_actuator(builder, p: ActuatorParams = ActuatorParams(), first_stag
     the split; and ``state_system``, the block holding the mechanical state (its default
     context is the actuator at rest, see ``set_initial_state`` for another state).
     """
-    variant = FIRST_STAGES.resolve(ContinuousFirstStage() if first_stage is None else first_stage)
+    variant = FIRST_STAGES.resolve(first_stage)
     return FIRST_STAGES.of(variant).add(builder, p, variant, current_hold_period_s, prefix)
 
 
-def make_servo_actuator(p: ActuatorParams = ActuatorParams(), first_stage=None,
-                        current_hold_period_s: float = 0.002):
+def make_servo_actuator(p: ActuatorParams = ActuatorParams(),
+                        first_stage=ContinuousFirstStage(),
+                        current_hold_period_s: float = PidParams.period_s):
     """``add_servo_actuator`` as a Diagram with those ports, named
-    ``servo_actuator_{first stage name}``."""
-    variant = FIRST_STAGES.resolve(ContinuousFirstStage() if first_stage is None else first_stage)
+    ``servo_actuator_{first stage name}``. The standalone actuator defaults to the continuous
+    first stage, the reference formulation, which takes any current and linearises as one
+    continuous system (the loop's ``exact`` needs a current held per controller period)."""
+    variant = FIRST_STAGES.resolve(first_stage)
     builder = DiagramBuilder()
     ports = add_servo_actuator(builder, p, variant, current_hold_period_s)
     builder.ExportInput(ports["servo_current"], "servo_current")
@@ -102,13 +108,13 @@ def make_servo_actuator(p: ActuatorParams = ActuatorParams(), first_stage=None,
     return diagram
 
 
-def set_initial_state(root_context, state_system, p: ActuatorParams = ActuatorParams(),
-                      first_stage=None, rod_in: float = 0.0, x0=None) -> None:
+def set_initial_state(root_context, state_system, p: ActuatorParams, first_stage,
+                      rod_in: float = 0.0, x0=None) -> None:
     """Put the actuator at rest at ``rod_in`` (``initial_state``), or in ``x0`` (7 elements,
     physical units, layout ``hydraulics.STATE_NAMES``), in the context of ``state_system``
     (``add_servo_actuator(...)["state_system"]``) inside ``root_context``. Not needed for the
     rest state at mid stroke: that is the default context."""
-    variant = FIRST_STAGES.resolve(ContinuousFirstStage() if first_stage is None else first_stage)
+    variant = FIRST_STAGES.resolve(first_stage)
     x0 = initial_state(p, rod_in) if x0 is None else x0
     FIRST_STAGES.of(variant).set_state(
         state_system, state_system.GetMyMutableContextFromRoot(root_context), x0, p)

@@ -13,7 +13,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput, Sine
 
 from drake_lvdt.adc.controller import AdcController, AdcSchedule
-from drake_lvdt.adc.converter import AdcParams
+from drake_lvdt.adc.converter import TEST_AMPLITUDE_V, TEST_FREQUENCY_HZ, TEST_OFFSET_V, AdcParams
 from drake_lvdt.adc.sampler import AdcFrameConverter, AdcPairSampler
 from drake_lvdt.validation import ParameterError, check_positive
 
@@ -23,9 +23,9 @@ def _adc_test_diagram(adc: AdcParams, seed: int):
     converted per frame and logged once per frame."""
     schedule = AdcSchedule(windows=((0, 2e-3),))  # channel 0 permanently selected
     builder = DiagramBuilder()
-    w = 2 * np.pi * 3000.0
-    sine = builder.AddNamedSystem("test_sine", Sine(4.9, w, 0.0, 2))
-    offset = builder.AddNamedSystem("test_offset", ConstantVectorSource([5.0, 5.0]))
+    w = 2 * np.pi * TEST_FREQUENCY_HZ
+    sine = builder.AddNamedSystem("test_sine", Sine(TEST_AMPLITUDE_V, w, 0.0, 2))
+    offset = builder.AddNamedSystem("test_offset", ConstantVectorSource([TEST_OFFSET_V] * 2))
     adder = builder.AddNamedSystem("eq_3_37", Adder(2, 2))
     builder.Connect(sine.get_output_port(0), adder.get_input_port(0))
     builder.Connect(offset.get_output_port(), adder.get_input_port(1))

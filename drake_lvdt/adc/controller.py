@@ -9,11 +9,13 @@ the demodulator processes the frame. Both ADCs share one schedule (as in Section
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from drake_lvdt.adc.converter import AdcParams
 from drake_lvdt.validation import ParameterError, check_positive
 
 #: Default: channel 0 (the LVDT channel) for 1.2 ms, then seven dummy tasks in 0.8 ms.
@@ -25,9 +27,9 @@ class AdcSchedule:
     """Channel windows of one frame. ``windows`` = ((channel, duration_s), ...)."""
 
     windows: tuple = DEFAULT_WINDOWS
-    frame_period_s: float = 2e-3
-    sample_period_s: float = 1e-6
-    channels: int = 8
+    frame_period_s: float = math.fsum(d for _, d in DEFAULT_WINDOWS)
+    sample_period_s: float = 1.0 / AdcParams.sample_rate_hz
+    channels: int = AdcParams.channels
 
     def __post_init__(self):
         check_positive("frame_period_s", self.frame_period_s, "s")

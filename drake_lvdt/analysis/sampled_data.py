@@ -53,6 +53,7 @@ import numpy as np
 from pydrake.systems.analysis import DiscreteTimeApproximation
 from pydrake.systems.primitives import LinearSystem
 
+from drake_lvdt.adc.controller import DEFAULT_WINDOWS
 from drake_lvdt.analysis.linearize import LinearPlant, surface_deg_per_rod_in
 from drake_lvdt.control import CONTROLLERS
 from drake_lvdt.control.discrete_law import W, Y, check_law
@@ -61,6 +62,7 @@ from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.post_filter import POST_FILTERS, NoPostFilter
 from drake_lvdt.demod.post_filter import state_space as post_filter_state_space
 from drake_lvdt.numerics import lti
+from drake_lvdt.sensor.lvdt import LvdtParams
 from drake_lvdt.validation import ParameterError, check_choice, check_int_at_least, \
     check_nonnegative, check_positive
 
@@ -76,9 +78,9 @@ class SensorModel:
 
     kind: str = "ideal"
     latency_frames: int = 1
-    window_s: float = 1.2e-3
+    window_s: float = DEFAULT_WINDOWS[0][1]         # the default schedule's LVDT window
     demodulator: str | None = None
-    carrier_hz: float = 3000.0          # the LVDT's excitation (LvdtParams)
+    carrier_hz: float = LvdtParams.excitation_hz
     post_filter: object = NoPostFilter()    # ``demod.post_filter``, after the delay
 
     def __post_init__(self):

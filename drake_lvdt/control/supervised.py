@@ -111,9 +111,8 @@ class SupervisedController(LeafSystem):
     State: [normal law, fallback law, r_lim, u_normal, u_fallback, u_applied, valid,
     failing samples, analog gain, P1 read, P2 read]."""
 
-    def __init__(self, design: BlockDesign, current_limit_ma: float, seed: int = 0,
-                 rest_psi: float = 1575.0, supply_psi: float = 3000.0,
-                 return_psi: float = 150.0):
+    def __init__(self, design: BlockDesign, current_limit_ma: float, seed: int,
+                 rest_psi: float, supply_psi: float, return_psi: float):
         super().__init__()
         self._d, self._lim, self._seed = design, float(current_limit_ma), int(seed)
         self._rest, self._supply, self._return = rest_psi, supply_psi, return_psi

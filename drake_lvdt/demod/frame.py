@@ -26,6 +26,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from drake_lvdt.adc.converter import AdcParams
+from drake_lvdt.sensor.lvdt import LvdtParams
+from drake_lvdt.sensor.range_converter import RangeConverterParams, digital_offset_code
 from drake_lvdt.validation import (ParameterError, check_finite, check_int_at_least,
                                    check_positive)
 
@@ -52,14 +55,18 @@ class FrameSpec:
         The chain's noise at the converters as a function of the rod position
         (``demod.whitened.ChainNoise``), for an estimator that weighs the samples by it;
         None: white, independent per channel (no injected noise).
+
+    The defaults are the default chain's (``config.AcquisitionConfig().frame_spec()``), read
+    from its parts; ``r_max`` is the one place of eq. 4.9's full-scale ratio, which the
+    configuration's ``full_scale_ratio`` takes as its default.
     """
 
-    carrier_hz: float = 3000.0
-    sample_rate_hz: float = 1e6
-    offset_code: float = 2012.0
+    carrier_hz: float = LvdtParams.excitation_hz
+    sample_rate_hz: float = AdcParams.sample_rate_hz
+    offset_code: float = float(digital_offset_code(RangeConverterParams(), AdcParams()))
     r_max: float = 0.5
-    stroke_in: float = 5.0
-    full_scale_code: int = 4095
+    stroke_in: float = LvdtParams.stroke_in
+    full_scale_code: int = AdcParams().max_code
     noise_model: object = None
 
     def __post_init__(self):
@@ -139,8 +146,8 @@ def rectify(codes, offset_code: float) -> np.ndarray:
 RATIO_FLOPS = 5
 
 
-def ratio_to_position_in(amp_a: float, amp_b: float, r_max: float = 0.5,
-                         stroke_in: float = 5.0) -> float:
+def ratio_to_position_in(amp_a: float, amp_b: float, r_max: float = FrameSpec.r_max,
+                         stroke_in: float = FrameSpec.stroke_in) -> float:
     """Ratiometric position: r = (Va - Vb) / (Va + Vb) (eq. 4.1), x = r / r_max S_max (4.9)."""
     total = amp_a + amp_b
     if not (math.isfinite(total) and total > 0):

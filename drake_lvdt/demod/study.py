@@ -27,11 +27,14 @@ from drake_lvdt.validation import ParameterError, check_int_at_least, check_nonn
     check_positive
 
 SUM_AMPLITUDE_CODES = 2426.0
+#: The synthetic frames' mid code: the dissertation's V_off_d of eq. 4.7 (the study gives the
+#: demodulators the frames' own offset, so it need not be the modelled converter's).
 OFFSET_CODE = 2012.0
 
 
 def amplitudes_for_position(position_in: float, sum_amplitude_codes: float = SUM_AMPLITUDE_CODES,
-                            r_max: float = 0.5, stroke_in: float = 5.0) -> tuple[float, float]:
+                            r_max: float = FrameSpec.r_max,
+                            stroke_in: float = FrameSpec.stroke_in) -> tuple[float, float]:
     """Carrier amplitudes (Va, Vb) [codes, peak] that eqs. 4.1 and 4.9 map to ``position_in``."""
     check_positive("sum_amplitude_codes", sum_amplitude_codes, "codes")
     r = position_in / stroke_in * r_max
@@ -44,7 +47,8 @@ def amplitudes_for_position(position_in: float, sum_amplitude_codes: float = SUM
 def synthetic_frames(amplitude_codes: float, *, n_frames: int = 1, n_samples: int = 1200,
                      offset_code: float = OFFSET_CODE, phase_rad=0.0,
                      noise_rms_codes: float = 0.0, quantize: bool = False,
-                     carrier_hz: float = 3000.0, sample_rate_hz: float = 1e6,
+                     carrier_hz: float = FrameSpec.carrier_hz,
+                     sample_rate_hz: float = FrameSpec.sample_rate_hz,
                      rng: np.random.Generator | None = None) -> np.ndarray:
     """``offset + A sin(2 pi fc t + phase) + n`` at ``t = k / fs``; shape (n_frames, n_samples).
 

@@ -32,26 +32,10 @@ from pydrake.systems.framework import LeafSystem
 from scipy.signal import lfilter_zi
 
 from drake_lvdt.adc.controller import AdcSchedule
-from drake_lvdt.adc.converter import AdcParams
 from drake_lvdt.demod.frame import FrameSpec, demodulate, track_frame, tracks
 from drake_lvdt.demod.monitors import (PASSIVATED, MonitorParams, frame_monitors,
                                        initial_status, passivation_step)
-from drake_lvdt.demod.oversampling_averaging import OversamplingAveraging
-from drake_lvdt.sensor.range_converter import RangeConverterParams, transfer_coefficients
 from drake_lvdt.validation import ParameterError
-
-
-def digital_offset_code(converter: RangeConverterParams = RangeConverterParams(),
-                        adc: AdcParams = AdcParams()) -> float:
-    """V_off_d of eq. 4.8: the code the conditioning circuit outputs for a zero input.
-
-    Derived from the modelled range converter (its b of V_out = m V_in + b), not typed in:
-    2024.2 codes with the Table 3.2 resistors and Table 3.3 op-amp; the dissertation's 2012
-    comes from its fitted eq. 4.7 (b = 4.9125 V). ADC gain/offset errors are deliberately not
-    calibrated out (Section 4.4 studies them).
-    """
-    _, b, _, _ = transfer_coefficients(converter)
-    return (b - adc.input_min_v) / adc.lsb_v
 
 
 class Demodulator(LeafSystem):
@@ -62,8 +46,8 @@ class Demodulator(LeafSystem):
     ``params`` selects the estimator (a variant of ``DEMODULATORS``), ``spec`` describes the
     frame (carrier, sample rate, digital offset, full-scale ratio, stroke)."""
 
-    def __init__(self, params=OversamplingAveraging(), spec: FrameSpec = FrameSpec(),
-                 schedule: AdcSchedule = AdcSchedule(), initial_position_in: float = 0.0,
+    def __init__(self, params, spec: FrameSpec, schedule: AdcSchedule,
+                 initial_position_in: float = 0.0,
                  monitors: MonitorParams | None = None,
                  nominal_sum_codes: float | None = None, post_filter=None):
         super().__init__()

@@ -70,7 +70,7 @@ class ZeroCrossingParams(DemodulatorParams):
         Z_c, consecutive samples below the threshold needed to declare a crossing. ``None``
         (default) scales it with the effective sample rate as ``max(1, round(4 fs / 1 MHz))``
         (4, 2, 1, 1 at D = 1, 2, 4, 8): at D = 1 the largest amplitude stays below 150 codes
-        for 2 * 150 / (1820 * 2 pi 3000 / 1e6) = 8.7 samples, so 4 leaves a factor of 2.
+        for 2 * 150 / (1820 * 2 pi f_c / f_s) = 8.7 samples (3 kHz, 1 MSPS), so 4 leaves a factor of 2.
     min_half_waves : int
         Fewest complete half-waves for a channel to be valid (>= 1).
     missing_crossings : str

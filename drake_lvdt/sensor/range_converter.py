@@ -8,7 +8,7 @@ R_out driving the ADC input stage (1 Mohm, Section 3.3.1), and output rails.
 Why static: with A = 1e4 and the 100 kHz open-loop bandwidth of Table 3.3 the closed loop sits
 near 5e8 Hz; as a state it would be absurdly stiff, and at 3 kHz its phase lag is 1e-5 deg.
 The slew limit (10 V/us) is checked rather than integrated: the 3 kHz carrier at full
-amplitude needs 2 pi 3000 x 4.4 V = 0.08 V/us, 1/120 of it (``required_slew_v_per_us``).
+amplitude needs 2 pi f_c x 4.4 V = 0.08 V/us, 1/120 of it (``required_slew_v_per_us``).
 
 Solving the linear network gives ``V_out = m V_in + b`` and the input current the converter
 draws from the filter, ``i_in = g V_in + i0`` (R1 + R2 ~ 749 kohm to V_ref). With an ideal
@@ -113,6 +113,19 @@ def transfer_coefficients(p: RangeConverterParams = RangeConverterParams()):
     vo0, i0 = solve(0.0)
     vo1, i1 = solve(1.0)
     return vo1 - vo0, vo0, i1 - i0, i0
+
+
+def digital_offset_code(converter: RangeConverterParams, adc) -> float:
+    """V_off_d of eq. 4.8: the code ``adc`` (an ``adc.converter.AdcParams``) outputs for the
+    range converter's zero input.
+
+    Derived from the modelled range converter (its b of V_out = m V_in + b), not typed in:
+    2023.7 codes with the Table 3.2 resistors and Table 3.3 op-amp; the dissertation's 2012
+    comes from its fitted eq. 4.7 (b = 4.9125 V). ADC gain/offset errors are deliberately not
+    calibrated out (Section 4.4 studies them).
+    """
+    _, b, _, _ = transfer_coefficients(converter)
+    return (b - adc.input_min_v) / adc.lsb_v
 
 
 def ideal_opamp_line(p: RangeConverterParams):

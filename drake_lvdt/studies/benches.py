@@ -16,7 +16,6 @@ from pydrake.systems.primitives import (ConstantVectorSource, Gain, LogVectorOut
                                         TrajectorySource)
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_lvdt.numerics.carrier import fit_rms_phase
 from drake_lvdt.sensor.lvdt import LvdtParams, check_core_position, make_lvdt
 from drake_lvdt.sensor.phasor import METER_RESISTANCE_OHM
 from drake_lvdt.sensor.range_converter import RangeConverterParams, make_range_converter
@@ -125,10 +124,3 @@ def run_bench(duration_s: float = 0.03, **kwargs) -> BenchRecord:
                        lvdt_terminal_v=data("terminal"), filter_output_v=data("filter"),
                        converter_output_v=data("converter"),
                        core_position=data("x")[0] if "x" in logs else np.zeros(0))
-
-
-def steady_fit(record: BenchRecord, signal: np.ndarray, freq_hz: float = 3000.0,
-               periods: int = 30):
-    """RMS, phase and DC of ``signal`` over the last ``periods`` whole carrier periods."""
-    n = int(round(periods / freq_hz / (record.t[1] - record.t[0])))
-    return fit_rms_phase(record.t[-n:], signal[-n:], freq_hz)

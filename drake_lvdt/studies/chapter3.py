@@ -16,7 +16,7 @@ from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_lvdt.adc.bench import run_adc_test, simulate_adc_controller
-from drake_lvdt.adc.converter import AdcParams, generate_inl_dnl
+from drake_lvdt.adc.converter import TEST_FREQUENCY_HZ, AdcParams, generate_inl_dnl
 from drake_lvdt.adc.dynamic_test import DATASHEET_TABLE_3_8, adc_dynamic_test, spectral_metrics
 from drake_lvdt.sensor.phasor import solve_steady_state
 from drake_lvdt.sensor.range_converter import (RangeConverterParams, design_resistors,
@@ -329,8 +329,8 @@ def table_3_8(duration_s: float = 0.1, adc: AdcParams = AdcParams(), seed: int =
     AdcFrameConverter (Table 3.7: gain error 2 LSB, offset -0.8 LSB, non-ideal LUT)."""
     t_start = time.perf_counter()
     codes, volts, wall = run_adc_test(duration_s, adc, seed)
-    met_a = spectral_metrics(codes[0], adc.sample_rate_hz, 3000.0)
-    met_b = spectral_metrics(codes[1], adc.sample_rate_hz, 3000.0)
+    met_a = spectral_metrics(codes[0], adc.sample_rate_hz, TEST_FREQUENCY_HZ)
+    met_b = spectral_metrics(codes[1], adc.sample_rate_hz, TEST_FREQUENCY_HZ)
     ref = adc_dynamic_test(adc, np.random.default_rng(seed), n_samples=codes.shape[1])
     model = {k: met_a[k] for k in _METRIC_KEYS}
     diss, sheet = DISSERTATION["3.8"], dict(DATASHEET_TABLE_3_8)

@@ -36,7 +36,7 @@ from drake_lvdt.sensor.phasor import solve_steady_state
 from drake_lvdt.studies.benches import BenchRecord
 from drake_lvdt.validation import ParameterError, check_positive, check_range
 
-CARRIER_HZ = 3000.0
+CARRIER_HZ = LvdtParams().excitation_hz          # the benches' LVDT is the default one
 EXCITATION_RMS_V = LvdtParams().excitation_rms_v
 FIT_PERIODS = 30
 
