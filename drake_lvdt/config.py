@@ -55,7 +55,7 @@ from drake_lvdt.control import COMMANDS, CONTROLLERS
 from drake_lvdt.control.command import StepCommand
 from drake_lvdt.control.pid import PidParams
 from drake_lvdt.demod import DEMODULATORS
-from drake_lvdt.demod.frame import FrameSpec
+from drake_lvdt.demod.frame import FrameSpec, check_decimation
 from drake_lvdt.demod.monitors import MonitorParams
 from drake_lvdt.demod.oversampling_averaging import OversamplingAveraging
 from drake_lvdt.demod.post_filter import POST_FILTERS, NoPostFilter, check_rate
@@ -117,13 +117,9 @@ def check_acquisition(acq: AcquisitionConfig) -> None:
         raise ParameterError("lvdt.excitation_hz", acq.lvdt.excitation_hz,
                              f"is invalid: the carrier must be below the ADC's Nyquist "
                              f"frequency {spec_rate / 2:g} Hz", "Hz")
-    decimation = getattr(acq.demod, "decimation", 1)
-    nyquist = spec_rate / decimation / 2
-    if acq.lvdt.excitation_hz >= nyquist:
-        raise ParameterError("demod.decimation", decimation,
-                             f"is invalid: the {acq.lvdt.excitation_hz:g} Hz carrier must stay "
-                             f"below the decimated Nyquist frequency {nyquist:g} Hz "
-                             f"(sample_rate_hz / decimation / 2)")
+    # the rule every frame applies (demod.frame), checked before anything is built
+    check_decimation(getattr(acq.demod, "decimation", 1), acq.lvdt.excitation_hz, spec_rate,
+                     window.stop - window.start, "demod.decimation")
     if acq.noise.rms_v > acq.lvdt.excitation_rms_v:
         raise ParameterError("noise.rms_v", acq.noise.rms_v, f"is invalid: at most the "
                              f"excitation, lvdt.excitation_rms_v = {acq.lvdt.excitation_rms_v:g} "
@@ -153,8 +149,9 @@ def check_acquisition(acq: AcquisitionConfig) -> None:
                                  f"is not modelled by front_end = {entry.name!r}: use one of "
                                  + ", ".join(repr(e.name) for e in FRONT_ENDS
                                              if option in e.options))
-    if "check" in entry.functions:
-        entry.check(acq)
+    for variant in (entry, DEMODULATORS.of(acq.demod)):    # the variants' own rules
+        if "check" in variant.functions:
+            variant.check(acq)
     if used["analog_demodulator"] and acq.monitors is not None:
         raise ParameterError("monitors", type(acq.monitors).__name__,
                              f"is invalid with the analog demodulator "

@@ -6,7 +6,8 @@ amplitude of each channel from one frame's (decimated) channel-0 windows, ``spec
 ``frame.FrameSpec``; ``frame.demodulate`` turns them into the rod position (eqs. 4.1, 4.9).
 ``frame.demodulate`` and ``frame.track_frame`` check the windows before they call the entry
 (1-D float arrays of equal length, finite, at least 3 samples), so ``amplitudes`` and
-``track`` need not check them again.
+``track`` need not check them again. An entry with a rule of its own on the chain adds
+``check(acq)`` (raises ``ParameterError``), which the configuration calls when it is built.
 A new demodulator is one module that registers itself (and is imported below, or by whoever
 uses it).
 """

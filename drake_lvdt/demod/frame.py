@@ -85,14 +85,60 @@ class FrameSpec:
         """fs / (2 fc D): 166.7, 83.3, 41.7, 20.8 (Table 4.6 lists the integer parts)."""
         return self.effective_sample_rate_hz(decimation) / (2.0 * self.carrier_hz)
 
-    def check_decimation(self, decimation: int, name: str = "decimation") -> None:
-        """The carrier must stay below the Nyquist frequency of the decimated samples."""
-        nyquist = self.effective_sample_rate_hz(decimation) / 2
-        if self.carrier_hz >= nyquist:
-            raise ParameterError(name, decimation,
-                                 f"is invalid: the {self.carrier_hz:g} Hz carrier must stay "
-                                 f"below the Nyquist frequency sample_rate_hz / decimation / 2 "
-                                 f"= {nyquist:g} Hz")
+    def check_decimation(self, decimation: int, name: str = "decimation",
+                         window_samples: int | None = None) -> None:
+        """``check_decimation`` with this frame's carrier and sample rate."""
+        check_decimation(decimation, self.carrier_hz, self.sample_rate_hz, window_samples, name)
+
+
+#: The fewest samples per channel an estimator is given (after decimation): a carrier's
+#: offset, in-phase and quadrature parts need three.
+MIN_WINDOW_SAMPLES = 3
+
+
+def decimated_size(samples: int, decimation: int) -> int:
+    """Samples left of ``samples`` kept one every ``decimation`` from the first (ceil)."""
+    return -(-samples // decimation)
+
+
+def _decimation_fails(decimation: int, carrier_hz: float, sample_rate_hz: float,
+                      window_samples: int | None) -> str | None:
+    """Why ``decimation`` cannot demodulate the window, or None."""
+    nyquist = sample_rate_hz / decimation / 2
+    if carrier_hz >= nyquist:
+        return (f"the {carrier_hz:g} Hz carrier must stay below the decimated Nyquist "
+                f"frequency sample_rate_hz / decimation / 2 = {nyquist:g} Hz")
+    if window_samples is not None:
+        left = decimated_size(window_samples, decimation)
+        if left < MIN_WINDOW_SAMPLES:
+            return (f"it leaves {left} of the window's {window_samples} samples (at least "
+                    f"{MIN_WINDOW_SAMPLES} needed)")
+    return None
+
+
+def max_decimation(carrier_hz: float, sample_rate_hz: float,
+                   window_samples: int | None = None) -> int:
+    """The largest decimation ``check_decimation`` accepts (0: none): below fs / (2 fc)
+    (Nyquist) and, for a window of W samples, at most floor((W - 1) / 2) (three left)."""
+    n = int(math.ceil(sample_rate_hz / (2.0 * carrier_hz)))
+    if window_samples is not None:
+        n = min(n, max(window_samples - 1, 0) // (MIN_WINDOW_SAMPLES - 1))
+    while n >= 1 and _decimation_fails(n, carrier_hz, sample_rate_hz, window_samples):
+        n -= 1
+    return n
+
+
+def check_decimation(decimation: int, carrier_hz: float, sample_rate_hz: float,
+                     window_samples: int | None = None, name: str = "decimation") -> None:
+    """Refuse a decimation that puts the carrier at or above the decimated Nyquist
+    frequency or (given the window's length) leaves fewer than ``MIN_WINDOW_SAMPLES``
+    samples; the message names the valid range."""
+    check_int_at_least(name, decimation, 1)
+    why = _decimation_fails(decimation, carrier_hz, sample_rate_hz, window_samples)
+    if why is not None:
+        top = max_decimation(carrier_hz, sample_rate_hz, window_samples)
+        valid = f"[1, {top}]" if top >= 1 else "empty"
+        raise ParameterError(name, decimation, f"is outside the valid range {valid}: {why}")
 
 
 @dataclass(frozen=True)
@@ -195,9 +241,10 @@ def _windows(codes_a, codes_b, params) -> tuple[np.ndarray, np.ndarray]:
                              f"is invalid: must have the length of codes_a ({a.size})")
     decimation = getattr(params, "decimation", 1)
     a, b = decimate(a, decimation), decimate(b, decimation)
-    if a.size < 3:
+    if a.size < MIN_WINDOW_SAMPLES:           # the configuration refuses it (check_decimation)
         raise ParameterError("decimation", decimation,
-                             f"is invalid: it leaves {a.size} samples (at least 3 needed)")
+                             f"is invalid: it leaves {a.size} samples (at least "
+                             f"{MIN_WINDOW_SAMPLES} needed)")
     return a, b
 
 

@@ -39,7 +39,7 @@ from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.frame import RATIO_FLOPS, DemodulatorParams, FrameSpec
 from drake_lvdt.numerics.carrier import common_phase_amplitudes, fit_operator
 from drake_lvdt.numerics.gls import MarkovNoise, gls_operator
-from drake_lvdt.validation import check_range
+from drake_lvdt.validation import ParameterError, check_range
 
 
 @dataclass(frozen=True)
@@ -174,6 +174,18 @@ def operations_per_frame(params: WhitenedLeastSquares, spec: FrameSpec, n: int) 
             "transcendental": 6}
 
 
+def check(acq) -> None:
+    """The chain's noise model needs the injected noise stationary at the sample instants:
+    a hold of at most one ADC sample period (``frontends.frame.adc_noise_state_space``)."""
+    period = 1.0 / acq.adc[0].sample_rate_hz
+    if acq.noise.rms_v > 0.0 and acq.noise.update_period_s > period * (1 + 1e-9):
+        raise ParameterError("noise.update_period_s", acq.noise.update_period_s,
+                             f"is invalid with the whitened demodulator: its noise model needs "
+                             f"a hold of at most the ADC sample period {period:g} s (a longer "
+                             "hold makes the noise at the sample instants cyclostationary)",
+                             "s")
+
+
 def position_weights(carrier_hz: float, window_s: float, points: int = 120):
     """The small-signal sensor model (``analysis.sampled_data``): see the module docstring of
     ``demod.whitened`` and ``docs/demodulators.md``: within the sensor model's resolution the
@@ -186,7 +198,7 @@ def position_weights(carrier_hz: float, window_s: float, points: int = 120):
 
 DEMODULATORS.register("whitened", WhitenedLeastSquares, label="Whitened least squares (GLS)",
                       color="tab:pink", amplitudes=amplitudes, table_suffix="w",
-                      position_weights=position_weights,
+                      position_weights=position_weights, check=check,
                       operations_per_frame=operations_per_frame,
                       doc="generalised least squares of both channels under the chain's "
                           "noise covariance (not in the dissertation)")
