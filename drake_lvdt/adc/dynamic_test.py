@@ -67,7 +67,7 @@ def _fold(bin_index, n):
     return min(b, n - b)
 
 
-def spectral_metrics(codes, sample_rate_hz=1e6, signal_frequency_hz=None, n_harmonics=9,
+def spectral_metrics(codes, sample_rate_hz, signal_frequency_hz=None, n_harmonics=9,
                      window="auto", lobe_bins=6):
     """SNR, THD, SINAD (dB), SFDR (positive dBc) and ENOB (bits) of a single-tone record.
 

@@ -18,6 +18,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from drake_lvdt.actuator.kinematics import KinematicsParams, rod_in_from_surface_deg
 from drake_lvdt.control import COMMANDS
+from drake_lvdt.control.pid import PidParams
 from drake_lvdt.validation import ParameterError, check_nonnegative, check_positive, check_range
 
 SURFACE_LIMIT_DEG = 30.0      # commanded deflection range, Table 4.2
@@ -159,7 +160,7 @@ class CommandSamples:
     sample, the last one.
     """
 
-    def __init__(self, profile=StepCommand(), period_s: float = 0.002,
+    def __init__(self, profile=StepCommand(), period_s: float = PidParams.period_s,
                  kinematics: KinematicsParams = KinematicsParams(), end_s: float = 10.0):
         check_positive("period_s", period_s, "s")
         check_positive("end_s", end_s, "s")
@@ -199,7 +200,7 @@ class SurfaceCommand(Diagram):
     the block itself, ``add_surface_command``). ``held_surface_deg(t)`` gives the surface
     command [deg] a reader at ``t`` sees."""
 
-    def __init__(self, profile=StepCommand(), period_s: float = 0.002,
+    def __init__(self, profile=StepCommand(), period_s: float = PidParams.period_s,
                  kinematics: KinematicsParams = KinematicsParams(), end_s: float = 10.0):
         super().__init__()
         self._samples = CommandSamples(profile, period_s, kinematics, end_s)

@@ -98,7 +98,7 @@ class ReducedActuatorModel:
     held over it; ``predicted(state)`` is what the sensor should read; ``correct(state,
     residual)`` applies the slow correction. Plain floats, a numpy state of ``MODEL_SIZE``."""
 
-    def __init__(self, params: ModelParams = ModelParams(), period_s: float = 0.002,
+    def __init__(self, params: ModelParams, period_s: float,
                  sensor: SensorModel = SensorModel()):
         check_positive("period_s", period_s, "s")
         self.params, self.period_s = params, period_s

@@ -107,8 +107,7 @@ class ActuatorMonitor(LeafSystem):
     """The monitor of the module docstring; ``sensor`` is the small-signal model of the
     position sensor (``analysis.sampled_data.acquisition_sensor`` or the ideal one)."""
 
-    def __init__(self, params: FdiParams = FdiParams(), period_s: float = 0.002,
-                 sensor: SensorModel = SensorModel()):
+    def __init__(self, params: FdiParams, period_s: float, sensor: SensorModel):
         super().__init__()
         check_positive("period_s", period_s, "s")
         self._p = params

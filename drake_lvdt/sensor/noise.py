@@ -88,7 +88,7 @@ class NoiseSource(LeafSystem):
     """Output ``noise`` [2], held between updates (reference front end): ``noise_frame`` times
     ``scale`` (1: the series voltages [V]; 1 / node gain: the node currents [A])."""
 
-    def __init__(self, p: NoiseParams, seed: int = 0, frame_period_s: float = 2e-3,
+    def __init__(self, p: NoiseParams, seed: int, frame_period_s: float,
                  scale: float = 1.0):
         super().__init__()
         self.p, self.seed, self._scale = p, seed, scale

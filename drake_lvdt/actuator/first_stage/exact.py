@@ -62,8 +62,7 @@ class HeldCurrentSolution:
     modal: np.ndarray          # M: [alpha, beta, gamma] = M (z_k - z_inf)
 
 
-def held_current_solution(p: ActuatorParams = ActuatorParams(),
-                          period_s: float = 0.002) -> HeldCurrentSolution:
+def held_current_solution(p: ActuatorParams, period_s: float) -> HeldCurrentSolution:
     check_positive("period_s", period_s, "s")
     a, b = first_stage_matrices(p)
     lam, vec = np.linalg.eig(a)
