@@ -55,7 +55,7 @@ from drake_lvdt.control import COMMANDS, CONTROLLERS
 from drake_lvdt.control.command import StepCommand
 from drake_lvdt.control.pid import PidParams
 from drake_lvdt.demod import DEMODULATORS
-from drake_lvdt.demod.frame import FrameSpec, check_decimation
+from drake_lvdt.demod.frame import MIN_WINDOW_SAMPLES, FrameSpec, check_decimation
 from drake_lvdt.demod.monitors import MonitorParams
 from drake_lvdt.demod.oversampling_averaging import OversamplingAveraging
 from drake_lvdt.demod.post_filter import POST_FILTERS, NoPostFilter, check_rate
@@ -109,9 +109,9 @@ def check_acquisition(acq: AcquisitionConfig) -> None:
     except ParameterError as err:
         raise ParameterError("frame_windows", windows, f"do not fit the ADC clock: {err}")
     window = schedule.window_slice(0)
-    if window.stop - window.start < 3:
-        raise ParameterError("frame_windows", windows,
-                             "is invalid: channel 0 (the LVDT) needs a window of >= 3 samples")
+    if window.stop - window.start < MIN_WINDOW_SAMPLES:
+        raise ParameterError("frame_windows", windows, f"is invalid: channel 0 (the LVDT) needs "
+                             f"a window of >= {MIN_WINDOW_SAMPLES} samples")
     spec_rate = a.sample_rate_hz
     if acq.lvdt.excitation_hz >= spec_rate / 2:
         raise ParameterError("lvdt.excitation_hz", acq.lvdt.excitation_hz,

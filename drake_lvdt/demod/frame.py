@@ -137,8 +137,9 @@ def check_decimation(decimation: int, carrier_hz: float, sample_rate_hz: float,
     why = _decimation_fails(decimation, carrier_hz, sample_rate_hz, window_samples)
     if why is not None:
         top = max_decimation(carrier_hz, sample_rate_hz, window_samples)
-        valid = f"[1, {top}]" if top >= 1 else "empty"
-        raise ParameterError(name, decimation, f"is outside the valid range {valid}: {why}")
+        valid = f"is outside the valid range [1, {top}]" if top >= 1 else \
+            "is invalid (no decimation is valid)"
+        raise ParameterError(name, decimation, f"{valid}: {why}")
 
 
 @dataclass(frozen=True)
@@ -167,9 +168,9 @@ def as_codes(name: str, codes) -> np.ndarray:
     """``codes`` as a 1-D float array of at least 3 finite samples, or a ``ParameterError``
     naming ``name`` (``codes_a`` is channel A's, not a current: no unit)."""
     arr = np.asarray(codes, dtype=float)
-    if arr.ndim != 1 or arr.size < 3:
-        raise ParameterError(name, f"shape {arr.shape}",
-                             "is invalid: must be a 1-D array of at least 3 samples", None)
+    if arr.ndim != 1 or arr.size < MIN_WINDOW_SAMPLES:
+        raise ParameterError(name, f"shape {arr.shape}", f"is invalid: must be a 1-D array of "
+                             f"at least {MIN_WINDOW_SAMPLES} samples", None)
     if not np.isfinite(arr).all():
         raise ParameterError(name, "non-finite samples", "is invalid: must be finite", None)
     return arr
