@@ -13,7 +13,7 @@ offset, full-scale ratio, stroke) come from the acquisition chain as a :class:`F
 they have one source: the LVDT's excitation, the ADC's clock, the range converter.
 
 Units: codes are ADC output codes (12-bit, 0..4095); the digital offset is a float (the
-modelled range converter's, ~2024 codes). Amplitudes are in codes but on each
+modelled range converter's, 2023.7 codes). Amplitudes are in codes but on each
 estimator's own scale (peak; mean absolute value = 2/pi of peak; ...): only the ratio is
 meaningful across estimators.
 """
