@@ -13,7 +13,7 @@ offset, full-scale ratio, stroke) come from the acquisition chain as a :class:`F
 they have one source: the LVDT's excitation, the ADC's clock, the range converter.
 
 Units: codes are ADC output codes (12-bit, 0..4095); the digital offset is a float (the
-modelled range converter's, ~2024 codes). Amplitudes are in codes but on each
+modelled range converter's, 2023.7 codes). Amplitudes are in codes but on each
 estimator's own scale (peak; mean absolute value = 2/pi of peak; ...): only the ratio is
 meaningful across estimators.
 """
@@ -26,6 +26,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from drake_lvdt.adc.converter import AdcParams
+from drake_lvdt.sensor.lvdt import LvdtParams
+from drake_lvdt.sensor.range_converter import RangeConverterParams, digital_offset_code
 from drake_lvdt.validation import (ParameterError, check_finite, check_int_at_least,
                                    check_positive)
 
@@ -52,14 +55,18 @@ class FrameSpec:
         The chain's noise at the converters as a function of the rod position
         (``demod.whitened.ChainNoise``), for an estimator that weighs the samples by it;
         None: white, independent per channel (no injected noise).
+
+    The defaults are the default chain's (``config.AcquisitionConfig().frame_spec()``), read
+    from its parts; ``r_max`` is the one place of eq. 4.9's full-scale ratio, which the
+    configuration's ``full_scale_ratio`` takes as its default.
     """
 
-    carrier_hz: float = 3000.0
-    sample_rate_hz: float = 1e6
-    offset_code: float = 2012.0
+    carrier_hz: float = LvdtParams.excitation_hz
+    sample_rate_hz: float = AdcParams.sample_rate_hz
+    offset_code: float = float(digital_offset_code(RangeConverterParams(), AdcParams()))
     r_max: float = 0.5
-    stroke_in: float = 5.0
-    full_scale_code: int = 4095
+    stroke_in: float = LvdtParams.stroke_in
+    full_scale_code: int = AdcParams().max_code
     noise_model: object = None
 
     def __post_init__(self):
@@ -78,14 +85,61 @@ class FrameSpec:
         """fs / (2 fc D): 166.7, 83.3, 41.7, 20.8 (Table 4.6 lists the integer parts)."""
         return self.effective_sample_rate_hz(decimation) / (2.0 * self.carrier_hz)
 
-    def check_decimation(self, decimation: int, name: str = "decimation") -> None:
-        """The carrier must stay below the Nyquist frequency of the decimated samples."""
-        nyquist = self.effective_sample_rate_hz(decimation) / 2
-        if self.carrier_hz >= nyquist:
-            raise ParameterError(name, decimation,
-                                 f"is invalid: the {self.carrier_hz:g} Hz carrier must stay "
-                                 f"below the Nyquist frequency sample_rate_hz / decimation / 2 "
-                                 f"= {nyquist:g} Hz")
+    def check_decimation(self, decimation: int, name: str = "decimation",
+                         window_samples: int | None = None) -> None:
+        """``check_decimation`` with this frame's carrier and sample rate."""
+        check_decimation(decimation, self.carrier_hz, self.sample_rate_hz, window_samples, name)
+
+
+#: The fewest samples per channel an estimator is given (after decimation): a carrier's
+#: offset, in-phase and quadrature parts need three.
+MIN_WINDOW_SAMPLES = 3
+
+
+def decimated_size(samples: int, decimation: int) -> int:
+    """Samples left of ``samples`` kept one every ``decimation`` from the first (ceil)."""
+    return -(-samples // decimation)
+
+
+def _decimation_fails(decimation: int, carrier_hz: float, sample_rate_hz: float,
+                      window_samples: int | None) -> str | None:
+    """Why ``decimation`` cannot demodulate the window, or None."""
+    nyquist = sample_rate_hz / decimation / 2
+    if carrier_hz >= nyquist:
+        return (f"the {carrier_hz:g} Hz carrier must stay below the decimated Nyquist "
+                f"frequency sample_rate_hz / decimation / 2 = {nyquist:g} Hz")
+    if window_samples is not None:
+        left = decimated_size(window_samples, decimation)
+        if left < MIN_WINDOW_SAMPLES:
+            return (f"it leaves {left} of the window's {window_samples} samples (at least "
+                    f"{MIN_WINDOW_SAMPLES} needed)")
+    return None
+
+
+def max_decimation(carrier_hz: float, sample_rate_hz: float,
+                   window_samples: int | None = None) -> int:
+    """The largest decimation ``check_decimation`` accepts (0: none): below fs / (2 fc)
+    (Nyquist) and, for a window of W samples, at most floor((W - 1) / 2) (three left)."""
+    n = int(math.ceil(sample_rate_hz / (2.0 * carrier_hz)))
+    if window_samples is not None:
+        n = min(n, max(window_samples - 1, 0) // (MIN_WINDOW_SAMPLES - 1))
+    while n >= 1 and _decimation_fails(n, carrier_hz, sample_rate_hz, window_samples):
+        n -= 1
+    return n
+
+
+def check_decimation(decimation: int, carrier_hz: float, sample_rate_hz: float,
+                     window_samples: int | None = None, name: str = "decimation") -> None:
+    """Refuse a decimation that puts the carrier at or above the decimated Nyquist
+    frequency or (given the window's length) leaves fewer than ``MIN_WINDOW_SAMPLES``
+    samples; the message names the valid range."""
+    check_int_at_least(name, decimation, 1)
+    why = _decimation_fails(decimation, carrier_hz, sample_rate_hz, window_samples)
+    if why is not None:
+        top = max_decimation(carrier_hz, sample_rate_hz, window_samples)
+        valid = f"is outside the valid range [1, {top}]" if top >= 1 else \
+            "is invalid (no decimation is valid)"
+        raise ParameterError(name, decimation, f"{valid}: {why}")
 
 
 @dataclass(frozen=True)
@@ -114,9 +168,9 @@ def as_codes(name: str, codes) -> np.ndarray:
     """``codes`` as a 1-D float array of at least 3 finite samples, or a ``ParameterError``
     naming ``name`` (``codes_a`` is channel A's, not a current: no unit)."""
     arr = np.asarray(codes, dtype=float)
-    if arr.ndim != 1 or arr.size < 3:
-        raise ParameterError(name, f"shape {arr.shape}",
-                             "is invalid: must be a 1-D array of at least 3 samples", None)
+    if arr.ndim != 1 or arr.size < MIN_WINDOW_SAMPLES:
+        raise ParameterError(name, f"shape {arr.shape}", f"is invalid: must be a 1-D array of "
+                             f"at least {MIN_WINDOW_SAMPLES} samples", None)
     if not np.isfinite(arr).all():
         raise ParameterError(name, "non-finite samples", "is invalid: must be finite", None)
     return arr
@@ -139,8 +193,8 @@ def rectify(codes, offset_code: float) -> np.ndarray:
 RATIO_FLOPS = 5
 
 
-def ratio_to_position_in(amp_a: float, amp_b: float, r_max: float = 0.5,
-                         stroke_in: float = 5.0) -> float:
+def ratio_to_position_in(amp_a: float, amp_b: float, r_max: float = FrameSpec.r_max,
+                         stroke_in: float = FrameSpec.stroke_in) -> float:
     """Ratiometric position: r = (Va - Vb) / (Va + Vb) (eq. 4.1), x = r / r_max S_max (4.9)."""
     total = amp_a + amp_b
     if not (math.isfinite(total) and total > 0):
@@ -188,9 +242,10 @@ def _windows(codes_a, codes_b, params) -> tuple[np.ndarray, np.ndarray]:
                              f"is invalid: must have the length of codes_a ({a.size})")
     decimation = getattr(params, "decimation", 1)
     a, b = decimate(a, decimation), decimate(b, decimation)
-    if a.size < 3:
+    if a.size < MIN_WINDOW_SAMPLES:           # the configuration refuses it (check_decimation)
         raise ParameterError("decimation", decimation,
-                             f"is invalid: it leaves {a.size} samples (at least 3 needed)")
+                             f"is invalid: it leaves {a.size} samples (at least "
+                             f"{MIN_WINDOW_SAMPLES} needed)")
     return a, b
 
 
