@@ -60,7 +60,7 @@ from drake_lvdt.numerics import lti
 from drake_lvdt.sensor import TRANSIENT_FILTERS
 from drake_lvdt.sensor.faults import OK_WIRING, FaultParams, wiring_at
 from drake_lvdt.sensor.lightning import BiasParams, InjectionParams, InjectionWindow
-from drake_lvdt.sensor.lvdt import LvdtParams, inductance_matrix, inductance_slope
+from drake_lvdt.sensor.lvdt import LvdtParams, coil_operators
 from drake_lvdt.sensor.noise import NoiseParams, noise_frame
 from drake_lvdt.sensor.range_converter import (RangeConverterParams, channel_loads,
                                                channel_rails, converter_lines)
@@ -120,12 +120,7 @@ def circuit_matrices(x, xdot: float, lvdt: LvdtParams, flt, load: tuple,
     active = [c for c in range(3) if wiring[c] != "open"]
     if active:
         idx = np.array(active)
-        slope = inductance_slope(lvdt)
-        # L(x) is affine in x (eqs. 3.19-3.20): L(0) + x dL/dx
-        coils = inductance_matrix(0.0, lvdt) + xs[:, None, None] * slope
-        linv = np.linalg.inv(coils[:, idx][:, :, idx])
-        r = np.diag(lvdt.resistances_ohm)[np.ix_(idx, idx)] + np.multiply.outer(
-            np.atleast_1d(xdot), slope[np.ix_(idx, idx)])
+        linv, r = coil_operators(xs, xdot, lvdt, active)
         a[:, idx] = linv @ drive[idx]
         a[:, idx[:, None], idx] -= linv @ r
         b[:, idx] = linv @ drive_n[idx]

@@ -80,28 +80,54 @@ class LvdtParams:
         return (self.coupling_max - self.coupling_min) / (self.coupling_max + self.coupling_min)
 
 
+def _coupling_line(p: LvdtParams) -> tuple[float, float]:
+    """(mid-stroke coupling, its slope per unit normalised position) of eq. 3.19."""
+    return 0.5 * (p.coupling_max + p.coupling_min), 0.5 * (p.coupling_max - p.coupling_min)
+
+
 def coupling_coefficients(x, p: LvdtParams):
     """ka, kb at normalised core position x (eq. 3.19)."""
-    half_span = 0.5 * (p.coupling_max - p.coupling_min)
-    mid = 0.5 * (p.coupling_max + p.coupling_min)
+    mid, half_span = _coupling_line(p)
     return mid + half_span * x, mid - half_span * x
 
 
-def inductance_matrix(x: float, p: LvdtParams) -> np.ndarray:
-    """L(x) in henry (eqs. 3.16, 3.20)."""
+def mutual_inductances(x, p: LvdtParams):
+    """The coils' law: ((M_ap, M_bp) at normalised core position x, (dM_ap/dx, dM_bp/dx)) in
+    henry, M = k(x) sqrt(L_p L_s) (eqs. 3.16, 3.19-3.20). Affine in x, so
+    L(x) = L(0) + x dL/dx exactly. Generic arithmetic: ``x`` may be a float, an array or a
+    symbolic expression."""
     ka, kb = coupling_coefficients(x, p)
+    _, half_span = _coupling_line(p)
     lp, la, lb = p.primary_inductance_h, p.secondary_a_inductance_h, p.secondary_b_inductance_h
-    map_, mbp = ka * np.sqrt(lp * la), kb * np.sqrt(lp * lb)
-    return np.array([[lp, map_, mbp], [map_, la, 0.0], [mbp, 0.0, lb]])
+    root_a, root_b = np.sqrt(lp * la), np.sqrt(lp * lb)
+    return (ka * root_a, kb * root_b), (half_span * root_a, -half_span * root_b)
+
+
+def inductance_matrix(x: float, p: LvdtParams) -> np.ndarray:
+    """L(x) in henry (eqs. 3.16, 3.20): the secondaries are not coupled."""
+    (ma, mb), _ = mutual_inductances(x, p)
+    lp, la, lb = p.primary_inductance_h, p.secondary_a_inductance_h, p.secondary_b_inductance_h
+    return np.array([[lp, ma, mb], [ma, la, 0.0], [mb, 0.0, lb]])
 
 
 def inductance_slope(p: LvdtParams) -> np.ndarray:
     """dL/dx in henry per unit normalised position (eq. 3.21)."""
-    half_span = 0.5 * (p.coupling_max - p.coupling_min)
-    lp, la, lb = p.primary_inductance_h, p.secondary_a_inductance_h, p.secondary_b_inductance_h
-    dma = half_span * np.sqrt(lp * la)
-    dmb = -half_span * np.sqrt(lp * lb)
+    _, (dma, dmb) = mutual_inductances(0.0, p)
     return np.array([[0.0, dma, dmb], [dma, 0.0, 0.0], [dmb, 0.0, 0.0]])
+
+
+def coil_operators(xs: np.ndarray, xdot, p: LvdtParams, coils: tuple = (0, 1, 2)):
+    """(L(x)^-1, R + xdot dL/dx) over the coils ``coils`` (those not open), one pair per
+    position of ``xs`` (an array; ``xdot`` a scalar or one per position), so that the coils'
+    currents obey di/dt = L(x)^-1 (v - (R + xdot dL/dx) i) (eqs. 3.21-3.24). L(x) is
+    formed as L(0) + x dL/dx (:func:`mutual_inductances`: the law is affine in x)."""
+    idx = np.array(coils)
+    slope = inductance_slope(p)
+    stack = inductance_matrix(0.0, p) + xs[:, None, None] * slope
+    linv = np.linalg.inv(stack[:, idx][:, :, idx])
+    resistance = np.diag(p.resistances_ohm)[np.ix_(idx, idx)] + np.multiply.outer(
+        np.atleast_1d(xdot), slope[np.ix_(idx, idx)])
+    return linv, resistance
 
 
 def current_derivatives(i, v, x, xdot, p: LvdtParams):
@@ -110,10 +136,8 @@ def current_derivatives(i, v, x, xdot, p: LvdtParams):
     Generic arithmetic: works for floats and for symbolic expressions. The 3x3 inverse is
     written out (L is symmetric with a zero between the secondaries).
     """
-    ka, kb = coupling_coefficients(x, p)
+    (ma, mb), _ = mutual_inductances(x, p)
     lp, la, lb = p.primary_inductance_h, p.secondary_a_inductance_h, p.secondary_b_inductance_h
-    ma = ka * np.sqrt(lp * la)
-    mb = kb * np.sqrt(lp * lb)
     dl = inductance_slope(p)
     r = p.resistances_ohm
     rhs = [v[k] - r[k] * i[k] - xdot * sum(dl[k][j] * i[j] for j in range(3)) for k in range(3)]
