@@ -18,7 +18,7 @@ from pydrake.systems.primitives import ConstantVectorSource, MatrixGain, Sine
 from drake_lvdt.sensor.complete_filter import (
     CompleteFilterParams, TvsParams, VaristorParams, make_complete_filter,
     matched_range_converter, nearest_e96, solve_complete_steady_state, table_2_9_2_10)
-from drake_lvdt.frontends.frame import FrameFrontEnd, circuit_matrices
+from drake_lvdt.frontends.frame import FrameCircuit, FrameFrontEnd, circuit_matrices
 from drake_lvdt.sensor.lvdt import LvdtParams, make_lvdt
 from drake_lvdt.sensor.noise import NoiseParams
 from drake_lvdt.sensor.phasor import METER_RESISTANCE_OHM
@@ -118,7 +118,7 @@ def test_frame_front_end_complete_filter_matches_phasor():
     circuit, exact discretisation)."""
     conv = matched_range_converter()
     p, lv = CompleteFilterParams(), LvdtParams()
-    fe = FrameFrontEnd(lv, p, conv, NoiseParams(0.0))
+    fe = FrameFrontEnd(FrameCircuit(lv, p, conv, NoiseParams(0.0)))
     z = np.zeros(7)
     h = fe.circuit.schedule.sample_period_s
     for k in range(12):  # 24 ms

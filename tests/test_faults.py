@@ -14,7 +14,7 @@ import pytest
 from drake_lvdt.cli import main
 from drake_lvdt.demod.monitors import MonitorParams, carrier_fit
 from drake_lvdt.config import configure
-from drake_lvdt.frontends.frame import FrameFrontEnd
+from drake_lvdt.frontends.frame import FrameCircuit, FrameFrontEnd
 from drake_lvdt.loop import simulate
 from drake_lvdt.sensor.complete_filter import CompleteFilterParams, matched_range_converter
 from drake_lvdt.sensor.faults import FaultParams
@@ -62,8 +62,8 @@ def test_open_wire_with_bias_goes_to_the_divider_level():
     unaffected. When connected the coil's 150 ohm holds the pin near ground."""
     conv, flt, bias = RangeConverterParams(), TransientFilterParams(), BiasParams()
     _, _, g, i0 = transfer_coefficients(conv)
-    fe = FrameFrontEnd(LvdtParams(), flt, conv, NoiseParams(0.0), bias=bias,
-                       fault=FaultParams("open", "a", 0.0202))
+    fe = FrameFrontEnd(FrameCircuit(LvdtParams(), flt, conv, NoiseParams(0.0), bias=bias,
+                                    fault=FaultParams("open", "a", 0.0202)))
     out, _ = _run_front_end(fe, 20)
     rb, rf = bias.resistance_ohm, flt.resistance_ohm
     v_open = (bias.supply_v - (rb + rf) * i0) / (1 + (rb + rf) * g)
@@ -76,8 +76,8 @@ def test_open_wire_with_bias_goes_to_the_divider_level():
     c, amp = carrier_fit(out[9][0])
     assert c == pytest.approx(v, abs=2e-4) and 0.02 < v < 0.03
     # channel B keeps its carrier (it changes by ~3 %: A no longer loads the primary)
-    ref, _ = _run_front_end(FrameFrontEnd(LvdtParams(), flt, conv, NoiseParams(0.0),
-                                          bias=bias), 20)
+    ref, _ = _run_front_end(FrameFrontEnd(FrameCircuit(LvdtParams(), flt, conv,
+                                                       NoiseParams(0.0), bias=bias)), 20)
     assert carrier_fit(out[-1][1])[1] == pytest.approx(carrier_fit(ref[-1][1])[1], rel=0.05)
 
 
@@ -86,8 +86,9 @@ def test_excitation_fault_kills_both_channels(kind):
     """No primary drive: the secondaries ring down (tau = 2 L / R ~ 0.3 ms); two frames
     later both carriers are gone (< 0.1 % of their healthy amplitude)."""
     conv = matched_range_converter()
-    fe = FrameFrontEnd(LvdtParams(), CompleteFilterParams(), conv, NoiseParams(0.0),
-                       fault=FaultParams(kind, "excitation", 0.02))
+    fe = FrameFrontEnd(FrameCircuit(LvdtParams(), CompleteFilterParams(), conv,
+                                    NoiseParams(0.0),
+                                    fault=FaultParams(kind, "excitation", 0.02)))
     out, _ = _run_front_end(fe, 13)
     for k in range(2):
         healthy = carrier_fit(out[9][k])[1]
@@ -99,8 +100,8 @@ def test_short_to_ground_complete_filter():
     grounded pin, v = -i0 R / (1 + g R)."""
     conv, flt = matched_range_converter(), CompleteFilterParams()
     _, _, g, i0 = transfer_coefficients(conv)
-    fe = FrameFrontEnd(LvdtParams(), flt, conv, NoiseParams(0.0),
-                       fault=FaultParams("short_to_ground", "a", 0.01))
+    fe = FrameFrontEnd(FrameCircuit(LvdtParams(), flt, conv, NoiseParams(0.0),
+                                    fault=FaultParams("short_to_ground", "a", 0.01)))
     out, _ = _run_front_end(fe, 10)
     r = flt.total_resistance_ohm
     assert np.max(np.abs(out[-1][0] - (-i0 * r / (1 + g * r)))) < 1e-9
@@ -111,8 +112,9 @@ def test_intermittent_contact_in_the_front_end():
     frame (the pin then drifts towards the bias level with R_b C = 4 ms) and its carrier is
     back (within 5 %) in the second half of each connected frame."""
     conv, flt = matched_range_converter(), CompleteFilterParams()
-    fe = FrameFrontEnd(LvdtParams(), flt, conv, NoiseParams(0.0), bias=BiasParams(),
-                       fault=FaultParams("intermittent", "a", 10 * FRAME, 4e-3, 0.5))
+    fe = FrameFrontEnd(FrameCircuit(
+        LvdtParams(), flt, conv, NoiseParams(0.0), bias=BiasParams(),
+        fault=FaultParams("intermittent", "a", 10 * FRAME, 4e-3, 0.5)))
     z = np.zeros(7)
     amps, currents = [], []
     for k in range(16):

@@ -55,7 +55,7 @@ from drake_lvdt.frontends import FRONT_ENDS
 from drake_lvdt.adc.controller import AdcSchedule
 from drake_lvdt.adc.converter import AdcParams, crosstalk_matrix
 from drake_lvdt.adc.sampler import AdcPairSampler
-from drake_lvdt.frontends.frame import FrameFrontEnd, FrameFrontEndParams
+from drake_lvdt.frontends.frame import FrameCircuit, FrameFrontEnd, FrameFrontEndParams
 from drake_lvdt.numerics import lti
 from drake_lvdt.sensor.lvdt import LvdtParams
 from drake_lvdt.sensor.noise import NoiseParams
@@ -233,10 +233,10 @@ def _standalone_frame_front_end(blocks: int, frames: int, rod_in: float, rate_in
     cfg = AcquisitionConfig()
     stroke = cfg.lvdt.stroke_in
     builder = DiagramBuilder()
-    ffe = builder.AddSystem(FrameFrontEnd(
+    ffe = builder.AddSystem(FrameFrontEnd(FrameCircuit(
         cfg.lvdt, cfg.transient_filter, cfg.range_converter,
         NoiseParams(noise_vrms, NOISE_UPDATE_S), cfg.schedule, cfg.adc,
-        cfg.dummy_channel_v, FrameFrontEndParams(blocks), seed=seed))
+        cfg.dummy_channel_v, FrameFrontEndParams(blocks)), seed=seed))
     x_src, v_src = _rod_sources(builder, rod_in / stroke, rate_in_s / stroke,
                                 (frames + 1) * FRAME_S)
     builder.Connect(x_src.get_output_port(), ffe.GetInputPort("core_position"))
@@ -527,7 +527,7 @@ def test_tabulated_propagation_matches_the_plain_one(case, x0, xdot):
                                                    channels="common")),
           "intermittent": dict(bias=BiasParams(), noise=NoiseParams(0.1), fault=FaultParams(
               "intermittent", "a", 0.0023, 1e-3, 0.5))}[case]
-    fe = FrameFrontEnd(**kw, seed=4)
+    fe = FrameFrontEnd(FrameCircuit(**kw), seed=4)
     frames = 3
     plain = _plain_frames(fe, frames, x0, xdot)
     z = np.zeros(fe.circuit._nc)
@@ -669,7 +669,7 @@ def test_a_shared_block_table_gives_the_bits_of_a_fresh_one():
     from drake_lvdt.sensor.faults import OK_WIRING
 
     def run(x0, xdot, frames=6):
-        fe = FrameFrontEnd(noise=NoiseParams(0.238), seed=4)
+        fe = FrameFrontEnd(FrameCircuit(noise=NoiseParams(0.238)), seed=4)
         z, out = np.zeros(fe.circuit._nc), []
         for k in range(frames):
             vc, z = fe.propagate(k * 2e-3, z, x0 + xdot * k * 2e-3, xdot, k)
@@ -695,8 +695,6 @@ def test_each_channel_has_its_own_range_converter():
     (m_B v' + b_B) - (m_A v + b_A) of ``transfer_coefficients``, v and v' its filter outputs
     (B's own load moves v' by some 1e-5 V)."""
     from dataclasses import replace
-
-    from drake_lvdt.frontends.frame import FrameCircuit
 
     a = RangeConverterParams()
     b = replace(a, r2_ohm=a.r2_ohm * 1.01,

@@ -14,7 +14,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import fsolve
 
-from drake_lvdt.frontends.frame import FrameFrontEnd
+from drake_lvdt.frontends.frame import FrameCircuit, FrameFrontEnd
 from drake_lvdt.sensor.complete_filter import CompleteFilterParams, matched_range_converter
 from drake_lvdt.studies.faults import RATINGS
 from drake_lvdt.sensor.lightning import (
@@ -146,7 +146,7 @@ def test_injection_window_equals_linear_propagation_when_generator_off():
     """The nonlinear window integrator (radau3, full LVDT + filters + bias) from the linear
     front end's state reproduces the exact linear propagation when nothing conducts."""
     lv, bias = LvdtParams(), BiasParams()
-    fe = FrameFrontEnd(lv, FLT, CONV, NoiseParams(0.0), bias=bias)
+    fe = FrameFrontEnd(FrameCircuit(lv, FLT, CONV, NoiseParams(0.0), bias=bias))
     z = np.zeros(7)
     for k in range(6):
         vc, z = fe.propagate(k * 2e-3, z, 0.5, 0.0, k)

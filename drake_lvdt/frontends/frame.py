@@ -388,9 +388,27 @@ def block_table(circuit: BlockCircuit) -> BlockTable:
 
 class FrameCircuit:
     """The frame front end's computation, without Drake: :meth:`propagate` one frame of the
-    circuit, :meth:`frame` the held voltages the ADCs see (``FrameFrontEnd`` runs it in a
-    Drake system; the open-loop studies call it directly, ``studies.open_loop``). The
-    arguments are ``FrameFrontEnd``'s; the seed is the caller's, per call."""
+    circuit, :meth:`frame` the held voltages the ADCs see, :meth:`rest_frames` a run of them
+    with the core at rest (``FrameFrontEnd`` runs it in a Drake system; the static studies
+    call it directly, ``studies.open_loop``). :meth:`from_config` builds it from an
+    acquisition configuration; the fields are the configuration's, for the tests that vary
+    one part alone. The seed is the caller's, per call: one circuit serves runs of many
+    seeds.
+
+    The options beyond the dissertation's circuit (all off by default):
+
+    * ``flt`` may be any filter of ``TRANSIENT_FILTERS``, e.g. the complete filter of
+      Fig. 2.21 (its varistor and TVS as capacitances: the circuit stays linear);
+    * ``fault``: any :class:`FaultParams` (short, open, intermittent; channel or excitation);
+    * ``bias``: the open-wire bias network at both pins;
+    * ``injection``: a DO-160 pin injection (complete filter only). Over the injection window
+      ``[time_s, time_s + window_s)`` the circuit is integrated with the nonlinear varistor and
+      TVS by ``lightning.InjectionWindow`` (Drake radau3, from the exact circuit state at the
+      sample instant at or before ``time_s``, x frozen per block as elsewhere, the same
+      series noise); the linear propagation resumes from the window's final state;
+    * ``analog``: an analog demodulator between the filter and the converter
+      (:func:`analog_stage`).
+    """
 
     def __init__(self, lvdt: LvdtParams = LvdtParams(),
                  flt=TransientFilterParams(),
@@ -437,6 +455,34 @@ class FrameCircuit:
         # An analog demodulator between the filter and the converter (``demod.analog``):
         # (stage function, its params, its phase, state size) or None.
         self.analog = analog
+
+    @classmethod
+    def from_config(cls, acq) -> FrameCircuit:
+        """The circuit of the acquisition configuration ``acq`` (an ``AcquisitionConfig``):
+        its LVDT, filter, range converters, noise, schedule, ADCs, dummy-channel level and
+        front-end parameters, and its fault, bias network, injection and analog
+        demodulator."""
+        return cls(acq.lvdt, acq.transient_filter, acq.range_converters, acq.noise,
+                   acq.schedule, acq.adc, acq.dummy_channel_v, acq.front_end,
+                   fault=acq.fault, bias=acq.bias_network, injection=acq.injection,
+                   analog=analog_stage(acq))
+
+    @property
+    def state_size(self) -> int:
+        """Size of the circuit's state (the coils' currents and the filter's node voltages,
+        ``state_layout``)."""
+        return self._nc
+
+    def rest_frames(self, x: float, frames: int, seed: int = 0):
+        """Held voltages (2, N) of frames 0 .. ``frames`` - 1, one at a time (:meth:`frame`),
+        with the core at rest at ``x`` [-1..1] and the circuit (and the analog stage) at
+        rest at t = 0."""
+        z = np.zeros(self._nc)
+        state = None if self.analog is None else np.zeros(self.analog[3])
+        for k in range(frames):
+            held, _, z, state = self.frame(k * self.schedule.frame_period_s, z, state, x,
+                                           0.0, seed)
+            yield held
 
     def wiring_at(self, t: float) -> tuple:
         """(primary, channel A, channel B) wiring states at time t."""
@@ -588,45 +634,33 @@ class FrameFrontEnd(LeafSystem):
     ``filter_output_frame`` [V, 2 x N] (the filter-output voltages of the frame computed at the
     last update, i.e. of [t_k, t_k + T) after the event at t_k).
 
-    Options beyond the dissertation's circuit (all off by default):
-
-    * ``flt`` may be any filter of ``TRANSIENT_FILTERS``, e.g. the complete filter of
-      Fig. 2.21 (its varistor and TVS as capacitances: the circuit stays linear);
-    * ``fault``: any :class:`FaultParams` (short, open, intermittent; channel or excitation);
-    * ``bias``: the open-wire bias network at both pins;
-    * ``injection``: a DO-160 pin injection (complete filter only). Over the injection window
-      ``[time_s, time_s + window_s)`` the circuit is integrated with the nonlinear varistor and
-      TVS by ``lightning.InjectionWindow`` (Drake radau3, from the exact circuit state at the
-      sample instant at or before ``time_s``, x frozen per block as elsewhere, the same
-      series noise); the linear propagation resumes from the window's final state.
+    ``circuit``: the :class:`FrameCircuit` it runs (the dissertation's circuit by default;
+    :meth:`from_config` for an acquisition configuration's), ``seed`` the run's.
     """
 
-    def __init__(self, lvdt: LvdtParams = LvdtParams(),
-                 flt=TransientFilterParams(),
-                 converter: RangeConverterParams = RangeConverterParams(),
-                 noise: NoiseParams = NoiseParams(), schedule: AdcSchedule = AdcSchedule(),
-                 adc: tuple[AdcParams, AdcParams] = (AdcParams(), AdcParams()),
-                 dummy_channel_v: float = 0.0,
-                 params: FrameFrontEndParams = FrameFrontEndParams(),
-                 fault: FaultParams | None = None, bias: BiasParams | None = None,
-                 injection: InjectionParams | None = None, seed: int = 0,
-                 analog=None):
+    def __init__(self, circuit: FrameCircuit | None = None, seed: int = 0):
         super().__init__()
-        self.circuit = FrameCircuit(lvdt, flt, converter, noise, schedule, adc,
-                                    dummy_channel_v, params, fault, bias, injection, analog)
+        self.circuit = FrameCircuit() if circuit is None else circuit
         self.seed = seed
+        schedule, analog = self.circuit.schedule, self.circuit.analog
         n = schedule.samples_per_frame
         self._analog_state = (self.DeclareDiscreteState(analog[3]) if analog is not None
                               else None)
         self._x = self.DeclareVectorInputPort("core_position", 1)
         self._xdot = self.DeclareVectorInputPort("core_velocity", 1)
-        self._circuit = self.DeclareDiscreteState(self.circuit._nc)
+        self._circuit = self.DeclareDiscreteState(self.circuit.state_size)
         self._frame = self.DeclareDiscreteState(2 * n)
         self._filter_out = self.DeclareDiscreteState(2 * n)
         self.DeclarePeriodicDiscreteUpdateEvent(schedule.frame_period_s, 0.0, self._update)
         self.DeclareStateOutputPort("frame_voltages", self._frame)
         self.DeclareStateOutputPort("circuit_state", self._circuit)
         self.DeclareStateOutputPort("filter_output_frame", self._filter_out)
+
+    @classmethod
+    def from_config(cls, acq, seed: int = 0) -> FrameFrontEnd:
+        """The frame front end of the acquisition configuration ``acq``
+        (:meth:`FrameCircuit.from_config`) with the run's ``seed``."""
+        return cls(FrameCircuit.from_config(acq), seed)
 
     def propagate(self, t0: float, z0: np.ndarray, x0: float, xdot: float, frame_index: int):
         """:meth:`FrameCircuit.propagate` with this system's seed."""
@@ -646,25 +680,14 @@ class FrameFrontEnd(LeafSystem):
 
 
 def build(builder, acq, spec_schedule: AdcSchedule, seed: int, core_position, core_velocity):
-    """Add the frame front end for the acquisition configuration ``acq`` (its LVDT, filter,
-    converter, noise, ADCs and the fault, bias network and injection options). Returns
-    (``frame_voltages`` port, {exported name: port})."""
-    args, options = arguments(acq, spec_schedule)
-    front = builder.AddNamedSystem("frame_front_end", FrameFrontEnd(*args, **options,
-                                                                   seed=seed))
+    """Add the frame front end for the acquisition configuration ``acq``
+    (:meth:`FrameCircuit.from_config`; ``spec_schedule`` is ``acq``'s, the front ends'
+    common signature). Returns (``frame_voltages`` port, {exported name: port})."""
+    front = builder.AddNamedSystem("frame_front_end", FrameFrontEnd.from_config(acq, seed))
     builder.Connect(core_position, front.GetInputPort("core_position"))
     builder.Connect(core_velocity, front.GetInputPort("core_velocity"))
     return front.GetOutputPort("frame_voltages"), {
         "filter_output_frame": front.GetOutputPort("filter_output_frame")}
-
-
-def arguments(acq, schedule: AdcSchedule):
-    """(positional, keyword) arguments of ``FrameCircuit`` (and ``FrameFrontEnd``, which
-    adds the seed) for the acquisition configuration ``acq``."""
-    return ((acq.lvdt, acq.transient_filter, acq.range_converters, acq.noise, schedule,
-             acq.adc, acq.dummy_channel_v, acq.front_end),
-            dict(fault=acq.fault, bias=acq.bias_network, injection=acq.injection,
-                 analog=analog_stage(acq)))
 
 
 def analog_stage(acq):

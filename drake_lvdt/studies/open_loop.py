@@ -66,26 +66,21 @@ def static_codes(acq, positions_in, frames: int, seeds) -> np.ndarray:
     (k = 1 .. frames, after the start-up frame) as ``chain_codes`` reads it at
     t = (k + 1) T."""
     from drake_lvdt.adc.sampler import frame_codes
-    from drake_lvdt.frontends.frame import FrameCircuit, arguments
-
     from drake_lvdt.frontends import FRONT_ENDS
+    from drake_lvdt.frontends.frame import FrameCircuit
 
     check_int_at_least("frames", frames, 1)
     if FRONT_ENDS.name_of(acq.front_end) != "frame":
         raise ParameterError("acquisition.front_end", FRONT_ENDS.name_of(acq.front_end),
                              "is invalid for static_codes: it runs the frame front end "
                              "(use chain_codes)")
-    args, options = arguments(acq, acq.schedule)
-    circuit = FrameCircuit(*args, **options)
-    analog = options["analog"]
+    circuit = FrameCircuit.from_config(acq)
     window = acq.schedule.window_slice(0)
     out = np.empty((len(positions_in), frames, 2, window.stop - window.start))
     for p, (rod, seed) in enumerate(zip(positions_in, seeds)):
-        z = np.zeros(circuit._nc)
-        state = None if analog is None else np.zeros(analog[3])
-        for k in range(frames + START_UP_FRAMES):
-            held, _, z, state = circuit.frame(k * acq.frame_period_s, z, state,
-                                              rod / acq.lvdt.stroke_in, 0.0, seed)
+        held_frames = circuit.rest_frames(rod / acq.lvdt.stroke_in, frames + START_UP_FRAMES,
+                                          seed)
+        for k, held in enumerate(held_frames):
             if k >= START_UP_FRAMES:
                 c = frame_codes(held, acq.adc, seed, k, window.stop)   # up to its end
                 out[p, k - START_UP_FRAMES] = c.reshape(2, -1)[:, window]
