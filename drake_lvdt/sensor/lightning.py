@@ -50,7 +50,7 @@ from pydrake.symbolic import Variable
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.primitives import SymbolicVectorSystem
 
-from drake_lvdt.sensor.complete_filter import CompleteFilterParams
+from drake_lvdt.sensor.complete_filter import CompleteFilterParams, filter_derivatives
 from drake_lvdt.sensor.lvdt import LvdtParams, current_derivatives
 from drake_lvdt.sensor.range_converter import channel_loads
 from drake_lvdt.validation import (ParameterError, check_choice, check_int_at_least,
@@ -252,12 +252,10 @@ def make_filter_test_circuit(inj: InjectionParams, flt: CompleteFilterParams, lo
     vg = inj.symbolic_voltage(t)
     u = _pin_voltage(0.0, v1, flt, 1.0 / inj.source_resistance_ohm, vg, bias)
     i_s = (u - v1) / flt.series_resistance_ohm
-    i_lp = (v1 - v2) / flt.lowpass_resistance_ohm
-    i_mov, i_tvs = flt.varistor.current(v1), flt.tvs.current(v2)
-    dyn = [(i_s - i_mov - i_lp) / flt.node1_capacitance_f,
-           (i_lp - i_tvs - (g * v2 + i0)) / flt.output_capacitance_f]
-    system = SymbolicVectorSystem(time=t, state=[v1, v2], dynamics=dyn,
-                                  output=[vg, u, v1, v2, i_mov, i_tvs])
+    dyn = filter_derivatives(v1, v2, i_s, g * v2 + i0, flt)
+    system = SymbolicVectorSystem(time=t, state=[v1, v2], dynamics=list(dyn),
+                                  output=[vg, u, v1, v2, flt.varistor.current(v1),
+                                          flt.tvs.current(v2)])
     system.set_name("do160_filter_test_circuit")
     return system
 
@@ -338,13 +336,12 @@ def make_injection_circuit(inj: InjectionParams, lvdt: LvdtParams, flt: Complete
         u = _pin_voltage(-i[1 + k], v1[k], flt, gg, vv, bias)
         pins.append(u)
         i_s = (u - v1[k]) / flt.series_resistance_ohm
-        i_lp = (v1[k] - v2[k]) / flt.lowpass_resistance_ohm
-        im, it = flt.varistor.current(v1[k]), flt.tvs.current(v2[k])
-        i_mov.append(im)
-        i_tvs.append(it)
-        dv1.append((i_s - im - i_lp) / flt.node1_capacitance_f)
         g, i0 = loads[k]
-        dv2.append((i_lp - it - (g * v2[k] + i0)) / flt.output_capacitance_f)
+        d1, d2 = filter_derivatives(v1[k], v2[k], i_s, g * v2[k] + i0, flt)
+        dv1.append(d1)
+        dv2.append(d2)
+        i_mov.append(flt.varistor.current(v1[k]))
+        i_tvs.append(flt.tvs.current(v2[k]))
     v_exc = math.sqrt(2.0) * lvdt.excitation_rms_v * sym.sin(lvdt.omega_rad_s * t)
     didt = current_derivatives(i, [v_exc, pins[0] + na, pins[1] + nb], x, xdot, lvdt)
     system = SymbolicVectorSystem(time=t, state=i + v1 + v2, input=[x, xdot, na, nb],
