@@ -61,11 +61,9 @@ from functools import cached_property
 
 import numpy as np
 import pydrake.symbolic as sym
-from pydrake.symbolic import Variable
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import MatrixGain, Multiplexer, SymbolicVectorSystem
 
 from drake_lvdt.sensor import TRANSIENT_FILTERS
+from drake_lvdt.sensor.filter_ladder import Ladder, conductances, make_ladder_filter
 from drake_lvdt.sensor.lvdt import LvdtParams, check_core_position, inductance_matrix
 from drake_lvdt.sensor.phasor import METER_RESISTANCE_OHM, SteadyState
 from drake_lvdt.sensor.range_converter import RangeConverterParams, transfer_coefficients
@@ -199,53 +197,25 @@ class CompleteFilterParams:
         return self.lowpass_capacitance_f + self.tvs.capacitance_f
 
     @property
+    def network(self) -> Ladder:
+        """The netlist: R_s into the varistor node (C = the varistor's), R_lp into the
+        output node (C_lp and the TVS's)."""
+        return Ladder((self.series_resistance_ohm, self.lowpass_resistance_ohm),
+                      (self.node1_capacitance_f, self.output_capacitance_f),
+                      (self.varistor, self.tvs))
+
+    @property
     def total_resistance_ohm(self) -> float:
         return self.series_resistance_ohm + self.lowpass_resistance_ohm
 
 
-def filter_derivatives(v1, v2, i_in, i_load, p: CompleteFilterParams, nonlinear: bool = True):
-    """dv1/dt, dv2/dt of one channel; ``i_in`` flows into the filter through R_s (so the
-    first node sees it directly), ``i_load`` leaves the output. Generic arithmetic."""
-    i_lp = (v1 - v2) / p.lowpass_resistance_ohm
-    i_mov = p.varistor.current(v1) if nonlinear else 0.0
-    i_tvs = p.tvs.current(v2) if nonlinear else 0.0
-    return ((i_in - i_mov - i_lp) / p.node1_capacitance_f,
-            (i_lp - i_tvs - i_load) / p.output_capacitance_f)
-
-
 def make_complete_filter(p: CompleteFilterParams = CompleteFilterParams()):
-    """Two-channel complete filter with the ports of ``make_transient_filter``: inputs
+    """Two-channel complete filter (``filter_ladder.make_ladder_filter`` of ``p.network``,
+    varistor and TVS included) with the ports of ``make_transient_filter``: inputs
     ``secondary_currents`` [A, 2] and ``load_currents`` [A, 2]; outputs ``output_voltages``
     [V, 2] (output-node voltages, state only) and ``input_voltages`` [V, 2] (pin voltages seen
     by the LVDT: v1 + R_s i_in). States: [v1_a, v1_b, v2_a, v2_b]."""
-    v1 = [Variable("v1_a"), Variable("v1_b")]
-    v2 = [Variable("v2_a"), Variable("v2_b")]
-    u = [Variable("i_in_a"), Variable("i_in_b"), Variable("i_load_a"), Variable("i_load_b")]
-    d = [filter_derivatives(v1[k], v2[k], u[k], u[2 + k], p) for k in range(2)]
-    caps = SymbolicVectorSystem(state=v1 + v2, input=u,
-                                dynamics=[d[0][0], d[1][0], d[0][1], d[1][1]], output=v1 + v2)
-    caps.set_name("complete_filter_nodes")
-
-    builder = DiagramBuilder()
-    builder.AddSystem(caps)
-    inputs = builder.AddNamedSystem("filter_inputs", Multiplexer([2, 2]))
-    builder.Connect(inputs.get_output_port(0), caps.get_input_port(0))
-    out = builder.AddNamedSystem("output_nodes", MatrixGain(
-        np.hstack([np.zeros((2, 2)), np.eye(2)])))
-    builder.Connect(caps.get_output_port(0), out.get_input_port())
-    both = builder.AddNamedSystem("v1_and_current", Multiplexer([4, 2]))
-    builder.Connect(caps.get_output_port(0), both.get_input_port(0))
-    terminal = builder.AddNamedSystem("series_resistors", MatrixGain(np.hstack([
-        np.eye(2), np.zeros((2, 2)), p.series_resistance_ohm * np.eye(2)])))
-    builder.ExportInput(inputs.get_input_port(0), "secondary_currents")
-    builder.ExportInput(inputs.get_input_port(1), "load_currents")
-    builder.ConnectInput("secondary_currents", both.get_input_port(1))
-    builder.Connect(both.get_output_port(0), terminal.get_input_port())
-    builder.ExportOutput(out.get_output_port(), "output_voltages")
-    builder.ExportOutput(terminal.get_output_port(), "input_voltages")
-    diagram = builder.Build()
-    diagram.set_name("complete_transient_filter")
-    return diagram
+    return make_ladder_filter(p.network, "complete_transient_filter")
 
 
 def solve_complete_steady_state(x: float, load: str = "meter", lvdt: LvdtParams = LvdtParams(),
@@ -340,13 +310,6 @@ def matched_range_converter(input_peak_v: float = 6.0, base: RangeConverterParam
     return replace(base, r2_ohm=r2, rg_ohm=rg)
 
 
-def ladder(p: CompleteFilterParams):
-    """(pin-to-node conductance [S], node capacitances [F], node-to-node conductances [S]):
-    the varistor and the TVS as their capacitances (they conduct ~1e-10 A at signal level)."""
-    return (1.0 / p.series_resistance_ohm, (p.node1_capacitance_f, p.output_capacitance_f),
-            (1.0 / p.lowpass_resistance_ohm,))
-
-
 def _steady_state(x, load, lvdt, flt, converter):
     return solve_complete_steady_state(x, load, lvdt, flt, converter)
 
@@ -357,6 +320,6 @@ def _default_converter(p: CompleteFilterParams):
 
 TRANSIENT_FILTERS.register("complete", CompleteFilterParams,
                            label="complete DO-160 filter (Fig. 2.21)", color="tab:red",
-                           make_system=make_complete_filter, ladder=ladder,
+                           make_system=make_complete_filter, ladder=conductances,
                            steady_state=_steady_state, default_converter=_default_converter,
                            clamps=True, doc="series R, varistor, RC and TVS per channel")

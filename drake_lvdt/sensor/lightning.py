@@ -50,7 +50,7 @@ from pydrake.symbolic import Variable
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.primitives import SymbolicVectorSystem
 
-from drake_lvdt.sensor.complete_filter import CompleteFilterParams, filter_derivatives
+from drake_lvdt.sensor.complete_filter import CompleteFilterParams
 from drake_lvdt.sensor.lvdt import LvdtParams, current_derivatives
 from drake_lvdt.sensor.range_converter import channel_loads
 from drake_lvdt.validation import (ParameterError, check_choice, check_int_at_least,
@@ -233,7 +233,7 @@ class InjectionRecord:
 
 def _pin_voltage(i_out, v1, p: CompleteFilterParams, g_gen, v_gen, bias: BiasParams | None):
     """Pin node (algebraic): i_out + G_b (V_b - u) + G_g (v_g - u) - G_s (u - v1) = 0."""
-    gs = 1.0 / p.series_resistance_ohm
+    gs = 1.0 / p.network.series_ohm[0]
     num, den = i_out + g_gen * v_gen + gs * v1, g_gen + gs
     if bias is not None:
         gb = 1.0 / bias.resistance_ohm
@@ -251,11 +251,10 @@ def make_filter_test_circuit(inj: InjectionParams, flt: CompleteFilterParams, lo
     g, i0 = load
     vg = inj.symbolic_voltage(t)
     u = _pin_voltage(0.0, v1, flt, 1.0 / inj.source_resistance_ohm, vg, bias)
-    i_s = (u - v1) / flt.series_resistance_ohm
-    dyn = filter_derivatives(v1, v2, i_s, g * v2 + i0, flt)
-    system = SymbolicVectorSystem(time=t, state=[v1, v2], dynamics=list(dyn),
-                                  output=[vg, u, v1, v2, flt.varistor.current(v1),
-                                          flt.tvs.current(v2)])
+    net = flt.network
+    dyn = net.derivatives([v1, v2], (u - v1) / net.series_ohm[0], g * v2 + i0)
+    system = SymbolicVectorSystem(time=t, state=[v1, v2], dynamics=dyn,
+                                  output=[vg, u, v1, v2, *net.clamp_currents([v1, v2])])
     system.set_name("do160_filter_test_circuit")
     return system
 
@@ -313,16 +312,18 @@ def simulate_filter_injection(inj: InjectionParams = InjectionParams(time_s=0.0)
 
 def make_injection_circuit(inj: InjectionParams, lvdt: LvdtParams, flt: CompleteFilterParams,
                            load: tuple, bias: BiasParams | None = None):
-    """LVDT (coupled coils, eqs. 3.23-3.24) + two nonlinear complete filters + converter load,
-    with the generator on the pin of ``inj.channel`` during [time_s, time_s + on_duration_s).
+    """LVDT (coupled coils, eqs. 3.23-3.24) + two nonlinear filters (``flt.network``, clamps
+    included) + converter load, with the generator on the pin of ``inj.channel`` during
+    [time_s, time_s + on_duration_s).
 
-    States [i_p, i_a, i_b, v1_a, v1_b, v2_a, v2_b] (the frame front end's layout for the complete
-    filter); inputs [x, xdot, n_a, n_b] (frozen core position and velocity, series noise);
-    outputs [v2_a, v2_b, i_mov_a, i_mov_b, i_tvs_a, i_tvs_b]."""
+    States [i_p, i_a, i_b, node 1 (a, b), node 2 (a, b)] (the frame front end's layout; for
+    the complete filter v1 and v2); inputs [x, xdot, n_a, n_b] (frozen core position and
+    velocity, series noise); outputs [output node (a, b), the clamps' currents per clamped
+    node (a, b)] (for the complete filter v2, i_mov, i_tvs)."""
     t = Variable("t")
     i = [Variable("i_p"), Variable("i_a"), Variable("i_b")]
-    v1 = [Variable("v1_a"), Variable("v1_b")]
-    v2 = [Variable("v2_a"), Variable("v2_b")]
+    net = flt.network
+    v = [[Variable(f"v{j + 1}_{c}") for c in "ab"] for j in range(net.nodes)]
     x, xdot, na, nb = (Variable(n) for n in ("x", "xdot", "n_a", "n_b"))
     loads = channel_loads(load)
     k_inj = "ab".index(inj.channel)
@@ -330,23 +331,24 @@ def make_injection_circuit(inj: InjectionParams, lvdt: LvdtParams, flt: Complete
     on = sym.if_then_else(sym.logical_and(tau >= 0.0, tau < inj.on_duration_s), 1.0, 0.0)
     g_gen = on / inj.source_resistance_ohm
     vg = inj.symbolic_voltage(t)
-    pins, dv1, dv2, i_mov, i_tvs = [], [], [], [], []
+    pins, dv, clamps = [], [], []
     for k in range(2):
         gg, vv = (g_gen, vg) if k == k_inj else (0.0, 0.0)
-        u = _pin_voltage(-i[1 + k], v1[k], flt, gg, vv, bias)
+        nodes = [v[j][k] for j in range(net.nodes)]
+        u = _pin_voltage(-i[1 + k], nodes[0], flt, gg, vv, bias)
         pins.append(u)
-        i_s = (u - v1[k]) / flt.series_resistance_ohm
         g, i0 = loads[k]
-        d1, d2 = filter_derivatives(v1[k], v2[k], i_s, g * v2[k] + i0, flt)
-        dv1.append(d1)
-        dv2.append(d2)
-        i_mov.append(flt.varistor.current(v1[k]))
-        i_tvs.append(flt.tvs.current(v2[k]))
+        dv.append(net.derivatives(nodes, (u - nodes[0]) / net.series_ohm[0],
+                                  g * nodes[-1] + i0))
+        clamps.append(net.clamp_currents(nodes))
     v_exc = math.sqrt(2.0) * lvdt.excitation_rms_v * sym.sin(lvdt.omega_rad_s * t)
     didt = current_derivatives(i, [v_exc, pins[0] + na, pins[1] + nb], x, xdot, lvdt)
-    system = SymbolicVectorSystem(time=t, state=i + v1 + v2, input=[x, xdot, na, nb],
-                                  dynamics=didt + dv1 + dv2,
-                                  output=v2 + i_mov + i_tvs)
+    # node-major, as the frame front end's state: node 1 (a, b), node 2 (a, b), ...
+    states = i + [s for node in v for s in node]
+    dynamics = didt + [dv[k][j] for j in range(net.nodes) for k in range(2)]
+    output = v[-1] + [clamps[k][j] for j in range(len(clamps[0])) for k in range(2)]
+    system = SymbolicVectorSystem(time=t, state=states, input=[x, xdot, na, nb],
+                                  dynamics=dynamics, output=output)
     system.set_name("injection_circuit")
     return system
 

@@ -16,11 +16,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.symbolic import Variable
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import MatrixGain, Multiplexer, SymbolicVectorSystem
 
 from drake_lvdt.sensor import TRANSIENT_FILTERS
+from drake_lvdt.sensor.filter_ladder import Ladder, conductances, make_ladder_filter
 from drake_lvdt.validation import check_positive
 
 
@@ -36,46 +34,22 @@ class TransientFilterParams:
         check_positive("capacitance_f", self.capacitance_f, "F")
 
     @property
+    def network(self) -> Ladder:
+        """The netlist: R_f from the pin into one node held by C_f, no clamp."""
+        return Ladder((self.resistance_ohm,), (self.capacitance_f,), (None,))
+
+    @property
     def cutoff_hz(self) -> float:
         """1 / (2 pi R C): 31.2 kHz for the defaults (Table 2.8 'real cut-off')."""
         return 1.0 / (2.0 * np.pi * self.resistance_ohm * self.capacitance_f)
 
 
 def make_transient_filter(p: TransientFilterParams = TransientFilterParams()):
-    """Two-channel filter. Inputs ``secondary_currents`` [A, 2] (from the LVDT) and
-    ``load_currents`` [A, 2] (drawn by the next stage); outputs ``output_voltages`` [V, 2]
-    (capacitor voltages, state only) and ``input_voltages`` [V, 2] (seen by the LVDT)."""
-    vc = [Variable("vc_a"), Variable("vc_b")]
-    u = [Variable("i_in_a"), Variable("i_in_b"), Variable("i_load_a"), Variable("i_load_b")]
-    caps = SymbolicVectorSystem(
-        state=vc, input=u,
-        dynamics=[(u[0] - u[2]) / p.capacitance_f, (u[1] - u[3]) / p.capacitance_f],
-        output=vc)
-    caps.set_name("filter_capacitors")
-
-    builder = DiagramBuilder()
-    builder.AddSystem(caps)
-    inputs = builder.AddNamedSystem("filter_inputs", Multiplexer([2, 2]))
-    builder.Connect(inputs.get_output_port(0), caps.get_input_port(0))
-    # v_in = Vc + R_f i_in, a separate (C++) block so that Vc itself stays feedthrough-free.
-    terminal = builder.AddNamedSystem("series_resistors", MatrixGain(
-        np.hstack([np.eye(2), p.resistance_ohm * np.eye(2)])))
-    both = builder.AddNamedSystem("vc_and_current", Multiplexer([2, 2]))
-    builder.Connect(caps.get_output_port(0), both.get_input_port(0))
-    builder.ExportInput(inputs.get_input_port(0), "secondary_currents")
-    builder.ExportInput(inputs.get_input_port(1), "load_currents")
-    builder.ConnectInput("secondary_currents", both.get_input_port(1))
-    builder.Connect(both.get_output_port(0), terminal.get_input_port())
-    builder.ExportOutput(caps.get_output_port(0), "output_voltages")
-    builder.ExportOutput(terminal.get_output_port(), "input_voltages")
-    diagram = builder.Build()
-    diagram.set_name("transient_filter")
-    return diagram
-
-
-def ladder(p: TransientFilterParams):
-    """(pin-to-node conductance [S], node capacitances [F], node-to-node conductances [S])."""
-    return 1.0 / p.resistance_ohm, (p.capacitance_f,), ()
+    """Two-channel filter (``filter_ladder.make_ladder_filter`` of ``p.network``). Inputs
+    ``secondary_currents`` [A, 2] (from the LVDT) and ``load_currents`` [A, 2] (drawn by the
+    next stage); outputs ``output_voltages`` [V, 2] (capacitor voltages, state only) and
+    ``input_voltages`` [V, 2] (seen by the LVDT)."""
+    return make_ladder_filter(p.network, "transient_filter")
 
 
 def _steady_state(x, load, lvdt, flt, converter):
@@ -89,6 +63,7 @@ def _default_converter(p: TransientFilterParams):
 
 
 TRANSIENT_FILTERS.register("simplified", TransientFilterParams, label="simplified RC (Fig. 2.25)",
-                           color="tab:blue", make_system=make_transient_filter, ladder=ladder,
+                           color="tab:blue", make_system=make_transient_filter,
+                           ladder=conductances,
                            steady_state=_steady_state, default_converter=_default_converter,
                            clamps=False, doc="R_f 510 ohm + C_f 10 nF per channel")
