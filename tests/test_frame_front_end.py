@@ -737,3 +737,30 @@ def test_range_converter_system_per_channel():
         m, off, g, i0 = transfer_coefficients(p)
         assert out[k] == pytest.approx(m * v[k] + off, rel=1e-14)
         assert cur[k] == pytest.approx(g * v[k] + i0, rel=1e-12)
+
+
+def test_circuit_from_config_takes_every_part_of_the_configuration():
+    """``FrameCircuit.from_config`` against the configuration's own fields, each changed from
+    its default (a field left behind would keep the default)."""
+    from drake_lvdt.config import AcquisitionConfig
+    from drake_lvdt.demod.analog import HalfWaveRc
+    from drake_lvdt.sensor.complete_filter import CompleteFilterParams
+    from drake_lvdt.sensor.faults import FaultParams
+    from drake_lvdt.sensor.lightning import BiasParams, InjectionParams
+
+    acq = AcquisitionConfig(
+        lvdt=LvdtParams(excitation_rms_v=6.0), transient_filter=CompleteFilterParams(),
+        noise=NoiseParams(0.1), front_end=FrameFrontEndParams(5), dummy_channel_v=0.3,
+        bias_network=BiasParams(), fault=FaultParams("open", "b", 0.01),
+        demod=HalfWaveRc())
+    circuit = FrameCircuit.from_config(acq)
+    assert (circuit.lvdt, circuit.flt, circuit.noise) == (acq.lvdt, acq.transient_filter,
+                                                          acq.noise)
+    assert circuit.converter == acq.range_converters and circuit.schedule == acq.schedule
+    assert (circuit.fault, circuit.bias) == (acq.fault, acq.bias_network)
+    assert circuit._blocks == 5 and circuit.analog[1] == acq.demod
+    assert circuit.state_size == 7 and circuit.injection is None
+    assert np.any(circuit._dummy != FrameCircuit()._dummy)
+    struck = FrameCircuit.from_config(AcquisitionConfig(
+        transient_filter=CompleteFilterParams(), injection=InjectionParams(time_s=0.01)))
+    assert struck.injection == InjectionParams(time_s=0.01) and struck.analog is None
