@@ -892,11 +892,12 @@ def cmd_faults(args) -> int:
                                      "--healthy-s, --healthy-start, --architecture, "
                                      "--noise-vrms, --seed)", None)
     if args.quick:
-        for name in ("times", "duration", "false_trip_s"):
-            if getattr(args, name) is not None:
+        for name in ("times", "duration", "false_trip_s", "healthy_runs", "healthy_s"):
+            if _given(args, name):
                 raise ParameterError(_option(name), getattr(args, name), "has no effect with "
-                                     "--quick (it sets the first fault time, 1 s runs and 1 s "
-                                     "false-trip runs): give one", None)
+                                     "--quick (it sets the first fault time, 1 s runs, 1 s "
+                                     "false-trip runs and one 1 s healthy run): give one",
+                                     None)
     times = (number_list("--times", args.times, "s", "0.1003,1.2015")
              if args.times is not None else DEFAULT_TIMES)
     duration = 2.0 if args.duration is None else args.duration
@@ -1344,7 +1345,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--architecture", action="append", default=None,
                    choices=("simplex", "duplex", "duplex_dissimilar", "triplex"),
                    help="redundant architecture of the catalogue (repeatable; default all; "
-                        "with --healthy-only: duplex)")
+                        "with --quick or --healthy-only: duplex)")
     p.add_argument("--healthy-runs", type=int, default=4,
                    help="healthy runs per redundant architecture (installations, "
                         "temperatures, noise up to 0.238 Vrms, flight conditions, commands)")

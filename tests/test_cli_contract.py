@@ -310,3 +310,16 @@ def test_a_value_starting_with_a_dash_is_read_as_the_value(capsys):
     assert "'-55,-300' is invalid: give LO,HI in degC with LO <= HI" in capsys.readouterr().err
     assert main(["montecarlo", "--temperature-range", "-55,400"]) == 2
     assert "--temperature-range high = 400.0 degC is outside" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["faults", "--quick", "--healthy-runs", "3"], "--healthy-runs = 3 has no effect with --quick"),
+    (["faults", "--quick", "--healthy-s", "2"], "--healthy-s = 2.0 has no effect with --quick"),
+    (["faults", "--healthy-only", "--algorithm", "synchronous"],
+     "--algorithm = 'synchronous' has no effect with --healthy-only"),
+])
+def test_an_option_another_overrides_is_refused(argv, words, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    assert words in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []

@@ -295,9 +295,9 @@ def run_faults(out_dir: Path, jobs: int = 2, times=DEFAULT_TIMES, duration_s: fl
     """Everything ``drake-lvdt faults`` does; writes the table, JSON and figures in out_dir.
 
     ``quick``: the first fault time only, 1 s runs, WF3 1 MHz and WF4 only, 1 s false-trip
-    runs, the duplex alone with one 1 s healthy run (a smoke run). ``architectures``: the
-    redundant architectures' catalogue (``redundancy_faults.ARCHITECTURES``; default all,
-    () none), with ``healthy`` healthy runs of ``healthy_s`` per redundant architecture;
+    runs, one 1 s healthy run, and (unless ``architectures`` names them) the duplex alone
+    (a smoke run). ``architectures``: the redundant architectures' catalogue
+    (``redundancy_faults.ARCHITECTURES``; default all, () none), with ``healthy`` healthy runs of ``healthy_s`` per redundant architecture;
     ``healthy_only``: the healthy runs alone (the false-isolation campaign), from run
     ``healthy_start`` of it (a campaign in parts)."""
     from drake_lvdt.studies import redundancy_faults as rf
@@ -307,7 +307,9 @@ def run_faults(out_dir: Path, jobs: int = 2, times=DEFAULT_TIMES, duration_s: fl
     check_int_at_least("healthy", healthy, 0)
     check_int_at_least("healthy_start", healthy_start, 0)
     check_positive("healthy_s", healthy_s, "s")
-    architectures = tuple(rf.ARCHITECTURES) if architectures is None else tuple(architectures)
+    if architectures is None:                 # a smoke run: the duplex alone
+        architectures = ("duplex",) if quick else tuple(rf.ARCHITECTURES)
+    architectures = tuple(architectures)
     for name in architectures:
         if name not in rf.ARCHITECTURES:
             raise ParameterError("--architecture", name, "is unknown: choose one of "
@@ -320,7 +322,6 @@ def run_faults(out_dir: Path, jobs: int = 2, times=DEFAULT_TIMES, duration_s: fl
         times, duration_s = times[:1], min(duration_s, max(1.0, times[0] + 0.5))
         false_trip_s = min(false_trip_s, 1.0)
         kw = dict(waveforms=("wf3_1mhz", "wf4"))
-        architectures = tuple(a for a in architectures if a == "duplex")
         healthy, healthy_s = min(healthy, 1), min(healthy_s, 1.0)
     if healthy_only:
         return _run_healthy(out_dir, jobs, architectures, healthy, healthy_s, noise_vrms, seed,
