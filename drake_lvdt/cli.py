@@ -892,11 +892,12 @@ def cmd_faults(args) -> int:
                                      "--healthy-s, --healthy-start, --architecture, "
                                      "--noise-vrms, --seed)", None)
     if args.quick:
-        for name in ("times", "duration", "false_trip_s"):
-            if getattr(args, name) is not None:
+        for name in ("times", "duration", "false_trip_s", "healthy_runs", "healthy_s"):
+            if _given(args, name):
                 raise ParameterError(_option(name), getattr(args, name), "has no effect with "
-                                     "--quick (it sets the first fault time, 1 s runs and 1 s "
-                                     "false-trip runs): give one", None)
+                                     "--quick (it sets the first fault time, 1 s runs, 1 s "
+                                     "false-trip runs and one 1 s healthy run): give one",
+                                     None)
     times = (number_list("--times", args.times, "s", "0.1003,1.2015")
              if args.times is not None else DEFAULT_TIMES)
     duration = 2.0 if args.duration is None else args.duration
@@ -1063,6 +1064,17 @@ def _config_options(p, temperature: bool = True, condition: bool = True) -> None
         _condition_options(p)
 
 
+def _grid_study_options(p, out: str, quick: str, grid_sets: str) -> None:
+    """The options of a study over a grid about a base loop (envelope, robustness)."""
+    p.add_argument("--out", default=out, help="output folder")
+    p.add_argument("--jobs", type=int, default=2, help="parallel processes")
+    p.add_argument("--quick", action="store_true", help=quick)
+    p.add_argument("--config", metavar="FILE", default=None,
+                   help=f"TOML configuration of the base loop ({grid_sets})")
+    p.add_argument("--set", metavar="PATH=VALUE", action="append", default=None,
+                   help="set a parameter of the base loop (repeatable)")
+
+
 def _dask_options(p) -> None:
     p.add_argument("--scheduler", default=None, metavar="ADDR",
                    help="an existing Dask scheduler, e.g. tcp://HOST:8786 (default: a "
@@ -1211,32 +1223,21 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("envelope", help="margins over flight condition, trim, sensor and "
                        "controller; hybrid checks at the corners", formatter_class=HelpFormatter)
-    p.add_argument("--out", default="results/envelope", help="output folder")
-    p.add_argument("--jobs", type=int, default=2, help="parallel processes")
-    p.add_argument("--quick", action="store_true",
-                   help="ground and sizing, trims 0 and 30 deg, two sensors, one sine")
-    p.add_argument("--config", metavar="FILE", default=None,
-                   help="TOML configuration of the base loop (the grid sets condition, "
-                        "controller, sensor and command)")
-    p.add_argument("--set", metavar="PATH=VALUE", action="append", default=None,
-                   help="set a parameter of the base loop (repeatable)")
+    _grid_study_options(p, "results/envelope",
+                        "ground and sizing, trims 0 and 30 deg, two sensors, one sine",
+                        "the grid sets condition, controller, sensor and command")
     p.set_defaults(func=cmd_envelope)
 
     p = sub.add_parser("robustness", help="worst-case margins over flight condition x trim "
                        "x sensor x uncertainty set per controller; hybrid loop at the worst "
                        "points; dynamic stiffness", formatter_class=HelpFormatter)
-    p.add_argument("--out", default="results/robustness", help="output folder")
-    p.add_argument("--jobs", type=int, default=2, help="parallel processes")
-    p.add_argument("--quick", action="store_true",
-                   help="ground and sizing, trims 0 and 33.2 deg, two sensors, three "
-                        "controllers, a short search, one hybrid point each")
+    _grid_study_options(p, "results/robustness",
+                        "ground and sizing, trims 0 and 33.2 deg, two sensors, three "
+                        "controllers, a short search, one hybrid point each",
+                        "the study sets condition, controller, sensor, command and the set's "
+                        "parameters")
     p.add_argument("--uncertainty", metavar="FILE", default=None,
                    help="uncertainty set (CSV; default drake_lvdt/studies/uncertainty.csv)")
-    p.add_argument("--config", metavar="FILE", default=None,
-                   help="TOML configuration of the base loop (the study sets condition, "
-                        "controller, sensor, command and the set's parameters)")
-    p.add_argument("--set", metavar="PATH=VALUE", action="append", default=None,
-                   help="set a parameter of the base loop (repeatable)")
     p.set_defaults(func=cmd_robustness)
 
     p = sub.add_parser("readings", help="chapter 4 under each reading of the text "
@@ -1344,7 +1345,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--architecture", action="append", default=None,
                    choices=("simplex", "duplex", "duplex_dissimilar", "triplex"),
                    help="redundant architecture of the catalogue (repeatable; default all; "
-                        "with --healthy-only: duplex)")
+                        "with --quick or --healthy-only: duplex)")
     p.add_argument("--healthy-runs", type=int, default=4,
                    help="healthy runs per redundant architecture (installations, "
                         "temperatures, noise up to 0.238 Vrms, flight conditions, commands)")

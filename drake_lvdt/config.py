@@ -55,7 +55,7 @@ from drake_lvdt.control import COMMANDS, CONTROLLERS
 from drake_lvdt.control.command import StepCommand
 from drake_lvdt.control.pid import PidParams
 from drake_lvdt.demod import DEMODULATORS
-from drake_lvdt.demod.frame import FrameSpec
+from drake_lvdt.demod.frame import MIN_WINDOW_SAMPLES, FrameSpec, check_decimation
 from drake_lvdt.demod.monitors import MonitorParams
 from drake_lvdt.demod.oversampling_averaging import OversamplingAveraging
 from drake_lvdt.demod.post_filter import POST_FILTERS, NoPostFilter, check_rate
@@ -69,7 +69,7 @@ from drake_lvdt.sensor.faults import FaultParams
 from drake_lvdt.sensor.lightning import BiasParams, InjectionParams
 from drake_lvdt.sensor.lvdt import LvdtParams
 from drake_lvdt.sensor.noise import NoiseParams
-from drake_lvdt.sensor.range_converter import RangeConverterParams
+from drake_lvdt.sensor.range_converter import RangeConverterParams, digital_offset_code
 from drake_lvdt.sensor.transient_filter import TransientFilterParams
 from drake_lvdt.validation import (ParameterError, check_instance, check_int_at_least,
                                    check_positive, check_range, is_number)
@@ -109,21 +109,17 @@ def check_acquisition(acq: AcquisitionConfig) -> None:
     except ParameterError as err:
         raise ParameterError("frame_windows", windows, f"do not fit the ADC clock: {err}")
     window = schedule.window_slice(0)
-    if window.stop - window.start < 3:
-        raise ParameterError("frame_windows", windows,
-                             "is invalid: channel 0 (the LVDT) needs a window of >= 3 samples")
+    if window.stop - window.start < MIN_WINDOW_SAMPLES:
+        raise ParameterError("frame_windows", windows, f"is invalid: channel 0 (the LVDT) needs "
+                             f"a window of >= {MIN_WINDOW_SAMPLES} samples")
     spec_rate = a.sample_rate_hz
     if acq.lvdt.excitation_hz >= spec_rate / 2:
         raise ParameterError("lvdt.excitation_hz", acq.lvdt.excitation_hz,
                              f"is invalid: the carrier must be below the ADC's Nyquist "
                              f"frequency {spec_rate / 2:g} Hz", "Hz")
-    decimation = getattr(acq.demod, "decimation", 1)
-    nyquist = spec_rate / decimation / 2
-    if acq.lvdt.excitation_hz >= nyquist:
-        raise ParameterError("demod.decimation", decimation,
-                             f"is invalid: the {acq.lvdt.excitation_hz:g} Hz carrier must stay "
-                             f"below the decimated Nyquist frequency {nyquist:g} Hz "
-                             f"(sample_rate_hz / decimation / 2)")
+    # the rule every frame applies (demod.frame), checked before anything is built
+    check_decimation(getattr(acq.demod, "decimation", 1), acq.lvdt.excitation_hz, spec_rate,
+                     window.stop - window.start, "demod.decimation")
     if acq.noise.rms_v > acq.lvdt.excitation_rms_v:
         raise ParameterError("noise.rms_v", acq.noise.rms_v, f"is invalid: at most the "
                              f"excitation, lvdt.excitation_rms_v = {acq.lvdt.excitation_rms_v:g} "
@@ -153,8 +149,9 @@ def check_acquisition(acq: AcquisitionConfig) -> None:
                                  f"is not modelled by front_end = {entry.name!r}: use one of "
                                  + ", ".join(repr(e.name) for e in FRONT_ENDS
                                              if option in e.options))
-    if "check" in entry.functions:
-        entry.check(acq)
+    for variant in (entry, DEMODULATORS.of(acq.demod)):    # the variants' own rules
+        if "check" in variant.functions:
+            variant.check(acq)
     if used["analog_demodulator"] and acq.monitors is not None:
         raise ParameterError("monitors", type(acq.monitors).__name__,
                              f"is invalid with the analog demodulator "
@@ -239,7 +236,7 @@ class AcquisitionConfig:
     front_end: object = FrameFrontEndParams()
     demod: object = OversamplingAveraging()
     post_filter: object = NoPostFilter()
-    full_scale_ratio: float = 0.5
+    full_scale_ratio: float = FrameSpec.r_max
     noise: NoiseParams = NoiseParams()
     monitors: MonitorParams | None = None
     fault: FaultParams | None = None
@@ -300,7 +297,6 @@ class AcquisitionConfig:
 
     def frame_spec(self) -> FrameSpec:
         """What the demodulator and the monitors know of the frame."""
-        from drake_lvdt.demod.system import digital_offset_code
         from drake_lvdt.demod.whitened import ChainNoise
 
         carrier = self.firmware_carrier_hz

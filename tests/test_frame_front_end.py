@@ -55,7 +55,7 @@ from drake_lvdt.frontends import FRONT_ENDS
 from drake_lvdt.adc.controller import AdcSchedule
 from drake_lvdt.adc.converter import AdcParams, crosstalk_matrix
 from drake_lvdt.adc.sampler import AdcPairSampler
-from drake_lvdt.frontends.frame import FrameFrontEnd, FrameFrontEndParams
+from drake_lvdt.frontends.frame import FrameCircuit, FrameFrontEnd, FrameFrontEndParams
 from drake_lvdt.numerics import lti
 from drake_lvdt.sensor.lvdt import LvdtParams
 from drake_lvdt.sensor.noise import NoiseParams
@@ -233,10 +233,10 @@ def _standalone_frame_front_end(blocks: int, frames: int, rod_in: float, rate_in
     cfg = AcquisitionConfig()
     stroke = cfg.lvdt.stroke_in
     builder = DiagramBuilder()
-    ffe = builder.AddSystem(FrameFrontEnd(
+    ffe = builder.AddSystem(FrameFrontEnd(FrameCircuit(
         cfg.lvdt, cfg.transient_filter, cfg.range_converter,
         NoiseParams(noise_vrms, NOISE_UPDATE_S), cfg.schedule, cfg.adc,
-        cfg.dummy_channel_v, FrameFrontEndParams(blocks), seed=seed))
+        cfg.dummy_channel_v, FrameFrontEndParams(blocks)), seed=seed))
     x_src, v_src = _rod_sources(builder, rod_in / stroke, rate_in_s / stroke,
                                 (frames + 1) * FRAME_S)
     builder.Connect(x_src.get_output_port(), ffe.GetInputPort("core_position"))
@@ -527,7 +527,7 @@ def test_tabulated_propagation_matches_the_plain_one(case, x0, xdot):
                                                    channels="common")),
           "intermittent": dict(bias=BiasParams(), noise=NoiseParams(0.1), fault=FaultParams(
               "intermittent", "a", 0.0023, 1e-3, 0.5))}[case]
-    fe = FrameFrontEnd(**kw, seed=4)
+    fe = FrameFrontEnd(FrameCircuit(**kw), seed=4)
     frames = 3
     plain = _plain_frames(fe, frames, x0, xdot)
     z = np.zeros(fe.circuit._nc)
@@ -669,7 +669,7 @@ def test_a_shared_block_table_gives_the_bits_of_a_fresh_one():
     from drake_lvdt.sensor.faults import OK_WIRING
 
     def run(x0, xdot, frames=6):
-        fe = FrameFrontEnd(noise=NoiseParams(0.238), seed=4)
+        fe = FrameFrontEnd(FrameCircuit(noise=NoiseParams(0.238)), seed=4)
         z, out = np.zeros(fe.circuit._nc), []
         for k in range(frames):
             vc, z = fe.propagate(k * 2e-3, z, x0 + xdot * k * 2e-3, xdot, k)
@@ -695,8 +695,6 @@ def test_each_channel_has_its_own_range_converter():
     (m_B v' + b_B) - (m_A v + b_A) of ``transfer_coefficients``, v and v' its filter outputs
     (B's own load moves v' by some 1e-5 V)."""
     from dataclasses import replace
-
-    from drake_lvdt.frontends.frame import FrameCircuit
 
     a = RangeConverterParams()
     b = replace(a, r2_ohm=a.r2_ohm * 1.01,
@@ -739,3 +737,30 @@ def test_range_converter_system_per_channel():
         m, off, g, i0 = transfer_coefficients(p)
         assert out[k] == pytest.approx(m * v[k] + off, rel=1e-14)
         assert cur[k] == pytest.approx(g * v[k] + i0, rel=1e-12)
+
+
+def test_circuit_from_config_takes_every_part_of_the_configuration():
+    """``FrameCircuit.from_config`` against the configuration's own fields, each changed from
+    its default (a field left behind would keep the default)."""
+    from drake_lvdt.config import AcquisitionConfig
+    from drake_lvdt.demod.analog import HalfWaveRc
+    from drake_lvdt.sensor.complete_filter import CompleteFilterParams
+    from drake_lvdt.sensor.faults import FaultParams
+    from drake_lvdt.sensor.lightning import BiasParams, InjectionParams
+
+    acq = AcquisitionConfig(
+        lvdt=LvdtParams(excitation_rms_v=6.0), transient_filter=CompleteFilterParams(),
+        noise=NoiseParams(0.1), front_end=FrameFrontEndParams(5), dummy_channel_v=0.3,
+        bias_network=BiasParams(), fault=FaultParams("open", "b", 0.01),
+        demod=HalfWaveRc())
+    circuit = FrameCircuit.from_config(acq)
+    assert (circuit.lvdt, circuit.flt, circuit.noise) == (acq.lvdt, acq.transient_filter,
+                                                          acq.noise)
+    assert circuit.converter == acq.range_converters and circuit.schedule == acq.schedule
+    assert (circuit.fault, circuit.bias) == (acq.fault, acq.bias_network)
+    assert circuit._blocks == 5 and circuit.analog[1] == acq.demod
+    assert circuit.state_size == 7 and circuit.injection is None
+    assert np.any(circuit._dummy != FrameCircuit()._dummy)
+    struck = FrameCircuit.from_config(AcquisitionConfig(
+        transient_filter=CompleteFilterParams(), injection=InjectionParams(time_s=0.01)))
+    assert struck.injection == InjectionParams(time_s=0.01) and struck.analog is None
