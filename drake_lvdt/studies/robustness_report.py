@@ -170,7 +170,7 @@ def markdown(result: dict) -> str:
              f"a bounded Powell search ({g['optimiser_evaluations']} evaluations) from the "
              "worst corner. Requirements: 6 dB / 45 deg / disk margin 0.5 (MIL-F-9490D, SAE "
              "AS94900); the fallback law 3 dB / 30 deg (the failure-state figure of "
-             "MIL-F-9490D was not found; the issue's fallback).", "",
+             "MIL-F-9490D was not found: 3 dB / 30 deg assumed).", "",
              "## The uncertainty set", ""] + tables["uncertainty"] + [
              "", "## Worst margins per controller", ""] + tables["margins"] + [
              "", "## Hybrid loop at the worst points", ""] + tables["hybrid"] + [
