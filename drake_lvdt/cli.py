@@ -816,7 +816,6 @@ MAX_SAMPLES = 1_000_000
 
 def cmd_montecarlo(args) -> int:
     """Tolerance and temperature stack-up (Monte Carlo, RSS or worst case) on Dask."""
-    from drake_lvdt.studies.dask_runner import check_scheduler
     from drake_lvdt.studies.montecarlo import default_base, evaluations, make_study, run_study
     from drake_lvdt.studies.montecarlo_report import report_markdown
     from drake_lvdt.validation import check_int_at_least
@@ -839,12 +838,7 @@ def cmd_montecarlo(args) -> int:
     if samples > MAX_SAMPLES:
         raise ParameterError("--samples", samples, f"is invalid: at most {MAX_SAMPLES:,} "
                              "(split a larger study into runs with other --seed)", None)
-    check_scheduler(args.scheduler)
-    if args.workers is not None:
-        if args.scheduler:
-            raise ParameterError("--workers", args.workers, "has no effect with --scheduler: "
-                                 "the existing cluster has its own workers", None)
-        check_int_at_least("--workers", args.workers, 1)
+    _check_dask_options(args)
     noise = ([("acquisition.noise.rms_v", args.noise_vrms, "--noise-vrms")]
              if args.noise_vrms is not None else [])
     base = _finish_config(_base_config(args, default_base()), args, noise)
@@ -991,16 +985,9 @@ def cmd_thresholds(args) -> int:
 
 def cmd_fdi(args) -> int:
     """The model-based monitor's campaigns (healthy, detection) on Dask."""
-    from drake_lvdt.studies.dask_runner import check_scheduler
     from drake_lvdt.studies.fdi import Campaign, run_campaign
-    from drake_lvdt.validation import check_int_at_least
 
-    check_scheduler(args.scheduler)
-    if args.workers is not None:
-        if args.scheduler:
-            raise ParameterError("--workers", args.workers, "has no effect with --scheduler: "
-                                 "the existing cluster has its own workers", None)
-        check_int_at_least("--workers", args.workers, 1)
+    _check_dask_options(args)
     options = {"seed": args.seed, "sensor": args.sensor}
     if args.runs is not None:
         options["runs"] = args.runs
@@ -1062,6 +1049,20 @@ def _config_options(p, temperature: bool = True, condition: bool = True) -> None
                    help="print the resulting configuration as TOML and stop")
     if condition:
         _condition_options(p)
+
+
+def _check_dask_options(args) -> None:
+    """``--scheduler`` reads as an address; ``--workers`` at least 1, and only for the
+    LocalCluster (an existing cluster has its own workers)."""
+    from drake_lvdt.studies.dask_runner import check_scheduler
+    from drake_lvdt.validation import check_int_at_least
+
+    check_scheduler(args.scheduler)
+    if args.workers is not None:
+        if args.scheduler:
+            raise ParameterError("--workers", args.workers, "has no effect with --scheduler: "
+                                 "the existing cluster has its own workers", None)
+        check_int_at_least("--workers", args.workers, 1)
 
 
 def _grid_study_options(p, out: str, quick: str, grid_sets: str) -> None:
