@@ -340,16 +340,20 @@ def run_chapter4(only=None, jobs: int = 1, progress: bool = True, duration_s: fl
 
 
 def run_readings(readings: dict, tables, seeds=DEFAULT_SEEDS, jobs: int = 1,
-                 progress: bool = True, duration_s: float = 2.0, algorithms=None) -> dict:
+                 progress: bool = True, duration_s: float = 2.0, algorithms=None,
+                 base: LoopConfig | None = None, cell=None) -> dict:
     """{label: {table: {column: cell}}}: the runs of ``tables`` (the dissertation's own) under
     each of ``readings`` ({label: Reading}), once per seed, each cell read with its reading's
     final value. Readings that differ only in the final value share their simulations (both
-    values are read off each run)."""
+    values are read off each run). ``base``: the loop the runs start from (``planned_runs``);
+    ``cell``: the metrics of a cell's seeds -> the cell (default ``aggregate``)."""
+    cell = aggregate if cell is None else cell
     sims, items, owners = {}, [], []
     for label, r in readings.items():
         sims.setdefault(replace(r, final_value="tail_mean"), []).append(label)
     for sim_reading in sims:
-        for run in planned_runs(tables, duration_s, tuple(seeds), sim_reading, algorithms):
+        for run in planned_runs(tables, duration_s, tuple(seeds), sim_reading, algorithms,
+                                base):
             if run.table in tables:         # not the other demodulators' own tables
                 items.append(run)
                 owners.append(sim_reading)
@@ -364,7 +368,7 @@ def run_readings(readings: dict, tables, seeds=DEFAULT_SEEDS, jobs: int = 1,
                     r["by_final_value"][reading.final_value])
         out[label] = {}
         for (table, column), metrics in cells.items():
-            out[label].setdefault(table, {})[column] = aggregate(metrics)
+            out[label].setdefault(table, {})[column] = cell(metrics)
     return out
 
 

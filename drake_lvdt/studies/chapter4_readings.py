@@ -35,8 +35,8 @@ from drake_lvdt.config import LoopConfig
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.frame import demodulate
 from drake_lvdt.numerics.sampling import mean_interval, std_interval
-from drake_lvdt.studies.chapter4 import (DISSERTATION_TABLES, READINGS, Reading, _run_one,
-                                         aggregate, planned_runs)
+from drake_lvdt.studies.chapter4 import (DISSERTATION_TABLES, READINGS, Reading, aggregate,
+                                         run_readings as run_chapter4_readings)
 from drake_lvdt.studies.reference import DISSERTATION, NOISE_LEVELS
 from drake_lvdt.studies.runner import run_all
 from drake_lvdt.studies.study_base import check_base
@@ -81,36 +81,15 @@ def run_sensitivity(tables=SENSITIVITY_TABLES, seeds=DEFAULT_SEEDS, jobs: int = 
     """{label: {table: {column: cell}}} for every reading of ``sensitivity_readings``, for the
     dissertation's demodulators (the readings are about them) or ``algorithms``; a cell is
     ``chapter4.aggregate``'s with ``steady_state_error_pct_ci95``, its 95 % t interval."""
-    readings = sensitivity_readings()
-    # One simulation per distinct reading without its final value: both are read off it.
-    sims = {}
-    for label, r in readings.items():
-        sims.setdefault(replace(r, final_value="tail_mean"), []).append(label)
-    items, owners = [], []
-    for sim_reading in sims:
-        for run in planned_runs(tables, duration_s, tuple(seeds), sim_reading, algorithms,
-                                base):
-            if run.table not in tables:     # the other demodulators' own tables
-                continue
-            items.append(run)
-            owners.append(sim_reading)
-    raw = run_all(_run_one, items, jobs, progress, desc="readings runs")
-    out = {}
-    for label, reading in readings.items():
-        sim_reading = replace(reading, final_value="tail_mean")
-        cells: dict = {}
-        for r, owner in zip(raw, owners):
-            if owner == sim_reading and "by_final_value" in r:
-                cells.setdefault((r["table"], r["column"]), []).append(
-                    r["by_final_value"][reading.final_value])
-        table_out: dict = {}
-        for (table, column), metrics in cells.items():
-            cell = aggregate(metrics)
-            cell["steady_state_error_pct_ci95"] = mean_interval(
-                [m["steady_state_error_pct"] for m in metrics])["ci"]
-            table_out.setdefault(table, {})[column] = cell
-        out[label] = table_out
-    return out
+    return run_chapter4_readings(sensitivity_readings(), tables, seeds, jobs, progress,
+                                 duration_s, algorithms, base, cell=_cell_with_interval)
+
+
+def _cell_with_interval(metrics) -> dict:
+    cell = aggregate(metrics)
+    cell["steady_state_error_pct_ci95"] = mean_interval(
+        [m["steady_state_error_pct"] for m in metrics])["ci"]
+    return cell
 
 
 def sensitivity_markdown(results: dict) -> str:
