@@ -22,7 +22,6 @@ from drake_lvdt.adc.sampler import AdcFrameConverter
 from drake_lvdt.demod.monitors import nominal_sum_codes
 from drake_lvdt.demod.post_filter import NoPostFilter, coefficients
 from drake_lvdt.demod.system import Demodulator
-from drake_lvdt.frontends import FRONT_ENDS
 from drake_lvdt.sensor.faults import CoreLink, GroundShiftStage, ground_shift_gains
 from drake_lvdt.validation import check_int_at_least
 
@@ -63,7 +62,7 @@ def make_acquisition_chain(acq=None, seed: int = 0, core_fault=None, ground_shif
         builder.Connect(link.GetOutputPort("core_rod_velocity"), to_core_rate.get_input_port())
 
     schedule = acq.schedule
-    frame_voltages, extra = FRONT_ENDS.of(acq.front_end).build(
+    frame_voltages, extra = acq.front_end.build(
         builder, acq, schedule, seed, to_core.get_output_port(), to_core_rate.get_output_port())
     conv = builder.AddNamedSystem("adc_conversion", AdcFrameConverter(schedule, acq.adc, seed))
     nominal = None

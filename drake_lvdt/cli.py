@@ -441,10 +441,8 @@ def saturation_warning(cfg, frames: int = 3) -> float:
     samples at code 0 or full scale over ``frames`` open-loop frames at full stroke (the
     frame front end's chain; 0 below the dissertation's largest noise, 1.12 Vrms, which
     clips none). Returns the fraction."""
-    from drake_lvdt.frontends import FRONT_ENDS
-
     acq = cfg.acquisition
-    if acq is None or acq.noise.rms_v <= 1.12 or FRONT_ENDS.name_of(acq.front_end) != "frame":
+    if acq is None or acq.noise.rms_v <= 1.12 or acq.front_end.name != "frame":
         return 0.0
     import numpy as np
 

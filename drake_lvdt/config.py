@@ -46,25 +46,25 @@ import typing
 from dataclasses import dataclass
 
 from drake_lvdt.actuator.aero import CONDITIONS, name_of
-from drake_lvdt.actuator.first_stage import FIRST_STAGES
+from drake_lvdt.actuator.first_stage import FIRST_STAGES, FirstStage
 from drake_lvdt.actuator.first_stage.exact import ExactFirstStage
 from drake_lvdt.actuator.params import ActuatorParams
 from drake_lvdt.adc.controller import DEFAULT_WINDOWS, AdcSchedule
 from drake_lvdt.adc.converter import AdcParams
-from drake_lvdt.control import COMMANDS, CONTROLLERS
-from drake_lvdt.control.command import StepCommand
+from drake_lvdt.control import COMMANDS, CONTROLLERS, Controller
+from drake_lvdt.control.command import Command, StepCommand
 from drake_lvdt.control.pid import PidParams
-from drake_lvdt.demod import DEMODULATORS
+from drake_lvdt.demod import DEMODULATORS, Demodulator
 from drake_lvdt.demod.frame import MIN_WINDOW_SAMPLES, FrameSpec, check_decimation
 from drake_lvdt.demod.monitors import MonitorParams
 from drake_lvdt.demod.oversampling_averaging import OversamplingAveraging
-from drake_lvdt.demod.post_filter import POST_FILTERS, NoPostFilter, check_rate
-from drake_lvdt.frontends import FRONT_ENDS
+from drake_lvdt.demod.post_filter import POST_FILTERS, NoPostFilter, PostFilter, check_rate
+from drake_lvdt.frontends import FRONT_ENDS, FrontEnd
 from drake_lvdt.frontends.frame import FrameFrontEndParams
 from drake_lvdt.redundancy.config import VARIANT_FIELDS as REDUNDANCY_VARIANT_FIELDS
 from drake_lvdt.redundancy.config import RedundancyConfig, check_redundancy
 from drake_lvdt.registry import Registry
-from drake_lvdt.sensor import TRANSIENT_FILTERS
+from drake_lvdt.sensor import TRANSIENT_FILTERS, TransientFilter
 from drake_lvdt.sensor.faults import FaultParams
 from drake_lvdt.sensor.lightning import BiasParams, InjectionParams
 from drake_lvdt.sensor.lvdt import LvdtParams
@@ -134,28 +134,27 @@ def check_acquisition(acq: AcquisitionConfig) -> None:
                              f"{schedule.sample_period_s:g} s a whole number of times, or be "
                              f"a whole number of them that divides the frame's "
                              f"{schedule.samples_per_frame} samples", "s")
-    entry = FRONT_ENDS.of(acq.front_end)
+    front_end = acq.front_end
     used = {"fault": acq.fault is not None, "bias_network": acq.bias_network is not None,
             "injection": acq.injection is not None, "monitors": acq.monitors is not None,
             "transient_filter": type(acq.transient_filter) is not TransientFilterParams,
-            "analog_demodulator": "analog" in DEMODULATORS.of(acq.demod).functions}
+            "analog_demodulator": acq.demod.is_analog}
     for option, on in used.items():
-        if on and option not in entry.options:
+        if on and option not in front_end.options:
             analog = option == "analog_demodulator"
             raise ParameterError("demod" if analog else option,
-                                 DEMODULATORS.name_of(acq.demod) if analog
+                                 acq.demod.name if analog
                                  else type(getattr(acq, option)).__name__,
                                  f"(an {option}) " * analog +
-                                 f"is not modelled by front_end = {entry.name!r}: use one of "
+                                 f"is not modelled by front_end = {front_end.name!r}: use one of "
                                  + ", ".join(repr(e.name) for e in FRONT_ENDS
                                              if option in e.options))
-    for variant in (entry, DEMODULATORS.of(acq.demod)):    # the variants' own rules
-        if "check" in variant.functions:
-            variant.check(acq)
+    front_end.check(acq)                    # the variants' own rules
+    acq.demod.check(acq)
     if used["analog_demodulator"] and acq.monitors is not None:
         raise ParameterError("monitors", type(acq.monitors).__name__,
                              f"is invalid with the analog demodulator "
-                             f"{DEMODULATORS.name_of(acq.demod)!r}: the monitors check the "
+                             f"{acq.demod.name!r}: the monitors check the "
                              "carrier frames, the ADCs see DC levels")
     check_rate(acq.post_filter, acq.frame_period_s)
     if acq.injection is not None and acq.noise.injection != "series_voltage" and \
@@ -164,7 +163,7 @@ def check_acquisition(acq: AcquisitionConfig) -> None:
                              "is not modelled with a pin injection (injection): the lightning "
                              "window integrates the series-voltage noise only")
     if acq.injection is not None:
-        if not TRANSIENT_FILTERS.of(acq.transient_filter).clamps:
+        if not acq.transient_filter.clamps:
             raise ParameterError("injection", type(acq.injection).__name__,
                                  "needs a transient filter with clamps (varistor and TVS): "
                                  "transient_filter = 'complete'")
@@ -186,10 +185,9 @@ def check_loop(cfg: LoopConfig) -> None:
             raise ParameterError("controller.period_s", period,
                                  f"is invalid: the controller runs once per ADC frame, whose "
                                  f"windows (acquisition.frame_windows) last {frame:g} s", "s")
-    if FIRST_STAGES.of(cfg.first_stage).held_current and not CONTROLLERS.of(
-            cfg.controller).functions.get("held_output", True):
-        raise ParameterError("first_stage", FIRST_STAGES.name_of(cfg.first_stage),
-                             f"is invalid with controller {CONTROLLERS.name_of(cfg.controller)!r}"
+    if cfg.first_stage.held_current and not cfg.controller.held_output:
+        raise ParameterError("first_stage", cfg.first_stage.name,
+                             f"is invalid with controller {cfg.controller.name!r}"
                              ", whose current changes between samples: use 'continuous'")
     if cfg.actuator.current_limit_ma <= 0:
         raise ParameterError("actuator.current_limit_ma", cfg.actuator.current_limit_ma,
@@ -228,14 +226,14 @@ class AcquisitionConfig:
     """
 
     lvdt: LvdtParams = LvdtParams()
-    transient_filter: object = TransientFilterParams()
+    transient_filter: TransientFilter = TransientFilterParams()
     converter: RangeConverterParams | None = None
     converter_b: RangeConverterParams | None = None
     adc: tuple = LOOP_ADCS
     frame_windows: tuple = DEFAULT_WINDOWS
-    front_end: object = FrameFrontEndParams()
-    demod: object = OversamplingAveraging()
-    post_filter: object = NoPostFilter()
+    front_end: FrontEnd = FrameFrontEndParams()
+    demod: Demodulator = OversamplingAveraging()
+    post_filter: PostFilter = NoPostFilter()
     full_scale_ratio: float = FrameSpec.r_max
     noise: NoiseParams = NoiseParams()
     monitors: MonitorParams | None = None
@@ -276,8 +274,7 @@ class AcquisitionConfig:
         """Channel A's converter, the design (``converter``, or the filter's own design)."""
         if self.converter is not None:
             return self.converter
-        return TRANSIENT_FILTERS.of(self.transient_filter).default_converter(
-            self.transient_filter)
+        return self.transient_filter.default_converter()
 
     @property
     def range_converters(self) -> tuple:
@@ -367,9 +364,9 @@ class LoopConfig:
 
     acquisition: AcquisitionConfig | None = AcquisitionConfig()
     actuator: ActuatorParams = ActuatorParams()
-    first_stage: object = ExactFirstStage()
-    controller: object = PidParams()
-    command: object = StepCommand()
+    first_stage: FirstStage = ExactFirstStage()
+    controller: Controller = PidParams()
+    command: Command = StepCommand()
     simulation: SimulationConfig = SimulationConfig()
     redundancy: RedundancyConfig = RedundancyConfig()      # default: simplex
 
@@ -395,15 +392,14 @@ class LoopConfig:
 
     def describe(self) -> str:
         """One line naming the sensor, demodulator, noise, controller and seed (plot titles)."""
-        ctl = CONTROLLERS.of(self.controller).label
+        ctl = self.controller.label
         condition = self.actuator.condition
         seed = f"{name_of(condition) or f'{condition.q_pa:.0f} Pa'}, seed {self.simulation.seed}"
         if self.acquisition is None:
             return f"ideal sensor, {ctl}, {seed}"
         acq = self.acquisition
-        demod = DEMODULATORS.of(acq.demod)
-        dec = getattr(acq.demod, "decimation", 1)
-        return (f"{demod.label}{f' 1/{dec}' if dec != 1 else ''}, noise "
+        dec = acq.demod.decimation
+        return (f"{acq.demod.label}{f' 1/{dec}' if dec != 1 else ''}, noise "
                 f"{acq.noise.rms_v:.3g} Vrms, {ctl}, {seed}")
 
     def resolved(self, name: str):
@@ -454,7 +450,7 @@ def _field_class(cls, name, data):
     its annotation, or the type of its default."""
     registry = VARIANT_FIELDS.get((cls, name))
     if registry is not None:
-        return registry[data["name"]].params if isinstance(data, dict) and "name" in data \
+        return registry[data["name"]] if isinstance(data, dict) and "name" in data \
             else None
     for arg in _union_args(cls, name):
         if dataclasses.is_dataclass(arg):

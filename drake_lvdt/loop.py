@@ -50,7 +50,6 @@ from drake_lvdt.control.command import (CommandSamples, ExternalCommand, TrimSte
 from drake_lvdt.control.discrete_law import add_load_pressure
 from drake_lvdt.demod.monitors import initial_status
 from drake_lvdt.demod.system import ServoCurrentGate
-from drake_lvdt.frontends import FRONT_ENDS
 from drake_lvdt.metrics import StepMetrics, step_metrics
 
 # Name prefixes of the loop's blocks: the controller's and the actuator's blocks go into the
@@ -267,8 +266,7 @@ def build_loop(cfg: LoopConfig = LoopConfig(), splice=None) -> Loop:
         held["measured"] = measured                # what the controller reads
     if command is None:
         held["command"] = to_rod.GetOutputPort("surface_command")
-    per_step = acq is None or FRONT_ENDS.of(acq.front_end).integrator(
-        acq.front_end, period) is None
+    per_step = acq is None or acq.front_end.integrator(period) is None
     log = LoopLog(builder, command, held, actuator["mechanical_outputs"], period,
                   cfg.simulation.log_period_s, cfg.actuator.kinematics,
                   measured_is_rod=acq is None, per_step=per_step)
@@ -349,7 +347,7 @@ def simulator_config(cfg: LoopConfig) -> SimulatorConfig:
     1 us RK2)."""
     acq = cfg.acquisition
     if acq is not None:
-        own = FRONT_ENDS.of(acq.front_end).integrator(acq.front_end, cfg.control_period_s)
+        own = acq.front_end.integrator(cfg.control_period_s)
         if own is not None:
             return own
     ripple = cfg.actuator.supply_ripple      # a step resolves the pump ripple's period

@@ -1,136 +1,188 @@
-"""Registries of the model's variants: one small class, one instance per kind.
+"""Registries of the model's variants: a variant is a class, a registry maps names to classes.
 
-A variant (a demodulator, an analog front end, a first stage, a transient filter, a
-controller, a command profile) is an :class:`Entry`: its name, a label and a plot colour, the
-dataclass of its parameters and the functions that build or evaluate it. The configuration
-holds the variant as an instance of its parameter dataclass; the registry maps that type back
-to the entry. The command line's choices, the tables, the plots and the benchmark read the
-registries, so a new variant is one module that calls ``register`` (and its test)::
+Each kind of variant (a demodulator, a front end, a first stage, a transient filter, a
+controller, a command profile, ...) has an abstract base, a frozen dataclass that subclasses
+:class:`Variant` and names its :class:`Registry`. A variant is a frozen dataclass subclass of
+that base: its fields are its parameters, its methods its behaviour, and its name, label,
+colour and description are class keywords, so defining the class registers it::
 
-    from drake_lvdt.demod import DEMODULATORS
+    from drake_lvdt.demod.frame import Demodulator
 
     @dataclass(frozen=True)
-    class Toy:
-        decimation: int = 1
+    class Toy(Demodulator, name="toy", label="toy", color="tab:olive"):
+        def amplitudes(self, codes_a, codes_b, spec):
+            ...
 
-    DEMODULATORS.register("toy", Toy, label="toy", color="tab:olive", amplitudes=my_fn)
+A class that lacks one of its kind's abstract methods or required class attributes is refused
+when it is defined, with a ``ParameterError`` naming it and what it lacks. A subclass without
+``name`` is an intermediate base and is not registered.
+
+The configuration holds variants as instances; an instance pickles by reference to its class,
+so a worker process that unpickles it imports the module that defines it. A lookup by name
+first imports the kind's built-in modules (``Registry(modules=...)``) and the modules of the
+``drake_lvdt.variants`` entry-point group (a third-party package's variants), so names resolve
+in any process.
 """
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass, field
+import importlib
+from importlib import metadata
+from typing import ClassVar
 
 from drake_lvdt.validation import ParameterError
 
+#: The entry-point group whose modules define third-party variants (each loaded once).
+ENTRY_POINT_GROUP = "drake_lvdt.variants"
 
-@dataclass(frozen=True)
-class Entry:
-    """One variant. ``functions`` holds what the kind's registry asks of its entries (e.g. a
-    demodulator's ``amplitudes``, a front end's ``build``); read them as attributes."""
+_entry_points_loaded = False
 
-    name: str
-    params: type
-    label: str
-    color: str
-    doc: str = ""
-    functions: dict = field(default_factory=dict)
 
-    def __getattr__(self, item):
-        functions = object.__getattribute__(self, "functions")
-        if item in functions:
-            return functions[item]
-        raise AttributeError(f"{self.name!r} has no {item!r}")
-
-    def default(self):
-        """The variant with its default parameters."""
-        return self.params()
+def load_entry_points() -> None:
+    """Import every module of the ``drake_lvdt.variants`` entry-point group (once)."""
+    global _entry_points_loaded
+    if _entry_points_loaded:
+        return
+    _entry_points_loaded = True
+    for entry_point in metadata.entry_points(group=ENTRY_POINT_GROUP):
+        entry_point.load()
 
 
 class Registry:
-    """The variants of one kind, in registration order.
+    """The variants of one kind, by name: built-in ones in the order of ``modules`` (then
+    their order of definition), others after them in their order of definition.
 
     Parameters
     ----------
     kind : str
         What the variants are ("demodulator", "front end", ...), for messages.
-    requires : tuple of str
-        Names of the functions every entry must provide.
+    modules : tuple of str
+        Import paths of the modules that define the built-in variants, imported on the
+        first lookup.
     """
 
-    def __init__(self, kind: str, requires: tuple = ()):
+    def __init__(self, kind: str, modules: tuple = ()):
         self.kind = kind
-        self.requires = tuple(requires)
-        self._entries: dict[str, Entry] = {}
+        self.modules = tuple(modules)
+        self._classes: dict[str, type] = {}
+        self._ordered: dict[str, type] | None = None
+        self._loaded = False
 
-    def register(self, name: str, params: type, *, label: str, color: str = "0.3",
-                 doc: str = "", **functions) -> Entry:
-        """Add a variant; ``params`` is its frozen parameter dataclass (its type identifies
-        the variant inside a configuration)."""
+    def add(self, cls: type) -> None:
+        """Register ``cls`` under ``cls.name`` (called when the class is defined)."""
+        name = cls.name
         if not (isinstance(name, str) and name.isidentifier()):
             raise ParameterError(f"{self.kind} name", name, "is invalid: must be an identifier")
-        if name in self._entries:
-            raise ParameterError(f"{self.kind} name", name, "is already registered")
-        if not (dataclasses.is_dataclass(params) and isinstance(params, type)):
-            raise ParameterError(f"{self.kind} {name!r} params", params,
-                                 "is invalid: must be a dataclass type")
-        if any(e.params is params for e in self._entries.values()):
-            raise ParameterError(f"{self.kind} {name!r} params", params.__name__,
-                                 "already belongs to another entry")
-        missing = [r for r in self.requires if r not in functions]
-        if missing:
-            raise ParameterError(f"{self.kind} {name!r}", sorted(functions),
-                                 f"is incomplete: must provide {', '.join(missing)}")
-        entry = Entry(name, params, label, color, doc, dict(functions))
-        self._entries[name] = entry
-        return entry
+        old = self._classes.get(name)
+        if old is not None and (old.__module__, old.__qualname__) != (cls.__module__,
+                                                                       cls.__qualname__):
+            raise ParameterError(f"{self.kind} name", name, "is already registered by "
+                                 f"{old.__module__}.{old.__qualname__}")
+        self._classes[name] = cls
+        self._ordered = None
 
-    def unregister(self, name: str) -> None:
-        """Remove a variant (for tests that register their own)."""
+    def remove(self, name: str) -> None:
+        """Remove a variant (for tests that define their own)."""
         self[name]
-        del self._entries[name]
+        del self._classes[name]
+        self._ordered = None
 
-    def __getitem__(self, name: str) -> Entry:
+    def _all(self) -> dict[str, type]:
+        if not self._loaded:
+            self._loaded = True
+            for module in self.modules:
+                importlib.import_module(module)
+            load_entry_points()
+        if self._ordered is None:
+            rank = {m: i for i, m in enumerate(self.modules)}
+            seq = {name: i for i, name in enumerate(self._classes)}
+            names = sorted(self._classes, key=lambda n: (
+                rank.get(self._classes[n].__module__, len(rank)), seq[n]))
+            self._ordered = {n: self._classes[n] for n in names}
+        return self._ordered
+
+    def __getitem__(self, name: str) -> type:
         try:
-            return self._entries[name]
+            return self._all()[name]
         except (KeyError, TypeError):
             raise ParameterError(self.kind, name, "is unknown: choose one of "
-                                 + ", ".join(map(repr, self._entries))) from None
+                                 + ", ".join(map(repr, self._all()))) from None
 
     def __contains__(self, name) -> bool:
-        return name in self._entries
+        return name in self._all()
 
     def __iter__(self):
-        return iter(self._entries.values())
+        return iter(self._all().values())
 
     def __len__(self) -> int:
-        return len(self._entries)
+        return len(self._all())
 
     def names(self) -> tuple:
-        return tuple(self._entries)
+        """The registered names, in order."""
+        return tuple(self._all())
 
-    def of(self, params) -> Entry:
-        """The entry whose parameter dataclass ``params`` is an instance of."""
-        for entry in self._entries.values():
-            if type(params) is entry.params:
-                return entry
-        raise ParameterError(self.kind, type(params).__name__,
-                             "is not a registered variant: use one of "
-                             + ", ".join(e.params.__name__ for e in self._entries.values()))
+    def of(self, params) -> type:
+        """The class of ``params``, checked to be a registered variant of this kind."""
+        cls = type(params)
+        if self._classes.get(getattr(cls, "name", None)) is not cls:
+            raise ParameterError(self.kind, cls.__name__, "is not a registered variant: use "
+                                 "one of " + ", ".join(c.__name__ for c in self))
+        return cls
 
     def resolve(self, value):
-        """A variant from its name (its default parameters) or its parameter dataclass."""
+        """A variant from its name (its default parameters) or an instance (checked)."""
         if isinstance(value, str):
             return self.default(value)
         self.of(value)
         return value
 
     def name_of(self, params) -> str:
+        """The registered name of the variant ``params``."""
         return self.of(params).name
 
     def default(self, name: str):
-        """Parameters of ``name`` with their defaults."""
-        return self[name].default()
+        """The variant ``name`` with its default parameters."""
+        return self[name]()
 
     def param_types(self) -> tuple:
-        return tuple(e.params for e in self._entries.values())
+        """The registered classes, in order."""
+        return tuple(self)
+
+
+class Variant:
+    """The root of every kind's abstract base.
+
+    A kind's base is declared with ``registry=`` (and ``requires=``, the class attributes
+    each variant must define); a subclass with ``name=`` is a variant, registered at its
+    definition, with ``label=`` (default: the name), ``color=`` and ``doc=`` (default: the
+    first line of its docstring).
+    """
+
+    registry: ClassVar[Registry]
+    requires: ClassVar[tuple] = ()
+    name: ClassVar[str]
+    label: ClassVar[str]
+    color: ClassVar[str] = "0.3"
+    doc: ClassVar[str] = ""
+
+    def __init_subclass__(cls, registry: Registry | None = None, requires: tuple = (),
+                          name: str | None = None, label: str | None = None,
+                          color: str | None = None, doc: str | None = None, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if registry is not None:
+            cls.registry, cls.requires = registry, tuple(requires)
+            return
+        if name is None:
+            return
+        cls.name, cls.label = name, name if label is None else label
+        if color is not None:
+            cls.color = color
+        cls.doc = doc if doc is not None else (cls.__doc__ or "").strip().split("\n")[0]
+        missing = sorted(n for n in dir(cls) if getattr(getattr(cls, n, None),
+                                                        "__isabstractmethod__", False))
+        missing += [n for n in cls.requires if not hasattr(cls, n)]
+        if missing:
+            raise ParameterError(f"{cls.registry.kind} {name!r}", cls.__name__,
+                                 f"is incomplete: must provide {', '.join(missing)}", unit=None)
+        cls.registry.add(cls)
+

@@ -11,7 +11,6 @@ from drake_lvdt.config import configure
 from drake_lvdt.demod import DEMODULATORS, is_analog
 from drake_lvdt.demod.analog import FullWave, HalfWaveRc, SynchronousAnalog, stage
 from drake_lvdt.demod.frame import demodulate_frames
-from drake_lvdt.sensor import TRANSIENT_FILTERS
 from drake_lvdt.studies.open_loop import chain_codes
 from drake_lvdt.validation import ParameterError
 
@@ -88,9 +87,8 @@ def test_half_wave_reads_the_filter_dc_as_the_phasor_solution_predicts():
     the ratio is (A - B) / (A + B + pi d): a closed-form error of the position."""
     acq = configure(acquisition__demod="half_wave_rc").acquisition
     x = 4.0
-    ss = TRANSIENT_FILTERS.of(acq.transient_filter).steady_state(
-        x / acq.lvdt.stroke_in, "converter", acq.lvdt, acq.transient_filter,
-        acq.range_converter)
+    ss = acq.transient_filter.steady_state(x / acq.lvdt.stroke_in, "converter", acq.lvdt,
+                                           acq.range_converter)
     amp = np.abs(ss.filter_output_v)
     d = float(ss.filter_output_dc_v[0])
     r_full = (amp[0] - amp[1]) / (amp[0] + amp[1])

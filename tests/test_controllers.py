@@ -37,15 +37,15 @@ def tustin_s(f):
 
 def test_every_controller_is_registered_with_a_valid_law():
     assert set(CONTROLLERS.names()) >= {"pid", "pid_tuned", "pid_notch", "pid_dpf"}
-    for entry in CONTROLLERS:
-        a, b, c, d = check_law(entry.linear_model(entry.default()))
-        assert b.shape[1] == d.shape[1] == 4 and entry.default().period_s == T
+    for cls in CONTROLLERS:
+        a, b, c, d = check_law(cls().linear_model())
+        assert b.shape[1] == d.shape[1] == 4 and cls().period_s == T
 
 
 @pytest.mark.parametrize("f", FREQS)
 def test_pressure_feedback_law_is_pid_and_minus_k_high_pass(f):
     p = PressureFeedbackParams()
-    law = CONTROLLERS.of(p).linear_model(p)
+    law = p.linear_model()
     s, wc = tustin_s(f), 2 * math.pi * p.corner_hz
     # Rod command and measurement: eq. 3.45 on r - y; load pressure: -K s / (s + w_c).
     assert response(law, 0, f) == pytest.approx(pid_transfer(p.pid, np.exp(2j * np.pi * f * T)),
@@ -70,7 +70,7 @@ def test_notch_filter_nulls_its_centre_and_passes_dc():
 @pytest.mark.parametrize("f", FREQS)
 def test_notch_law_filters_the_measurement_only(f):
     p = NotchParams()
-    law = CONTROLLERS.of(p).linear_model(p)
+    law = p.linear_model()
     z = np.exp(2j * np.pi * f * T)
     n = frequency_response(*notch_filter(p.notch_hz, p.quality, T), [f], T)[0]
     assert response(law, 0, f) == pytest.approx(pid_transfer(p.pid, z), rel=1e-10)
@@ -81,7 +81,7 @@ def test_notch_law_filters_the_measurement_only(f):
 def test_tuned_pid_is_eq_3_45_with_its_own_gain():
     p = TunedPidParams()
     assert p.kd == 0.095 and p.kp_ma_per_in == PidParams().kp_ma_per_in
-    law = CONTROLLERS.of(p).linear_model(p)
+    law = p.linear_model()
     z = np.exp(2j * np.pi * 45.0 * T)
     assert response(law, 0, 45.0) == pytest.approx(pid_transfer(p, z), rel=1e-12)
 
@@ -112,10 +112,10 @@ def test_drake_blocks_are_the_law_with_saturation_and_back_calculation(name):
     # A plain recursion of x+ = A x + B v, u = C x + D v, v = [r, y, p, w], w = sat(u[k-1]) -
     # u[k-1], against the C++ blocks, on inputs that saturate the 10 mA limit both ways.
     entry = CONTROLLERS[name]
-    params = entry.default()
+    params = entry()
     params = type(params)(**{**params.__dict__, "pid": PidParams(
         kd=0.095, ki=60.0, back_calculation_gain_per_s=20.0)})
-    law = check_law(entry.linear_model(params))
+    law = check_law(params.linear_model())
     rng = np.random.default_rng(11)
     n = 150
     inputs = np.column_stack([np.concatenate([rng.normal(0, 0.3, 70), rng.normal(0, 0.01, 80)]),
@@ -152,7 +152,7 @@ def test_loop_at_the_plant_input_is_assembled_by_hand(ground_plant, f):
     ad, bd, cd, dd, _ = cont2discrete((A, B, C, D), T, method="zoh")
     z = np.exp(2j * np.pi * f * T)
     g = (cd @ np.linalg.solve(z * np.eye(A.shape[0]) - ad, bd))[:, 0]
-    law = CONTROLLERS.of(p).linear_model(p)
+    law = p.linear_model()
     hand = -(response(law, 1, f) * g[0] + response(law, 2, f) * g[2])
     # (Drake's ZOH differs from scipy's by ~3e-8, amplified near the resonance.)
     assert loop.L([f])[0] == pytest.approx(hand, rel=1e-5)

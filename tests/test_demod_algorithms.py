@@ -562,13 +562,12 @@ def test_windows_are_refused_before_any_estimator_runs(alg):
     non-finite codes are refused with the parameter, its value and the rule."""
     import re
 
-    from drake_lvdt.demod.frame import track_frame
+    from drake_lvdt.demod.frame import track_frame, tracks
     from drake_lvdt.demod.tracking_loop import TrackingLoop
     from drake_lvdt.validation import ParameterError
 
     p = OversamplingAveraging() if alg == "oversampling_averaging" else TrackingLoop()
-    entry = DEMODULATORS.of(p)
-    state = entry.initial_state(p) if "initial_state" in entry.functions else None
+    state = p.initial_state(0.0) if tracks(p) else None
     a = frame(900.0)
     with_nan = a.copy()
     with_nan[7] = np.nan

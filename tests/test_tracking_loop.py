@@ -83,13 +83,12 @@ def swept_response(params, freq_hz, r0=0.2, amp=0.01, n=1000):
     the loop sees every sample once: frame period = the means per window), each state read
     at the centre of the window's last mean."""
     from drake_lvdt.demod.frame import track_frame
-    from drake_lvdt.demod.tracking_loop import initial_state
 
     span = int(round(0.5 / (FC / FS)))
     period = (n - span + 1) / FS
     settle = 18.0 / params.natural_rad_s
     frames = int(math.ceil((settle + 4.0 / freq_hz) / period))
-    state = initial_state(params, r0)
+    state = params.initial_state(r0)
     ratio, times = [], []
     for k in range(frames):
         t = k * period + np.arange(n) / FS
@@ -137,10 +136,9 @@ def test_swept_bandwidth_and_damping_are_the_design():
 
 def test_a_tracked_frame_is_valid_and_the_state_carries_its_rate():
     from drake_lvdt.demod.frame import track_frame
-    from drake_lvdt.demod.tracking_loop import initial_state
 
     frames = frames_for(lambda t: 1.0 + 2.0 * t, 6)
-    state = initial_state(TrackingLoop(), 0.1)
+    state = TrackingLoop().initial_state(0.1)
     for a, b in frames:
         state, res = track_frame(state, a, b, SPEC, TrackingLoop(), T)
         assert res.valid is True

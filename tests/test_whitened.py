@@ -252,8 +252,8 @@ def test_small_signal_model_and_its_departure_under_noise():
     before the synchronous fit's), at null it is the same (docs/demodulators.md)."""
     acq, spec = chain(0.238)
     sens = acquisition_sensor(acq, "whitened")
-    taus, w = DEMODULATORS["whitened"].position_weights(sens.carrier_hz, sens.window_s)
-    t2, w2 = DEMODULATORS["synchronous"].position_weights(sens.carrier_hz, sens.window_s)
+    taus, w = WhitenedLeastSquares().position_weights(sens.carrier_hz, sens.window_s)
+    t2, w2 = Synchronous().position_weights(sens.carrier_hz, sens.window_s)
     np.testing.assert_array_equal(taus, t2)
     np.testing.assert_array_equal(w, w2)
 
@@ -288,9 +288,9 @@ def test_operation_count_is_the_operators_size():
     (2 operations) per element: 40 n, plus 48 to place the frame, interpolate and project;
     the synchronous fit's 3 rows per channel: 12 n + 13."""
     spec = FrameSpec()
-    ops = DEMODULATORS["whitened"].operations_per_frame(WhitenedLeastSquares(), spec, 1200)
+    ops = WhitenedLeastSquares().operations_per_frame(spec, 1200)
     assert ops["flops"] == 2 * (2 * 2 * 1200 + 2 * 4 * 2 * 1200) + 45
-    sync = DEMODULATORS["synchronous"].operations_per_frame(Synchronous(), spec, 1200)
+    sync = Synchronous().operations_per_frame(spec, 1200)
     assert sync["flops"] == 2 * 2 * 3 * 1200 + 13
 
 

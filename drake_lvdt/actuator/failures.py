@@ -3,7 +3,8 @@
 The failure cases that flight-control monitoring is designed against (Goupil, "AIRBUS state of
 the art and practices on FDI and FTC in flight control system", Control Eng. Practice 19,
 2011): oscillatory failure cases (OFC), runaway, jamming, and the sensor failures of the
-servo loop. Registry ``FAILURES``; an entry's ``location`` says where it acts:
+servo loop. Each is a subclass of :class:`Failure` (registry ``FAILURES``); its ``location``
+says where it acts:
 
 =====================  ==========  ===========================================================
 entry                  location    from the first control instant at or after ``onset_s``
@@ -24,7 +25,7 @@ lvdt_gain_drift        measured    y (1 + rate (t - onset)): a slow gain drift
 
 "liquid" and "solid" are Goupil's words for an oscillation added to a signal and one that
 replaces it. The signal failures are affine maps ``gain * signal + offset`` whose coefficients
-change only at the control instants (``coefficients``): the servo current must stay held
+change only at the control instants (``AffineFailure.coefficients``): the servo current must stay held
 between them for the exact first stage (``first_stage.exact``), and the measured position is
 read only there. A Drake block applies them in the loop (``monitoring.splice``):
 ``SignalFailure`` on the measured position, ``ServoDriver`` on the servo current (with the
@@ -36,8 +37,10 @@ onset, by the actuator attachment's stiffness at the position it had then
 
 from __future__ import annotations
 
+import abc
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from pydrake.symbolic import Variable
@@ -53,12 +56,41 @@ from drake_lvdt.actuator.hydraulics import (FIRST_STAGE_STATES, HYDRAULIC_STATE_
                                             hydraulic_derivatives, physical_state,
                                             reflected_inertia, rest_state)
 from drake_lvdt.actuator.params import ActuatorParams
-from drake_lvdt.registry import Registry
+from drake_lvdt.registry import Registry, Variant
 from drake_lvdt.validation import (ParameterError, check_choice, check_finite,
                                    check_nonnegative, check_positive, check_range)
 
-FAILURES = Registry("failure", requires=("location",))
+FAILURES = Registry("failure", modules=("drake_lvdt.actuator.failures",))
 LOCATIONS = ("measured", "current", "actuator")
+
+
+@dataclass(frozen=True)
+class Failure(Variant, registry=FAILURES, requires=("location",)):
+    """A failure case; ``location``: ``measured``, ``current`` or ``actuator``."""
+
+    location: ClassVar[str]
+
+
+@dataclass(frozen=True)
+class AffineFailure(Failure):
+    """A signal failure: an affine map of the measured position or the servo current."""
+
+    @abc.abstractmethod
+    def coefficients(self, t: float, held: float, limit_ma: float) -> tuple[float, float]:
+        """(gain, offset) at the control instant ``t`` once active; ``held`` is the signal's
+        value at the onset, ``limit_ma`` the servo amplifier's limit."""
+
+
+@dataclass(frozen=True)
+class ActuatorFailure(Failure):
+    """A failure that replaces the actuator's blocks."""
+
+    location = "actuator"
+
+    @abc.abstractmethod
+    def add_actuator(self, builder, p: ActuatorParams, first_stage, hold_period_s: float,
+                     prefix: str = "") -> dict:
+        """``servo_actuator.add_servo_actuator`` with the failure; the same ports."""
 
 
 def _check_onset(p) -> None:
@@ -66,7 +98,7 @@ def _check_onset(p) -> None:
 
 
 @dataclass(frozen=True)
-class Oscillation:
+class Oscillation(AffineFailure):
     """An OFC from ``onset_s`` at ``frequency_hz``; its amplitude is its subclass's (in the
     signal's unit)."""
 
@@ -81,6 +113,8 @@ class Oscillation:
 @dataclass(frozen=True)
 class PositionOscillation(Oscillation):
     """An OFC on the measured rod position: ``amplitude_in`` [in]."""
+
+    location = "measured"
 
     amplitude_in: float = 0.024
 
@@ -97,6 +131,8 @@ class PositionOscillation(Oscillation):
 class CurrentOscillation(Oscillation):
     """An OFC in the servo driver: ``amplitude_ma`` [mA]."""
 
+    location = "current"
+
     amplitude_ma: float = 0.9
 
     def __post_init__(self):
@@ -109,27 +145,43 @@ class CurrentOscillation(Oscillation):
 
 
 @dataclass(frozen=True)
-class LiquidPositionOscillation(PositionOscillation):
+class LiquidPositionOscillation(PositionOscillation,
+                                name="ofc_liquid_position", label="OFC liquid, position"):
     """The oscillation added to the measured position."""
 
+    def coefficients(self, t, held, limit_ma):
+        return 1.0, _oscillation(self, t)
+
 
 @dataclass(frozen=True)
-class SolidPositionOscillation(PositionOscillation):
+class SolidPositionOscillation(PositionOscillation,
+                               name="ofc_solid_position", label="OFC solid, position"):
     """The measured position replaced by an oscillation about its value at the onset."""
 
+    def coefficients(self, t, held, limit_ma):
+        return 0.0, held + _oscillation(self, t)
+
 
 @dataclass(frozen=True)
-class LiquidCurrentOscillation(CurrentOscillation):
+class LiquidCurrentOscillation(CurrentOscillation,
+                               name="ofc_liquid_current", label="OFC liquid, current"):
     """The oscillation added to the driver's output."""
 
+    def coefficients(self, t, held, limit_ma):
+        return 1.0, _oscillation(self, t)
+
 
 @dataclass(frozen=True)
-class SolidCurrentOscillation(CurrentOscillation):
+class SolidCurrentOscillation(CurrentOscillation,
+                              name="ofc_solid_current", label="OFC solid, current"):
     """The driver's output replaced by an oscillation about its value at the onset."""
 
+    def coefficients(self, t, held, limit_ma):
+        return 0.0, held + _oscillation(self, t)
+
 
 @dataclass(frozen=True)
-class DriverStuck:
+class DriverStuck(AffineFailure, name="driver_stuck", label="driver stuck"):
     """The servo driver's output stuck at ``current_ma`` [mA] (None: at its value at the
     onset), within the amplifier's limit."""
 
@@ -141,9 +193,14 @@ class DriverStuck:
         if self.current_ma is not None:
             check_finite("current_ma", self.current_ma, "mA")
 
+    location = "current"
+
+    def coefficients(self, t, held, limit_ma):
+        return 0.0, held if self.current_ma is None else self.current_ma
+
 
 @dataclass(frozen=True)
-class DriverHardover:
+class DriverHardover(AffineFailure, name="driver_hardover", label="driver hardover (runaway)"):
     """The servo driver's output at its limit, of sign ``direction`` (+1 or -1): a runaway."""
 
     onset_s: float = 1.0
@@ -153,9 +210,14 @@ class DriverHardover:
         _check_onset(self)
         check_choice("direction", self.direction, (1, -1))
 
+    location = "current"
+
+    def coefficients(self, t, held, limit_ma):
+        return 0.0, self.direction * limit_ma
+
 
 @dataclass(frozen=True)
-class TorqueMotorOpen:
+class TorqueMotorOpen(AffineFailure, name="torque_motor_open", label="torque motor open"):
     """The torque motor's coil open: no current flows from the onset."""
 
     onset_s: float = 1.0
@@ -163,9 +225,14 @@ class TorqueMotorOpen:
     def __post_init__(self):
         _check_onset(self)
 
+    location = "current"
+
+    def coefficients(self, t, held, limit_ma):
+        return 0.0, 0.0
+
 
 @dataclass(frozen=True)
-class CoreDisconnect:
+class CoreDisconnect(AffineFailure, name="lvdt_core_disconnect", label="LVDT core disconnect"):
     """The LVDT's core mechanically disconnected from the rod: the measured position stays at
     its value at the onset."""
 
@@ -174,9 +241,14 @@ class CoreDisconnect:
     def __post_init__(self):
         _check_onset(self)
 
+    location = "measured"
+
+    def coefficients(self, t, held, limit_ma):
+        return 0.0, held
+
 
 @dataclass(frozen=True)
-class GainDrift:
+class GainDrift(AffineFailure, name="lvdt_gain_drift", label="LVDT gain drift"):
     """The LVDT's gain drifting at ``rate_per_s`` [1/s] from the onset: y (1 + rate t')."""
 
     onset_s: float = 1.0
@@ -186,23 +258,14 @@ class GainDrift:
         _check_onset(self)
         check_range("rate_per_s", self.rate_per_s, -1.0, 1.0, "1/s")
 
+    location = "measured"
 
-@dataclass(frozen=True)
-class SpoolJam:
-    """The servovalve's spool seized at ``opening_fraction`` of its rated travel (signed):
-    the valve passes that share of its flow whatever the current (contamination; Moog's
-    servovalve failure modes). A runaway at a fraction of the rod's no-load speed."""
-
-    onset_s: float = 1.0
-    opening_fraction: float = 0.2
-
-    def __post_init__(self):
-        _check_onset(self)
-        check_range("opening_fraction", self.opening_fraction, -1.0, 1.0)
+    def coefficients(self, t, held, limit_ma):
+        return 1.0 + self.rate_per_s * (t - self.onset_s), 0.0
 
 
 @dataclass(frozen=True)
-class RodJam:
+class RodJam(ActuatorFailure, name="rod_jam", label="rod jam"):
     """The rod (with the surface) jammed at its position at the onset: held there by the
     actuator attachment's stiffness (``ActuatorParams.stop_stiffness_lbf_per_in``, B15
     2.05e5 lbf/in) with a damper of ``damping_ratio`` on the reflected mass (assumed: the
@@ -215,6 +278,26 @@ class RodJam:
     def __post_init__(self):
         _check_onset(self)
         check_positive("damping_ratio", self.damping_ratio)
+
+    def add_actuator(self, builder, p, first_stage, hold_period_s, prefix=""):
+        return add_jammed_actuator(builder, p, self, first_stage, hold_period_s, prefix)
+
+
+@dataclass(frozen=True)
+class SpoolJam(ActuatorFailure, name="spool_jam", label="servovalve spool jam"):
+    """The servovalve's spool seized at ``opening_fraction`` of its rated travel (signed):
+    the valve passes that share of its flow whatever the current (contamination; Moog's
+    servovalve failure modes). A runaway at a fraction of the rod's no-load speed."""
+
+    onset_s: float = 1.0
+    opening_fraction: float = 0.2
+
+    def __post_init__(self):
+        _check_onset(self)
+        check_range("opening_fraction", self.opening_fraction, -1.0, 1.0)
+
+    def add_actuator(self, builder, p, first_stage, hold_period_s, prefix=""):
+        return add_spool_jam_actuator(builder, p, self, first_stage, hold_period_s, prefix)
 
 
 # ------------------------------------------------------------------------- coefficients
@@ -235,33 +318,7 @@ def coefficients(p, t: float, held: float, limit_ma: float) -> tuple[float, floa
     ``limit_ma`` the servo amplifier's limit."""
     if p is None or not active(p, t):
         return 1.0, 0.0
-    return FAILURES.of(p).coefficients(p, t, held, limit_ma)
-
-
-def _register(name, cls, location, label, fn=None, **extra):
-    if fn is not None:
-        extra["coefficients"] = fn
-    FAILURES.register(name, cls, label=label, location=location, **extra)
-
-
-_register("ofc_liquid_position", LiquidPositionOscillation, "measured", "OFC liquid, position",
-          lambda p, t, held, lim: (1.0, _oscillation(p, t)))
-_register("ofc_solid_position", SolidPositionOscillation, "measured", "OFC solid, position",
-          lambda p, t, held, lim: (0.0, held + _oscillation(p, t)))
-_register("ofc_liquid_current", LiquidCurrentOscillation, "current", "OFC liquid, current",
-          lambda p, t, held, lim: (1.0, _oscillation(p, t)))
-_register("ofc_solid_current", SolidCurrentOscillation, "current", "OFC solid, current",
-          lambda p, t, held, lim: (0.0, held + _oscillation(p, t)))
-_register("driver_stuck", DriverStuck, "current", "driver stuck",
-          lambda p, t, held, lim: (0.0, held if p.current_ma is None else p.current_ma))
-_register("driver_hardover", DriverHardover, "current", "driver hardover (runaway)",
-          lambda p, t, held, lim: (0.0, p.direction * lim))
-_register("torque_motor_open", TorqueMotorOpen, "current", "torque motor open",
-          lambda p, t, held, lim: (0.0, 0.0))
-_register("lvdt_core_disconnect", CoreDisconnect, "measured", "LVDT core disconnect",
-          lambda p, t, held, lim: (0.0, held))
-_register("lvdt_gain_drift", GainDrift, "measured", "LVDT gain drift",
-          lambda p, t, held, lim: (1.0 + p.rate_per_s * (t - p.onset_s), 0.0))
+    return p.coefficients(t, held, limit_ma)
 
 
 def location_of(p) -> str:
@@ -419,9 +476,10 @@ def make_jammed_hydraulics(p: ActuatorParams, jam: RodJam) -> SymbolicVectorSyst
 
 
 def _require_exact(first_stage, failure: str) -> None:
-    if not isinstance(FIRST_STAGES.resolve(first_stage), ExactFirstStage):
-        raise ParameterError("first_stage", FIRST_STAGES.name_of(FIRST_STAGES.resolve(
-            first_stage)), f"is invalid with {failure}: the failed actuator uses 'exact'")
+    variant = FIRST_STAGES.resolve(first_stage)
+    if not isinstance(variant, ExactFirstStage):
+        raise ParameterError("first_stage", variant.name,
+                             f"is invalid with {failure}: the failed actuator uses 'exact'")
 
 
 def add_jammed_actuator(builder, p: ActuatorParams, jam: RodJam, first_stage,
@@ -445,8 +503,6 @@ def add_jammed_actuator(builder, p: ActuatorParams, jam: RodJam, first_stage,
                  mechanical_outputs=hyd.get_output_port(0), state_system=hyd)
     return ports
 
-
-_register("rod_jam", RodJam, "actuator", "rod jam", add_actuator=add_jammed_actuator)
 
 
 class SpoolHold(LeafSystem):
@@ -491,6 +547,3 @@ def add_spool_jam_actuator(builder, p: ActuatorParams, jam: SpoolJam, first_stag
 
     return add_hydraulics(builder, p, first_stage_with_jam, prefix)
 
-
-_register("spool_jam", SpoolJam, "actuator", "servovalve spool jam",
-          add_actuator=add_spool_jam_actuator)

@@ -48,7 +48,7 @@ def add_servo_actuator(builder, p: ActuatorParams, first_stage,
     context is the actuator at rest, see ``set_initial_state`` for another state).
     """
     variant = FIRST_STAGES.resolve(first_stage)
-    return FIRST_STAGES.of(variant).add(builder, p, variant, current_hold_period_s, prefix)
+    return variant.add(builder, p, current_hold_period_s, prefix)
 
 
 def make_servo_actuator(p: ActuatorParams = ActuatorParams(),
@@ -65,7 +65,7 @@ def make_servo_actuator(p: ActuatorParams = ActuatorParams(),
     for name in OUTPUT_PORTS:      # the canonical order, so the variants number alike
         builder.ExportOutput(ports[name], name)
     diagram = builder.Build()
-    diagram.set_name(f"servo_actuator_{FIRST_STAGES.name_of(variant)}")
+    diagram.set_name(f"servo_actuator_{variant.name}")
     return diagram
 
 
@@ -77,5 +77,5 @@ def set_initial_state(root_context, state_system, p: ActuatorParams, first_stage
     rest state at mid stroke: that is the default context."""
     variant = FIRST_STAGES.resolve(first_stage)
     x0 = initial_state(p, rod_in) if x0 is None else x0
-    FIRST_STAGES.of(variant).set_state(
-        state_system, state_system.GetMyMutableContextFromRoot(root_context), x0, p)
+    variant.set_state(state_system, state_system.GetMyMutableContextFromRoot(root_context),
+                      x0, p)

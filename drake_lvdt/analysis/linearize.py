@@ -38,8 +38,7 @@ from pydrake.systems.primitives import Linearize
 from scipy.optimize import root
 
 from drake_lvdt.actuator.kinematics import moment_arm_in, rod_in_from_surface_deg
-from drake_lvdt.actuator.first_stage.continuous import make_dynamics
-from drake_lvdt.actuator.first_stage.continuous import set_state as set_continuous_state
+from drake_lvdt.actuator.first_stage.continuous import ContinuousFirstStage, make_dynamics
 from drake_lvdt.actuator.hydraulics import (
     FLAPPER, FLAPPER_RATE, P1, P2, ROD_RATE, SPOOL, actuator_derivatives,
     hydraulic_natural_frequency_hz, initial_state)
@@ -152,7 +151,7 @@ def linearize_actuator(p: ActuatorParams = ActuatorParams(), surface_deg: float 
     q = _treated_params(p, friction, velocity_amplitude_in_per_s)
     dynamics = make_dynamics(q)
     context = dynamics.CreateDefaultContext()
-    set_continuous_state(dynamics, context, trim.state, q)
+    ContinuousFirstStage().set_state(dynamics, context, trim.state, q)
     dynamics.get_input_port(0).FixValue(context, [trim.current_ma])
     lin = Linearize(dynamics, context, equilibrium_check_tolerance=1e-6)
     pick = np.zeros((3, lin.C().shape[0]))

@@ -55,11 +55,11 @@ from pydrake.systems.primitives import LinearSystem
 
 from drake_lvdt.adc.controller import DEFAULT_WINDOWS
 from drake_lvdt.analysis.linearize import LinearPlant, surface_deg_per_rod_in
-from drake_lvdt.control import CONTROLLERS
+from drake_lvdt.control.controller import Controller
 from drake_lvdt.control.discrete_law import W, Y, check_law
 from drake_lvdt.control.pid import PidParams
-from drake_lvdt.demod import DEMODULATORS
-from drake_lvdt.demod.post_filter import POST_FILTERS, NoPostFilter
+from drake_lvdt.demod import DEMODULATORS, Demodulator
+from drake_lvdt.demod.post_filter import POST_FILTERS, NoPostFilter, PostFilter
 from drake_lvdt.demod.post_filter import state_space as post_filter_state_space
 from drake_lvdt.numerics import lti
 from drake_lvdt.sensor.lvdt import LvdtParams
@@ -79,9 +79,9 @@ class SensorModel:
     kind: str = "ideal"
     latency_frames: int = 1
     window_s: float = DEFAULT_WINDOWS[0][1]         # the default schedule's LVDT window
-    demodulator: str | None = None
+    demodulator: Demodulator | None = None
     carrier_hz: float = LvdtParams.excitation_hz
-    post_filter: object = NoPostFilter()    # ``demod.post_filter``, after the delay
+    post_filter: PostFilter = NoPostFilter()    # ``demod.post_filter``, after the delay
 
     def __post_init__(self):
         check_choice("sensor kind", self.kind, SENSOR_MODELS)
@@ -89,49 +89,50 @@ class SensorModel:
         check_positive("window_s", self.window_s, "s")
         check_positive("carrier_hz", self.carrier_hz, "Hz")
         if self.demodulator is not None:
-            DEMODULATORS[self.demodulator]
+            DEMODULATORS.of(self.demodulator)
         POST_FILTERS.of(self.post_filter)
 
     @property
     def name(self) -> str:
         """``ideal``, ``acquisition`` or ``acquisition:<demodulator>``."""
-        return self.kind if self.demodulator is None else f"{self.kind}:{self.demodulator}"
+        return self.kind if self.demodulator is None else \
+            f"{self.kind}:{self.demodulator.name}"
 
     def measurement(self, a, b, c, d):
         """(C_m, D_m): the sensed rod position over the window for a ZOH input (before the
         delay), from the continuous plant's (A, B) and rod row (C, D)."""
-        weights = None
-        if self.demodulator is not None:
-            weights = getattr(DEMODULATORS[self.demodulator], "position_weights", None)
+        weights = None if self.demodulator is None else \
+            self.demodulator.position_weights(self.carrier_hz, self.window_s)
         if weights is None:
             return lti.window_average(a, b, c, d, self.window_s)
-        taus, w = weights(self.carrier_hz, self.window_s)
-        return lti.weighted_samples(a, b, c, d, taus, w)
+        return lti.weighted_samples(a, b, c, d, *weights)
 
     def instants(self):
         """(taus, weights) of the reading after t_k (its demodulator's weights, or a fine
         midpoint grid of the uniform window): for what acts between samples
         (``dynamic_stiffness``)."""
-        fn = None if self.demodulator is None else getattr(DEMODULATORS[self.demodulator],
-                                                           "position_weights", None)
-        if fn is None:
+        weights = None if self.demodulator is None else \
+            self.demodulator.position_weights(self.carrier_hz, self.window_s)
+        if weights is None:
             n = 240
             return (np.arange(n) + 0.5) * self.window_s / n, np.full(n, 1.0 / n)
-        return fn(self.carrier_hz, self.window_s)
+        return weights
 
     @property
     def delay_samples(self) -> int:
         return 0 if self.kind == "ideal" else self.latency_frames + 1
 
 
-def acquisition_sensor(acq, demodulator: str | None = None) -> SensorModel:
+def acquisition_sensor(acq, demodulator=None) -> SensorModel:
     """The small-signal model of the acquisition chain ``acq`` (a ``config.AcquisitionConfig``):
-    its channel-0 window, carrier and post filter, and ``demodulator``'s weights (default: the
-    chain's own demodulator)."""
+    its channel-0 window, carrier and post filter, and ``demodulator``'s weights: a
+    ``Demodulator``, or a name (the chain's own demodulator if it has that name, else that
+    demodulator's defaults); default: the chain's own demodulator."""
     window = acq.schedule.window_slice(0)
-    name = DEMODULATORS.name_of(acq.demod) if demodulator is None else demodulator
+    demod = acq.demod if demodulator in (None, acq.demod.name) else \
+        DEMODULATORS.resolve(demodulator)
     return SensorModel("acquisition", window_s=(window.stop - window.start)
-                       / acq.adc[0].sample_rate_hz, demodulator=name,
+                       / acq.adc[0].sample_rate_hz, demodulator=demod,
                        carrier_hz=acq.lvdt.excitation_hz, post_filter=acq.post_filter)
 
 
@@ -176,8 +177,8 @@ class LoopIo:
 def loop_io(controller, rod_in: float = 0.0) -> LoopIo:
     """The controller's ``LoopIo`` at the rod position ``rod_in`` (its registry entry's
     ``io``; the law alone, read at t_k, if it has none)."""
-    fn = CONTROLLERS.of(controller).functions.get("io")
-    return LoopIo() if fn is None else fn(controller, rod_in)
+    io = controller.io(rod_in)
+    return LoopIo() if io is None else io
 
 
 @dataclass
@@ -202,7 +203,7 @@ class SampledDataLoop:
     plant_zoh: tuple            # (A_d, B_d, C (rod, surface, load pressure), D)
     period_s: float
     sensor: SensorModel
-    controller: object
+    controller: Controller
     plant: LinearPlant
     io: LoopIo = LoopIo()
     continuous: tuple | None = None
@@ -253,7 +254,7 @@ def controller_law(controller):
     """The controller's registry entry's small-signal law: (A, B, C, D) with inputs [rod
     command, measured rod, load pressure] (``discrete_law.INPUTS`` without the saturation
     excess, which is zero in the small-signal regime)."""
-    a, b, c, d = check_law(CONTROLLERS.of(controller).linear_model(controller))
+    a, b, c, d = check_law(controller.linear_model())
     return a, b[:, :W], c, d[:, :W]
 
 

@@ -1,13 +1,15 @@
 """Surface command (Section 3.5, block 1 of Fig. 3.36) and the rod command it implies.
 
 Ballesteros' command generator, modified in the dissertation to update at the control-law
-rate (500 Hz). Profiles are registry entries (``COMMANDS``: step, ramp, sine, doublet, and
-``external`` for a command from the loop's input port), pure functions of time; the Drake
-system samples them.
+rate (500 Hz). Profiles are subclasses of :class:`Command` (registry ``COMMANDS``: step, ramp,
+sine, doublet, trim step, and ``external`` for a command from the loop's input port), whose
+``surface_deg(tau)`` is a pure function of the time since ``start_s``; the Drake system
+samples them.
 """
 
 from __future__ import annotations
 
+import abc
 import math
 from dataclasses import dataclass
 
@@ -17,11 +19,23 @@ from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_lvdt.actuator.kinematics import KinematicsParams, rod_in_from_surface_deg
-from drake_lvdt.control import COMMANDS
 from drake_lvdt.control.pid import PidParams
+from drake_lvdt.registry import Registry, Variant
 from drake_lvdt.validation import ParameterError, check_nonnegative, check_positive, check_range
 
 SURFACE_LIMIT_DEG = 30.0      # commanded deflection range, Table 4.2
+
+COMMANDS = Registry("command", modules=("drake_lvdt.control.command",
+                                        "drake_lvdt.control.turbulence"))
+
+
+@dataclass(frozen=True)
+class Command(Variant, registry=COMMANDS):
+    """A surface-command profile."""
+
+    @abc.abstractmethod
+    def surface_deg(self, tau: float) -> float:
+        """The command [deg] at ``tau`` [s] after ``start_s``."""
 
 
 def _check_common(p) -> None:
@@ -30,7 +44,7 @@ def _check_common(p) -> None:
 
 
 @dataclass(frozen=True)
-class StepCommand:
+class StepCommand(Command, name="step", label="step"):
     """0 before ``start_s``, ``amplitude_deg`` after (default: the dissertation's test, 30 deg
     at 0.202 s)."""
 
@@ -40,9 +54,12 @@ class StepCommand:
     def __post_init__(self):
         _check_common(self)
 
+    def surface_deg(self, tau: float) -> float:
+        return self.amplitude_deg
+
 
 @dataclass(frozen=True)
-class RampCommand:
+class RampCommand(Command, name="ramp", label="ramp"):
     """From 0 at ``start_s`` at ``rate_deg_per_s`` (signed by the amplitude), holding at
     ``amplitude_deg``."""
 
@@ -54,9 +71,13 @@ class RampCommand:
         _check_common(self)
         check_positive("rate_deg_per_s", self.rate_deg_per_s, "deg/s")
 
+    def surface_deg(self, tau: float) -> float:
+        return math.copysign(min(self.rate_deg_per_s * tau, abs(self.amplitude_deg)),
+                             self.amplitude_deg)
+
 
 @dataclass(frozen=True)
-class SineCommand:
+class SineCommand(Command, name="sine", label="sine"):
     """``amplitude_deg`` sin(2 pi f (t - start_s)) after ``start_s``."""
 
     amplitude_deg: float = 30.0
@@ -67,9 +88,12 @@ class SineCommand:
         _check_common(self)
         check_positive("frequency_hz", self.frequency_hz, "Hz")
 
+    def surface_deg(self, tau: float) -> float:
+        return self.amplitude_deg * math.sin(2.0 * math.pi * self.frequency_hz * tau)
+
 
 @dataclass(frozen=True)
-class DoubletCommand:
+class DoubletCommand(Command, name="doublet", label="doublet"):
     """+amplitude for ``hold_s``, then -amplitude for ``hold_s``, then 0."""
 
     amplitude_deg: float = 30.0
@@ -80,9 +104,16 @@ class DoubletCommand:
         _check_common(self)
         check_positive("hold_s", self.hold_s, "s")
 
+    def surface_deg(self, tau: float) -> float:
+        if tau < self.hold_s:
+            return self.amplitude_deg
+        if tau < 2.0 * self.hold_s:
+            return -self.amplitude_deg
+        return 0.0
+
 
 @dataclass(frozen=True)
-class TrimStepCommand:
+class TrimStepCommand(Command, name="trim_step", label="step about a trim"):
     """A small step about a trim: ``trim_deg`` from ``start_s`` (the loop, at rest at 0 deg,
     slews there), then ``trim_deg + amplitude_deg`` from ``start_s + hold_s`` (by default
     0.5 deg back from the +30 deg limit)."""
@@ -102,51 +133,24 @@ class TrimStepCommand:
     def step_time_s(self) -> float:
         return self.start_s + self.hold_s
 
+    def surface_deg(self, tau: float) -> float:
+        return self.trim_deg + (self.amplitude_deg if tau >= self.hold_s else 0.0)
+
 
 @dataclass(frozen=True)
-class ExternalCommand:
+class ExternalCommand(Command, name="external", label="input port"):
     """The surface command [deg] comes from the loop's input port ``surface_command``."""
 
-
-def _step(tau, p):
-    return p.amplitude_deg
-
-
-def _ramp(tau, p):
-    return math.copysign(min(p.rate_deg_per_s * tau, abs(p.amplitude_deg)), p.amplitude_deg)
-
-
-def _sine(tau, p):
-    return p.amplitude_deg * math.sin(2.0 * math.pi * p.frequency_hz * tau)
-
-
-def _trim_step(tau, p):
-    return p.trim_deg + (p.amplitude_deg if tau >= p.hold_s else 0.0)
-
-
-def _doublet(tau, p):
-    if tau < p.hold_s:
-        return p.amplitude_deg
-    if tau < 2.0 * p.hold_s:
-        return -p.amplitude_deg
-    return 0.0
-
-
-COMMANDS.register("step", StepCommand, label="step", surface_deg=_step)
-COMMANDS.register("ramp", RampCommand, label="ramp", surface_deg=_ramp)
-COMMANDS.register("sine", SineCommand, label="sine", surface_deg=_sine)
-COMMANDS.register("doublet", DoubletCommand, label="doublet", surface_deg=_doublet)
-COMMANDS.register("trim_step", TrimStepCommand, label="step about a trim", surface_deg=_trim_step)
-COMMANDS.register("external", ExternalCommand, label="input port", surface_deg=None)
+    def surface_deg(self, tau: float) -> float:
+        raise ParameterError("command", "external", "has no profile: it is the loop's input")
 
 
 def command_deg(t: float, profile=StepCommand()) -> float:
     """Surface command [deg] at time ``t`` [s] of a profile of ``COMMANDS``."""
-    fn = COMMANDS.of(profile).surface_deg
-    if fn is None:
-        raise ParameterError("command", "external", "has no profile: it is the loop's input")
+    if isinstance(profile, ExternalCommand):
+        profile.surface_deg(0.0)
     tau = t - profile.start_s
-    return 0.0 if tau < 0.0 else fn(tau, profile)
+    return 0.0 if tau < 0.0 else profile.surface_deg(tau)
 
 
 class CommandSamples:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from drake_lvdt.control import CONTROLLERS
+from drake_lvdt.control.controller import Controller
 from drake_lvdt.control.pid import RATED_CURRENT_MA, PidParams
 from drake_lvdt.control.servo_law import PositionPath, compose_law
 from drake_lvdt.control.supervised import BlockDesign, add_supervised
@@ -31,7 +31,9 @@ def fallback_position() -> PositionPath:
 
 
 @dataclass(frozen=True)
-class DegradedParams:
+class DegradedParams(Controller, name="pid_lowpass", label="PID + low-pass (fallback)",
+                     color="tab:red", doc="position-only law with a low-pass, stable "
+                     "without pressure feedback"):
     """The fallback law on its own (a registry entry, so it can be run and analysed)."""
 
     position: PositionPath = field(default_factory=fallback_position)
@@ -45,6 +47,19 @@ class DegradedParams:
     @property
     def period_s(self) -> float:
         return self.position.pid.period_s
+
+    def linear_model(self, current_limit_ma: float = RATED_CURRENT_MA):
+        return linear_model(self, current_limit_ma)
+
+    def add(self, builder, prefix: str, current_limit_ma: float) -> dict:
+        return add(builder, self, prefix, current_limit_ma)
+
+    def add_in_loop(self, builder, prefix: str, current_limit_ma: float, actuator,
+                    seed: int) -> dict:
+        return add_in_loop(builder, self, prefix, current_limit_ma, actuator, seed)
+
+    def io(self, rod_in: float = 0.0):
+        return io(self, rod_in)
 
 
 def linear_model(params: DegradedParams = DegradedParams(),
@@ -67,9 +82,3 @@ def add_in_loop(builder, params: DegradedParams, prefix: str, current_limit_ma: 
     design = BlockDesign(position=params.position,
                          computation_delay_s=params.computation_delay_s)
     return add_supervised(builder, design, current_limit_ma, prefix, seed, actuator)
-
-
-CONTROLLERS.register("pid_lowpass", DegradedParams, label="PID + low-pass (fallback)",
-                     color="tab:red", add=add, add_in_loop=add_in_loop,
-                     linear_model=linear_model, io=io,
-                     doc="position-only law with a low-pass, stable without pressure feedback")

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from drake_lvdt.control import CONTROLLERS
+from drake_lvdt.control.controller import Controller
 from drake_lvdt.control.degraded import fallback_position
 from drake_lvdt.control.pid import RATED_CURRENT_MA, PidParams
 from drake_lvdt.control.servo_law import (DpfLawFields, PositionPath,
@@ -50,7 +50,10 @@ def _pressure() -> PressureFeedbackPath:
 
 
 @dataclass(frozen=True)
-class AnalogDpfParams(DpfLawFields):
+class AnalogDpfParams(DpfLawFields, Controller, name="pid_dpf_analog",
+                      label="PID + analog pressure feedback", color="tab:orange",
+                      doc="digital PID with integral action, analog DPF in the servo "
+                          "amplifier, fallback law on a transducer failure"):
     """``DpfLawFields`` with the tuned law and transducers without an anti-alias filter
     (nothing of the pressure is sampled for the feedback)."""
 
@@ -59,6 +62,21 @@ class AnalogDpfParams(DpfLawFields):
     transducer: PressureTransducerParams = field(
         default_factory=lambda: PressureTransducerParams(anti_alias_hz=None))
     fallback: PositionPath = field(default_factory=fallback_position)
+
+    held_output = False
+
+    def linear_model(self, current_limit_ma: float = RATED_CURRENT_MA):
+        return linear_model(self, current_limit_ma)
+
+    def add(self, builder, prefix: str, current_limit_ma: float) -> dict:
+        return add(builder, self, prefix, current_limit_ma)
+
+    def add_in_loop(self, builder, prefix: str, current_limit_ma: float, actuator,
+                    seed: int) -> dict:
+        return add_in_loop(builder, self, prefix, current_limit_ma, actuator, seed)
+
+    def io(self, rod_in: float = 0.0):
+        return io(self, rod_in)
 
 
 def linear_model(params: AnalogDpfParams = AnalogDpfParams(),
@@ -89,11 +107,3 @@ def add_in_loop(builder, params: AnalogDpfParams, prefix: str, current_limit_ma:
                 actuator, seed: int) -> dict:
     return add_supervised(builder, design(params), current_limit_ma, prefix, seed, actuator,
                           analog=params.pressure)
-
-
-CONTROLLERS.register("pid_dpf_analog", AnalogDpfParams,
-                     label="PID + analog pressure feedback", color="tab:orange",
-                     add=add, add_in_loop=add_in_loop, linear_model=linear_model, io=io,
-                     held_output=False,
-                     doc="digital PID with integral action, analog DPF in the servo amplifier, "
-                         "fallback law on a transducer failure")

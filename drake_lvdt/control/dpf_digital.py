@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from drake_lvdt.control import CONTROLLERS
+from drake_lvdt.control.controller import Controller
 from drake_lvdt.control.degraded import fallback_position
 from drake_lvdt.control.dpf_analog import _position, _pressure
 from drake_lvdt.control.pid import RATED_CURRENT_MA
@@ -26,7 +26,10 @@ from drake_lvdt.validation import check_open_range
 
 
 @dataclass(frozen=True)
-class DigitalDpfParams(DpfLawFields):
+class DigitalDpfParams(DpfLawFields, Controller, name="pid_dpf_digital",
+                       label="PID + digital pressure feedback", color="tab:cyan",
+                       doc="digital PID with integral action and digital DPF through the "
+                           "transducers' anti-alias filter; fallback law on a failure"):
     """``DpfLawFields`` with the tuned law and transducers with their anti-alias filter."""
 
     position: PositionPath = field(default_factory=_position)
@@ -38,6 +41,19 @@ class DigitalDpfParams(DpfLawFields):
         super().__post_init__()
         check_open_range("pressure.highpass_hz", self.pressure.highpass_hz, 0.0,
                          0.5 / self.period_s, "Hz")
+
+    def linear_model(self, current_limit_ma: float = RATED_CURRENT_MA):
+        return linear_model(self, current_limit_ma)
+
+    def add(self, builder, prefix: str, current_limit_ma: float) -> dict:
+        return add(builder, self, prefix, current_limit_ma)
+
+    def add_in_loop(self, builder, prefix: str, current_limit_ma: float, actuator,
+                    seed: int) -> dict:
+        return add_in_loop(builder, self, prefix, current_limit_ma, actuator, seed)
+
+    def io(self, rod_in: float = 0.0):
+        return io(self, rod_in)
 
 
 def linear_model(params: DigitalDpfParams = DigitalDpfParams(),
@@ -64,10 +80,3 @@ def add_in_loop(builder, params: DigitalDpfParams, prefix: str, current_limit_ma
                          digital_pressure=params.pressure, transducer=params.transducer,
                          computation_delay_s=params.computation_delay_s)
     return add_supervised(builder, design, current_limit_ma, prefix, seed, actuator)
-
-
-CONTROLLERS.register("pid_dpf_digital", DigitalDpfParams,
-                     label="PID + digital pressure feedback", color="tab:cyan",
-                     add=add, add_in_loop=add_in_loop, linear_model=linear_model, io=io,
-                     doc="digital PID with integral action and digital DPF through the "
-                         "transducers' anti-alias filter; fallback law on a failure")

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.signal import iirnotch, tf2ss
 
-from drake_lvdt.control import CONTROLLERS
+from drake_lvdt.control.controller import Controller
 from drake_lvdt.control.discrete_law import add_discrete_law
 from drake_lvdt.control.pid import RATED_CURRENT_MA, PidParams
 from drake_lvdt.control.pid import linear_model as pid_law
@@ -23,7 +23,9 @@ from drake_lvdt.validation import check_instance, check_open_range, check_range
 
 
 @dataclass(frozen=True)
-class NotchParams:
+class NotchParams(Controller, name="pid_notch", label="PID + notch at the hydraulic mode",
+                  color="tab:purple",
+                  doc="PID with a discrete notch at the load resonance on the measurement"):
     """The PID (eq. 3.45; its own gains) and the notch's centre and quality factor. The
     default centre is the load resonance at mid stroke, 45.6 Hz (``analyze``: 45.57 Hz at the
     sizing condition, 45.4 Hz by Merritt's closed form, 44 Hz on the ground); Q = 1 makes it
@@ -42,6 +44,12 @@ class NotchParams:
     @property
     def period_s(self) -> float:
         return self.pid.period_s
+
+    def linear_model(self, current_limit_ma: float = RATED_CURRENT_MA):
+        return linear_model(self, current_limit_ma)
+
+    def add(self, builder, prefix: str, current_limit_ma: float) -> dict:
+        return add(builder, self, prefix, current_limit_ma)
 
 
 def notch_filter(notch_hz: float, quality: float, period_s: float):
@@ -63,8 +71,3 @@ def linear_model(params: NotchParams = NotchParams(), current_limit_ma: float = 
 def add(builder, params: NotchParams, prefix: str, current_limit_ma: float) -> dict:
     return add_discrete_law(builder, linear_model(params, current_limit_ma), params.period_s,
                             current_limit_ma, prefix)
-
-
-CONTROLLERS.register("pid_notch", NotchParams, label="PID + notch at the hydraulic mode",
-                     color="tab:purple", add=add, linear_model=linear_model,
-                     doc="PID with a discrete notch at the load resonance on the measurement")

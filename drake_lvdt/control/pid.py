@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
-from drake_lvdt.control import CONTROLLERS
+from drake_lvdt.control.controller import Controller
 from drake_lvdt.control.discrete_law import add_discrete_law
 from drake_lvdt.validation import ParameterError, check_nonnegative, check_positive
 
@@ -41,7 +41,8 @@ RATED_CURRENT_MA = 10.0
 
 
 @dataclass(frozen=True)
-class PidParams:
+class PidParams(Controller, name="pid", label="PID, eq. 3.45 (Table 3.9)", color="k",
+                doc="the dissertation's discrete PID with filtered derivative"):
     """Table 3.9 gains; error in inches of rod travel, output in mA. The dissertation's
     controller and the reproduction default (``Ki = 1e-6`` is an integral time of 6e7 s: no
     integral action, as printed)."""
@@ -76,6 +77,12 @@ class PidParams:
         if self.ki == 0.0 or self.kd == 0.0:
             return 0.0
         return math.sqrt(self.ki / self.kd)
+
+    def linear_model(self, current_limit_ma: float = RATED_CURRENT_MA):
+        return linear_model(self, current_limit_ma)
+
+    def add(self, builder, prefix: str, current_limit_ma: float) -> dict:
+        return add_discrete_pid(builder, self, prefix, current_limit_ma)
 
 
 def pid_initial_state() -> np.ndarray:
@@ -179,23 +186,12 @@ def linear_model(params: PidParams = PidParams(), current_limit_ma: float = RATE
     return a, b, out, d
 
 
-def add(builder, params: PidParams, prefix: str, current_limit_ma: float) -> dict:
-    return add_discrete_pid(builder, params, prefix, current_limit_ma)
-
-
 @dataclass(frozen=True)
-class TunedPidParams(PidParams):
+class TunedPidParams(PidParams, name="pid_tuned", label="PID, Kd 0.095", color="tab:blue",
+                     doc="eq. 3.45 with the derivative gain lowered for the load resonance"):
     """Eq. 3.45 with a lower derivative gain, Kd = 0.095 mA s/in (Table 3.9: 0.5): the PID's
     high-frequency gain Kp + Kd N falls from 110 to 69.5 mA/in, which at the 45 Hz load
     resonance is what sets the gain margin; the phase margin at the 6 Hz crossover barely
     moves (``docs/controllers.md``)."""
 
     kd: float = 0.095
-
-
-CONTROLLERS.register("pid", PidParams, label="PID, eq. 3.45 (Table 3.9)", color="k",
-                     add=add, linear_model=linear_model,
-                     doc="the dissertation's discrete PID with filtered derivative")
-CONTROLLERS.register("pid_tuned", TunedPidParams, label="PID, Kd 0.095", color="tab:blue",
-                     add=add, linear_model=linear_model,
-                     doc="eq. 3.45 with the derivative gain lowered for the load resonance")

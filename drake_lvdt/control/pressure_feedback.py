@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_lvdt.control import CONTROLLERS
+from drake_lvdt.control.controller import Controller
 from drake_lvdt.control.discrete_law import P, add_discrete_law
 from drake_lvdt.control.pid import RATED_CURRENT_MA, PidParams, TunedPidParams
 from drake_lvdt.control.pid import linear_model as pid_law
@@ -22,7 +22,9 @@ from drake_lvdt.validation import check_instance, check_nonnegative, check_open_
 
 
 @dataclass(frozen=True)
-class PressureFeedbackParams:
+class PressureFeedbackParams(Controller, name="pid_dpf", label="PID + dynamic pressure feedback",
+                             color="tab:green", doc="PID with the load pressure high-passed "
+                             "and fed back to the current"):
     """The PID (eq. 3.45; its own gains) plus the pressure feedback's gain and corner."""
 
     pid: PidParams = field(default_factory=TunedPidParams)
@@ -37,6 +39,12 @@ class PressureFeedbackParams:
     @property
     def period_s(self) -> float:
         return self.pid.period_s
+
+    def linear_model(self, current_limit_ma: float = RATED_CURRENT_MA):
+        return linear_model(self, current_limit_ma)
+
+    def add(self, builder, prefix: str, current_limit_ma: float) -> dict:
+        return add(builder, self, prefix, current_limit_ma)
 
 
 def high_pass(corner_hz: float, period_s: float):
@@ -64,9 +72,3 @@ def linear_model(params: PressureFeedbackParams = PressureFeedbackParams(),
 def add(builder, params: PressureFeedbackParams, prefix: str, current_limit_ma: float) -> dict:
     return add_discrete_law(builder, linear_model(params, current_limit_ma), params.period_s,
                             current_limit_ma, prefix)
-
-
-CONTROLLERS.register("pid_dpf", PressureFeedbackParams,
-                     label="PID + dynamic pressure feedback", color="tab:green",
-                     add=add, linear_model=linear_model,
-                     doc="PID with the load pressure high-passed and fed back to the current")

@@ -24,8 +24,7 @@ import numpy as np
 from scipy.linalg import solve_discrete_lyapunov
 from scipy.signal import lfilter
 
-from drake_lvdt.control import COMMANDS
-from drake_lvdt.control.command import SURFACE_LIMIT_DEG
+from drake_lvdt.control.command import SURFACE_LIMIT_DEG, Command
 from drake_lvdt.numerics.lti import zoh
 from drake_lvdt.validation import check_int_at_least, check_nonnegative, check_positive, \
     check_range
@@ -35,7 +34,9 @@ _BLOCK = 5000
 
 
 @dataclass(frozen=True)
-class TurbulenceCommand:
+class TurbulenceCommand(Command, name="turbulence", label="random (Dryden spectrum)",
+                        doc="white noise through the Dryden vertical-gust form, scaled to "
+                            "rms_deg"):
     """Dryden-shaped random command (module docstring)."""
 
     rms_deg: float = 5.0
@@ -50,6 +51,12 @@ class TurbulenceCommand:
         check_nonnegative("start_s", self.start_s, "s")
         check_int_at_least("seed", self.seed, 0)
         check_positive("sample_period_s", self.sample_period_s, "s")
+
+    def surface_deg(self, tau: float) -> float:
+        k = int(math.floor(tau / self.sample_period_s + 1e-9))
+        blocks = k // _BLOCK + 1
+        return float(_sequence(self.rms_deg, self.corner_hz, self.seed, self.sample_period_s,
+                               blocks)[k])
 
 
 def dryden_filter(corner_hz: float, period_s: float):
@@ -76,13 +83,3 @@ def _sequence(rms_deg: float, corner_hz: float, seed: int, period_s: float,
     y = lfilter(num, den, white) * (rms_deg / math.sqrt(variance))
     return np.clip(y, -SURFACE_LIMIT_DEG, SURFACE_LIMIT_DEG)
 
-
-def _turbulence(tau: float, p: TurbulenceCommand) -> float:
-    k = int(math.floor(tau / p.sample_period_s + 1e-9))
-    blocks = k // _BLOCK + 1
-    return float(_sequence(p.rms_deg, p.corner_hz, p.seed, p.sample_period_s, blocks)[k])
-
-
-COMMANDS.register("turbulence", TurbulenceCommand, label="random (Dryden spectrum)",
-                  surface_deg=_turbulence,
-                  doc="white noise through the Dryden vertical-gust form, scaled to rms_deg")

@@ -2,10 +2,10 @@
 or a +-1 synchronous switch per secondary, a low-pass filter and an output amplifier, whose
 DC outputs the range converter and the two ADCs digitise as they do the carrier.
 
-Three entries of ``DEMODULATORS``, each with an ``analog`` stage that the frame front end
-applies to the filter-output voltages on the ADC's 1 us grid (``frontends.frame``), and a
-digital readout (``amplitudes``: the mean code of each channel's window minus the code of
-0 V, i.e. the DC level, whose ratio gives eqs. 4.1 and 4.9 as the carrier amplitudes do):
+Three subclasses of :class:`AnalogDemodulator`, each with an ``analog_stage`` that the frame
+front end applies to the filter-output voltages on the ADC's 1 us grid (``frontends.frame``),
+and a digital readout (``amplitudes``: the mean code of each channel's window minus the code
+of 0 V, i.e. the DC level, whose ratio gives eqs. 4.1 and 4.9 as the carrier amplitudes do):
 
 * ``half_wave_rc``: max(v, 0), one RC pole per channel (the simplest board); its mean is
   A / pi, the ripple at f_c of A / 2 before the filter;
@@ -37,14 +37,15 @@ samples per cycle. Its state is carried from frame to frame by the front end.
 
 from __future__ import annotations
 
+import abc
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from scipy.signal import lfilter
 
-from drake_lvdt.demod import DEMODULATORS
-from drake_lvdt.demod.frame import RATIO_FLOPS, DemodulatorParams, FrameSpec
+from drake_lvdt.demod.frame import RATIO_FLOPS, Demodulator, FrameSpec
 from drake_lvdt.validation import check_int_at_least, check_positive, check_range
 
 #: Bandwidth / carrier of the design rule (AD698: carrier about 10x the bandwidth).
@@ -52,9 +53,9 @@ BANDWIDTH_PER_CARRIER = 0.1
 
 
 @dataclass(frozen=True)
-class AnalogDemodulatorParams(DemodulatorParams):
-    """``bandwidth_hz``: the output filter's -3 dB (None: a tenth of the carrier);
-    ``poles``: equal real poles; ``output_gain``: the output amplifier [V/V];
+class AnalogDemodulator(Demodulator):
+    """A demodulator before the ADC. ``bandwidth_hz``: the output filter's -3 dB (None: a
+    tenth of the carrier); ``poles``: equal real poles; ``output_gain``: the output amplifier [V/V];
     ``channel_b_gain_ratio``: channel B's stage gain over channel A's (1: matched; each
     channel has its own amplifier, whose gain resistors the tolerance study draws)."""
 
@@ -76,26 +77,87 @@ class AnalogDemodulatorParams(DemodulatorParams):
             self.bandwidth_hz
         return bw / math.sqrt(2.0 ** (1.0 / self.poles) - 1.0)
 
+    is_analog: ClassVar[bool] = True
+
+    @abc.abstractmethod
+    def rectify(self, v: np.ndarray, t: np.ndarray, omega: float, phase_rad: float):
+        """The rectifier's (or the switch's) output for voltages ``v`` (2, n) at times
+        ``t``."""
+
+    def amplitudes(self, codes_a, codes_b, spec: FrameSpec):
+        """The readout: each window's mean code minus the code of 0 V (the DC level in
+        codes)."""
+        return (float(np.mean(codes_a)) - spec.offset_code,
+                float(np.mean(codes_b)) - spec.offset_code)
+
+    def operations_per_frame(self, spec: FrameSpec, n: int) -> dict:
+        """Float operations of the digital readout per frame of ``n`` samples per channel:
+        each window's mean (n additions, a division) minus the code of 0 V; then eqs. 4.1
+        and 4.9."""
+        return {"flops": 2 * (n + 2) + RATIO_FLOPS, "transcendental": 0}
+
+    def position_weights(self, carrier_hz: float, window_s: float):
+        """The small-signal sensor model of this design (``analysis.sampled_data``): the
+        window mean of the filter's output, i.e. of the rod delayed by the filter's
+        low-frequency group delay n / (2 pi f_p) (0.68 ms for two poles at 466 Hz, 0.53 ms
+        for one at 300 Hz). The delayed instants before the frame's start are taken at its
+        start (the model's input is held over the frame), so the model is short of that part
+        of the delay."""
+        delay = self.poles / (2.0 * math.pi * self.pole_hz(carrier_hz))
+        taus = (np.arange(60) + 0.5) * window_s / 60 - delay
+        return np.maximum(taus, 0.0), np.full(60, 1.0 / 60)
+
+    def analog_stage(self, v: np.ndarray, t0: float, h: float, carrier_hz: float,
+                     state: np.ndarray, phase_rad: float = 0.0):
+        """The stage over a frame (:func:`stage`)."""
+        return stage(self, v, t0, h, carrier_hz, state, phase_rad)
+
+    def analog_state_size(self) -> int:
+        """Filter states: ``poles`` per channel."""
+        return 2 * self.poles
+
+    def analog_phase(self, acq) -> float:
+        """The switch's phase in the chain ``acq`` (0 for the rectifiers)."""
+        return 0.0
+
 
 @dataclass(frozen=True)
-class HalfWaveRc(AnalogDemodulatorParams):
+class HalfWaveRc(AnalogDemodulator, name="half_wave_rc", label="Analog half-wave + RC",
+                 color="tab:brown",
+                 doc="analog half-wave rectifier and RC pole per channel, DC digitised"):
     """Half-wave rectifier and one RC pole; gain 3 puts the A / pi mean near 4 V."""
+
+    table_suffix = "hw"
+
+    def rectify(self, v, t, omega, phase_rad):
+        return np.maximum(v, 0.0)
 
     poles: int = 1
     output_gain: float = 3.0
 
 
 @dataclass(frozen=True)
-class FullWave(AnalogDemodulatorParams):
+class FullWave(AnalogDemodulator, name="full_wave", label="Analog full-wave (AD598-like)",
+               color="tab:olive", doc="analog precision full-wave rectifier and two poles "
+                                      "per channel, DC digitised"):
     """Precision full-wave rectifier per secondary, two poles (AD598-like)."""
+
+    table_suffix = "fw"
+
+    def rectify(self, v, t, omega, phase_rad):
+        return np.abs(v)
 
 
 @dataclass(frozen=True)
-class SynchronousAnalog(AnalogDemodulatorParams):
+class SynchronousAnalog(AnalogDemodulator, name="synchronous_analog",
+                        label="Analog synchronous (AD698-like)", color="tab:cyan",
+                        doc="analog +-1 synchronous switch against the excitation, two poles"):
     """+-1 synchronous demodulation against the excitation, two poles (AD698-like);
     ``phase_compensation_deg``: the lead/lag network's phase (None: matched to the chain)."""
 
     phase_compensation_deg: float | None = None
+
+    table_suffix = "sa"
 
     def __post_init__(self):
         super().__post_init__()
@@ -103,19 +165,15 @@ class SynchronousAnalog(AnalogDemodulatorParams):
             check_range("phase_compensation_deg", self.phase_compensation_deg, -180.0, 180.0,
                         "deg")
 
-
-def rectify(params, v: np.ndarray, t: np.ndarray, omega: float, phase_rad: float):
-    """The rectifier's (or the switch's) output for voltages ``v`` (2, n) at times ``t``."""
-    if isinstance(params, HalfWaveRc):
-        return np.maximum(v, 0.0)
-    if isinstance(params, SynchronousAnalog):
+    def rectify(self, v, t, omega, phase_rad):
         return v * np.sign(np.sin(omega * t + phase_rad))
-    return np.abs(v)
 
-
-def state_size(params) -> int:
-    """Filter states: ``poles`` per channel."""
-    return 2 * params.poles
+    def analog_phase(self, acq) -> float:
+        """The switch's phase in the chain ``acq``: the matched network's if
+        ``phase_compensation_deg`` is None."""
+        if self.phase_compensation_deg is None:
+            return matched_phase_rad(acq)
+        return math.radians(self.phase_compensation_deg)
 
 
 def stage(params, v: np.ndarray, t0: float, h: float, carrier_hz: float, state: np.ndarray,
@@ -125,7 +183,7 @@ def stage(params, v: np.ndarray, t0: float, h: float, carrier_hz: float, state: 
     filter's state there, times the gain (the input acts over the sample that follows)."""
     n = v.shape[1]
     t = t0 + h * np.arange(n)
-    u = rectify(params, v, t, 2.0 * math.pi * carrier_hz, phase_rad)
+    u = params.rectify(v, t, 2.0 * math.pi * carrier_hz, phase_rad)
     p = math.exp(-2.0 * math.pi * params.pole_hz(carrier_hz) * h)
     z = np.asarray(state, dtype=float).reshape(2, params.poles)
     new = np.empty_like(z)
@@ -145,54 +203,5 @@ def stage(params, v: np.ndarray, t0: float, h: float, carrier_hz: float, state: 
 def matched_phase_rad(acq) -> float:
     """The filter output's phase at null relative to the excitation (phasor solution): the
     lead/lag network of a matched AD698-like design."""
-    from drake_lvdt.sensor import TRANSIENT_FILTERS
-
-    ss = TRANSIENT_FILTERS.of(acq.transient_filter).steady_state(
-        0.0, "converter", acq.lvdt, acq.transient_filter, acq.range_converter)
+    ss = acq.transient_filter.steady_state(0.0, "converter", acq.lvdt, acq.range_converter)
     return float(np.angle(ss.filter_output_v[0]))
-
-
-def phase_rad(params, acq) -> float:
-    """The switch's phase for ``params`` in the chain ``acq`` (0 for the rectifiers)."""
-    if not isinstance(params, SynchronousAnalog):
-        return 0.0
-    if params.phase_compensation_deg is None:
-        return matched_phase_rad(acq)
-    return math.radians(params.phase_compensation_deg)
-
-
-def amplitudes(codes_a, codes_b, spec: FrameSpec, params):
-    """The readout: each window's mean code minus the code of 0 V (the DC level in codes)."""
-    return float(np.mean(codes_a)) - spec.offset_code, float(np.mean(codes_b)) - spec.offset_code
-
-
-def operations_per_frame(params, spec: FrameSpec, n: int) -> dict:
-    """Float operations of the digital readout per frame of ``n`` samples per channel: each
-    window's mean (n additions, a division) minus the code of 0 V; then eqs. 4.1 and 4.9."""
-    return {"flops": 2 * (n + 2) + RATIO_FLOPS, "transcendental": 0}
-
-
-def weights_for(params):
-    """The small-signal sensor model of ``params``' design (``analysis.sampled_data``): the
-    window mean of the filter's output, i.e. of the rod delayed by the filter's low-frequency
-    group delay n / (2 pi f_p) (0.68 ms for two poles at 466 Hz, 0.53 ms for one at 300 Hz).
-    The delayed instants before the frame's start are taken at its start (the model's input
-    is held over the frame), so the model is short of that part of the delay."""
-    def position_weights(carrier_hz: float, window_s: float):
-        delay = params.poles / (2.0 * math.pi * params.pole_hz(carrier_hz))
-        taus = (np.arange(60) + 0.5) * window_s / 60 - delay
-        return np.maximum(taus, 0.0), np.full(60, 1.0 / 60)
-    return position_weights
-
-
-for _name, _cls, _label, _color, _suffix, _doc in (
-        ("half_wave_rc", HalfWaveRc, "Analog half-wave + RC", "tab:brown", "hw",
-         "analog half-wave rectifier and RC pole per channel, DC digitised"),
-        ("full_wave", FullWave, "Analog full-wave (AD598-like)", "tab:olive", "fw",
-         "analog precision full-wave rectifier and two poles per channel, DC digitised"),
-        ("synchronous_analog", SynchronousAnalog, "Analog synchronous (AD698-like)",
-         "tab:cyan", "sa", "analog +-1 synchronous switch against the excitation, two poles")):
-    DEMODULATORS.register(_name, _cls, label=_label, color=_color, amplitudes=amplitudes,
-                          analog=stage, analog_state_size=state_size, analog_phase=phase_rad,
-                          position_weights=weights_for(_cls()), table_suffix=_suffix, doc=_doc,
-                          operations_per_frame=operations_per_frame)

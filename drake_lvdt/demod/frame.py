@@ -20,13 +20,15 @@ meaningful across estimators.
 
 from __future__ import annotations
 
+import abc
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
 from drake_lvdt.adc.converter import AdcParams
+from drake_lvdt.registry import Registry, Variant
 from drake_lvdt.sensor.lvdt import LvdtParams
 from drake_lvdt.sensor.range_converter import RangeConverterParams, digital_offset_code
 from drake_lvdt.validation import (ParameterError, check_finite, check_int_at_least,
@@ -142,17 +144,63 @@ def check_decimation(decimation: int, carrier_hz: float, sample_rate_hz: float,
         raise ParameterError(name, decimation, f"{valid}: {why}")
 
 
+DEMODULATORS = Registry("demodulator", modules=(
+    "drake_lvdt.demod.peak_detector", "drake_lvdt.demod.oversampling_averaging",
+    "drake_lvdt.demod.synchronous", "drake_lvdt.demod.tracking_loop",
+    "drake_lvdt.demod.whitened", "drake_lvdt.demod.analog"))
+
+
 @dataclass(frozen=True)
-class DemodulatorParams:
-    """Fields every demodulator has; each estimator's parameters extend it.
+class Demodulator(Variant, registry=DEMODULATORS):
+    """A demodulator: the fields every estimator has and what it must provide.
 
     ``decimation``: keep one sample every ``decimation`` before processing (Table 4.6, rule
-    1/N: 1, 2, 4, 8 give 166, 83, 41, 20 samples per half-cycle)."""
+    1/N: 1, 2, 4, 8 give 166, 83, 41, 20 samples per half-cycle).
+
+    ``table_suffix``: the suffix of its chapter-4 tables (``4.8:name`` unless set);
+    ``is_analog``: it demodulates before the ADC (``analog.AnalogDemodulator``).
+    """
 
     decimation: int = 1
 
+    table_suffix: ClassVar[str | None] = None
+    is_analog: ClassVar[bool] = False
+
     def __post_init__(self):
         check_int_at_least("decimation", self.decimation, 1)
+
+    @abc.abstractmethod
+    def amplitudes(self, codes_a: np.ndarray, codes_b: np.ndarray, spec: FrameSpec):
+        """(va, vb): the carrier amplitude of each channel [codes, the estimator's own
+        scale] from one frame's checked, decimated windows."""
+
+    def position_weights(self, carrier_hz: float, window_s: float):
+        """(taus [s], weights): the small-signal sensor model (``analysis.sampled_data``),
+        the position read as a weighted sum of its samples at ``taus`` after the window
+        opens; by default the window's uniform mean."""
+        return None
+
+    def operations_per_frame(self, spec: FrameSpec, n: int) -> dict | None:
+        """Float operations per frame of ``n`` samples per channel (``demod-study``'s cost
+        table), or None if not counted."""
+        return None
+
+    def check(self, acq) -> None:
+        """A rule of its own on the acquisition chain ``acq``: raise ``ParameterError``."""
+
+
+@dataclass(frozen=True)
+class TrackingDemodulator(Demodulator):
+    """A demodulator whose state is carried from frame to frame."""
+
+    @abc.abstractmethod
+    def initial_state(self, ratio: float):
+        """The state before the first frame, at the ratio ``ratio``."""
+
+    @abc.abstractmethod
+    def track(self, state, codes_a: np.ndarray, codes_b: np.ndarray, spec: FrameSpec,
+              frame_period_s: float):
+        """(new state, va, vb) of one frame's checked, decimated windows."""
 
 
 class DemodResult(NamedTuple):
@@ -224,17 +272,16 @@ def demodulate(codes_a, codes_b, spec: FrameSpec, params) -> DemodResult:
         or Va + Vb <= 0; the Drake system then holds the last valid position. The position is
         not clamped to the stroke: |x| > S_max flags a fault (Appendix A).
     """
-    from drake_lvdt.demod import DEMODULATORS
-
     a, b = _windows(codes_a, codes_b, params)
-    va, vb = DEMODULATORS.of(params).amplitudes(a, b, spec, params)
+    va, vb = params.amplitudes(a, b, spec)
     x = ratio_to_position_in(va, vb, spec.r_max, spec.stroke_in)
     return DemodResult(x, va, vb, math.isfinite(x))
 
 
 def _windows(codes_a, codes_b, params) -> tuple[np.ndarray, np.ndarray]:
     """Both channels' windows, checked (``as_codes``, equal lengths) and decimated by
-    ``params.decimation`` (at least 3 samples left): what the registry's entries receive."""
+    ``params.decimation`` (at least 3 samples left): what the demodulators receive."""
+    DEMODULATORS.of(params)
     a = as_codes("codes_a", codes_a)
     b = as_codes("codes_b", codes_b)
     if a.shape != b.shape:
@@ -250,22 +297,18 @@ def _windows(codes_a, codes_b, params) -> tuple[np.ndarray, np.ndarray]:
 
 
 def tracks(params) -> bool:
-    """Whether the estimator of ``params`` carries a state from frame to frame (its entry
-    provides ``initial_state`` and ``track``, e.g. ``tracking_loop``)."""
-    from drake_lvdt.demod import DEMODULATORS
-
-    return "track" in DEMODULATORS.of(params).functions
+    """Whether the estimator of ``params`` carries a state from frame to frame (a
+    :class:`TrackingDemodulator`, e.g. ``tracking_loop``)."""
+    return isinstance(params, TrackingDemodulator)
 
 
 def track_frame(state, codes_a, codes_b, spec: FrameSpec, params, frame_period_s: float):
     """(new state, ``DemodResult``) of one frame for an estimator that tracks (``tracks``);
     for the others the state is passed through and the result is :func:`demodulate`'s."""
-    from drake_lvdt.demod import DEMODULATORS
-
     if not tracks(params):
         return state, demodulate(codes_a, codes_b, spec, params)
     a, b = _windows(codes_a, codes_b, params)
-    state, va, vb = DEMODULATORS.of(params).track(state, a, b, spec, params, frame_period_s)
+    state, va, vb = params.track(state, a, b, spec, frame_period_s)
     x = ratio_to_position_in(va, vb, spec.r_max, spec.stroke_in)
     return state, DemodResult(x, va, vb, math.isfinite(x))
 
@@ -274,12 +317,9 @@ def demodulate_frames(frames, spec: FrameSpec, params, frame_period_s: float,
                       initial_position_in: float = 0.0) -> np.ndarray:
     """Positions [in] of consecutive frames ``(frames, 2, window)`` (NaN where invalid), the
     state of a tracking estimator carried from each frame to the next."""
-    from drake_lvdt.demod import DEMODULATORS
-
     state = None
     if tracks(params):
-        state = DEMODULATORS.of(params).initial_state(
-            params, initial_position_in / spec.stroke_in * spec.r_max)
+        state = params.initial_state(initial_position_in / spec.stroke_in * spec.r_max)
     out = np.empty(len(frames))
     for k, (a, b) in enumerate(frames):
         state, res = track_frame(state, a, b, spec, params, frame_period_s)

@@ -210,9 +210,7 @@ def passivation_step(status: np.ndarray, bits: int, t: float,
 def nominal_amplitudes_codes(x: float, lvdt, flt, converter, adc) -> tuple[float, float]:
     """Healthy carrier amplitudes (peak, codes) of both channels at core position x, from the
     independent phasor solution of LVDT + filter + range converter."""
-    from drake_lvdt.sensor import TRANSIENT_FILTERS
-
-    ss = TRANSIENT_FILTERS.of(flt).steady_state(x, "converter", lvdt, flt, converter)
+    ss = flt.steady_state(x, "converter", lvdt, converter)
     amp = np.abs(ss.converter_output_v) / adc.lsb_v
     return float(amp[0]), float(amp[1])
 

@@ -23,7 +23,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.frame import RATIO_FLOPS, FrameSpec, as_codes
 from drake_lvdt.demod.zero_crossings import (ZeroCrossingParams, crossing_flops, crossings,
                                              whole_window)
@@ -31,7 +30,10 @@ from drake_lvdt.validation import check_bool
 
 
 @dataclass(frozen=True)
-class OversamplingAveraging(ZeroCrossingParams):
+class OversamplingAveraging(ZeroCrossingParams, name="oversampling_averaging",
+                            label="Oversampling/Averaging", color="tab:blue",
+                            doc="mean of the rectified samples between zero crossings "
+                                "(Section 4.3)"):
     """``fractional_window``: divide by the sub-sample window length (True) instead of the
     integer sample count of eq. 4.12 (False, default)."""
 
@@ -40,6 +42,27 @@ class OversamplingAveraging(ZeroCrossingParams):
     def __post_init__(self):
         super().__post_init__()
         check_bool("fractional_window", self.fractional_window)
+
+    def amplitudes(self, codes_a, codes_b, spec: FrameSpec):
+        return _amplitude(codes_a, spec, self), _amplitude(codes_b, spec, self)
+
+    def position_weights(self, carrier_hz: float, window_s: float, per_half_wave: int = 16):
+        """The small-signal sensor model (``analysis.sampled_data``): the mean of the rectified
+        samples between the first and last zero crossing weighs the position at each sample by
+        the carrier's |sin| there (the window taken to start at a crossing), over whole
+        half-waves; a midpoint grid of ``per_half_wave`` points per half-wave."""
+        half_waves = int(math.floor(2.0 * carrier_hz * window_s))
+        n = half_waves * per_half_wave
+        taus = (np.arange(n) + 0.5) * half_waves / (2.0 * carrier_hz * n)
+        w = np.abs(np.sin(2.0 * math.pi * carrier_hz * taus))
+        return taus, w / w.sum()
+
+    def operations_per_frame(self, spec: FrameSpec, n: int) -> dict:
+        """Float operations per frame of ``n`` samples per channel: per channel the crossings
+        (``crossing_flops``), one addition per sample between them and the division (eq. 4.12);
+        then eqs. 4.1 and 4.9."""
+        flops, _ = crossing_flops(self, spec, n)
+        return {"flops": 2 * (flops + n + 1) + RATIO_FLOPS, "transcendental": 0}
 
 
 def amplitude(codes, spec: FrameSpec, params: OversamplingAveraging) -> float:
@@ -60,34 +83,3 @@ def _amplitude(codes: np.ndarray, spec: FrameSpec, params: OversamplingAveraging
     if params.fractional_window:
         return float(total / (c[-1] - c[0]))
     return float(total / (i1 - i0 + 1))  # eq. 4.12: N samples between the crossings
-
-
-def amplitudes(codes_a, codes_b, spec: FrameSpec, params: OversamplingAveraging):
-    return _amplitude(codes_a, spec, params), _amplitude(codes_b, spec, params)
-
-
-def position_weights(carrier_hz: float, window_s: float, per_half_wave: int = 16):
-    """The small-signal sensor model (``analysis.sampled_data``): the mean of the rectified
-    samples between the first and last zero crossing weighs the position at each sample by
-    the carrier's |sin| there (the window taken to start at a crossing), over whole
-    half-waves; a midpoint grid of ``per_half_wave`` points per half-wave."""
-    half_waves = int(math.floor(2.0 * carrier_hz * window_s))
-    n = half_waves * per_half_wave
-    taus = (np.arange(n) + 0.5) * half_waves / (2.0 * carrier_hz * n)
-    w = np.abs(np.sin(2.0 * math.pi * carrier_hz * taus))
-    return taus, w / w.sum()
-
-
-def operations_per_frame(params: OversamplingAveraging, spec: FrameSpec, n: int) -> dict:
-    """Float operations per frame of ``n`` samples per channel: per channel the crossings
-    (``crossing_flops``), one addition per sample between them and the division (eq. 4.12);
-    then eqs. 4.1 and 4.9."""
-    flops, _ = crossing_flops(params, spec, n)
-    return {"flops": 2 * (flops + n + 1) + RATIO_FLOPS, "transcendental": 0}
-
-
-DEMODULATORS.register("oversampling_averaging", OversamplingAveraging,
-                      label="Oversampling/Averaging", color="tab:blue", amplitudes=amplitudes,
-                      position_weights=position_weights,
-                      operations_per_frame=operations_per_frame,
-                      doc="mean of the rectified samples between zero crossings (Section 4.3)")

@@ -22,7 +22,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.frame import RATIO_FLOPS, FrameSpec, as_codes
 from drake_lvdt.demod.zero_crossings import (ZeroCrossingParams, crossing_flops, crossings,
                                              whole_window)
@@ -34,7 +33,8 @@ PEAK_RULES = ("running_max", "first_decrease")
 
 
 @dataclass(frozen=True)
-class PeakDetector(ZeroCrossingParams):
+class PeakDetector(ZeroCrossingParams, name="peak_detector", label="Peak Detector",
+                   color="tab:red", doc="mean of the half-wave maxima (Section 4.2)"):
     """The zero-crossing parameters of :class:`ZeroCrossingParams` and the peak rule.
 
     ``peak_rule``: ``"running_max"`` (default) takes the largest sample of each complete
@@ -51,6 +51,24 @@ class PeakDetector(ZeroCrossingParams):
     def __post_init__(self):
         super().__post_init__()
         check_choice("peak_rule", self.peak_rule, PEAK_RULES)
+
+    def amplitudes(self, codes_a, codes_b, spec: FrameSpec):
+        return _amplitude(codes_a, spec, self), _amplitude(codes_b, spec, self)
+
+    def position_weights(self, carrier_hz: float, window_s: float):
+        """The small-signal sensor model (``analysis.sampled_data``): the mean of the half-wave
+        maxima reads the position at the carrier's peaks, (i + 1/2) / (2 f_c) after a zero
+        crossing, equally weighted (the window taken to start at a crossing)."""
+        n = int(math.floor(2.0 * carrier_hz * window_s))
+        taus = (np.arange(n) + 0.5) / (2.0 * carrier_hz)
+        return taus, np.full(n, 1.0 / n)
+
+    def operations_per_frame(self, spec: FrameSpec, n: int) -> dict:
+        """Float operations per frame of ``n`` samples per channel: per channel the crossings
+        (``crossing_flops``), one comparison per sample for the maxima, the mean of the peaks;
+        then eqs. 4.1 and 4.9."""
+        flops, c = crossing_flops(self, spec, n)
+        return {"flops": 2 * (flops + n + c) + RATIO_FLOPS, "transcendental": 0}
 
 
 def amplitude(codes, spec: FrameSpec, params: PeakDetector) -> float:
@@ -85,30 +103,3 @@ def first_decrease_peaks(rect: np.ndarray, starts: np.ndarray, stops: np.ndarray
     j = np.where(k < falls.size, falls[np.minimum(k, falls.size - 1)], rect.size - 1)
     j = np.minimum(j, stops - 1)
     return rect[j]
-
-
-def amplitudes(codes_a, codes_b, spec: FrameSpec, params: PeakDetector):
-    return _amplitude(codes_a, spec, params), _amplitude(codes_b, spec, params)
-
-
-def position_weights(carrier_hz: float, window_s: float):
-    """The small-signal sensor model (``analysis.sampled_data``): the mean of the half-wave
-    maxima reads the position at the carrier's peaks, (i + 1/2) / (2 f_c) after a zero
-    crossing, equally weighted (the window taken to start at a crossing)."""
-    n = int(math.floor(2.0 * carrier_hz * window_s))
-    taus = (np.arange(n) + 0.5) / (2.0 * carrier_hz)
-    return taus, np.full(n, 1.0 / n)
-
-
-def operations_per_frame(params: PeakDetector, spec: FrameSpec, n: int) -> dict:
-    """Float operations per frame of ``n`` samples per channel: per channel the crossings
-    (``crossing_flops``), one comparison per sample for the maxima, the mean of the peaks;
-    then eqs. 4.1 and 4.9."""
-    flops, c = crossing_flops(params, spec, n)
-    return {"flops": 2 * (flops + n + c) + RATIO_FLOPS, "transcendental": 0}
-
-
-DEMODULATORS.register("peak_detector", PeakDetector, label="Peak Detector",
-                      color="tab:red", amplitudes=amplitudes, position_weights=position_weights,
-                      operations_per_frame=operations_per_frame,
-                      doc="mean of the half-wave maxima (Section 4.2)")

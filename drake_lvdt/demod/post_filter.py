@@ -2,7 +2,7 @@
 future work, Section 5.1: "a digital filter on the demodulator output that cuts frequencies
 above half the control rate, with its delay analysed").
 
-Variants of ``POST_FILTERS``: ``none`` (the default: the position as demodulated),
+Subclasses of :class:`PostFilter` (registry ``POST_FILTERS``): ``none`` (the default: the position as demodulated),
 ``butterworth`` and ``bessel`` (scipy.signal.butter / bessel, digital, order 1 to 4, cutoff
 ``cutoff_hz`` below the Nyquist frequency of the control rate; default 125 Hz, a quarter of
 the 500 Hz rate). The Bessel filter is normalised so that ``cutoff_hz`` is its -3 dB point
@@ -14,26 +14,39 @@ sampled-data analysis puts the same coefficients after the sensor model
 
 from __future__ import annotations
 
+import abc
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.signal import bessel, butter, group_delay
 
-from drake_lvdt.registry import Registry
+from drake_lvdt.registry import Registry, Variant
 from drake_lvdt.validation import ParameterError, check_int_at_least, check_positive
 
-POST_FILTERS = Registry("post filter", requires=("coefficients",))
+POST_FILTERS = Registry("post filter", modules=("drake_lvdt.demod.post_filter",))
 MAX_ORDER = 4
 
 
 @dataclass(frozen=True)
-class NoPostFilter:
-    """The position as demodulated."""
+class PostFilter(Variant, registry=POST_FILTERS):
+    """A digital filter on the demodulated position."""
+
+    @abc.abstractmethod
+    def coefficients(self, period_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """(b, a) of the filter in z at the sample period ``period_s``, a[0] = 1."""
 
 
 @dataclass(frozen=True)
-class ButterworthPostFilter:
+class NoPostFilter(PostFilter, name="none", label="none"):
+    """The position as demodulated."""
+
+    def coefficients(self, period_s):
+        return np.array([1.0]), np.array([1.0])
+
+
+@dataclass(frozen=True)
+class ButterworthPostFilter(PostFilter, name="butterworth", label="Butterworth"):
     """Maximally flat; ``cutoff_hz`` its -3 dB point."""
 
     cutoff_hz: float = 125.0
@@ -42,9 +55,12 @@ class ButterworthPostFilter:
     def __post_init__(self):
         _check(self)
 
+    def coefficients(self, period_s):
+        return butter(self.order, self.cutoff_hz, fs=1.0 / period_s)
+
 
 @dataclass(frozen=True)
-class BesselPostFilter:
+class BesselPostFilter(PostFilter, name="bessel", label="Bessel"):
     """Maximally flat group delay; ``cutoff_hz`` its -3 dB point."""
 
     cutoff_hz: float = 125.0
@@ -52,6 +68,9 @@ class BesselPostFilter:
 
     def __post_init__(self):
         _check(self)
+
+    def coefficients(self, period_s):
+        return bessel(self.order, self.cutoff_hz, fs=1.0 / period_s, norm="mag")
 
 
 def _check(p) -> None:
@@ -73,8 +92,8 @@ def check_rate(p, period_s: float) -> None:
 
 
 def coefficients(p, period_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """(b, a) of the filter in z, a[0] = 1 (``POST_FILTERS``' function)."""
-    return POST_FILTERS.of(p).coefficients(p, period_s)
+    """(b, a) of the filter ``p`` in z, a[0] = 1."""
+    return p.coefficients(period_s)
 
 
 def low_frequency_delay_s(p, period_s: float) -> float:
@@ -90,13 +109,3 @@ def state_space(p, period_s: float):
         return None
     from scipy.signal import tf2ss
     return tuple(np.atleast_2d(m) for m in tf2ss(*coefficients(p, period_s)))
-
-
-POST_FILTERS.register("none", NoPostFilter, label="none",
-                      coefficients=lambda p, period_s: (np.array([1.0]), np.array([1.0])))
-POST_FILTERS.register("butterworth", ButterworthPostFilter, label="Butterworth",
-                      coefficients=lambda p, period_s: butter(
-                          p.order, p.cutoff_hz, fs=1.0 / period_s))
-POST_FILTERS.register("bessel", BesselPostFilter, label="Bessel",
-                      coefficients=lambda p, period_s: bessel(
-                          p.order, p.cutoff_hz, fs=1.0 / period_s, norm="mag"))

@@ -14,8 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_lvdt.demod import DEMODULATORS
-from drake_lvdt.demod.frame import RATIO_FLOPS, DemodulatorParams, FrameSpec, as_codes
+from drake_lvdt.demod.frame import RATIO_FLOPS, Demodulator, FrameSpec, as_codes
 from drake_lvdt.numerics.carrier import common_phase_amplitudes, fit_operator
 from drake_lvdt.validation import check_bool, check_choice
 
@@ -23,11 +22,15 @@ SYNCHRONOUS_PHASES = ("common", "per_channel")
 
 
 @dataclass(frozen=True)
-class Synchronous(DemodulatorParams):
+class Synchronous(Demodulator, name="synchronous", label="Synchronous (least squares)",
+                  color="tab:green",
+                  doc="least-squares I/Q at the carrier (not in the dissertation)"):
     """``phase``: ``"common"`` (default) projects both channels on the carrier phase of
     Va + Vb (linear, unbiased, signed); ``"per_channel"`` uses sqrt(a^2 + b^2) per channel.
     ``estimate_offset``: fit the offset jointly (default) instead of subtracting the digital
     offset. See :func:`synchronous_iq`."""
+
+    table_suffix = "s"
 
     phase: str = "common"
     estimate_offset: bool = True
@@ -36,6 +39,32 @@ class Synchronous(DemodulatorParams):
         super().__post_init__()
         check_choice("phase", self.phase, SYNCHRONOUS_PHASES)
         check_bool("estimate_offset", self.estimate_offset)
+
+    def amplitudes(self, codes_a, codes_b, spec: FrameSpec):
+        if self.phase == "per_channel":
+            return (synchronous_amplitude(codes_a, spec, self),
+                    synchronous_amplitude(codes_b, spec, self))
+        return common_phase_amplitudes(*synchronous_iq(codes_a, spec, self),
+                                       *synchronous_iq(codes_b, spec, self))
+
+    def position_weights(self, carrier_hz: float, window_s: float, points: int = 120):
+        """The small-signal sensor model (``analysis.sampled_data``): the least-squares fit at the
+        carrier projects the window on sin and cos, so the position at each sample is weighed by
+        the carrier's sin^2 there (its in-phase part) over the whole window; a midpoint grid."""
+        taus = (np.arange(points) + 0.5) * window_s / points
+        w = np.sin(2.0 * math.pi * carrier_hz * taus) ** 2
+        return taus, w / w.sum()
+
+    def operations_per_frame(self, spec: FrameSpec, n: int) -> dict:
+        """Float operations per frame of ``n`` samples per channel: per channel the fit's rows
+        (3 with the offset, else 2 after subtracting it) times the window, a multiply-add (2
+        operations) per sample and row; the common phase (atan2, cos, sin and the two
+        projections) or the two magnitudes (hypot); then eqs. 4.1 and 4.9."""
+        rows = 3 if self.estimate_offset else 2
+        per_channel = 2 * rows * n + (0 if self.estimate_offset else n)
+        if self.phase == "common":
+            return {"flops": 2 * per_channel + 2 + 6 + RATIO_FLOPS, "transcendental": 3}
+        return {"flops": 2 * per_channel + 6 + RATIO_FLOPS, "transcendental": 2}
 
 
 def synchronous_iq(codes, spec: FrameSpec, params: Synchronous) -> tuple[float, float]:
@@ -79,39 +108,3 @@ def synchronous_amplitude(codes, spec: FrameSpec, params: Synchronous,
     if phase_rad is None:
         return math.hypot(a, b)
     return a * math.cos(phase_rad) + b * math.sin(phase_rad)
-
-
-def amplitudes(codes_a, codes_b, spec: FrameSpec, params: Synchronous):
-    if params.phase == "per_channel":
-        return (synchronous_amplitude(codes_a, spec, params),
-                synchronous_amplitude(codes_b, spec, params))
-    return common_phase_amplitudes(*synchronous_iq(codes_a, spec, params),
-                                   *synchronous_iq(codes_b, spec, params))
-
-
-def position_weights(carrier_hz: float, window_s: float, points: int = 120):
-    """The small-signal sensor model (``analysis.sampled_data``): the least-squares fit at the
-    carrier projects the window on sin and cos, so the position at each sample is weighed by
-    the carrier's sin^2 there (its in-phase part) over the whole window; a midpoint grid."""
-    taus = (np.arange(points) + 0.5) * window_s / points
-    w = np.sin(2.0 * math.pi * carrier_hz * taus) ** 2
-    return taus, w / w.sum()
-
-
-def operations_per_frame(params: Synchronous, spec: FrameSpec, n: int) -> dict:
-    """Float operations per frame of ``n`` samples per channel: per channel the fit's rows
-    (3 with the offset, else 2 after subtracting it) times the window, a multiply-add (2
-    operations) per sample and row; the common phase (atan2, cos, sin and the two
-    projections) or the two magnitudes (hypot); then eqs. 4.1 and 4.9."""
-    rows = 3 if params.estimate_offset else 2
-    per_channel = 2 * rows * n + (0 if params.estimate_offset else n)
-    if params.phase == "common":
-        return {"flops": 2 * per_channel + 2 + 6 + RATIO_FLOPS, "transcendental": 3}
-    return {"flops": 2 * per_channel + 6 + RATIO_FLOPS, "transcendental": 2}
-
-
-DEMODULATORS.register("synchronous", Synchronous, label="Synchronous (least squares)",
-                      color="tab:green", amplitudes=amplitudes, table_suffix="s",
-                      position_weights=position_weights,
-                      operations_per_frame=operations_per_frame,
-                      doc="least-squares I/Q at the carrier (not in the dissertation)")

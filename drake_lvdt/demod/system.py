@@ -73,9 +73,8 @@ class Demodulator(LeafSystem):
         position = self.DeclareDiscreteState([initial_position_in])
         self._tracker = None
         if tracks(params):                 # the estimator's own state (e.g. a tracking loop)
-            from drake_lvdt.demod import DEMODULATORS
-            self._tracker = self.DeclareDiscreteState(DEMODULATORS.of(params).initial_state(
-                params, initial_position_in / spec.stroke_in * spec.r_max))
+            self._tracker = self.DeclareDiscreteState(params.initial_state(
+                initial_position_in / spec.stroke_in * spec.r_max))
         if self._filter is not None:
             b, a = self._filter
             # direct form II transposed, at rest at the initial position

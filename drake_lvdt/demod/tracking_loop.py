@@ -34,8 +34,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from drake_lvdt.demod import DEMODULATORS
-from drake_lvdt.demod.frame import RATIO_FLOPS, DemodulatorParams, FrameSpec
+from drake_lvdt.demod.frame import RATIO_FLOPS, FrameSpec, TrackingDemodulator
 from drake_lvdt.numerics.carrier import fit_operator
 from drake_lvdt.validation import check_open_range, check_positive
 
@@ -45,10 +44,14 @@ STATE_SIZE = 3             # [ratio, ratio rate 1/s, locked 0/1]
 
 
 @dataclass(frozen=True)
-class TrackingLoop(DemodulatorParams):
+class TrackingLoop(TrackingDemodulator, name="tracking_loop", label="Tracking loop (type II)",
+                   color="tab:purple",
+                   doc="type-II critically damped ratio tracking loop on the frame"):
     """``bandwidth_hz``: the loop's -3 dB bandwidth while it sees samples (the AD2S93 offers
     45 to 1250 Hz); ``lock_threshold``: largest mean ratio error over a window that counts as
     tracking."""
+
+    table_suffix = "t"
 
     bandwidth_hz: float = 200.0
     lock_threshold: float = 0.05
@@ -61,6 +64,60 @@ class TrackingLoop(DemodulatorParams):
     @property
     def natural_rad_s(self) -> float:
         return 2.0 * math.pi * self.bandwidth_hz / BANDWIDTH_PER_NATURAL
+
+    def amplitudes(self, codes_a, codes_b, spec: FrameSpec):
+        """The single-frame (acquisition) estimate: the least-squares ratio of the window, as
+        amplitudes S (1 + r) / 2, S (1 - r) / 2."""
+        _, _, s, r = _window(codes_a, codes_b, spec, self)
+        return 0.5 * s * (1.0 + r), 0.5 * s * (1.0 - r)
+
+    def initial_state(self, ratio: float = 0.0) -> np.ndarray:
+        """At rest at ``ratio`` and locked."""
+        return np.array([ratio, 0.0, 1.0])
+
+    def track(self, state, codes_a, codes_b, spec: FrameSpec, frame_period_s: float):
+        """One frame: (new state, va, vb) with va, vb giving the loop's ratio at the end of the
+        frame period (NaN when it lost track)."""
+        p, q, s, r_ls = _window(codes_a, codes_b, spec, self)
+        if p is None:
+            return np.array([state[0], 0.0, 0.0]), math.nan, math.nan
+        h = 1.0 / spec.effective_sample_rate_hz(self.decimation)
+        r, v = (float(state[0]), float(state[1])) if state[2] != 0.0 else (r_ls, 0.0)
+        wn = self.natural_rad_s
+        kp_h, ki_h = 2.0 * wn * h, wn * wn * h
+        # The error's gain ripples at twice the carrier: a moving mean over one period of that
+        # ripple (half a carrier cycle) removes it before the loop, at a delay of a quarter cycle.
+        span = max(1, int(round(0.5 / (spec.carrier_hz * h))))
+        kernel = np.full(span, 1.0 / span)
+        p_mean, q_mean = np.convolve(p, kernel, "valid"), np.convolve(q, kernel, "valid")
+        r, v, error_sum = _loop(p_mean, q_mean, r, v, kp_h, ki_h, h)
+        locked = abs(error_sum / float(np.sum(q_mean))) < self.lock_threshold
+        # The loop ran p_mean.size samples (the first mean is centred (span - 1) / 2 samples into
+        # the window, the state after the last stands for the instant half a span before the
+        # window's end): it coasts the rest of the frame, to the next window's first mean, and its
+        # output is the ratio extrapolated to the frame's end.
+        new = np.array([r + v * (frame_period_s - p_mean.size * h), v, 1.0 if locked else 0.0])
+        out = r + v * (frame_period_s - (p.size - 0.5 * (span - 1)) * h)
+        if not locked:
+            return new, math.nan, math.nan
+        return new, 0.5 * s * (1.0 + out), 0.5 * s * (1.0 - out)
+
+    def position_weights(self, carrier_hz: float, window_s: float):
+        """The small-signal sensor model (``analysis.sampled_data``): within its bandwidth the
+        loop follows the rod, so its estimate is the position at the window's end. The
+        extrapolation from there to the frame's end is a lead this model leaves out: the model is
+        conservative by that delay (0.8 ms of a 2 ms frame with a 1.2 ms window, 5.8 deg at a
+        20 Hz crossover)."""
+        return np.array([window_s]), np.array([1.0])
+
+    def operations_per_frame(self, spec: FrameSpec, n: int) -> dict:
+        """Float operations per frame of ``n`` samples per channel, for the algorithm with the
+        carrier's cos and sin tabulated (this implementation evaluates the reference's sin and cos
+        per sample instead, 2 n transcendental functions): four three-row fits (both offsets, the
+        sum, the difference: 24 n), the offsets removed, sum and difference (4 n), the reference
+        (4 n), p and q (6 n), the half-cycle moving means as running sums (6 n), the loop per
+        sample (9 n), the lock test (n); about twenty more per frame."""
+        return {"flops": 54 * n + 20 + RATIO_FLOPS, "transcendental": 1}
 
 
 def _window(a, b, spec: FrameSpec, params: TrackingLoop):
@@ -84,46 +141,6 @@ def _window(a, b, spec: FrameSpec, params: TrackingLoop):
     return 2.0 * (a - b) * ref / s, 2.0 * (a + b) * ref / s, s, ratio
 
 
-def amplitudes(codes_a, codes_b, spec: FrameSpec, params: TrackingLoop):
-    """The single-frame (acquisition) estimate: the least-squares ratio of the window, as
-    amplitudes S (1 + r) / 2, S (1 - r) / 2."""
-    _, _, s, r = _window(codes_a, codes_b, spec, params)
-    return 0.5 * s * (1.0 + r), 0.5 * s * (1.0 - r)
-
-
-def initial_state(params: TrackingLoop, ratio: float = 0.0) -> np.ndarray:
-    """At rest at ``ratio`` and locked."""
-    return np.array([ratio, 0.0, 1.0])
-
-
-def track(state, codes_a, codes_b, spec: FrameSpec, params: TrackingLoop, frame_period_s: float):
-    """One frame: (new state, va, vb) with va, vb giving the loop's ratio at the end of the
-    frame period (NaN when it lost track)."""
-    p, q, s, r_ls = _window(codes_a, codes_b, spec, params)
-    if p is None:
-        return np.array([state[0], 0.0, 0.0]), math.nan, math.nan
-    h = 1.0 / spec.effective_sample_rate_hz(params.decimation)
-    r, v = (float(state[0]), float(state[1])) if state[2] != 0.0 else (r_ls, 0.0)
-    wn = params.natural_rad_s
-    kp_h, ki_h = 2.0 * wn * h, wn * wn * h
-    # The error's gain ripples at twice the carrier: a moving mean over one period of that
-    # ripple (half a carrier cycle) removes it before the loop, at a delay of a quarter cycle.
-    span = max(1, int(round(0.5 / (spec.carrier_hz * h))))
-    kernel = np.full(span, 1.0 / span)
-    p_mean, q_mean = np.convolve(p, kernel, "valid"), np.convolve(q, kernel, "valid")
-    r, v, error_sum = _loop(p_mean, q_mean, r, v, kp_h, ki_h, h)
-    locked = abs(error_sum / float(np.sum(q_mean))) < params.lock_threshold
-    # The loop ran p_mean.size samples (the first mean is centred (span - 1) / 2 samples into
-    # the window, the state after the last stands for the instant half a span before the
-    # window's end): it coasts the rest of the frame, to the next window's first mean, and its
-    # output is the ratio extrapolated to the frame's end.
-    new = np.array([r + v * (frame_period_s - p_mean.size * h), v, 1.0 if locked else 0.0])
-    out = r + v * (frame_period_s - (p.size - 0.5 * (span - 1)) * h)
-    if not locked:
-        return new, math.nan, math.nan
-    return new, 0.5 * s * (1.0 + out), 0.5 * s * (1.0 - out)
-
-
 @numba.njit(cache=True)
 def _loop(p_mean, q_mean, r, v, kp_h, ki_h, h):
     """The loop, per sample, compiled with the same operations as the Python loop it
@@ -135,29 +152,3 @@ def _loop(p_mean, q_mean, r, v, kp_h, ki_h, h):
         v += ki_h * e
         r += kp_h * e + v * h
     return r, v, error_sum
-
-
-def position_weights(carrier_hz: float, window_s: float):
-    """The small-signal sensor model (``analysis.sampled_data``): within its bandwidth the
-    loop follows the rod, so its estimate is the position at the window's end. The
-    extrapolation from there to the frame's end is a lead this model leaves out: the model is
-    conservative by that delay (0.8 ms of a 2 ms frame with a 1.2 ms window, 5.8 deg at a
-    20 Hz crossover)."""
-    return np.array([window_s]), np.array([1.0])
-
-
-def operations_per_frame(params: TrackingLoop, spec: FrameSpec, n: int) -> dict:
-    """Float operations per frame of ``n`` samples per channel, for the algorithm with the
-    carrier's cos and sin tabulated (this implementation evaluates the reference's sin and cos
-    per sample instead, 2 n transcendental functions): four three-row fits (both offsets, the
-    sum, the difference: 24 n), the offsets removed, sum and difference (4 n), the reference
-    (4 n), p and q (6 n), the half-cycle moving means as running sums (6 n), the loop per
-    sample (9 n), the lock test (n); about twenty more per frame."""
-    return {"flops": 54 * n + 20 + RATIO_FLOPS, "transcendental": 1}
-
-
-DEMODULATORS.register("tracking_loop", TrackingLoop, label="Tracking loop (type II)",
-                      color="tab:purple", amplitudes=amplitudes, initial_state=initial_state,
-                      track=track, table_suffix="t", position_weights=position_weights,
-                      operations_per_frame=operations_per_frame,
-                      doc="type-II critically damped ratio tracking loop on the frame")

@@ -35,23 +35,60 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_lvdt.demod import DEMODULATORS
-from drake_lvdt.demod.frame import RATIO_FLOPS, DemodulatorParams, FrameSpec
+from drake_lvdt.demod.frame import RATIO_FLOPS, Demodulator, FrameSpec
 from drake_lvdt.numerics.carrier import common_phase_amplitudes, fit_operator
 from drake_lvdt.numerics.gls import MarkovNoise, gls_operator
 from drake_lvdt.validation import ParameterError, check_range
 
 
 @dataclass(frozen=True)
-class WhitenedLeastSquares(DemodulatorParams):
+class WhitenedLeastSquares(Demodulator, name="whitened", label="Whitened least squares (GLS)",
+                           color="tab:pink",
+                           doc="generalised least squares of both channels under the chain's "
+                               "noise covariance (not in the dissertation)"):
     """``grid_step_in``: spacing of the rod positions [in] at which the whitening operator is
     computed (and between which it is interpolated)."""
+
+    table_suffix = "w"
 
     grid_step_in: float = 0.5
 
     def __post_init__(self):
         super().__post_init__()
         check_range("grid_step_in", self.grid_step_in, 0.01, 10.0, "in")
+
+    def amplitudes(self, codes_a, codes_b, spec: FrameSpec):
+        """Both channels projected on the carrier phase of their sum (as ``synchronous``)."""
+        return common_phase_amplitudes(*whitened_iq(codes_a, codes_b, spec, self))
+
+    def operations_per_frame(self, spec: FrameSpec, n: int) -> dict:
+        """Float operations per frame of ``n`` samples per channel: the first pass (the
+        in-phase and quadrature rows of the ordinary fit, a multiply-add per sample and row: 8 n)
+        and its position (the common phase, eqs. 4.1 and 4.9: 11 and 3 transcendental), the two
+        (4, 2n) operators (32 n), their interpolation (12), the common phase again (8 and 3
+        transcendental) and eqs. 4.1 and 4.9."""
+        return {"flops": 40 * n + 11 + RATIO_FLOPS + 4 + 12 + 8 + RATIO_FLOPS,
+                "transcendental": 6}
+
+    def check(self, acq) -> None:
+        """The chain's noise model needs the injected noise stationary at the sample instants:
+        a hold of at most one ADC sample period (``frontends.frame.adc_noise_state_space``)."""
+        period = 1.0 / acq.adc[0].sample_rate_hz
+        if acq.noise.rms_v > 0.0 and acq.noise.update_period_s > period * (1 + 1e-9):
+            raise ParameterError("noise.update_period_s", acq.noise.update_period_s,
+                                 f"is invalid with the whitened demodulator: its noise model needs "
+                                 f"a hold of at most the ADC sample period {period:g} s (a longer "
+                                 "hold makes the noise at the sample instants cyclostationary)",
+                                 "s")
+
+    def position_weights(self, carrier_hz: float, window_s: float, points: int = 120):
+        """The small-signal sensor model (``analysis.sampled_data``): see the module docstring of
+        ``demod.whitened`` and ``docs/demodulators.md``: within the sensor model's resolution the
+        whitened fit weighs the rod over the window as the synchronous fit does (the carrier's
+        sin^2), so it shares that model."""
+        from drake_lvdt.demod.synchronous import Synchronous
+
+        return Synchronous().position_weights(carrier_hz, window_s, points)
 
 
 @dataclass(frozen=True)
@@ -157,48 +194,3 @@ def whitened_iq(codes_a, codes_b, spec: FrameSpec, params: WhitenedLeastSquares)
     low = spec.noise_model.operator(float(positions[i]), n, params.decimation, cps) @ y
     high = spec.noise_model.operator(float(positions[i + 1]), n, params.decimation, cps) @ y
     return tuple(float(v) for v in (1.0 - lam) * low + lam * high)
-
-
-def amplitudes(codes_a, codes_b, spec: FrameSpec, params: WhitenedLeastSquares):
-    """Both channels projected on the carrier phase of their sum (as ``synchronous``)."""
-    return common_phase_amplitudes(*whitened_iq(codes_a, codes_b, spec, params))
-
-
-def operations_per_frame(params: WhitenedLeastSquares, spec: FrameSpec, n: int) -> dict:
-    """Float operations per frame of ``n`` samples per channel: the first pass (the
-    in-phase and quadrature rows of the ordinary fit, a multiply-add per sample and row: 8 n)
-    and its position (the common phase, eqs. 4.1 and 4.9: 11 and 3 transcendental), the two
-    (4, 2n) operators (32 n), their interpolation (12), the common phase again (8 and 3
-    transcendental) and eqs. 4.1 and 4.9."""
-    return {"flops": 40 * n + 11 + RATIO_FLOPS + 4 + 12 + 8 + RATIO_FLOPS,
-            "transcendental": 6}
-
-
-def check(acq) -> None:
-    """The chain's noise model needs the injected noise stationary at the sample instants:
-    a hold of at most one ADC sample period (``frontends.frame.adc_noise_state_space``)."""
-    period = 1.0 / acq.adc[0].sample_rate_hz
-    if acq.noise.rms_v > 0.0 and acq.noise.update_period_s > period * (1 + 1e-9):
-        raise ParameterError("noise.update_period_s", acq.noise.update_period_s,
-                             f"is invalid with the whitened demodulator: its noise model needs "
-                             f"a hold of at most the ADC sample period {period:g} s (a longer "
-                             "hold makes the noise at the sample instants cyclostationary)",
-                             "s")
-
-
-def position_weights(carrier_hz: float, window_s: float, points: int = 120):
-    """The small-signal sensor model (``analysis.sampled_data``): see the module docstring of
-    ``demod.whitened`` and ``docs/demodulators.md``: within the sensor model's resolution the
-    whitened fit weighs the rod over the window as the synchronous fit does (the carrier's
-    sin^2), so it shares that model."""
-    from drake_lvdt.demod.synchronous import position_weights as synchronous_weights
-
-    return synchronous_weights(carrier_hz, window_s, points)
-
-
-DEMODULATORS.register("whitened", WhitenedLeastSquares, label="Whitened least squares (GLS)",
-                      color="tab:pink", amplitudes=amplitudes, table_suffix="w",
-                      position_weights=position_weights, check=check,
-                      operations_per_frame=operations_per_frame,
-                      doc="generalised least squares of both channels under the chain's "
-                          "noise covariance (not in the dissertation)")

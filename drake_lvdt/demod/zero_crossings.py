@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from drake_lvdt.demod.frame import DemodulatorParams, FrameSpec
+from drake_lvdt.demod.frame import Demodulator, FrameSpec
 from drake_lvdt.validation import (check_bool, check_choice, check_int_at_least,
                                    check_nonnegative)
 
@@ -52,7 +52,7 @@ SMALLEST_AMPLITUDE_CODES = 606.0
 
 
 @dataclass(frozen=True)
-class ZeroCrossingParams(DemodulatorParams):
+class ZeroCrossingParams(Demodulator):
     """Parameters of the zero-crossing detection.
 
     Attributes

@@ -18,9 +18,8 @@ from pydrake.systems.primitives import Adder, Sine
 
 from drake_lvdt.adc.controller import AdcSchedule
 from drake_lvdt.adc.sampler import AdcPairSampler
-from drake_lvdt.frontends import FRONT_ENDS
 from drake_lvdt.frontends.frame import node_noise_gain
-from drake_lvdt.sensor import TRANSIENT_FILTERS
+from drake_lvdt.frontends.front_end import FrontEnd
 from drake_lvdt.sensor.lvdt import make_lvdt
 from drake_lvdt.sensor.noise import NoiseSource
 from drake_lvdt.sensor.range_converter import converter_lines, make_range_converter
@@ -28,7 +27,9 @@ from drake_lvdt.validation import check_positive
 
 
 @dataclass(frozen=True)
-class ContinuousFrontEndParams:
+class ContinuousFrontEndParams(FrontEnd, name="continuous", label="continuous (reference)",
+                               color="tab:gray",
+                               doc="LVDT and filter integrated by Drake, 1 MSPS sample-and-hold"):
     """``step_s``: the fixed Runge-Kutta 2 step. Every 1 us sample stops the integrator anyway;
     1 us is converged for the 3 kHz circuit (``tests/test_frame_front_end.py``)."""
 
@@ -37,13 +38,24 @@ class ContinuousFrontEndParams:
     def __post_init__(self):
         check_positive("step_s", self.step_s, "s")
 
+    options = ("transient_filter",)
+
+    def build(self, builder, acq, schedule: AdcSchedule, seed: int, core_position,
+              core_velocity):
+        return build(builder, acq, schedule, seed, core_position, core_velocity)
+
+    def integrator(self, control_period_s: float) -> SimulatorConfig:
+        """Fixed-step RK2: the 1 us samples stop the integrator at every step anyway."""
+        return SimulatorConfig(integration_scheme="runge_kutta2", max_step_size=self.step_s,
+                               use_error_control=False)
+
 
 def build(builder, acq, schedule: AdcSchedule, seed: int, core_position, core_velocity):
+    """The blocks of :meth:`ContinuousFrontEndParams.build`."""
     lvdt = builder.AddSystem(make_lvdt(acq.lvdt))
     exc = builder.AddNamedSystem("excitation", Sine(
         np.sqrt(2) * acq.lvdt.excitation_rms_v, acq.lvdt.omega_rad_s, 0.0, 1))
-    flt = builder.AddSystem(TRANSIENT_FILTERS.of(acq.transient_filter).make_system(
-        acq.transient_filter))
+    flt = builder.AddSystem(acq.transient_filter.make_system())
     rc = builder.AddSystem(make_range_converter(acq.range_converters))
     builder.Connect(exc.get_output_port(0), lvdt.GetInputPort("excitation_voltage"))
     builder.Connect(core_position, lvdt.GetInputPort("core_position"))
@@ -75,15 +87,3 @@ def build(builder, acq, schedule: AdcSchedule, seed: int, core_position, core_ve
     builder.Connect(rc.GetOutputPort("output_voltages"), sampler.GetInputPort("channel0_voltages"))
     return sampler.GetOutputPort("frame_voltages"), {
         "filter_output_voltages": flt.GetOutputPort("output_voltages")}
-
-
-def integrator(params: ContinuousFrontEndParams, control_period_s: float) -> SimulatorConfig:
-    """Fixed-step RK2: the 1 us samples stop the integrator at every step anyway."""
-    return SimulatorConfig(integration_scheme="runge_kutta2", max_step_size=params.step_s,
-                           use_error_control=False)
-
-
-FRONT_ENDS.register("continuous", ContinuousFrontEndParams, label="continuous (reference)",
-                    color="tab:gray", build=build, integrator=integrator,
-                    options=("transient_filter",),
-                    doc="LVDT and filter integrated by Drake, 1 MSPS sample-and-hold")

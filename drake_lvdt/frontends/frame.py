@@ -54,12 +54,12 @@ from pydrake.systems.framework import LeafSystem
 from drake_lvdt.adc.controller import AdcSchedule
 from drake_lvdt.adc.converter import AdcParams
 from drake_lvdt.adc.sampler import mux_weights
-from drake_lvdt.frontends import FRONT_ENDS
+from drake_lvdt.frontends.front_end import FrontEnd
 from drake_lvdt.frontends.block_table import BlockTable
 from drake_lvdt.numerics import lti
-from drake_lvdt.sensor import TRANSIENT_FILTERS
 from drake_lvdt.sensor.faults import OK_WIRING, FaultParams, wiring_at
 from drake_lvdt.sensor.lightning import BiasParams, InjectionParams, InjectionWindow
+from drake_lvdt.sensor.filter_ladder import TransientFilter
 from drake_lvdt.sensor.lvdt import LvdtParams, coil_operators
 from drake_lvdt.sensor.noise import NoiseParams, noise_frame
 from drake_lvdt.sensor.range_converter import (RangeConverterParams, channel_loads,
@@ -69,14 +69,39 @@ from drake_lvdt.validation import ParameterError, check_int_at_least
 
 
 @dataclass(frozen=True)
-class FrameFrontEndParams:
+class FrameFrontEndParams(FrontEnd, name="frame", label="frame-exact (fast)", color="tab:blue",
+                          doc="the circuit propagated exactly once per frame"):
     """``blocks_per_frame``: the core position is frozen per block (default 10 x 200 us); it
     must divide the frame's samples."""
 
     blocks_per_frame: int = 10
 
+    options = ("fault", "bias_network", "injection", "monitors", "transient_filter",
+               "analog_demodulator")
+
     def __post_init__(self):
         check_int_at_least("blocks_per_frame", self.blocks_per_frame, 1)
+
+    def build(self, builder, acq, schedule, seed: int, core_position, core_velocity):
+        """Add the frame front end for the acquisition configuration ``acq``
+        (:meth:`FrameCircuit.from_config`; ``schedule`` is ``acq``'s, the front ends'
+        common signature). Returns (``frame_voltages`` port, {exported name: port})."""
+        front = builder.AddNamedSystem("frame_front_end", FrameFrontEnd.from_config(acq, seed))
+        builder.Connect(core_position, front.GetInputPort("core_position"))
+        builder.Connect(core_velocity, front.GetInputPort("core_velocity"))
+        return front.GetOutputPort("frame_voltages"), {
+            "filter_output_frame": front.GetOutputPort("filter_output_frame")}
+
+    def integrator(self, control_period_s: float):
+        """None: the loop's default integrator (the front end is discrete)."""
+        return None
+
+    def check(self, acq) -> None:
+        """The blocks must divide the frame's samples."""
+        n = acq.schedule.samples_per_frame
+        if n % self.blocks_per_frame:
+            raise ParameterError("front_end.blocks_per_frame", self.blocks_per_frame,
+                                 f"is invalid: must divide the {n} samples of a frame")
 
 
 def state_layout(flt) -> tuple[int, tuple[int, int]]:
@@ -84,7 +109,7 @@ def state_layout(flt) -> tuple[int, tuple[int, int]]:
     of ``TRANSIENT_FILTERS``: z = [i_p, i_a, i_b, node 1 (a, b), node 2 (a, b), ...]; the
     simplified filter has one node (its capacitor), the complete filter two (varistor node,
     output node)."""
-    _, caps, _ = TRANSIENT_FILTERS.of(flt).ladder(flt)
+    _, caps, _ = flt.ladder()
     nc = 3 + 2 * len(caps)
     return nc, (nc - 2, nc - 1)
 
@@ -132,7 +157,7 @@ def circuit_template(lvdt: LvdtParams, flt, load: tuple, wiring: tuple = OK_WIRI
     """The part of :func:`circuit_matrices` that does not depend on the core: (A without the
     coil rows, B without them, the coils' terminal drive on the state and on the noise)."""
     loads = channel_loads(load)
-    g1, caps, links = TRANSIENT_FILTERS.of(flt).ladder(flt)
+    g1, caps, links = flt.ladder()
     nc, _ = state_layout(flt)
     n = nc + 3
     sin_i, cos_i, one = nc, nc + 1, nc + 2
@@ -196,7 +221,7 @@ def node_noise_gain(lvdt: LvdtParams, flt, load: tuple, noise: NoiseParams,
     phi, gamma = lti.zoh(a[:nc, :nc], b[:nc], noise.update_period_s)
     q = np.ones((2, 2)) if noise.channels == "common" else np.eye(2)
     p = solve_discrete_lyapunov(phi, gamma @ q @ gamma.T)
-    g1 = TRANSIENT_FILTERS.of(flt).ladder(flt)[0]
+    g1 = flt.ladder()[0]
     gb = 0.0 if bias is None else 1.0 / bias.resistance_ohm
     c = np.zeros(nc)
     c[3], c[1] = g1 / (g1 + gb), -1.0 / (g1 + gb)       # channel A's first node and coil
@@ -265,7 +290,7 @@ class BlockCircuit:
     chains of a process that have the same circuit."""
 
     lvdt: LvdtParams
-    flt: object
+    flt: TransientFilter
     load: tuple
     wiring: tuple
     bias: BiasParams | None
@@ -679,44 +704,10 @@ class FrameFrontEnd(LeafSystem):
         discrete_state.get_mutable_vector(self._filter_out).SetFromVector(vc.reshape(-1))
 
 
-def build(builder, acq, spec_schedule: AdcSchedule, seed: int, core_position, core_velocity):
-    """Add the frame front end for the acquisition configuration ``acq``
-    (:meth:`FrameCircuit.from_config`; ``spec_schedule`` is ``acq``'s, the front ends'
-    common signature). Returns (``frame_voltages`` port, {exported name: port})."""
-    front = builder.AddNamedSystem("frame_front_end", FrameFrontEnd.from_config(acq, seed))
-    builder.Connect(core_position, front.GetInputPort("core_position"))
-    builder.Connect(core_velocity, front.GetInputPort("core_velocity"))
-    return front.GetOutputPort("frame_voltages"), {
-        "filter_output_frame": front.GetOutputPort("filter_output_frame")}
-
-
 def analog_stage(acq):
     """(stage, params, phase, state size) of ``acq``'s demodulator if it is analog
     (``demod.analog``), else None."""
-    from drake_lvdt.demod import DEMODULATORS
-
-    fns = DEMODULATORS.of(acq.demod).functions
-    if "analog" not in fns:
+    d = acq.demod
+    if not d.is_analog:
         return None
-    return (fns["analog"], acq.demod, fns["analog_phase"](acq.demod, acq),
-            fns["analog_state_size"](acq.demod))
-
-
-def check(acq) -> None:
-    """The blocks must divide the frame's samples."""
-    n = acq.schedule.samples_per_frame
-    if n % acq.front_end.blocks_per_frame:
-        raise ParameterError("front_end.blocks_per_frame", acq.front_end.blocks_per_frame,
-                             f"is invalid: must divide the {n} samples of a frame")
-
-
-def integrator(params: FrameFrontEndParams, control_period_s: float):
-    """None: the loop's default integrator (the front end is discrete)."""
-    return None
-
-
-FRONT_ENDS.register("frame", FrameFrontEndParams, label="frame-exact (fast)",
-                    color="tab:blue", build=build, integrator=integrator, check=check,
-                    options=("fault", "bias_network", "injection", "monitors",
-                             "transient_filter", "analog_demodulator"),
-                    doc="the circuit propagated exactly once per frame")
+    return type(d).analog_stage, d, d.analog_phase(acq), d.analog_state_size()

@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Multiplexer
 
-from drake_lvdt.actuator.failures import (FAILURES, DriverParams, ServoDriver, SignalFailure,
-                                          location_of)
+from drake_lvdt.actuator.failures import (FAILURES, DriverParams, Failure, ServoDriver,
+                                          SignalFailure, location_of)
 from drake_lvdt.actuator.servo_actuator import add_servo_actuator
 from drake_lvdt.analysis.sampled_data import SensorModel, acquisition_sensor
 from drake_lvdt.demod.post_filter import NoPostFilter
@@ -44,7 +44,7 @@ class FdiSetup:
     """What the splice adds: a failure case of ``FAILURES`` (or None), the monitor (or None),
     the servo driver's errors, and the sensor surrogate (None: the loop's own sensor)."""
 
-    failure: object | None = None
+    failure: Failure | None = None
     monitor: FdiParams | None = field(default_factory=FdiParams)
     driver: DriverParams = DriverParams()
     surrogate: SurrogateParams | None = None
@@ -91,8 +91,7 @@ class LoopSplice:
     def add_actuator(self, builder, p, first_stage, hold_period_s, prefix):
         f = self.setup.failure
         if f is not None and location_of(f) == "actuator":
-            return FAILURES.of(f).add_actuator(builder, p, f, first_stage, hold_period_s,
-                                                prefix)
+            return f.add_actuator(builder, p, first_stage, hold_period_s, prefix)
         return add_servo_actuator(builder, p, first_stage, hold_period_s, prefix)
 
     def connect(self, builder, cfg, current, measured, actuator):

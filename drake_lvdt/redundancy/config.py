@@ -31,11 +31,12 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
-from drake_lvdt.demod import DEMODULATORS
-from drake_lvdt.registry import Registry
+from drake_lvdt.demod import DEMODULATORS, Demodulator
+from drake_lvdt.registry import Registry, Variant
 from drake_lvdt.sensor.faults import CoreFaultParams, FaultParams, GroundShiftParams
 from drake_lvdt.sensor.lightning import InjectionParams
 from drake_lvdt.validation import (ParameterError, check_choice, check_instance,
@@ -52,34 +53,67 @@ GROUND_AIRSPEED_M_S = 40.0
 #: (20: series noise, 10 + k: converter k).
 CHANNEL_STREAM = 30
 
-SENSOR_ARRANGEMENTS = Registry("sensor arrangement", requires=("common_rows", "shared_core"))
-EXCITATIONS = Registry("excitation", requires=("common_rows",))
+SENSOR_ARRANGEMENTS = Registry("sensor arrangement", modules=("drake_lvdt.redundancy.config",))
+EXCITATIONS = Registry("excitation", modules=("drake_lvdt.redundancy.config",))
+#: Tolerance rows common to the channels (``tolerance/tolerances.csv`` paths).
+EXCITATION_ROWS = ("acquisition.lvdt.excitation_rms_v", "acquisition.lvdt.excitation_hz")
+CORE_ROWS = ("acquisition.lvdt.coupling_min", "acquisition.lvdt.coupling_max")
 
 
 @dataclass(frozen=True)
-class SeparateSensors:
+class SensorArrangement(Variant, registry=SENSOR_ARRANGEMENTS,
+                        requires=("common_rows", "shared_core")):
+    """How the channels' LVDTs are built: ``common_rows``, the tolerance rows the channels
+    share; ``shared_core``, whether a core fault reaches every channel."""
+
+    common_rows: ClassVar[tuple]
+    shared_core: ClassVar[bool]
+
+
+@dataclass(frozen=True)
+class Excitation(Variant, registry=EXCITATIONS, requires=("common_rows",)):
+    """How the channels are excited: ``common_rows``, the tolerance rows they share."""
+
+    common_rows: ClassVar[tuple]
+
+
+@dataclass(frozen=True)
+class SeparateSensors(SensorArrangement, name="separate_sensors", label="separate LVDTs",
+                      doc="one LVDT per channel"):
     """One LVDT per channel, each on its own core and rigged on its own."""
 
+    common_rows, shared_core = (), False
+
 
 @dataclass(frozen=True)
-class DualWindingLvdt:
+class DualWindingLvdt(SensorArrangement, name="dual_winding",
+                      label="dual-winding LVDT (one core)",
+                      doc="one core, a winding set per channel"):
     """One LVDT body and core with a primary and a secondary pair per channel: the rigging
     (the coupling's gradient) and the core are common to the channels."""
 
+    common_rows, shared_core = CORE_ROWS, True
+
 
 @dataclass(frozen=True)
-class SeparateExcitation:
+class SeparateExcitation(Excitation, name="separate", label="separate excitation",
+                         doc="each channel its own oscillator"):
     """Each channel's own oscillator and driver: an excitation fault is the channel's own
     (its ``fault`` with channel ``"excitation"``)."""
 
+    common_rows = ()
+
 
 @dataclass(frozen=True)
-class SharedExcitation:
+class SharedExcitation(Excitation, name="shared", label="shared excitation",
+                       doc="one oscillator for every channel"):
     """One oscillator and driver for every channel: its parts are common, and ``fault`` (a
     ``FaultParams`` on the ``"excitation"`` wire, upstream of the split) reaches every
     channel."""
 
     fault: FaultParams | None = None
+
+    common_rows = EXCITATION_ROWS
 
     def __post_init__(self):
         check_instance("fault", self.fault, FaultParams, allow_none=True)
@@ -87,22 +121,6 @@ class SharedExcitation:
             raise ParameterError("fault.channel", self.fault.channel,
                                  "is invalid: the shared excitation's fault is on the "
                                  "'excitation' wire (a channel's own wires are its own fault)")
-
-
-#: Tolerance rows common to the channels (``tolerance/tolerances.csv`` paths).
-EXCITATION_ROWS = ("acquisition.lvdt.excitation_rms_v", "acquisition.lvdt.excitation_hz")
-CORE_ROWS = ("acquisition.lvdt.coupling_min", "acquisition.lvdt.coupling_max")
-
-SENSOR_ARRANGEMENTS.register("separate_sensors", SeparateSensors, label="separate LVDTs",
-                             common_rows=(), shared_core=False,
-                             doc="one LVDT per channel")
-SENSOR_ARRANGEMENTS.register("dual_winding", DualWindingLvdt,
-                             label="dual-winding LVDT (one core)", common_rows=CORE_ROWS,
-                             shared_core=True, doc="one core, a winding set per channel")
-EXCITATIONS.register("separate", SeparateExcitation, label="separate excitation",
-                     common_rows=(), doc="each channel its own oscillator")
-EXCITATIONS.register("shared", SharedExcitation, label="shared excitation",
-                     common_rows=EXCITATION_ROWS, doc="one oscillator for every channel")
 
 
 @dataclass(frozen=True)
@@ -114,7 +132,7 @@ class LaneConfig:
     channel's own parts, paths into the acquisition tree (``lvdt.secondary_a_inductance_h``):
     a tolerance draw."""
 
-    demod: object | None = None
+    demod: Demodulator | None = None
     fault: FaultParams | None = None
     injection: InjectionParams | None = None
     parts: tuple = ()
@@ -171,8 +189,8 @@ class RedundancyConfig:
     simplex loop: one channel, nothing added to the diagram."""
 
     channels: int = 1
-    sensor: object = SeparateSensors()
-    excitation: object = SeparateExcitation()
+    sensor: SensorArrangement = SeparateSensors()
+    excitation: Excitation = SeparateExcitation()
     lane_2: LaneConfig = LaneConfig()
     lane_3: LaneConfig = LaneConfig()
     monitor: CrossChannelParams = CrossChannelParams()

@@ -62,8 +62,7 @@ from functools import cached_property
 import numpy as np
 import pydrake.symbolic as sym
 
-from drake_lvdt.sensor import TRANSIENT_FILTERS
-from drake_lvdt.sensor.filter_ladder import Ladder, conductances, make_ladder_filter
+from drake_lvdt.sensor.filter_ladder import Ladder, TransientFilter, make_ladder_filter
 from drake_lvdt.sensor.lvdt import LvdtParams, check_core_position, inductance_matrix
 from drake_lvdt.sensor.phasor import METER_RESISTANCE_OHM, SteadyState
 from drake_lvdt.sensor.range_converter import RangeConverterParams, transfer_coefficients
@@ -172,8 +171,12 @@ def _softplus(z):
 
 
 @dataclass(frozen=True)
-class CompleteFilterParams:
+class CompleteFilterParams(TransientFilter, name="complete",
+                           label="complete DO-160 filter (Fig. 2.21)", color="tab:red",
+                           doc="series R, varistor, RC and TVS per channel"):
     """Fig. 2.21 per channel: R_s, MOV, R_lp, C_lp || TVS. See the module docstring."""
+
+    clamps = True
 
     series_resistance_ohm: float = 56.0
     varistor: VaristorParams = field(default_factory=VaristorParams)
@@ -207,6 +210,15 @@ class CompleteFilterParams:
     @property
     def total_resistance_ohm(self) -> float:
         return self.series_resistance_ohm + self.lowpass_resistance_ohm
+
+    def make_system(self):
+        return make_complete_filter(self)
+
+    def steady_state(self, x, load, lvdt, converter):
+        return solve_complete_steady_state(x, load, lvdt, self, converter)
+
+    def default_converter(self):
+        return matched_range_converter()
 
 
 def make_complete_filter(p: CompleteFilterParams = CompleteFilterParams()):
@@ -308,18 +320,3 @@ def matched_range_converter(input_peak_v: float = 6.0, base: RangeConverterParam
     rg = nearest_e96(base.rf_ohm / (gain - 1.0))
     from dataclasses import replace
     return replace(base, r2_ohm=r2, rg_ohm=rg)
-
-
-def _steady_state(x, load, lvdt, flt, converter):
-    return solve_complete_steady_state(x, load, lvdt, flt, converter)
-
-
-def _default_converter(p: CompleteFilterParams):
-    return matched_range_converter()
-
-
-TRANSIENT_FILTERS.register("complete", CompleteFilterParams,
-                           label="complete DO-160 filter (Fig. 2.21)", color="tab:red",
-                           make_system=make_complete_filter, ladder=conductances,
-                           steady_state=_steady_state, default_converter=_default_converter,
-                           clamps=True, doc="series R, varistor, RC and TVS per channel")

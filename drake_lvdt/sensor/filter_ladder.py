@@ -16,16 +16,31 @@ frame front end's linear network (:meth:`Ladder.conductances`: the clamps off, t
 ~1e-10 A at signal level) and the nonlinear injection circuits (``sensor.lightning``). The
 phasor solutions (``sensor.phasor``, ``complete_filter.solve_complete_steady_state``) are
 written independently, as the check of all three.
+
+A transient filter is a subclass of :class:`TransientFilter` (in ``TRANSIENT_FILTERS``): its
+``network`` is its ladder, ``make_system()`` the two-channel continuous Drake block built from
+it (inputs ``secondary_currents`` and ``load_currents`` [A, 2], outputs ``output_voltages``
+and ``input_voltages`` [V, 2]), ``ladder()`` its linear small-signal network for the frame
+front end, ``steady_state(x, load, lvdt, converter)`` its phasor solution (written
+independently), ``default_converter()`` the range converter designed for its output and
+``clamps`` whether it has nonlinear clamps for lightning injection.
 """
 
 from __future__ import annotations
 
+import abc
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from pydrake.symbolic import Variable
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import MatrixGain, Multiplexer, SymbolicVectorSystem
+
+from drake_lvdt.registry import Registry, Variant
+
+TRANSIENT_FILTERS = Registry("transient filter", modules=(
+    "drake_lvdt.sensor.transient_filter", "drake_lvdt.sensor.complete_filter"))
 
 
 @dataclass(frozen=True)
@@ -111,6 +126,31 @@ def make_ladder_filter(ladder: Ladder, name: str):
     return diagram
 
 
-def conductances(p) -> tuple:
-    """:meth:`Ladder.conductances` of a filter's parameters (its ``network``)."""
-    return p.network.conductances()
+@dataclass(frozen=True)
+class TransientFilter(Variant, registry=TRANSIENT_FILTERS, requires=("clamps",)):
+    """A transient filter: its netlist (``network``) and what is built from it; ``clamps``:
+    it has nonlinear clamps (varistor, TVS) for lightning injection."""
+
+    clamps: ClassVar[bool]
+
+    @property
+    @abc.abstractmethod
+    def network(self) -> Ladder:
+        """The netlist of one channel."""
+
+    @abc.abstractmethod
+    def make_system(self):
+        """The two-channel continuous Drake block (``make_ladder_filter`` of ``network``)."""
+
+    def ladder(self) -> tuple:
+        """:meth:`Ladder.conductances` of ``network``: the frame front end's linear network."""
+        return self.network.conductances()
+
+    @abc.abstractmethod
+    def steady_state(self, x: float, load: str, lvdt, converter):
+        """The phasor solution at core position ``x`` [-1..1] with ``load`` (a
+        ``phasor.SteadyState``)."""
+
+    @abc.abstractmethod
+    def default_converter(self):
+        """The range converter designed for the filter's output."""

@@ -65,7 +65,6 @@ def _rms_per_source(lvdt, flt, converters, injection, channels, hold_s, point) -
 
     from drake_lvdt.frontends.frame import circuit_matrices, state_layout
     from drake_lvdt.numerics import lti
-    from drake_lvdt.sensor import TRANSIENT_FILTERS
     from drake_lvdt.sensor.range_converter import converter_lines
 
     load = converter_lines(converters)[1]
@@ -77,7 +76,7 @@ def _rms_per_source(lvdt, flt, converters, injection, channels, hold_s, point) -
     p = solve_discrete_lyapunov(phi, gamma @ q @ gamma.T)
     c, d = np.zeros(nc), np.zeros(2)
     if point == "pin":
-        g1 = TRANSIENT_FILTERS.of(flt).ladder(flt)[0]
+        g1 = flt.ladder()[0]
         c[3], c[1] = 1.0, -1.0 / g1          # u = v_first - i_coil / G_1 (+ n / G_1)
         if injection == "node_current":
             d[0] = 1.0 / g1

@@ -17,14 +17,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_lvdt.sensor import TRANSIENT_FILTERS
-from drake_lvdt.sensor.filter_ladder import Ladder, conductances, make_ladder_filter
+from drake_lvdt.sensor.filter_ladder import Ladder, TransientFilter, make_ladder_filter
 from drake_lvdt.validation import check_positive
 
 
 @dataclass(frozen=True)
-class TransientFilterParams:
+class TransientFilterParams(TransientFilter, name="simplified", label="simplified RC (Fig. 2.25)",
+                            color="tab:blue", doc="R_f 510 ohm + C_f 10 nF per channel"):
     """Table 2.8."""
+
+    clamps = False
 
     resistance_ohm: float = 510.0
     capacitance_f: float = 10e-9
@@ -43,6 +45,17 @@ class TransientFilterParams:
         """1 / (2 pi R C): 31.2 kHz for the defaults (Table 2.8 'real cut-off')."""
         return 1.0 / (2.0 * np.pi * self.resistance_ohm * self.capacitance_f)
 
+    def make_system(self):
+        return make_transient_filter(self)
+
+    def steady_state(self, x, load, lvdt, converter):
+        from drake_lvdt.sensor.phasor import solve_steady_state
+        return solve_steady_state(x, load, lvdt, self, converter)
+
+    def default_converter(self):
+        from drake_lvdt.sensor.range_converter import RangeConverterParams
+        return RangeConverterParams()     # Tables 3.1-3.2
+
 
 def make_transient_filter(p: TransientFilterParams = TransientFilterParams()):
     """Two-channel filter (``filter_ladder.make_ladder_filter`` of ``p.network``). Inputs
@@ -50,20 +63,3 @@ def make_transient_filter(p: TransientFilterParams = TransientFilterParams()):
     next stage); outputs ``output_voltages`` [V, 2] (capacitor voltages, state only) and
     ``input_voltages`` [V, 2] (seen by the LVDT)."""
     return make_ladder_filter(p.network, "transient_filter")
-
-
-def _steady_state(x, load, lvdt, flt, converter):
-    from drake_lvdt.sensor.phasor import solve_steady_state
-    return solve_steady_state(x, load, lvdt, flt, converter)
-
-
-def _default_converter(p: TransientFilterParams):
-    from drake_lvdt.sensor.range_converter import RangeConverterParams
-    return RangeConverterParams()     # Tables 3.1-3.2
-
-
-TRANSIENT_FILTERS.register("simplified", TransientFilterParams, label="simplified RC (Fig. 2.25)",
-                           color="tab:blue", make_system=make_transient_filter,
-                           ladder=conductances,
-                           steady_state=_steady_state, default_converter=_default_converter,
-                           clamps=False, doc="R_f 510 ohm + C_f 10 nF per channel")

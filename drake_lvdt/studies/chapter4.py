@@ -48,7 +48,7 @@ def demodulator_tables(name: str) -> tuple[str, str]:
     ``table_suffix``, default ``:<name>``)."""
     if name in DISSERTATION_TABLES:
         return DISSERTATION_TABLES[name]
-    suffix = DEMODULATORS[name].functions.get("table_suffix", f":{name}")
+    suffix = DEMODULATORS[name].table_suffix or f":{name}"
     return f"4.8{suffix}", f"4.11{suffix}"
 
 
@@ -183,7 +183,7 @@ class Reading:
                        acquisition__noise__channels="common")
         if self.noise_channels is not None:
             out["acquisition__noise__channels"] = self.noise_channels
-        fields = DEMODULATORS[algorithm].params.__dataclass_fields__
+        fields = DEMODULATORS[algorithm].__dataclass_fields__
         if "merge_crossings" in fields:
             out["acquisition__demod__merge_crossings"] = self.merge_crossings
         if "peak_rule" in fields:

@@ -440,10 +440,9 @@ def operations(base=None) -> dict:
     window = acq.schedule.window_slice(0)
     out = {}
     for name in DEMODULATORS.names():
-        entry, params = DEMODULATORS[name], DEMODULATORS.default(name)
-        count = entry.functions.get("operations_per_frame")
+        params = DEMODULATORS.default(name)
         n = len(range(window.start, window.stop, params.decimation))
-        out[name] = None if count is None else count(params, acq.frame_spec(), n)
+        out[name] = params.operations_per_frame(acq.frame_spec(), n)
     return out
 
 

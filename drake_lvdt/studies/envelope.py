@@ -92,7 +92,7 @@ class EnvelopeGrid:
 
 def _split_sensor(name: str):
     kind, _, demod = name.partition(":")
-    SensorModel(kind, demodulator=demod or None)
+    SensorModel(kind, demodulator=DEMODULATORS.default(demod) if demod else None)
     return kind, demod or None
 
 
@@ -156,7 +156,7 @@ def meets_requirement(row: dict) -> bool:
 def _with_controller(cfg: LoopConfig, controller: str) -> LoopConfig:
     """``cfg`` with the controller, and the continuous first stage if its current changes
     between samples."""
-    if CONTROLLERS[controller].functions.get("held_output", True):
+    if CONTROLLERS[controller].held_output:
         return update(cfg, {"controller": controller})
     return update(cfg, {"first_stage": "continuous", "controller": controller})
 

@@ -129,7 +129,7 @@ def _params(cfg, name, parts=None):
     """Demodulator ``name``'s parameters: ``cfg``'s if it is that demodulator, else the
     defaults, with the sample's ``parts`` (``tolerance.model.demodulator_parts``)."""
     demod = cfg.acquisition.demod
-    own = demod if isinstance(demod, DEMODULATORS[name].params) else DEMODULATORS.default(name)
+    own = demod if isinstance(demod, DEMODULATORS[name]) else DEMODULATORS.default(name)
     return with_parts(own, parts or {})
 
 

@@ -263,7 +263,7 @@ def _loop_config(base: LoopConfig, controller, condition: str, point: dict, sens
     actuator = uncertainty.actuator_at(replace(base.actuator, condition=CONDITIONS[condition]),
                                        dict(point, coulomb_friction_lbf=friction_lbf))
     first_stage = base.first_stage
-    if not CONTROLLERS.of(controller).functions.get("held_output", True):
+    if not controller.held_output:
         first_stage = ContinuousFirstStage()      # its current changes between samples
     cfg = replace(base, actuator=actuator, first_stage=first_stage,
                   controller=uncertainty.controller_at(controller, point))
@@ -411,8 +411,8 @@ def hybrid_run(item) -> dict:
 def _cost(item) -> float:
     cfg = item[1]
     weight = 1.0 if cfg.acquisition is None else 6.0
-    return cfg.simulation.duration_s * weight * (3.0 if CONTROLLERS.of(cfg.controller).functions
-                                                 .get("held_output", True) is False else 1.0)
+    return cfg.simulation.duration_s * weight * (3.0 if not cfg.controller.held_output
+                                                 else 1.0)
 
 
 # --- the whole study --------------------------------------------------------------------------

@@ -13,7 +13,7 @@ import numpy as np
 from pydrake.symbolic import Variable
 from pydrake.systems.primitives import SymbolicVectorSystem
 
-from drake_lvdt.actuator.first_stage import FIRST_STAGES
+from drake_lvdt.actuator.first_stage.formulation import FirstStage
 from drake_lvdt.actuator.hydraulics import (
     MECHANICAL_LAYOUT, P1, P2, ROD, ROD_RATE, SPOOL, STATE_NAMES, _mechanical_outputs,
     actuator_derivatives, demux_outputs, physical_state, rest_state, ripple_time,
@@ -24,8 +24,23 @@ BLOCK = "servo_actuator_dynamics"
 
 
 @dataclass(frozen=True)
-class ContinuousFirstStage:
+class ContinuousFirstStage(FirstStage, name="continuous", label="continuous (7 states)",
+                           color="tab:gray", doc="The reference formulation: the whole "
+                           "actuator as one 7-state SymbolicVectorSystem."):
     """No parameters: the first stage is integrated with the rest of the actuator."""
+
+    held_current = False
+
+    def add(self, builder, p, hold_period_s: float, prefix: str = ""):
+        plant = builder.AddNamedSystem(prefix + BLOCK, make_dynamics(p))
+        ports = demux_outputs(builder, prefix + "outputs", plant.get_output_port(0),
+                              MECHANICAL_LAYOUT + [("spool_position", 1)])
+        ports.update(servo_current=plant.get_input_port(0),
+                     mechanical_outputs=plant.get_output_port(0), state_system=plant)
+        return ports
+
+    def set_state(self, system, context, x0, p) -> None:
+        context.SetContinuousState(np.asarray(x0, dtype=float) - rest_state(p))
 
 
 def make_dynamics(p) -> SymbolicVectorSystem:
@@ -40,21 +55,3 @@ def make_dynamics(p) -> SymbolicVectorSystem:
         state=z, input=[i], dynamics=actuator_derivatives(x, i, p, supply_pressure(p, time)),
         output=_mechanical_outputs(x[P1], x[P2], x[ROD], x[ROD_RATE], p) + [x[SPOOL]],
         **time_argument(time))
-
-
-def add(builder, p, variant: ContinuousFirstStage, hold_period_s: float, prefix: str = ""):
-    plant = builder.AddNamedSystem(prefix + BLOCK, make_dynamics(p))
-    ports = demux_outputs(builder, prefix + "outputs", plant.get_output_port(0),
-                          MECHANICAL_LAYOUT + [("spool_position", 1)])
-    ports.update(servo_current=plant.get_input_port(0),
-                 mechanical_outputs=plant.get_output_port(0), state_system=plant)
-    return ports
-
-
-def set_state(system, context, x0, p) -> None:
-    context.SetContinuousState(np.asarray(x0, dtype=float) - rest_state(p))
-
-
-FIRST_STAGES.register("continuous", ContinuousFirstStage, label="continuous (7 states)",
-                      color="tab:gray", add=add, set_state=set_state, held_current=False,
-                      doc=__doc__.splitlines()[0])

@@ -36,7 +36,7 @@ from pydrake.symbolic import Variable
 from pydrake.systems.primitives import AffineSystem, Saturation, SymbolicVectorSystem
 
 from drake_lvdt.actuator.ehsv import first_stage_matrices
-from drake_lvdt.actuator.first_stage import FIRST_STAGES
+from drake_lvdt.actuator.first_stage.formulation import FirstStage
 from drake_lvdt.actuator.hydraulics import add_hydraulics, set_hydraulic_state
 from drake_lvdt.actuator.params import ActuatorParams
 from drake_lvdt.numerics.lti import zoh_invertible
@@ -44,8 +44,19 @@ from drake_lvdt.validation import ParameterError, check_positive
 
 
 @dataclass(frozen=True)
-class ExactFirstStage:
+class ExactFirstStage(FirstStage, name="exact", label="exact (closed form)", color="tab:blue",
+                      doc="the first stage solved in closed form between current updates"):
     """No parameters: the hold period is the controller's sample period."""
+
+    held_current = True
+
+    def add(self, builder, p: ActuatorParams, hold_period_s: float, prefix: str = ""):
+        solution = held_current_solution(p, hold_period_s)
+        return add_hydraulics(builder, p, lambda b: add_exact_first_stage(b, p, solution, prefix),
+                              prefix)
+
+    def set_state(self, system, context, x0, p: ActuatorParams) -> None:
+        set_hydraulic_state(context, x0, p, "exact")
 
 
 @dataclass(frozen=True)
@@ -161,19 +172,3 @@ def add_exact_first_stage(builder, p: ActuatorParams, s: HeldCurrentSolution, pr
     builder.Connect(amp.get_output_port(), step.get_input_port())
     builder.Connect(step.get_output_port(), spool.get_input_port(0))
     return spool.get_output_port(0), amp.get_input_port()
-
-
-def add(builder, p: ActuatorParams, variant: ExactFirstStage, hold_period_s: float,
-        prefix: str = ""):
-    solution = held_current_solution(p, hold_period_s)
-    return add_hydraulics(builder, p, lambda b: add_exact_first_stage(b, p, solution, prefix),
-                          prefix)
-
-
-def set_state(system, context, x0, p: ActuatorParams) -> None:
-    set_hydraulic_state(context, x0, p, "exact")
-
-
-FIRST_STAGES.register("exact", ExactFirstStage, label="exact (closed form)", color="tab:blue",
-                      add=add, set_state=set_state, held_current=True,
-                      doc="the first stage solved in closed form between current updates")

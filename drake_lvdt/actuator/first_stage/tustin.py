@@ -31,7 +31,7 @@ import pydrake.math as dm
 from pydrake.systems.primitives import LinearSystem, Multiplexer, Saturation, ZeroOrderHold
 
 from drake_lvdt.actuator.ehsv import TransferFunction, armature_flapper_tf, spool_tf
-from drake_lvdt.actuator.first_stage import FIRST_STAGES
+from drake_lvdt.actuator.first_stage.formulation import FirstStage
 from drake_lvdt.actuator.hydraulics import add_hydraulics, set_hydraulic_state
 from drake_lvdt.actuator.params import ActuatorParams
 from drake_lvdt.numerics import lti
@@ -41,13 +41,24 @@ FIRST_STAGE_PERIOD_S = 1e-5   # Ballesteros' fixed step, Section 3.5.1
 
 
 @dataclass(frozen=True)
-class TustinFirstStage:
+class TustinFirstStage(FirstStage, name="tustin", label="Tustin 1e-5 s (dissertation)",
+                       color="tab:orange",
+                       doc="the dissertation's Tustin-discretised first stage (eqs. 3.41, 3.43)"):
     """``period_s``: the discrete first stage's update period (the dissertation's 1e-5 s)."""
 
     period_s: float = FIRST_STAGE_PERIOD_S
 
     def __post_init__(self):
         check_positive("period_s", self.period_s, "s")
+
+    held_current = False
+
+    def add(self, builder, p: ActuatorParams, hold_period_s: float, prefix: str = ""):
+        return add_hydraulics(
+            builder, p, lambda b: add_tustin_first_stage(b, p, self.period_s, prefix), prefix)
+
+    def set_state(self, system, context, x0, p: ActuatorParams) -> None:
+        set_hydraulic_state(context, x0, p, "tustin")
 
 
 def tustin(tf: TransferFunction, dt: float = FIRST_STAGE_PERIOD_S) -> TransferFunction:
@@ -146,18 +157,3 @@ def add_tustin_first_stage(builder, p: ActuatorParams = ActuatorParams(),
     builder.Connect(linear.get_output_port(), travel.get_input_port())
     builder.Connect(travel.get_output_port(), delay.get_input_port())
     return delay.get_output_port(), amp.get_input_port()
-
-
-def add(builder, p: ActuatorParams, variant: TustinFirstStage, hold_period_s: float,
-        prefix: str = ""):
-    return add_hydraulics(
-        builder, p, lambda b: add_tustin_first_stage(b, p, variant.period_s, prefix), prefix)
-
-
-def set_state(system, context, x0, p: ActuatorParams) -> None:
-    set_hydraulic_state(context, x0, p, "tustin")
-
-
-FIRST_STAGES.register("tustin", TustinFirstStage, label="Tustin 1e-5 s (dissertation)",
-                      color="tab:orange", add=add, set_state=set_state, held_current=False,
-                      doc="the dissertation's Tustin-discretised first stage (eqs. 3.41, 3.43)")

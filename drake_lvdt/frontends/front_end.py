@@ -1,0 +1,42 @@
+"""The analog front end's kind: what a formulation of LVDT + noise + filter + range converter
++ the ADCs' sample-and-hold provides, and its registry ``FRONT_ENDS``.
+
+A front end is a frozen dataclass subclass of :class:`FrontEnd` with a ``name``;
+``build(builder, acquisition, schedule, seed, core_position, core_velocity) -> (frame_voltages
+port, {name: port to export})`` adds the blocks that turn the core position and velocity
+(normalised) into the held voltages of one frame, in the layout of
+``adc.sampler.AdcPairSampler``; ``integrator(control_period_s)`` is the ``SimulatorConfig`` it
+needs, or None for the loop's default; ``options`` the acquisition options it models beyond
+the dissertation's circuit (``"fault"``, ``"bias_network"``, ``"injection"``, ``"monitors"``,
+``"transient_filter"`` for a filter other than the simplified one, ``"analog_demodulator"``).
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+from typing import ClassVar
+
+from drake_lvdt.registry import Registry, Variant
+
+FRONT_ENDS = Registry("front end", modules=("drake_lvdt.frontends.frame",
+                                            "drake_lvdt.frontends.continuous"))
+
+
+@dataclass(frozen=True)
+class FrontEnd(Variant, registry=FRONT_ENDS, requires=("options",)):
+    """An analog front end (see the module docstring)."""
+
+    options: ClassVar[tuple]
+
+    @abc.abstractmethod
+    def build(self, builder, acq, schedule, seed: int, core_position, core_velocity):
+        """Add the front end of the acquisition configuration ``acq``; returns
+        (``frame_voltages`` port, {exported name: port})."""
+
+    @abc.abstractmethod
+    def integrator(self, control_period_s: float):
+        """The ``SimulatorConfig`` this front end needs, or None for the loop's default."""
+
+    def check(self, acq) -> None:
+        """A rule of its own on the acquisition chain ``acq``: raise ``ParameterError``."""
