@@ -12,7 +12,7 @@
       command*      the surface command profile
       simulation    SimulationConfig: duration, seed, log period, integrator accuracy
 
-(* a variant: an instance of a registered parameter dataclass, see ``registry``.)
+(* a variant: an instance of a kind's registered class, see ``registry``.)
 
 Every dataclass validates its own fields when it is built. Quantities several blocks share
 have one source and the others derive from it: the carrier frequency is the LVDT's excitation

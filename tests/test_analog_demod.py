@@ -111,3 +111,24 @@ def test_registry_and_refusals():
         configure(acquisition__demod="full_wave", acquisition__front_end="continuous")
     with pytest.raises(ParameterError, match="monitors"):
         configure(acquisition__demod="full_wave", acquisition__monitors="MonitorParams")
+
+
+@pytest.mark.parametrize("bandwidth_hz", [None, 1000.0])
+def test_the_configured_bandwidth_reaches_the_small_signal_model(bandwidth_hz):
+    """``--set acquisition.demod.bandwidth_hz=...`` moves the sensor model of ``analyze``:
+    for the plant x' = u (ZOH input u), the reading is the mean over 60 instants
+    tau_i = (i + 1/2) T_w / 60 of x_k + max(tau_i - d, 0) u_k, d = n / (2 pi f_p), f_p = BW /
+    sqrt(2^(1/n) - 1): by hand, BW 300 Hz (a tenth of the carrier), d = 0.683 ms, D_m =
+    111.4 us; BW 1000 Hz, d = 0.205 ms, D_m = 412.6 us (the window T_w = 1.2 ms)."""
+    from drake_lvdt.analysis.report import linear_models
+    from drake_lvdt.config import update
+
+    paths = {"acquisition.demod": "full_wave"}
+    if bandwidth_hz is not None:
+        paths["acquisition.demod.bandwidth_hz"] = bandwidth_hz
+    cfg = update(configure(), paths)
+    sensor = linear_models(cfg)[1]["acquisition"].sensor
+    a, b, c, d = np.zeros((1, 1)), np.ones((1, 1)), np.ones((1, 1)), np.zeros((1, 1))
+    _, dm = sensor.measurement(a, b, c, d)
+    expected_us = {None: 111.4, 1000.0: 412.6}[bandwidth_hz]
+    assert float(np.ravel(dm)[0]) * 1e6 == pytest.approx(expected_us, abs=0.1)

@@ -9,7 +9,7 @@ import json
 import math
 import multiprocessing
 import sys
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 import pytest
@@ -155,6 +155,25 @@ def test_a_second_variant_of_the_same_name_is_refused():
         class Impostor(Demodulator, name="synchronous"):
             def amplitudes(self, codes_a, codes_b, spec):
                 return 1.0, 1.0
+
+
+def test_a_variant_s_fields_are_its_parameters_only(toy):
+    """Its name, label, colour and the kind's class attributes are not fields: the
+    configuration's paths, ``--dump-config`` and the tolerance rows see its parameters."""
+    from drake_lvdt import config
+    from drake_lvdt.actuator.failures import FAILURES
+    from drake_lvdt.registry import Variant
+
+    kinds = {c.registry for c in Variant.__subclasses__()} | {FAILURES}
+    assert len(kinds) == 10
+    for registry in kinds:
+        for cls in registry:
+            assert set(cls.__dataclass_fields__) == {f.name for f in fields(cls)}, cls
+    assert [f.name for f in fields(toy.ToyRms)] == ["decimation", "read_at_s"]
+    with pytest.raises(ParameterError, match="acquisition.demod.table_suffix = 'x' is not a "
+                                             "parameter: choose one of decimation, read_at_s"):
+        config.update(configure(acquisition__demod="toy"),
+                      {"acquisition.demod.table_suffix": "x"})
 
 
 def test_an_entry_point_module_is_loaded_on_the_first_lookup(monkeypatch):

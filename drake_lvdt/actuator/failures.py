@@ -40,7 +40,6 @@ from __future__ import annotations
 import abc
 import math
 from dataclasses import dataclass
-from typing import ClassVar
 
 import numpy as np
 from pydrake.symbolic import Variable
@@ -67,8 +66,6 @@ LOCATIONS = ("measured", "current", "actuator")
 @dataclass(frozen=True)
 class Failure(Variant, registry=FAILURES, requires=("location",)):
     """A failure case; ``location``: ``measured``, ``current`` or ``actuator``."""
-
-    location: ClassVar[str]
 
 
 @dataclass(frozen=True)

@@ -33,7 +33,7 @@ def add_servo_actuator(builder, p: ActuatorParams, first_stage,
     adds them to its own diagram: every nested Diagram costs each integrator stage, measured
     ~15 % of the ideal loop for three of them).
 
-    ``first_stage`` is a variant of ``FIRST_STAGES`` (its parameter dataclass or its name:
+    ``first_stage`` is a variant of ``FIRST_STAGES`` (a ``FirstStage`` or its name:
     the loop passes its configuration's); ``current_hold_period_s`` is how long the servo
     current is held between changes (the controller's period, default the default
     controller's; used by the exact first stage).

@@ -23,7 +23,7 @@ plant:
    ``latency_frames + 1`` samples: y_k = w_{k-2}. (The frame front end freezes the core per
    200 us block at the value extrapolated from x, xdot at the frame start: the same to first
    order in T_w.) Quantisation, ADC noise and INL are not in the linear model.
-3. Controller. Its registry entry's ``linear_model``: the discrete law of
+3. Controller. Its ``linear_model()``: the discrete law of
    ``control.discrete_law`` (inputs rod command, measured rod, load pressure; the same
    matrices the Drake blocks use), e.g. for eq. 3.45 ``pid.linear_model``, a 3-state system
    with a Tustin integrator and a Tustin-filtered derivative with direct feedthrough.
@@ -73,7 +73,7 @@ SENSOR_MODELS = ("ideal", "acquisition")
 class SensorModel:
     """``ideal``: y_k = x_rod(t_k). ``acquisition``: y_k = a weighted mean of x_rod over
     [t_{k-1-latency}, t_{k-1-latency} + window_s] (module docstring, step 2): uniform, or the
-    weights of ``demodulator``'s ``position_weights`` (its registry entry) for a carrier of
+    weights of ``demodulator.position_weights`` (a ``Demodulator``, with its parameters) for a carrier of
     ``carrier_hz``."""
 
     kind: str = "ideal"
@@ -175,8 +175,8 @@ class LoopIo:
 
 
 def loop_io(controller, rod_in: float = 0.0) -> LoopIo:
-    """The controller's ``LoopIo`` at the rod position ``rod_in`` (its registry entry's
-    ``io``; the law alone, read at t_k, if it has none)."""
+    """The controller's ``LoopIo`` at the rod position ``rod_in`` (its ``io``; the law
+    alone, read at t_k, if it gives None)."""
     io = controller.io(rod_in)
     return LoopIo() if io is None else io
 
@@ -251,7 +251,7 @@ def discretize_plant(plant: LinearPlant, period_s: float):
 
 
 def controller_law(controller):
-    """The controller's registry entry's small-signal law: (A, B, C, D) with inputs [rod
+    """The controller's small-signal law: (A, B, C, D) with inputs [rod
     command, measured rod, load pressure] (``discrete_law.INPUTS`` without the saturation
     excess, which is zero in the small-signal regime)."""
     a, b, c, d = check_law(controller.linear_model())

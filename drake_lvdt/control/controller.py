@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
-from typing import ClassVar
 
 from drake_lvdt.registry import Registry, Variant
 
@@ -35,7 +34,7 @@ CONTROLLERS = Registry("controller", modules=(
 class Controller(Variant, registry=CONTROLLERS):
     """A control law (see the module docstring)."""
 
-    held_output: ClassVar[bool] = True
+    held_output = True
 
     @abc.abstractmethod
     def linear_model(self, current_limit_ma: float):

@@ -34,7 +34,7 @@ def fallback_position() -> PositionPath:
 class DegradedParams(Controller, name="pid_lowpass", label="PID + low-pass (fallback)",
                      color="tab:red", doc="position-only law with a low-pass, stable "
                      "without pressure feedback"):
-    """The fallback law on its own (a registry entry, so it can be run and analysed)."""
+    """The fallback law on its own (a controller of its own, so it can be run and analysed)."""
 
     position: PositionPath = field(default_factory=fallback_position)
     computation_delay_s: float = 0.5e-3

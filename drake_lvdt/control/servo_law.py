@@ -178,7 +178,7 @@ def compose_law(position: PositionPath, current_limit_ma: float, pressure=None):
 
 @dataclass(frozen=True)
 class DpfLawFields:
-    """The fields a structured DPF law's parameters share (each entry's dataclass derives
+    """The fields a structured DPF law's parameters share (each controller's dataclass derives
     from it with its own defaults): the digital position law, the pressure feedback, the
     transducers, the computation delay (nominal; the robustness set varies it) and the
     fallback law."""

@@ -93,7 +93,7 @@ class StructuredLaw:
 
 @dataclass(frozen=True)
 class BlockDesign:
-    """What ``SupervisedController`` runs (built by the controller entries)."""
+    """What ``SupervisedController`` runs (built by the controllers)."""
 
     position: PositionPath
     fallback: PositionPath | None = None          # None: no fallback law

@@ -40,7 +40,6 @@ from __future__ import annotations
 import abc
 import math
 from dataclasses import dataclass
-from typing import ClassVar
 
 import numpy as np
 from scipy.signal import lfilter
@@ -77,7 +76,7 @@ class AnalogDemodulator(Demodulator):
             self.bandwidth_hz
         return bw / math.sqrt(2.0 ** (1.0 / self.poles) - 1.0)
 
-    is_analog: ClassVar[bool] = True
+    is_analog = True
 
     @abc.abstractmethod
     def rectify(self, v: np.ndarray, t: np.ndarray, omega: float, phase_rad: float):

@@ -4,7 +4,7 @@ ratiometric position law (Sections 4.2-4.3).
 Once per 2 ms frame the Drake system (``demod.system``) hands the channel-0 window of each ADC
 (by default 1200 samples at 1 MSPS: 3.6 periods of the 3 kHz carrier, ~7 half-waves of ~166.7
 samples) to :func:`demodulate`. It keeps one sample every ``decimation`` (Table 4.6), asks the
-selected estimator of ``DEMODULATORS`` for the carrier amplitude of each channel, and applies
+selected estimator (a :class:`Demodulator`) for the carrier amplitude of each channel, and applies
 
     r = (Va - Vb) / (Va + Vb),        x = r / r_max * S_max        (eqs. 4.1, 4.9)
 
@@ -23,7 +23,7 @@ from __future__ import annotations
 import abc
 import math
 from dataclasses import dataclass
-from typing import ClassVar, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
@@ -163,8 +163,8 @@ class Demodulator(Variant, registry=DEMODULATORS):
 
     decimation: int = 1
 
-    table_suffix: ClassVar[str | None] = None
-    is_analog: ClassVar[bool] = False
+    table_suffix = None
+    is_analog = False
 
     def __post_init__(self):
         check_int_at_least("decimation", self.decimation, 1)
@@ -237,7 +237,7 @@ def rectify(codes, offset_code: float) -> np.ndarray:
 
 
 #: Float operations of eqs. 4.1 and 4.9 once the amplitudes are known (two additions, a
-#: division, two multiplications): part of every entry's ``operations_per_frame``.
+#: division, two multiplications): part of every demodulator's ``operations_per_frame``.
 RATIO_FLOPS = 5
 
 
@@ -252,7 +252,7 @@ def ratio_to_position_in(amp_a: float, amp_b: float, r_max: float = FrameSpec.r_
 
 def demodulate(codes_a, codes_b, spec: FrameSpec, params) -> DemodResult:
     """Position [in] from one frame of both channels: decimation, the estimator of
-    ``params`` (a registered variant of ``DEMODULATORS``), then eqs. 4.1 and 4.9.
+    ``params`` (a :class:`Demodulator`), then eqs. 4.1 and 4.9.
 
     Parameters
     ----------
@@ -261,8 +261,8 @@ def demodulate(codes_a, codes_b, spec: FrameSpec, params) -> DemodResult:
         ``spec.sample_rate_hz``, same length.
     spec : FrameSpec
         Carrier, sample rate, digital offset, full-scale ratio and stroke.
-    params : dataclass
-        The estimator's parameters; its type selects the estimator.
+    params : Demodulator
+        The estimator, with its parameters.
 
     Returns
     -------

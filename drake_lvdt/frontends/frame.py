@@ -54,12 +54,12 @@ from pydrake.systems.framework import LeafSystem
 from drake_lvdt.adc.controller import AdcSchedule
 from drake_lvdt.adc.converter import AdcParams
 from drake_lvdt.adc.sampler import mux_weights
-from drake_lvdt.frontends.front_end import FrontEnd
 from drake_lvdt.frontends.block_table import BlockTable
+from drake_lvdt.frontends.front_end import FrontEnd
 from drake_lvdt.numerics import lti
 from drake_lvdt.sensor.faults import OK_WIRING, FaultParams, wiring_at
-from drake_lvdt.sensor.lightning import BiasParams, InjectionParams, InjectionWindow
 from drake_lvdt.sensor.filter_ladder import TransientFilter
+from drake_lvdt.sensor.lightning import BiasParams, InjectionParams, InjectionWindow
 from drake_lvdt.sensor.lvdt import LvdtParams, coil_operators
 from drake_lvdt.sensor.noise import NoiseParams, noise_frame
 from drake_lvdt.sensor.range_converter import (RangeConverterParams, channel_loads,

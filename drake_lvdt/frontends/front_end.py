@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
-from typing import ClassVar
 
 from drake_lvdt.registry import Registry, Variant
 
@@ -26,8 +25,6 @@ FRONT_ENDS = Registry("front end", modules=("drake_lvdt.frontends.frame",
 @dataclass(frozen=True)
 class FrontEnd(Variant, registry=FRONT_ENDS, requires=("options",)):
     """An analog front end (see the module docstring)."""
-
-    options: ClassVar[tuple]
 
     @abc.abstractmethod
     def build(self, builder, acq, schedule, seed: int, core_position, core_velocity):

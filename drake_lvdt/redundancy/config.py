@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import ClassVar
 
 import numpy as np
 
@@ -66,15 +65,10 @@ class SensorArrangement(Variant, registry=SENSOR_ARRANGEMENTS,
     """How the channels' LVDTs are built: ``common_rows``, the tolerance rows the channels
     share; ``shared_core``, whether a core fault reaches every channel."""
 
-    common_rows: ClassVar[tuple]
-    shared_core: ClassVar[bool]
-
 
 @dataclass(frozen=True)
 class Excitation(Variant, registry=EXCITATIONS, requires=("common_rows",)):
     """How the channels are excited: ``common_rows``, the tolerance rows they share."""
-
-    common_rows: ClassVar[tuple]
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
-from typing import ClassVar
 
 import numpy as np
 from pydrake.symbolic import Variable
@@ -130,8 +129,6 @@ def make_ladder_filter(ladder: Ladder, name: str):
 class TransientFilter(Variant, registry=TRANSIENT_FILTERS, requires=("clamps",)):
     """A transient filter: its netlist (``network``) and what is built from it; ``clamps``:
     it has nonlinear clamps (varistor, TVS) for lightning injection."""
-
-    clamps: ClassVar[bool]
 
     @property
     @abc.abstractmethod

@@ -44,7 +44,7 @@ DISSERTATION_TABLES = {"peak_detector": ("4.7", "4.10"), "oversampling_averaging
 
 def demodulator_tables(name: str) -> tuple[str, str]:
     """Ids of the by-decimation and by-noise tables of a demodulator: the dissertation's for
-    its two, ``4.8<suffix>`` and ``4.11<suffix>`` for the others (the entry's
+    its two, ``4.8<suffix>`` and ``4.11<suffix>`` for the others (the demodulator's
     ``table_suffix``, default ``:<name>``)."""
     if name in DISSERTATION_TABLES:
         return DISSERTATION_TABLES[name]

@@ -40,7 +40,7 @@ which the study sweeps):
   matched phase (``phase_sensitivity_pct_fs_per_deg``, the slope). The others ignore the
   phase or estimate it in every frame: None;
 * **cost**: microseconds per frame of the digital part (``frame.demodulate_frames``) on this
-  machine, the median of ``COST_REPEATS`` repeats with their range, beside the entry's float
+  machine, the median of ``COST_REPEATS`` repeats with their range, beside the demodulator's float
   operation count per frame (``operations_per_frame``: implementation-independent).
 """
 
@@ -434,8 +434,8 @@ def cost_us_per_frame(base=None, repeats: int = COST_REPEATS, frames: int = COST
 
 
 def operations(base=None) -> dict:
-    """{name: {"flops", "transcendental"}} per frame of each entry's
-    ``operations_per_frame`` for the base's window (None where the entry gives none)."""
+    """{name: {"flops", "transcendental"}} per frame of each demodulator's
+    ``operations_per_frame`` for the base's window (None where it gives none)."""
     acq = study_acquisition(default_base() if base is None else base)
     window = acq.schedule.window_slice(0)
     out = {}

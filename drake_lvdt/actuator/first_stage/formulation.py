@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
-from typing import ClassVar
 
 from drake_lvdt.registry import Registry, Variant
 
@@ -25,8 +24,6 @@ FIRST_STAGES = Registry("first stage", modules=(
 @dataclass(frozen=True)
 class FirstStage(Variant, registry=FIRST_STAGES, requires=("held_current",)):
     """A formulation of the first stage (see the module docstring)."""
-
-    held_current: ClassVar[bool]
 
     @abc.abstractmethod
     def add(self, builder, p, hold_period_s: float, prefix: str = "") -> dict:
