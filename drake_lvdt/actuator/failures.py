@@ -25,14 +25,13 @@ lvdt_gain_drift        measured    y (1 + rate (t - onset)): a slow gain drift
 
 "liquid" and "solid" are Goupil's words for an oscillation added to a signal and one that
 replaces it. The signal failures are affine maps ``gain * signal + offset`` whose coefficients
-change only at the control instants (``AffineFailure.coefficients``): the servo current must stay held
-between them for the exact first stage (``first_stage.exact``), and the measured position is
-read only there. A Drake block applies them in the loop (``monitoring.splice``):
+change only at the control instants (``AffineFailure.coefficients``): the servo current must
+stay held between them for the exact first stage (``first_stage.exact``), and the measured
+position is read only there. A Drake block applies them in the loop (``monitoring.splice``):
 ``SignalFailure`` on the measured position, ``ServoDriver`` on the servo current (with the
-driver's own tolerances, the passivation switch and the amplifier limit). The jam replaces
-the hydraulics by ``make_jammed_hydraulics``: the same equations with the rod held, from the
-onset, by the actuator attachment's stiffness at the position it had then
-(``add_jammed_actuator``).
+driver's own tolerances, the passivation switch and the amplifier limit). The jam replaces the
+hydraulics by ``make_jammed_hydraulics``: the same equations with the rod held, from the onset,
+by the actuator attachment's stiffness at the position it had then (``add_jammed_actuator``).
 """
 
 from __future__ import annotations

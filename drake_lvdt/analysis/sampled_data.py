@@ -73,8 +73,8 @@ SENSOR_MODELS = ("ideal", "acquisition")
 class SensorModel:
     """``ideal``: y_k = x_rod(t_k). ``acquisition``: y_k = a weighted mean of x_rod over
     [t_{k-1-latency}, t_{k-1-latency} + window_s] (module docstring, step 2): uniform, or the
-    weights of ``demodulator.position_weights`` (a ``Demodulator``, with its parameters) for a carrier of
-    ``carrier_hz``."""
+    weights of ``demodulator.position_weights`` (a ``Demodulator``, with its parameters) for
+    a carrier of ``carrier_hz``."""
 
     kind: str = "ideal"
     latency_frames: int = 1

@@ -15,10 +15,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from drake_lvdt.control.controller import Controller
 from drake_lvdt.control.pid import RATED_CURRENT_MA, PidParams
 from drake_lvdt.control.servo_law import PositionPath, compose_law
-from drake_lvdt.control.supervised import BlockDesign, add_supervised
+from drake_lvdt.control.supervised import BlockDesign, SupervisedLaw
 from drake_lvdt.validation import check_instance, check_range
 
 
@@ -31,7 +30,7 @@ def fallback_position() -> PositionPath:
 
 
 @dataclass(frozen=True)
-class DegradedParams(Controller, name="pid_lowpass", label="PID + low-pass (fallback)",
+class DegradedParams(SupervisedLaw, name="pid_lowpass", label="PID + low-pass (fallback)",
                      color="tab:red", doc="position-only law with a low-pass, stable "
                      "without pressure feedback"):
     """The fallback law on its own (a controller of its own, so it can be run and analysed)."""
@@ -49,36 +48,11 @@ class DegradedParams(Controller, name="pid_lowpass", label="PID + low-pass (fall
         return self.position.pid.period_s
 
     def linear_model(self, current_limit_ma: float = RATED_CURRENT_MA):
-        return linear_model(self, current_limit_ma)
-
-    def add(self, builder, prefix: str, current_limit_ma: float) -> dict:
-        return add(builder, self, prefix, current_limit_ma)
-
-    def add_in_loop(self, builder, prefix: str, current_limit_ma: float, actuator,
-                    seed: int) -> dict:
-        return add_in_loop(builder, self, prefix, current_limit_ma, actuator, seed)
+        return compose_law(self.position, current_limit_ma)
 
     def io(self, rod_in: float = 0.0):
-        return io(self, rod_in)
+        from drake_lvdt.analysis.sampled_data import LoopIo
+        return LoopIo(computation_delay_s=self.computation_delay_s)
 
-
-def linear_model(params: DegradedParams = DegradedParams(),
-                 current_limit_ma: float = RATED_CURRENT_MA):
-    return compose_law(params.position, current_limit_ma)
-
-
-def io(params: DegradedParams, rod_in: float = 0.0):
-    from drake_lvdt.analysis.sampled_data import LoopIo
-    return LoopIo(computation_delay_s=params.computation_delay_s)
-
-
-def add(builder, params, prefix, current_limit_ma):
-    from drake_lvdt.actuator.params import ActuatorParams
-    return add_in_loop(builder, params, prefix, current_limit_ma, ActuatorParams(), 0)
-
-
-def add_in_loop(builder, params: DegradedParams, prefix: str, current_limit_ma: float,
-                actuator, seed: int) -> dict:
-    design = BlockDesign(position=params.position,
-                         computation_delay_s=params.computation_delay_s)
-    return add_supervised(builder, design, current_limit_ma, prefix, seed, actuator)
+    def design(self) -> BlockDesign:
+        return BlockDesign(position=self.position, computation_delay_s=self.computation_delay_s)

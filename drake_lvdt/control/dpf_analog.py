@@ -19,12 +19,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from drake_lvdt.control.controller import Controller
 from drake_lvdt.control.degraded import fallback_position
 from drake_lvdt.control.pid import RATED_CURRENT_MA, PidParams
 from drake_lvdt.control.servo_law import (DpfLawFields, PositionPath,
                                           PressureFeedbackPath, analog_law, compose_law)
-from drake_lvdt.control.supervised import BlockDesign, add_supervised
+from drake_lvdt.control.supervised import BlockDesign, SupervisedLaw
 from drake_lvdt.sensor.pressure_transducer import PressureTransducerParams, analog_model
 
 
@@ -50,7 +49,7 @@ def _pressure() -> PressureFeedbackPath:
 
 
 @dataclass(frozen=True)
-class AnalogDpfParams(DpfLawFields, Controller, name="pid_dpf_analog",
+class AnalogDpfParams(DpfLawFields, SupervisedLaw, name="pid_dpf_analog",
                       label="PID + analog pressure feedback", color="tab:orange",
                       doc="digital PID with integral action, analog DPF in the servo "
                           "amplifier, fallback law on a transducer failure"):
@@ -66,44 +65,19 @@ class AnalogDpfParams(DpfLawFields, Controller, name="pid_dpf_analog",
     held_output = False
 
     def linear_model(self, current_limit_ma: float = RATED_CURRENT_MA):
-        return linear_model(self, current_limit_ma)
-
-    def add(self, builder, prefix: str, current_limit_ma: float) -> dict:
-        return add(builder, self, prefix, current_limit_ma)
-
-    def add_in_loop(self, builder, prefix: str, current_limit_ma: float, actuator,
-                    seed: int) -> dict:
-        return add_in_loop(builder, self, prefix, current_limit_ma, actuator, seed)
+        """The digital part's law (the analog part is in ``io``)."""
+        return compose_law(self.position, current_limit_ma)
 
     def io(self, rod_in: float = 0.0):
-        return io(self, rod_in)
+        from drake_lvdt.analysis.sampled_data import LoopIo
+        return LoopIo(computation_delay_s=self.computation_delay_s,
+                      pressure_analog=analog_model(self.transducer),
+                      analog_law=analog_law(self.pressure, rod_in))
 
+    def design(self) -> BlockDesign:
+        return BlockDesign(position=self.position, fallback=self.fallback,
+                           schedule=self.pressure, transducer=self.transducer,
+                           computation_delay_s=self.computation_delay_s)
 
-def linear_model(params: AnalogDpfParams = AnalogDpfParams(),
-                 current_limit_ma: float = RATED_CURRENT_MA):
-    """The digital part's law (the analog part is in ``io``)."""
-    return compose_law(params.position, current_limit_ma)
-
-
-def io(params: AnalogDpfParams, rod_in: float = 0.0):
-    from drake_lvdt.analysis.sampled_data import LoopIo
-    return LoopIo(computation_delay_s=params.computation_delay_s,
-                  pressure_analog=analog_model(params.transducer),
-                  analog_law=analog_law(params.pressure, rod_in))
-
-
-def design(params: AnalogDpfParams) -> BlockDesign:
-    return BlockDesign(position=params.position, fallback=params.fallback,
-                       schedule=params.pressure, transducer=params.transducer,
-                       computation_delay_s=params.computation_delay_s)
-
-
-def add(builder, params, prefix, current_limit_ma):
-    from drake_lvdt.actuator.params import ActuatorParams
-    return add_in_loop(builder, params, prefix, current_limit_ma, ActuatorParams(), 0)
-
-
-def add_in_loop(builder, params: AnalogDpfParams, prefix: str, current_limit_ma: float,
-                actuator, seed: int) -> dict:
-    return add_supervised(builder, design(params), current_limit_ma, prefix, seed, actuator,
-                          analog=params.pressure)
+    def analog_feedback(self) -> PressureFeedbackPath:
+        return self.pressure

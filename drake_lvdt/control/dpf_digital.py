@@ -13,20 +13,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from drake_lvdt.control.controller import Controller
 from drake_lvdt.control.degraded import fallback_position
 from drake_lvdt.control.dpf_analog import _position, _pressure
 from drake_lvdt.control.pid import RATED_CURRENT_MA
 from drake_lvdt.control.servo_law import (DpfLawFields, PositionPath,
                                           PressureFeedbackPath, compose_law,
                                           digital_pressure_part)
-from drake_lvdt.control.supervised import BlockDesign, add_supervised
+from drake_lvdt.control.supervised import BlockDesign, SupervisedLaw
 from drake_lvdt.sensor.pressure_transducer import PressureTransducerParams, analog_model
 from drake_lvdt.validation import check_open_range
 
 
 @dataclass(frozen=True)
-class DigitalDpfParams(DpfLawFields, Controller, name="pid_dpf_digital",
+class DigitalDpfParams(DpfLawFields, SupervisedLaw, name="pid_dpf_digital",
                        label="PID + digital pressure feedback", color="tab:cyan",
                        doc="digital PID with integral action and digital DPF through the "
                            "transducers' anti-alias filter; fallback law on a failure"):
@@ -43,40 +42,16 @@ class DigitalDpfParams(DpfLawFields, Controller, name="pid_dpf_digital",
                          0.5 / self.period_s, "Hz")
 
     def linear_model(self, current_limit_ma: float = RATED_CURRENT_MA):
-        return linear_model(self, current_limit_ma)
-
-    def add(self, builder, prefix: str, current_limit_ma: float) -> dict:
-        return add(builder, self, prefix, current_limit_ma)
-
-    def add_in_loop(self, builder, prefix: str, current_limit_ma: float, actuator,
-                    seed: int) -> dict:
-        return add_in_loop(builder, self, prefix, current_limit_ma, actuator, seed)
+        return compose_law(self.position, current_limit_ma,
+                           digital_pressure_part(self.pressure, self.period_s))
 
     def io(self, rod_in: float = 0.0):
-        return io(self, rod_in)
+        from drake_lvdt.analysis.sampled_data import LoopIo
+        return LoopIo(computation_delay_s=self.computation_delay_s,
+                      pressure_analog=analog_model(self.transducer),
+                      pressure_gain=self.pressure.schedule(rod_in))
 
-
-def linear_model(params: DigitalDpfParams = DigitalDpfParams(),
-                 current_limit_ma: float = RATED_CURRENT_MA):
-    return compose_law(params.position, current_limit_ma,
-                       digital_pressure_part(params.pressure, params.period_s))
-
-
-def io(params: DigitalDpfParams, rod_in: float = 0.0):
-    from drake_lvdt.analysis.sampled_data import LoopIo
-    return LoopIo(computation_delay_s=params.computation_delay_s,
-                  pressure_analog=analog_model(params.transducer),
-                  pressure_gain=params.pressure.schedule(rod_in))
-
-
-def add(builder, params, prefix, current_limit_ma):
-    from drake_lvdt.actuator.params import ActuatorParams
-    return add_in_loop(builder, params, prefix, current_limit_ma, ActuatorParams(), 0)
-
-
-def add_in_loop(builder, params: DigitalDpfParams, prefix: str, current_limit_ma: float,
-                actuator, seed: int) -> dict:
-    design = BlockDesign(position=params.position, fallback=params.fallback,
-                         digital_pressure=params.pressure, transducer=params.transducer,
-                         computation_delay_s=params.computation_delay_s)
-    return add_supervised(builder, design, current_limit_ma, prefix, seed, actuator)
+    def design(self) -> BlockDesign:
+        return BlockDesign(position=self.position, fallback=self.fallback,
+                           digital_pressure=self.pressure, transducer=self.transducer,
+                           computation_delay_s=self.computation_delay_s)

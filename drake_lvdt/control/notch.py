@@ -46,10 +46,16 @@ class NotchParams(Controller, name="pid_notch", label="PID + notch at the hydrau
         return self.pid.period_s
 
     def linear_model(self, current_limit_ma: float = RATED_CURRENT_MA):
-        return linear_model(self, current_limit_ma)
+        """The PID's law with the notch on its measured-position input (``discrete_law.INPUTS``):
+        states [notch 2, PID 3]."""
+        notch = notch_filter(self.notch_hz, self.quality, self.period_s)
+        # Inputs [r, y, p, w] -> [r, N y, p, w] -> PID.
+        pre = lti.append(lti.append(lti.gain([[1.0]]), notch), lti.gain(np.eye(2)))
+        return lti.series(pre, pid_law(self.pid, current_limit_ma))
 
     def add(self, builder, prefix: str, current_limit_ma: float) -> dict:
-        return add(builder, self, prefix, current_limit_ma)
+        return add_discrete_law(builder, self.linear_model(current_limit_ma), self.period_s,
+                                current_limit_ma, prefix)
 
 
 def notch_filter(notch_hz: float, quality: float, period_s: float):
@@ -57,17 +63,3 @@ def notch_filter(notch_hz: float, quality: float, period_s: float):
     at DC and Nyquist, zero at ``notch_hz``)."""
     b, a = iirnotch(notch_hz, quality, fs=1.0 / period_s)
     return tuple(np.atleast_2d(m) for m in tf2ss(b, a))
-
-
-def linear_model(params: NotchParams = NotchParams(), current_limit_ma: float = RATED_CURRENT_MA):
-    """The PID's law with the notch on its measured-position input (``discrete_law.INPUTS``):
-    states [notch 2, PID 3]."""
-    notch = notch_filter(params.notch_hz, params.quality, params.period_s)
-    # Inputs [r, y, p, w] -> [r, N y, p, w] -> PID.
-    pre = lti.append(lti.append(lti.gain([[1.0]]), notch), lti.gain(np.eye(2)))
-    return lti.series(pre, pid_law(params.pid, current_limit_ma))
-
-
-def add(builder, params: NotchParams, prefix: str, current_limit_ma: float) -> dict:
-    return add_discrete_law(builder, linear_model(params, current_limit_ma), params.period_s,
-                            current_limit_ma, prefix)

@@ -41,10 +41,18 @@ class PressureFeedbackParams(Controller, name="pid_dpf", label="PID + dynamic pr
         return self.pid.period_s
 
     def linear_model(self, current_limit_ma: float = RATED_CURRENT_MA):
-        return linear_model(self, current_limit_ma)
+        """The PID's law plus -K_p HP(z) on the load-pressure input (``discrete_law.INPUTS``):
+        states [PID 3, high-pass 1]."""
+        pid = pid_law(self.pid, current_limit_ma)
+        hp = high_pass(self.corner_hz, self.period_s)
+        # Inputs [r, y, p, w] -> [PID's inputs; p]; outputs [u_pid, hp] -> u_pid - K_p hp.
+        fan_out = np.vstack([np.eye(4), np.eye(4)[P]])
+        law = lti.series(lti.gain(fan_out), lti.append(pid, hp))
+        return lti.series(law, lti.gain([[1.0, -self.gain_ma_per_psi]]))
 
     def add(self, builder, prefix: str, current_limit_ma: float) -> dict:
-        return add(builder, self, prefix, current_limit_ma)
+        return add_discrete_law(builder, self.linear_model(current_limit_ma), self.period_s,
+                                current_limit_ma, prefix)
 
 
 def high_pass(corner_hz: float, period_s: float):
@@ -55,20 +63,3 @@ def high_pass(corner_hz: float, period_s: float):
     a = np.array([[-den[1]]])
     b = np.array([[num[1] - den[1] * num[0]]])
     return a, b, np.array([[1.0]]), np.array([[num[0]]])
-
-
-def linear_model(params: PressureFeedbackParams = PressureFeedbackParams(),
-                 current_limit_ma: float = RATED_CURRENT_MA):
-    """The PID's law plus -K_p HP(z) on the load-pressure input (``discrete_law.INPUTS``):
-    states [PID 3, high-pass 1]."""
-    pid = pid_law(params.pid, current_limit_ma)
-    hp = high_pass(params.corner_hz, params.period_s)
-    # Inputs [r, y, p, w] -> [PID's inputs; p]; outputs [u_pid, hp] -> u_pid - K_p hp.
-    fan_out = np.vstack([np.eye(4), np.eye(4)[P]])
-    law = lti.series(lti.gain(fan_out), lti.append(pid, hp))
-    return lti.series(law, lti.gain([[1.0, -params.gain_ma_per_psi]]))
-
-
-def add(builder, params: PressureFeedbackParams, prefix: str, current_limit_ma: float) -> dict:
-    return add_discrete_law(builder, linear_model(params, current_limit_ma), params.period_s,
-                            current_limit_ma, prefix)

@@ -28,6 +28,7 @@ the digital current and saturated at the amplifier's limit (the two share its au
 
 from __future__ import annotations
 
+import abc
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,6 +37,7 @@ from pydrake.symbolic import Variable, if_then_else
 from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.primitives import SymbolicVectorSystem, ZeroOrderHold
 
+from drake_lvdt.control.controller import Controller
 from drake_lvdt.control.servo_law import (PositionPath, PressureFeedbackPath,
                                           digital_pressure_part, error_lowpass,
                                           integrator_part, pd_part)
@@ -101,6 +103,29 @@ class BlockDesign:
     schedule: PressureFeedbackPath | None = None  # whose s(y) the analog gain output holds
     transducer: PressureTransducerParams | None = None
     computation_delay_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class SupervisedLaw(Controller):
+    """A structured law run by ``SupervisedController``: its ``design()``, and the
+    ``analog_feedback()`` path it adds in the servo amplifier (None: none)."""
+
+    @abc.abstractmethod
+    def design(self) -> BlockDesign:
+        """The digital block's parts."""
+
+    def analog_feedback(self) -> PressureFeedbackPath | None:
+        return None
+
+    def add(self, builder, prefix: str, current_limit_ma: float) -> dict:
+        """``add_in_loop`` with the default actuator and seed 0 (the controller alone)."""
+        from drake_lvdt.actuator.params import ActuatorParams
+        return self.add_in_loop(builder, prefix, current_limit_ma, ActuatorParams(), 0)
+
+    def add_in_loop(self, builder, prefix: str, current_limit_ma: float, actuator,
+                    seed: int) -> dict:
+        return add_supervised(builder, self.design(), current_limit_ma, prefix, seed, actuator,
+                              analog=self.analog_feedback())
 
 
 class SupervisedController(LeafSystem):
