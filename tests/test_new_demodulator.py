@@ -176,6 +176,23 @@ def test_a_variant_s_fields_are_its_parameters_only(toy):
                       {"acquisition.demod.table_suffix": "x"})
 
 
+def test_a_fresh_process_knows_every_built_in_name_from_the_registry_alone():
+    """Only the module of the kind's base imported: the first lookup imports the built-in
+    modules, in the registry's order (the tables' columns, the command line's choices)."""
+    import subprocess
+
+    code = ("from drake_lvdt.demod.frame import DEMODULATORS; "
+            "from drake_lvdt.control.controller import CONTROLLERS; "
+            "print(' '.join(DEMODULATORS.names())); print(' '.join(CONTROLLERS.names()))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split("\n")
+    assert out[0].split() == ["peak_detector", "oversampling_averaging", "synchronous",
+                              "tracking_loop", "whitened", "half_wave_rc", "full_wave",
+                              "synchronous_analog"]
+    assert out[1].split() == ["pid", "pid_tuned", "pid_notch", "pid_dpf", "pid_lowpass",
+                              "pid_dpf_analog", "pid_dpf_digital"]
+
+
 def test_an_entry_point_module_is_loaded_on_the_first_lookup(monkeypatch):
     """A third-party package's variants: the modules of the ``drake_lvdt.variants``
     entry-point group are imported when a registry is first read."""
