@@ -21,7 +21,7 @@ from pydrake.systems.primitives import Gain
 from drake_lvdt.adc.sampler import AdcFrameConverter
 from drake_lvdt.demod.monitors import nominal_sum_codes
 from drake_lvdt.demod.post_filter import NoPostFilter, coefficients
-from drake_lvdt.demod.system import DemodulatorSystem
+from drake_lvdt.demod.system import Demodulator
 from drake_lvdt.sensor.faults import CoreLink, GroundShiftStage, ground_shift_gains
 from drake_lvdt.validation import check_int_at_least
 
@@ -71,7 +71,7 @@ def make_acquisition_chain(acq=None, seed: int = 0, core_fault=None, ground_shif
             acq.lvdt, acq.transient_filter, acq.range_converter, acq.adc[0])
     post = None if isinstance(acq.post_filter, NoPostFilter) else coefficients(
         acq.post_filter, acq.frame_period_s)
-    demod = builder.AddNamedSystem("demodulator", DemodulatorSystem(
+    demod = builder.AddNamedSystem("demodulator", Demodulator(
         acq.demod, acq.frame_spec(), schedule, monitors=acq.monitors, nominal_sum_codes=nominal,
         post_filter=post))
     if ground_shift is not None:

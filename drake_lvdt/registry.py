@@ -89,10 +89,14 @@ class Registry:
 
     def _all(self) -> dict[str, type]:
         if not self._loaded:
-            self._loaded = True
-            for module in self.modules:
-                importlib.import_module(module)
-            load_entry_points()
+            self._loaded = True             # a module's own lookups see what is defined
+            try:
+                for module in self.modules:
+                    importlib.import_module(module)
+                load_entry_points()
+            except BaseException:
+                self._loaded = False
+                raise
         if self._ordered is None:
             rank = {m: i for i, m in enumerate(self.modules)}
             seq = {name: i for i, name in enumerate(self._classes)}

@@ -339,10 +339,10 @@ def test_drake_demodulator_reports_the_dead_channel_position():
     from pydrake.systems.analysis import Simulator
 
     from drake_lvdt.adc.controller import AdcSchedule
-    from drake_lvdt.demod.system import DemodulatorSystem
+    from drake_lvdt.demod.system import Demodulator
 
     schedule = AdcSchedule()
-    demod = DemodulatorSystem(OversamplingAveraging(), SPEC, schedule, initial_position_in=1.23)
+    demod = Demodulator(OversamplingAveraging(), SPEC, schedule, initial_position_in=1.23)
     window = schedule.window_slice(0)
     codes = np.full((2, window.stop - window.start), OFFSET)
     codes[0, :N] = frame(1500.0, 0.2)                 # channel A live, B shorted

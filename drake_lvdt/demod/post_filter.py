@@ -7,7 +7,7 @@ position as demodulated), ``butterworth`` and ``bessel`` (scipy.signal.butter / 
 digital, order 1 to 4, cutoff ``cutoff_hz`` below the Nyquist frequency of the control rate;
 default 125 Hz, a quarter of the 500 Hz rate). The Bessel filter is normalised so that
 ``cutoff_hz`` is its -3 dB point (``norm="mag"``), like the Butterworth's. The filter runs
-inside the demodulator's update (``demod.system.DemodulatorSystem``): no extra frame of delay,
+inside the demodulator's update (``demod.system.Demodulator``): no extra frame of delay,
 only its own group delay, and the sampled-data analysis puts the same coefficients after the
 sensor model
 (``analysis.sampled_data.SensorModel.post_filter``).

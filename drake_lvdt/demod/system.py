@@ -1,7 +1,7 @@
 """The digital demodulator as a Drake system: once per 2 ms frame (Section 3.4.1, Fig. 3.34).
 
 On the frame's data-ready instant it takes the channel-0 window of both converters' codes,
-runs the selected estimator (pure numpy, a ``Demodulator``, through
+runs the selected estimator (pure numpy, a ``frame.Demodulator``, through
 ``frame.demodulate``) and holds the rod position in inches until the next frame. A frame the
 estimator rejects (too few half-waves) keeps the last valid position and clears
 ``frame_valid``. With the default ``missing_crossings="whole_window"`` of the zero-crossing
@@ -38,7 +38,7 @@ from drake_lvdt.demod.monitors import (PASSIVATED, MonitorParams, frame_monitors
 from drake_lvdt.validation import ParameterError
 
 
-class DemodulatorSystem(LeafSystem):
+class Demodulator(LeafSystem):
     """Input ``window_codes`` [2 x W] (channel 0's window of each converter,
     ``AdcFrameConverter``); outputs ``rod_position`` [in], ``channel_amplitudes`` [codes, 2],
     ``frame_valid`` [0/1], ``fault_status`` and ``servo_enable`` [0/1].
