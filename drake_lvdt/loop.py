@@ -255,6 +255,9 @@ def build_loop(cfg: LoopConfig = LoopConfig(), splice=None) -> Loop:
             builder.Connect(enable, gate.GetInputPort("servo_enable"))
             current = gate.GetOutputPort("gated_current")
     measured = sensing.measured
+    if sensing.channels is not None and cfg.redundancy.arbiter is not None:
+        from drake_lvdt.redundancy.channels import add_arbiter
+        add_arbiter(builder, cfg, sensing.channels, current)
     if splice is not None:
         current, measured = splice.connect(builder, cfg, current, measured, actuator)
     builder.Connect(current, actuator["servo_current"])

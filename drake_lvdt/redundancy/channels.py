@@ -10,8 +10,9 @@
       --> consolidated rod position [in] (what the controller reads) and servo enable
 
 with the flight phase (a constant source of the configuration's phase) and the arbiter's
-verdict (a constant "no verdict" unless the caller passes a port) as the consolidator's
-inputs. :func:`add_redundant_pressure` is the same consolidation for the load pressure the
+verdict as the consolidator's inputs: a constant "no verdict", or with ``redundancy.arbiter``
+the model-based arbiter's (``arbiter``), which :func:`add_arbiter` connects once the servo
+current it runs on exists. :func:`add_redundant_pressure` is the same consolidation for the load pressure the
 pressure-feedback controller reads: it takes one port per pressure channel from whatever
 provides them (a transducer model, or the actuator's chamber pressures directly).
 """
@@ -25,8 +26,10 @@ import numpy as np
 from pydrake.systems.primitives import AffineSystem, ConstantVectorSource, Multiplexer
 
 from drake_lvdt.acquisition import make_acquisition_chain
+from drake_lvdt.analysis.sampled_data import acquisition_sensor
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.monitors import STATUS_SIZE
+from drake_lvdt.redundancy.arbiter import ModelArbiter
 from drake_lvdt.redundancy.config import (SENSOR_ARRANGEMENTS, channel_acquisitions,
                                           channel_seed, flight_phase)
 from drake_lvdt.redundancy.consolidation import Consolidator, healthy_statuses, no_verdict
@@ -80,11 +83,10 @@ def _chain_faults(cfg, channel: int):
     return core, shift
 
 
-def add_redundant_sensing(builder, cfg, rod_position, rod_velocity,
-                          arbiter_verdict=None) -> RedundantSensing:
+def add_redundant_sensing(builder, cfg, rod_position, rod_velocity) -> RedundantSensing:
     """The N chains and their consolidator (module docstring) in ``builder``, driven by the
-    ``rod_position`` [in] and ``rod_velocity`` [in/s] ports; ``arbiter_verdict``: an output
-    port [N + 1] of an arbiter (``consolidation``), or None (no verdict)."""
+    ``rod_position`` [in] and ``rod_velocity`` [in/s] ports. With ``redundancy.arbiter`` the
+    consolidator's ``arbiter_verdict`` is left for :func:`add_arbiter`."""
     acqs = channel_acquisitions(cfg)
     n = len(acqs)
     values = builder.AddNamedSystem(SENSING + "channel_positions", Multiplexer([1] * n))
@@ -112,7 +114,8 @@ def add_redundant_sensing(builder, cfg, rod_position, rod_velocity,
         n, monitor_step(cfg, acqs), cfg.control_period_s))
     builder.Connect(values.get_output_port(0), consolidator.GetInputPort("channel_values"))
     builder.Connect(statuses.get_output_port(0), consolidator.GetInputPort("channel_status"))
-    _constant_inputs(builder, consolidator, cfg, n, arbiter_verdict, SENSING)
+    _constant_inputs(builder, consolidator, cfg, n, SENSING,
+                     verdict=cfg.redundancy.arbiter is None)
     return RedundantSensing(
         consolidator.GetOutputPort("consolidated_value"),
         consolidator.GetOutputPort("servo_enable"), values.get_output_port(0),
@@ -141,14 +144,31 @@ def rig_channels(cfg, acqs=None, frames: int = 4) -> tuple:
     return tuple(out)
 
 
-def _constant_inputs(builder, consolidator, cfg, n, arbiter_verdict, prefix):
+def add_arbiter(builder, cfg, sensing: RedundantSensing, servo_current) -> ModelArbiter:
+    """The model-based arbiter of ``redundancy.arbiter`` (``arbiter``) on the consolidator
+    of ``sensing``, running on ``servo_current`` [mA] (the current that reaches the
+    actuator)."""
+    acqs = channel_acquisitions(cfg)
+    block = builder.AddNamedSystem(SENSING + "arbiter", ModelArbiter(
+        cfg.redundancy.arbiter, len(acqs), sensing.consolidator.step.threshold,
+        cfg.control_period_s, cfg.actuator.condition, acquisition_sensor(cfg.acquisition)))
+    builder.Connect(servo_current, block.GetInputPort("servo_current"))
+    builder.Connect(sensing.channel_positions, block.GetInputPort("channel_rod_positions"))
+    builder.Connect(sensing.measured, block.GetInputPort("consolidated_rod_position"))
+    builder.Connect(block.GetOutputPort("arbiter_verdict"),
+                    sensing.consolidator.GetInputPort("arbiter_verdict"))
+    return block
+
+
+def _constant_inputs(builder, consolidator, cfg, n, prefix, verdict=True):
+    """The flight phase and, if ``verdict``, the constant "no verdict"."""
     phase = GROUND if flight_phase(cfg) == "ground" else FLIGHT
     source = builder.AddNamedSystem(prefix + "flight_phase", ConstantVectorSource([phase]))
     builder.Connect(source.get_output_port(), consolidator.GetInputPort("flight_phase"))
-    if arbiter_verdict is None:
-        arbiter_verdict = builder.AddNamedSystem(
-            prefix + "arbiter_verdict", ConstantVectorSource(no_verdict(n))).get_output_port()
-    builder.Connect(arbiter_verdict, consolidator.GetInputPort("arbiter_verdict"))
+    if verdict:
+        none = builder.AddNamedSystem(prefix + "arbiter_verdict",
+                                      ConstantVectorSource(no_verdict(n)))
+        builder.Connect(none.get_output_port(), consolidator.GetInputPort("arbiter_verdict"))
 
 
 #: Name prefix of the redundant pressure sensing's blocks.
@@ -176,7 +196,7 @@ def add_redundant_pressure(builder, cfg, pressure_ports: list):
     status = builder.AddNamedSystem(PRESSURE + "channel_status",
                                     ConstantVectorSource(healthy_statuses(n)))
     builder.Connect(status.get_output_port(), consolidator.GetInputPort("channel_status"))
-    _constant_inputs(builder, consolidator, cfg, n, None, PRESSURE)
+    _constant_inputs(builder, consolidator, cfg, n, PRESSURE)
     return (consolidator.GetOutputPort("consolidated_value"),
             consolidator.GetOutputPort("servo_enable"))
 

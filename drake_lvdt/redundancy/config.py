@@ -16,6 +16,8 @@
                       calibration, x -> (x - offset) / gain (``rigging_of``)
       core_fault      CoreFaultParams or None: a channel's core stops following the rod
       ground_shift    GroundShiftParams or None: a DC shift in series with every secondary
+      arbiter         ArbiterParams or None: the model-based arbiter of a disagreement
+                      between two channels (``redundancy.arbiter``); None: no verdict
 
 (* a variant, see ``registry``.)
 
@@ -35,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drake_lvdt.demod import DEMODULATORS
+from drake_lvdt.redundancy.arbiter import ArbiterParams
 from drake_lvdt.registry import Registry
 from drake_lvdt.sensor.faults import CoreFaultParams, FaultParams, GroundShiftParams
 from drake_lvdt.sensor.lightning import InjectionParams
@@ -180,6 +183,7 @@ class RedundancyConfig:
     rigging: tuple = ()
     core_fault: CoreFaultParams | None = None
     ground_shift: GroundShiftParams | None = None
+    arbiter: ArbiterParams | None = None
 
     def __post_init__(self):
         check_choice("channels", self.channels, CHANNEL_COUNTS)
@@ -191,6 +195,10 @@ class RedundancyConfig:
         check_choice("flight_phase", self.flight_phase, PHASES)
         check_instance("core_fault", self.core_fault, CoreFaultParams, allow_none=True)
         check_instance("ground_shift", self.ground_shift, GroundShiftParams, allow_none=True)
+        check_instance("arbiter", self.arbiter, ArbiterParams, allow_none=True)
+        if self.arbiter is not None and self.channels < 2:
+            raise ParameterError("arbiter", "ArbiterParams", "is invalid with one channel: "
+                                 "it arbitrates between two (set channels to 2 or 3)")
         if self.rigging:
             if not (isinstance(self.rigging, tuple) and len(self.rigging) == self.channels
                     and all(isinstance(r, tuple) and len(r) == 2 for r in self.rigging)):

@@ -1,0 +1,104 @@
+"""The model-based arbiter of a disagreement between two channels, a Drake system.
+
+Two channels that disagree by more than the cross-channel threshold T, with neither's own
+monitors flagging (a core that stops following the rod), cannot be told apart by comparing
+them. The arbiter tells them apart by analytical redundancy: it runs the monitor's reduced
+actuator model (``monitoring.actuator_model``) on the servo current that reaches the
+actuator and trusts a channel whose reading is within ``gate_fraction`` T of the model's
+predicted reading. With ``gate_fraction`` at most 1/2, two channels more than T apart cannot
+both be within the gate, so a verdict names at most one channel as good.
+
+The model is pulled towards the consolidated position by its slow correction only while the
+channels agree within ``agree_fraction`` T: from there on it runs on the current alone, so
+the failed channel cannot drag the prediction towards itself. With both fractions 1/2, a
+core that stops leaves the healthy channel within T/4 plus the model's own drift of the
+prediction at the confirmation, and the stopped one at least 3T/4 from it.
+
+    inputs   servo_current [mA]                 the current that reaches the actuator
+             channel_rod_positions [in, N]      the channels' raw values
+             consolidated_rod_position [in]     what the controller reads
+    output   arbiter_verdict [N + 1]            [valid, trust of channel 1 .. N]
+                                                (``consolidation``'s input)
+
+The verdict is state, computed at t_k from the values the consolidator reads at t_k and
+output from then on (the consolidator uses it one frame later, within its confirmation).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from drake_lvdt.analysis.sampled_data import SensorModel
+from drake_lvdt.monitoring.actuator_model import (MODEL_SIZE, ModelParams,
+                                                  ReducedActuatorModel, model_state_at_rest)
+from drake_lvdt.validation import check_instance, check_positive, check_range
+
+#: Valid flag of a verdict: the arbiter has a prediction to compare with.
+VALID = 1.0
+
+
+@dataclass(frozen=True)
+class ArbiterParams:
+    """The model-based arbiter (``redundancy.arbiter``): the gate and the agreement band as
+    fractions of the cross-channel threshold, and the model it runs (the nominal actuator,
+    its correction and alignment)."""
+
+    gate_fraction: float = 0.5
+    agree_fraction: float = 0.5
+    model: ModelParams = ModelParams()
+
+    def __post_init__(self):
+        # above 1/2 two channels a threshold apart could both be within the gate
+        check_range("gate_fraction", self.gate_fraction, 1e-3, 0.5)
+        check_range("agree_fraction", self.agree_fraction, 1e-3, 1.0)
+        check_instance("model", self.model, ModelParams)
+
+
+def verdict(values, predicted_in: float, gate_in: float) -> np.ndarray:
+    """[valid, trust of each channel]: trust 1 for a value within ``gate_in`` of the
+    prediction, 0 otherwise."""
+    x = np.asarray(values, dtype=float)
+    return np.concatenate([[VALID], (np.abs(x - predicted_in) <= gate_in).astype(float)])
+
+
+class ModelArbiter(LeafSystem):
+    """The arbiter of the module docstring for ``channels`` channels compared at
+    ``threshold_in`` [in]; ``condition`` the flight condition (its dynamic pressure and
+    airspeed set the model's hinge load), ``sensor`` the channels' small-signal sensor model
+    (``analysis.sampled_data.acquisition_sensor``: the reading's delay)."""
+
+    def __init__(self, params: ArbiterParams, channels: int, threshold_in: float,
+                 period_s: float, condition, sensor: SensorModel):
+        super().__init__()
+        check_positive("threshold_in", threshold_in, "in")
+        self._model = ReducedActuatorModel(params.model, period_s, sensor)
+        self._actuator = self._model.at_condition(condition.q_pa, condition.airspeed_m_s)
+        self._gate = params.gate_fraction * threshold_in
+        self._agree = params.agree_fraction * threshold_in
+        self._current = self.DeclareVectorInputPort("servo_current", 1)
+        self._values = self.DeclareVectorInputPort("channel_rod_positions", channels)
+        self._measured = self.DeclareVectorInputPort("consolidated_rod_position", 1)
+        initial = np.concatenate([model_state_at_rest(), [0.0], np.ones(channels)])
+        self._state = self.DeclareDiscreteState(initial)
+        self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
+        self.DeclareVectorOutputPort("arbiter_verdict", channels + 1, self._verdict,
+                                     prerequisites_of_calc={self.xd_ticket()})
+
+    def _update(self, context, discrete_state):
+        s = np.array(context.get_discrete_state(self._state).get_value())
+        model = self._model.step(s[:MODEL_SIZE], float(self._current.Eval(context)[0]),
+                                 self._actuator)
+        predicted = self._model.predicted(model)
+        x = self._values.Eval(context)
+        if np.ptp(x) <= self._agree:
+            r = float(self._measured.Eval(context)[0]) - predicted
+            model = self._model.correct(model, r, context.get_time())
+        s[:MODEL_SIZE] = model
+        s[MODEL_SIZE:] = verdict(x, predicted, self._gate)
+        discrete_state.get_mutable_vector(self._state).SetFromVector(s)
+
+    def _verdict(self, context, output: BasicVector):
+        output.SetFromVector(context.get_discrete_state(self._state).get_value()[MODEL_SIZE:])
