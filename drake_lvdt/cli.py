@@ -1344,7 +1344,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="smoke run: the first fault time, 1 s runs, two waveforms, 1 s "
                         "false-trip runs, the duplex with one 1 s healthy run")
     p.add_argument("--architecture", action="append", default=None,
-                   choices=("simplex", "duplex", "duplex_dissimilar", "triplex"),
+                   choices=("simplex", "duplex", "duplex_dissimilar", "duplex_arbiter",
+                            "triplex"),
                    help="redundant architecture of the catalogue (repeatable; default all; "
                         "with --quick or --healthy-only: duplex)")
     p.add_argument("--healthy-runs", type=int, default=4,

@@ -22,14 +22,14 @@ from drake_lvdt.validation import ParameterError
 T = 0.1          # cross-channel threshold of the unit tests [in]
 
 
-@pytest.mark.parametrize("values, predicted, expected", [
-    ((0.00, 0.20), 0.01, (1, 1, 0)),        # channel 1 within 0.05 of the prediction
-    ((0.20, 0.00), 0.01, (1, 0, 1)),
-    ((0.10, -0.10), 0.0, (1, 0, 0)),        # both 0.1 away: neither
-    ((0.05, -0.05), 0.0, (1, 1, 1)),        # on the gate's edge: within
+@pytest.mark.parametrize("residuals, expected", [
+    ((-0.01, 0.19), (1, 1, 0)),             # channel 1 within 0.05 of the prediction
+    ((0.19, -0.01), (1, 0, 1)),
+    ((0.10, -0.10), (1, 0, 0)),             # both 0.1 away: neither
+    ((0.05, -0.05), (1, 1, 1)),             # on the gate's edge: within
 ])
-def test_verdict_trusts_the_channels_within_the_gate(values, predicted, expected):
-    assert verdict(values, predicted, 0.05).tolist() == list(expected)
+def test_verdict_trusts_the_channels_within_the_gate(residuals, expected):
+    assert verdict(residuals, 0.05).tolist() == list(expected)
 
 
 def test_two_channels_a_threshold_apart_are_never_both_trusted():
@@ -39,7 +39,7 @@ def test_two_channels_a_threshold_apart_are_never_both_trusted():
     x1 = rng.uniform(-1, 1, 5000)
     x2 = x1 + np.sign(rng.uniform(-1, 1, 5000)) * rng.uniform(T * 1.0001, 3 * T, 5000)
     p = x1 + rng.uniform(-2 * T, 2 * T, 5000)
-    trusted = [verdict((a, b), c, 0.5 * T)[1:].sum() for a, b, c in zip(x1, x2, p)]
+    trusted = [verdict((a - c, b - c), 0.5 * T)[1:].sum() for a, b, c in zip(x1, x2, p)]
     assert max(trusted) == 1 and min(trusted) == 0
     with pytest.raises(ParameterError) as err:
         ArbiterParams(gate_fraction=0.51)
@@ -106,3 +106,13 @@ def test_a_stopped_core_is_isolated_by_the_arbiter_and_control_continues():
     assert 0.26 < isolated < 0.26 + 0.1
     assert np.max(np.abs(with_.surface_deg - ref.surface_deg)) < 0.15
     assert with_.surface_deg[-1] == pytest.approx(ref.surface_deg[-1], abs=0.05)
+
+
+def test_the_faults_command_offers_every_architecture_of_the_campaign():
+    from drake_lvdt.cli import build_parser
+    from drake_lvdt.studies.redundancy_faults import ARBITERS, ARCHITECTURES
+
+    faults = build_parser()._subparsers._group_actions[0].choices["faults"]
+    option = next(a for a in faults._actions if a.dest == "architecture")
+    assert tuple(option.choices) == tuple(ARCHITECTURES)
+    assert set(ARBITERS) <= set(ARCHITECTURES)

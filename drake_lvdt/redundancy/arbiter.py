@@ -5,8 +5,11 @@ monitors flagging (a core that stops following the rod), cannot be told apart by
 them. The arbiter tells them apart by analytical redundancy: it runs the monitor's reduced
 actuator model (``monitoring.actuator_model``) on the servo current that reaches the
 actuator and trusts a channel whose reading is within ``gate_fraction`` T of the model's
-predicted reading. With ``gate_fraction`` at most 1/2, two channels more than T apart cannot
-both be within the gate, so a verdict names at most one channel as good.
+predicted reading, the residual averaged over the last ``average_frames`` frames (the series
+noise's frame-to-frame part averages out; the confirmation takes as many frames). With
+``gate_fraction`` at most 1/2, two channels whose mean residuals are more than T apart cannot
+both be within the gate; the consolidator acts on a verdict that names exactly one channel
+failed, so one that trusts both or neither leaves it to its own rules.
 
 The model is pulled towards the consolidated position by its slow correction only while the
 channels agree within ``agree_fraction`` T: from there on it runs on the current alone, so
@@ -34,7 +37,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from drake_lvdt.analysis.sampled_data import SensorModel
 from drake_lvdt.monitoring.actuator_model import (MODEL_SIZE, ModelParams,
                                                   ReducedActuatorModel, model_state_at_rest)
-from drake_lvdt.validation import check_instance, check_positive, check_range
+from drake_lvdt.validation import check_instance, check_int_at_least, check_positive, check_range
 
 #: Valid flag of a verdict: the arbiter has a prediction to compare with.
 VALID = 1.0
@@ -48,20 +51,22 @@ class ArbiterParams:
 
     gate_fraction: float = 0.5
     agree_fraction: float = 0.5
+    average_frames: int = 4
     model: ModelParams = ModelParams()
 
     def __post_init__(self):
         # above 1/2 two channels a threshold apart could both be within the gate
         check_range("gate_fraction", self.gate_fraction, 1e-3, 0.5)
         check_range("agree_fraction", self.agree_fraction, 1e-3, 1.0)
+        check_int_at_least("average_frames", self.average_frames, 1)
         check_instance("model", self.model, ModelParams)
 
 
-def verdict(values, predicted_in: float, gate_in: float) -> np.ndarray:
-    """[valid, trust of each channel]: trust 1 for a value within ``gate_in`` of the
-    prediction, 0 otherwise."""
-    x = np.asarray(values, dtype=float)
-    return np.concatenate([[VALID], (np.abs(x - predicted_in) <= gate_in).astype(float)])
+def verdict(residuals_in, gate_in: float) -> np.ndarray:
+    """[valid, trust of each channel] from each channel's mean residual (value - predicted):
+    trust 1 within ``gate_in``, 0 otherwise."""
+    r = np.asarray(residuals_in, dtype=float)
+    return np.concatenate([[VALID], (np.abs(r) <= gate_in).astype(float)])
 
 
 class ModelArbiter(LeafSystem):
@@ -78,10 +83,14 @@ class ModelArbiter(LeafSystem):
         self._actuator = self._model.at_condition(condition.q_pa, condition.airspeed_m_s)
         self._gate = params.gate_fraction * threshold_in
         self._agree = params.agree_fraction * threshold_in
+        self._n, self._k = channels, params.average_frames
         self._current = self.DeclareVectorInputPort("servo_current", 1)
         self._values = self.DeclareVectorInputPort("channel_rod_positions", channels)
         self._measured = self.DeclareVectorInputPort("consolidated_rod_position", 1)
-        initial = np.concatenate([model_state_at_rest(), [0.0], np.ones(channels)])
+        # model | verdict | the last average_frames residuals of each channel (at power-up
+        # the rod rests where the model starts: residuals 0)
+        initial = np.concatenate([model_state_at_rest(), [0.0], np.ones(channels),
+                                  np.zeros(channels * self._k)])
         self._state = self.DeclareDiscreteState(initial)
         self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
         self.DeclareVectorOutputPort("arbiter_verdict", channels + 1, self._verdict,
@@ -97,8 +106,14 @@ class ModelArbiter(LeafSystem):
             r = float(self._measured.Eval(context)[0]) - predicted
             model = self._model.correct(model, r, context.get_time())
         s[:MODEL_SIZE] = model
-        s[MODEL_SIZE:] = verdict(x, predicted, self._gate)
+        start = MODEL_SIZE + 1 + self._n
+        history = s[start:].reshape(self._k, self._n)
+        history[1:] = history[:-1].copy()            # one frame older
+        history[0] = x - predicted
+        s[start:] = history.ravel()
+        s[MODEL_SIZE:start] = verdict(history.mean(axis=0), self._gate)
         discrete_state.get_mutable_vector(self._state).SetFromVector(s)
 
     def _verdict(self, context, output: BasicVector):
-        output.SetFromVector(context.get_discrete_state(self._state).get_value()[MODEL_SIZE:])
+        s = context.get_discrete_state(self._state).get_value()
+        output.SetFromVector(s[MODEL_SIZE:MODEL_SIZE + 1 + self._n])

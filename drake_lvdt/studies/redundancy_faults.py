@@ -2,7 +2,8 @@
 
 Architectures (:data:`ARCHITECTURES`, the demodulator of each channel): simplex (the
 catalogue's own monitored runs, ``studies.faults``), duplex with the same demodulator,
-duplex with dissimilar demodulators, triplex. Every channel is the catalogue's protected
+duplex with dissimilar demodulators, the duplex with the model-based arbiter of a
+disagreement (:data:`ARBITERS`, ``redundancy.arbiter``), triplex. Every channel is the catalogue's protected
 interface (complete filter, matched converter, bias network, monitors) with its own parts
 drawn from the tolerance table (one installation per architecture and seed, separate sensors
 and excitations, each channel rigged at room temperature, ``installation``), its own noise
@@ -45,6 +46,7 @@ from drake_lvdt.redundancy.channels import rig_channels
 from drake_lvdt.redundancy.config import (EXCITATIONS, SENSOR_ARRANGEMENTS, DualWindingLvdt,
                                           LaneConfig, SeparateExcitation, SeparateSensors,
                                           SharedExcitation)
+from drake_lvdt.redundancy.arbiter import ArbiterParams
 from drake_lvdt.redundancy.monitor import (CAUSE_NAMES, MODE_NAMES, PASSIVATED_MODE,
                                            STATE_FIELDS, channel_field)
 from drake_lvdt.sensor.faults import CoreFaultParams, FaultParams, GroundShiftParams
@@ -56,7 +58,9 @@ from drake_lvdt.tolerance.model import ROOM_C, TEMPERATURE_RANGE_C, apply, draw_
 OA, SYNC, TRACK = "oversampling_averaging", "synchronous", "tracking_loop"
 #: The architectures: the demodulator of each channel.
 ARCHITECTURES = {"simplex": (OA,), "duplex": (OA, OA), "duplex_dissimilar": (OA, SYNC),
-                 "triplex": (OA, SYNC, TRACK)}
+                 "duplex_arbiter": (OA, OA), "triplex": (OA, SYNC, TRACK)}
+#: The architectures with the model-based arbiter of a duplex disagreement.
+ARBITERS = {"duplex_arbiter": ArbiterParams()}
 ROW_KEYS = ("architecture", "demodulators", "fault", "channel", "detected", "isolation_ms",
             "transient_deg", "control_continues", "false_isolation")
 #: What the duplex must show for every single fault on one channel.
@@ -72,7 +76,8 @@ HEALTHY_COMMANDS = (StepCommand(30.0, 0.202), DoubletCommand(30.0, 0.202, 1.0),
 # ---------------------------------------------------------------------------- installation
 
 def installation(base: LoopConfig, demods, seed: int, temperature_c: float = ROOM_C,
-                 sensor=SeparateSensors(), excitation=SeparateExcitation()) -> LoopConfig:
+                 sensor=SeparateSensors(), excitation=SeparateExcitation(),
+                 arbiter: ArbiterParams | None = None) -> LoopConfig:
     """``base`` (one channel: its acquisition the channel design) with a channel per name of
     ``demods``, each with its own parts from the tolerance table (``SeedSequence(seed)``,
     one child per channel; the rows the sensor arrangement and the excitation make common,
@@ -96,7 +101,7 @@ def installation(base: LoopConfig, demods, seed: int, temperature_c: float = ROO
         lanes = [LaneConfig(demod=DEMODULATORS.default(d), parts=_parts(rows, c))
                  for d, c in zip(demods[1:], chains[1:])]
         red = dataclasses.replace(base.redundancy, channels=len(demods), sensor=sensor,
-                                  excitation=excitation,
+                                  excitation=excitation, arbiter=arbiter,
                                   **{f"lane_{k}": lane for k, lane in enumerate(lanes, 2)})
         return dataclasses.replace(base, acquisition=first, redundancy=red)
 
@@ -117,7 +122,7 @@ def _parts(rows, acq) -> tuple:
 
 def architecture_config(name: str, base: LoopConfig, seed: int, **kw) -> LoopConfig:
     """The installation of architecture ``name`` (:data:`ARCHITECTURES`)."""
-    return installation(base, ARCHITECTURES[name], seed, **kw)
+    return installation(base, ARCHITECTURES[name], seed, arbiter=ARBITERS.get(name), **kw)
 
 
 # ------------------------------------------------------------------------------------ cases
@@ -219,7 +224,7 @@ def healthy_cases(name: str, base: LoopConfig, count: int, duration_s: float,
                             "simulation.duration_s": duration_s,
                             "simulation.seed": int(noise.generate_state(1)[0] & 0x7FFFFFFF)})
         cfg = installation(run, ARCHITECTURES[name], int(parts.generate_state(1)[0]),
-                           temperature_c=temperature)
+                           temperature_c=temperature, arbiter=ARBITERS.get(name))
         cases.append(RedundancyCase(name, "none", "-", -1.0, cfg, run_index=i))
     return cases
 
