@@ -84,6 +84,7 @@ class LoopResult:
     channel_rod_in: np.ndarray | None = None        # (channels, samples) each channel's [in]
     channel_status: np.ndarray | None = None        # (channels x STATUS_SIZE, samples)
     redundancy_status: np.ndarray | None = None     # (redundancy.monitor state, samples)
+    arbiter_gate_ratios: np.ndarray | None = None   # (channels, samples): |residual| / gate
 
     def step_metrics(self, final_value: str = "tail_mean") -> StepMetrics:
         """Metrics of the step (a ``step`` command, or the small step of ``trim_step``
@@ -257,7 +258,8 @@ def build_loop(cfg: LoopConfig = LoopConfig(), splice=None) -> Loop:
     measured = sensing.measured
     if sensing.channels is not None and cfg.redundancy.arbiter is not None:
         from drake_lvdt.redundancy.channels import add_arbiter
-        add_arbiter(builder, cfg, sensing.channels, current)
+        arbiter = add_arbiter(builder, cfg, sensing.channels, current)
+        held["arbiter"] = arbiter.GetOutputPort("gate_ratios")
     if splice is not None:
         current, measured = splice.connect(builder, cfg, current, measured, actuator)
     builder.Connect(current, actuator["servo_current"])
@@ -395,6 +397,8 @@ def simulate(cfg: LoopConfig = LoopConfig(), progress: bool = False) -> LoopResu
         status.update(channel_rod_in=series["channels"][1],
                       channel_status=series["channel_status"][1],
                       redundancy_status=series["redundancy"][1])
+    if "arbiter" in loop.log:
+        status.update(arbiter_gate_ratios=series["arbiter"][1])
     return LoopResult(cfg, t, surface[0], series["command"][1][0], series["current"][1][0],
                       series["rod"][1][0], series["measured"][1][0],
                       integ.get_num_steps_taken(), simulator.get_num_discrete_updates()

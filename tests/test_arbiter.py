@@ -106,6 +106,13 @@ def test_a_stopped_core_is_isolated_by_the_arbiter_and_control_continues():
     assert 0.26 < isolated < 0.26 + 0.1
     assert np.max(np.abs(with_.surface_deg - ref.surface_deg)) < 0.15
     assert with_.surface_deg[-1] == pytest.approx(ref.surface_deg[-1], abs=0.05)
+    # the logged margin: channel 2 within the gate throughout; channel 1 off by how far the
+    # rod has moved since its core stopped (the gate: half the table's 0.1005 in threshold)
+    assert without.arbiter_gate_ratios is None
+    ratios = with_.arbiter_gate_ratios
+    assert ratios.shape == (2, with_.t.size) and ratios[1].max() < 1.0
+    moved = abs(with_.rod_in[-1] - np.interp(0.26, with_.t, with_.rod_in))
+    assert ratios[0, -1] == pytest.approx(moved / (0.5 * 0.1005), rel=0.05)
 
 
 def test_the_faults_command_offers_every_architecture_of_the_campaign():

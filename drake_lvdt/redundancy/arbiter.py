@@ -20,8 +20,10 @@ prediction at the confirmation, and the stopped one at least 3T/4 from it.
     inputs   servo_current [mA]                 the current that reaches the actuator
              channel_rod_positions [in, N]      the channels' raw values
              consolidated_rod_position [in]     what the controller reads
-    output   arbiter_verdict [N + 1]            [valid, trust of channel 1 .. N]
+    outputs  arbiter_verdict [N + 1]            [valid, trust of channel 1 .. N]
                                                 (``consolidation``'s input)
+             gate_ratios [N]                    each channel's |mean residual| / gate
+                                                (logged: the verdict's margin)
 
 The verdict is state, computed at t_k from the values the consolidator reads at t_k and
 output from then on (the consolidator uses it one frame later, within its confirmation).
@@ -93,8 +95,11 @@ class ModelArbiter(LeafSystem):
                                   np.zeros(channels * self._k)])
         self._state = self.DeclareDiscreteState(initial)
         self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
+        ticket = {self.xd_ticket()}
         self.DeclareVectorOutputPort("arbiter_verdict", channels + 1, self._verdict,
-                                     prerequisites_of_calc={self.xd_ticket()})
+                                     prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("gate_ratios", channels, self._ratios,
+                                     prerequisites_of_calc=ticket)
 
     def _update(self, context, discrete_state):
         s = np.array(context.get_discrete_state(self._state).get_value())
@@ -117,3 +122,8 @@ class ModelArbiter(LeafSystem):
     def _verdict(self, context, output: BasicVector):
         s = context.get_discrete_state(self._state).get_value()
         output.SetFromVector(s[MODEL_SIZE:MODEL_SIZE + 1 + self._n])
+
+    def _ratios(self, context, output: BasicVector):
+        s = context.get_discrete_state(self._state).get_value()
+        history = s[MODEL_SIZE + 1 + self._n:].reshape(self._k, self._n)
+        output.SetFromVector(np.abs(history.mean(axis=0)) / self._gate)

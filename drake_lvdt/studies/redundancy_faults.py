@@ -280,6 +280,8 @@ def run_case(case: RedundancyCase) -> dict:
     if r.redundancy_status is not None:
         out.update(channel_rod_in=r.channel_rod_in, final=r.redundancy_status[:, -1],
                    mode_t=r.redundancy_status[STATE_FIELDS.index("mode")])
+        if r.arbiter_gate_ratios is not None:
+            out.update(arbiter_gate_ratio=float(np.max(r.arbiter_gate_ratios)))
     else:                                   # simplex: the channel's own status
         out.update(simplex_status=r.fault_status)
     return out
@@ -339,6 +341,8 @@ def row(run: dict, reference: dict | None) -> dict:
     if case.fault == "none":
         out.update(run_index=case.run_index, duration_s=float(t[-1]),
                    command=type(cfg.command).__name__)
+        if "arbiter_gate_ratio" in run:     # the verdict's margin on healthy channels
+            out.update(arbiter_gate_ratio=run["arbiter_gate_ratio"])
     return out
 
 
@@ -419,7 +423,8 @@ def summary(rows: list, simplex_rows: list, acc: dict) -> dict:
             healthy_runs=len(healthy),
             healthy_simulated_s=float(sum(r.get("duration_s", 0.0) for r in healthy)),
             false_isolations=sum(bool(r.get("false_isolation")) for r in healthy),
-            rule_of_three_bound=3.0 / len(healthy) if healthy else None)
+            rule_of_three_bound=3.0 / len(healthy) if healthy else None,
+            arbiter_max_gate_ratio=_max(healthy, "arbiter_gate_ratio"))
     duplex = out["architectures"]["duplex"]
     out["duplex_single_faults_ok"] = bool(
         duplex["single_faults"] and duplex["single_continue"] == 1.0
@@ -492,7 +497,9 @@ def format_architectures(s: dict) -> str:
             f"{c(next((k for k in cm if k.endswith('_all_harnesses')), ''))} | "
             f"{c('ground_shift')} | {c('shared_core')} | "
             f"{a['false_isolations']} of {a['healthy_runs']} "
-            f"({_f(a['rule_of_three_bound'], '.3f')}) |")
+            f"({_f(a['rule_of_three_bound'], '.3f')})"
+            + (f"; arbiter's largest residual {a['arbiter_max_gate_ratio']:.2f} of its gate"
+               if a.get("arbiter_max_gate_ratio") is not None else "") + " |")
     return "\n".join(lines)
 
 
