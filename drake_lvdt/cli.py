@@ -623,8 +623,9 @@ def cmd_envelope(args) -> int:
     _refuse_grid_paths(args, "envelope", ENVELOPE_GRID_PATHS)
     base = _finish_config(_base_config(args), args, [])
     check_int_at_least("--jobs", args.jobs, 1)
+    seeds = _envelope_seeds(args)
     out = writable_dir("--out", args.out)
-    grid = EnvelopeGrid.quick() if args.quick else EnvelopeGrid()
+    grid = EnvelopeGrid.quick(seeds) if args.quick else EnvelopeGrid(seeds=seeds)
     res = run_envelope(out, base, grid, args.jobs, progress=True)
     for s in summary(res["rows"], grid):
         gm = "-" if s["min_gain_margin_db"] is None else f"{s['min_gain_margin_db']:+.2f}"
@@ -635,6 +636,16 @@ def cmd_envelope(args) -> int:
     print(f"wrote {out / 'envelope.json'}, {out / 'envelope_hybrid.json'}, "
           f"{out / 'envelope.md'}, {len(res['figures'])} figures and traces/ in {out}")
     return 0
+
+
+def _envelope_seeds(args) -> int:
+    """``envelope --seeds``: the noise realisations per noisy hybrid run (2 or more)."""
+    from drake_lvdt.studies.envelope import QUICK_SEEDS, SEEDS
+    from drake_lvdt.validation import check_int_at_least
+
+    if args.seeds is None:
+        return QUICK_SEEDS if args.quick else SEEDS
+    return check_int_at_least("--seeds", args.seeds, 2)
 
 
 #: What the envelope's grid sets at each of its points (a ``--set`` there has no effect).
@@ -879,7 +890,7 @@ def cmd_faults(args) -> int:
                                        check_positive, check_range)
 
     if args.healthy_only:
-        for name in ("times", "duration", "false_trip_s", "algorithm", "quick"):
+        for name in ("times", "duration", "false_trip_s", "algorithm", "quick", "seeds"):
             if _given(args, name):
                 raise ParameterError(_option(name), getattr(args, name), "has no effect with "
                                      "--healthy-only (the healthy runs alone: --healthy-runs, "
@@ -902,6 +913,7 @@ def cmd_faults(args) -> int:
     check_nonnegative("--noise-vrms", args.noise_vrms, "Vrms")
     check_range("--false-trip-s", false_trip_s, 0.0, 3600.0, "s")
     check_int_at_least("--seed", args.seed, 0)
+    trip_seeds = _false_trip_seeds(args, false_trip_s)
     check_int_at_least("--jobs", args.jobs, 1)
     check_int_at_least("--healthy-runs", args.healthy_runs, 0)
     check_positive("--healthy-s", args.healthy_s, "s")
@@ -921,12 +933,13 @@ def cmd_faults(args) -> int:
         false_trip_s = min(false_trip_s, 1.0)
     print(f"fault catalogue{' (--quick)' if args.quick else ''}: times "
           f"{', '.join(f'{t:g}' for t in times)} s, {duration:g} s runs, {args.noise_vrms:g} "
-          f"Vrms, {false_trip_s:g} s false-trip runs ({args.jobs} parallel jobs)")
+          f"Vrms, {false_trip_s:g} s false-trip runs x {trip_seeds} seeds ({args.jobs} "
+          "parallel jobs)")
     res = run_faults(out, jobs=args.jobs, times=times, duration_s=duration,
                      noise_vrms=args.noise_vrms, false_trip_s=false_trip_s,
                      algorithm=args.algorithm, seed=args.seed, quick=args.quick,
                      architectures=architectures, healthy=args.healthy_runs,
-                     healthy_s=args.healthy_s)
+                     healthy_s=args.healthy_s, false_trip_seeds=trip_seeds)
     print(res["table"])
     print()
     print(format_false_trips(res["false_trips"], 1.12))
@@ -951,6 +964,21 @@ def cmd_faults(args) -> int:
             red["architectures"]["duplex"]["single_faults"] == 0
             or red["duplex_single_faults_ok"])
     return 0 if ok else 1
+
+
+def _false_trip_seeds(args, false_trip_s: float) -> int:
+    """``faults --seeds``: independent seeds per false-trip configuration (2 or more;
+    refused without false-trip runs)."""
+    from drake_lvdt.studies.faults import FALSE_TRIP_SEEDS, QUICK_FALSE_TRIP_SEEDS
+    from drake_lvdt.validation import check_int_at_least
+
+    if args.seeds is None:
+        return QUICK_FALSE_TRIP_SEEDS if args.quick else FALSE_TRIP_SEEDS
+    check_int_at_least("--seeds", args.seeds, 2)
+    if false_trip_s == 0:
+        raise ParameterError("--seeds", args.seeds, "has no effect with --false-trip-s 0 (no "
+                             "false-trip runs)", None)
+    return args.seeds
 
 
 def _faults_healthy(args, out, architectures) -> int:
@@ -1227,6 +1255,10 @@ def build_parser() -> argparse.ArgumentParser:
     _grid_study_options(p, "results/envelope",
                         "ground and sizing, trims 0 and 30 deg, two sensors, one sine",
                         "the grid sets condition, controller, sensor and command")
+    p.add_argument("--seeds", type=int, default=None,
+                   help="independent noise seeds per hybrid run through the acquisition chain "
+                        "(at least 2; default 8, 2 with --quick), spawned from "
+                        "simulation.seed")
     p.set_defaults(func=cmd_envelope)
 
     p = sub.add_parser("robustness", help="worst-case margins over flight condition x trim "
@@ -1340,9 +1372,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--algorithm", choices=DEMODULATORS.names(),
                    default="oversampling_averaging", help="demodulator of the catalogue")
     p.add_argument("--seed", type=int, default=0, help="seed of every random stream")
+    p.add_argument("--seeds", type=int, default=None,
+                   help="independent seeds per false-trip configuration, spawned from --seed "
+                        "(at least 2; default 8, 2 with --quick)")
     p.add_argument("--quick", action="store_true",
                    help="smoke run: the first fault time, 1 s runs, two waveforms, 1 s "
-                        "false-trip runs, the duplex with one 1 s healthy run")
+                        "false-trip runs over 2 seeds, the duplex with one 1 s healthy run")
     p.add_argument("--architecture", action="append", default=None,
                    choices=("simplex", "duplex", "duplex_dissimilar", "triplex"),
                    help="redundant architecture of the catalogue (repeatable; default all; "

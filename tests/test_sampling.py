@@ -8,7 +8,9 @@ import pytest
 from scipy.stats import chi2, t as student_t
 
 from drake_lvdt.numerics.sampling import (disjoint, effective_size, lag_autocorrelation,
-                                          mean_interval, seed_std_interval, std_interval)
+                                          mean_interval, proportion_interval,
+                                          seed_std_interval, std_interval)
+from drake_lvdt.validation import ParameterError
 
 
 def ar1(rng, shape, rho):
@@ -83,3 +85,30 @@ def test_seed_std_interval_is_the_root_of_the_mean_variance_interval():
 def test_disjoint():
     assert disjoint([[0.0, 1.0], [1.5, 2.0]]) and disjoint([[1.5, 2.0], [0.0, 1.0]])
     assert not disjoint([[0.0, 1.6], [1.5, 2.0]])
+
+
+def test_t_interval_of_a_small_sample_by_hand():
+    # 1, 2, 3, 4: mean 2.5, s = sqrt(5/3) = 1.290994; t(0.975, 3) = 3.182446 (printed
+    # tables); half width 3.182446 x 1.290994 / 2 = 2.054260
+    m = mean_interval([1.0, 2.0, 3.0, 4.0])
+    assert m["mean"] == 2.5 and m["seeds"] == 4
+    assert m["ci"] == pytest.approx([0.445740, 4.554260], abs=2e-6)
+
+
+@pytest.mark.parametrize("n", [1, 8, 40, 400_000])
+def test_clopper_pearson_of_none_and_of_all(n):
+    # 0 of n: the upper end solves (1 - p)^n = 0.025; n of n, the mirror image
+    assert proportion_interval(0, n)["ci"] == pytest.approx([0.0, 1.0 - 0.025 ** (1.0 / n)],
+                                                            rel=1e-9, abs=1e-15)
+    assert proportion_interval(n, n)["ci"] == pytest.approx([0.025 ** (1.0 / n), 1.0],
+                                                            rel=1e-9)
+
+
+def test_clopper_pearson_of_one_in_two_by_hand():
+    # 1 of 2: P(X >= 1 | p) = 1 - (1 - p)^2 = 0.025 gives the lower end 1 - sqrt(0.975)
+    c = proportion_interval(1, 2)
+    lo = 1.0 - math.sqrt(0.975)
+    assert c["fraction"] == 0.5 and c["ci"] == pytest.approx([lo, 1.0 - lo], rel=1e-9)
+    for bad in ((3, 2), (-1, 2), (0, 0)):
+        with pytest.raises(ParameterError, match="count"):
+            proportion_interval(*bad)

@@ -12,6 +12,9 @@
   value, whatever the memory within it).
 * A standard deviation from a few long, strongly autocorrelated runs (the closed loop's tail):
   the t interval of the mean of the seeds' variances, its square root (``seed_std_interval``).
+* A count of events in independent trials (runs that settled, frames that tripped a
+  monitor): the exact (Clopper-Pearson) interval of the proportion (``proportion_interval``);
+  at 0 of n its upper end is 1 - (alpha / 2)^(1/n).
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.stats import chi2, t as student_t
+from scipy.stats import binomtest, chi2, t as student_t
 
 from drake_lvdt.validation import ParameterError
 
@@ -92,6 +95,17 @@ def seed_std_interval(variances, confidence: float = CONFIDENCE) -> dict:
     ci = None if m["ci"] is None else [math.sqrt(max(m["ci"][0], 0.0)),
                                        math.sqrt(max(m["ci"][1], 0.0))]
     return {"std": std, "ci": ci, "seeds": m["seeds"]}
+
+
+def proportion_interval(count: int, trials: int, confidence: float = CONFIDENCE) -> dict:
+    """``count`` events in ``trials`` independent trials: the fraction with its exact
+    (Clopper-Pearson) two-sided interval, {"fraction", "ci", "count", "trials"}."""
+    if not (0 <= int(count) <= int(trials)) or int(trials) < 1:
+        raise ParameterError("count", f"{count} of {trials}", "is invalid: must be 0 .. "
+                             "trials, with at least one trial")
+    ci = binomtest(int(count), int(trials)).proportion_ci(confidence, method="exact")
+    return {"fraction": int(count) / int(trials), "ci": [float(ci.low), float(ci.high)],
+            "count": int(count), "trials": int(trials)}
 
 
 def disjoint(intervals) -> bool:

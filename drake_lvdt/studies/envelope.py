@@ -16,8 +16,18 @@ and phase beside the linear closed loop). Where the linear loop is unstable, the
 shows what the nonlinear loop does instead (a limit cycle's amplitude and frequency, or
 Coulomb friction holding the rod). The 30 deg step at the sizing condition is run too.
 
+Seeds. A run through the acquisition chain draws noise (the ADCs' internal noise, and the
+series noise if the base loop sets one), so each of its figures is the mean over ``seeds``
+independent noise realisations with its 95 % Student t interval (``numerics.sampling``), and
+whether it settled is a count with its Clopper-Pearson interval. Run g's seed j comes from
+``SeedSequence(simulation.seed, spawn_key=(SEED_STREAM, g, j))`` (``runner.spawn_seed_sets``):
+every condition, controller, command and seed has its own. A run with the ideal sensor draws
+nothing and is run once.
+
 Outputs in ``--out``: ``envelope.json`` (``{"rows": [...]}``, one row per grid point with
-the keys of ``ROW_KEYS``), ``envelope_hybrid.json``, ``envelope.md``, heat maps of the gain
+the keys of ``ROW_KEYS``), ``envelope_hybrid.json`` (one row per hybrid run: each figure the mean over the seeds,
+``<figure>_ci95`` its interval, ``seeds`` their number, ``seed_values`` and ``per_seed``),
+``envelope.md``, heat maps of the gain
 and phase margins, step traces (CSV) and their figure, and the dynamic stiffness |H / theta|
 from DC to 100 Hz per controller and condition (``analysis.stiffness``: 0 deg, ideal sensor;
 ``envelope_stiffness.json``, ``envelope_stiffness.png``, a table in ``envelope.md``).
@@ -43,7 +53,9 @@ from drake_lvdt.control import CONTROLLERS
 from drake_lvdt.control.command import SineCommand, StepCommand, TrimStepCommand
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.metrics import step_metrics, tail_peak_to_peak
-from drake_lvdt.studies.runner import run_all
+from drake_lvdt.numerics.sampling import mean_interval, proportion_interval
+from drake_lvdt.studies.runner import run_all, spawn_seed_sets
+from drake_lvdt.validation import check_int_at_least
 
 #: The keys of each row of ``envelope.json``.
 ROW_KEYS = ("condition", "dynamic_pressure_pa", "trim_deg", "sensor", "controller",
@@ -58,6 +70,13 @@ CORNER_SENSORS = ("ideal", "acquisition:oversampling_averaging")
 SINE_FREQUENCIES_HZ = (0.5, 2.0, 5.0)
 SMALL_STEP_DEG = 0.5
 TAIL_S = 0.5                        # the residual oscillation is measured over this
+SEEDS = 8                           # noise realisations per noisy hybrid run
+QUICK_SEEDS = 2
+SEED_STREAM = 0                     # the hybrid runs' spawn keys (module docstring)
+#: The figures of a hybrid run that noise moves, by kind of run.
+STEP_FIGURES = ("settling_time_s", "overshoot_pct", "final_error_pct", "tail_peak_to_peak_deg",
+                "tail_frequency_hz")
+SINE_FIGURES = ("gain_db", "phase_deg", "residual_rms_deg")
 
 
 @dataclass(frozen=True)
@@ -72,16 +91,17 @@ class EnvelopeGrid:
     corner_trims_deg: tuple = CORNER_TRIMS_DEG
     corner_sensors: tuple = CORNER_SENSORS
     sine_frequencies_hz: tuple = SINE_FREQUENCIES_HZ
+    seeds: int = SEEDS
 
     @classmethod
-    def quick(cls) -> "EnvelopeGrid":
+    def quick(cls, seeds: int = QUICK_SEEDS) -> "EnvelopeGrid":
         return cls(conditions=("ground", "sizing"), trims_deg=(0.0, 30.0),
                    sensors=("ideal", "acquisition:oversampling_averaging"),
                    controllers=("pid", "pid_tuned", "pid_notch", "pid_dpf"),
-                   corner_trims_deg=(0.0,), corner_sensors=("ideal",),
-                   sine_frequencies_hz=(2.0,))
+                   corner_trims_deg=(0.0,), sine_frequencies_hz=(2.0,), seeds=seeds)
 
     def __post_init__(self):
+        check_int_at_least("seeds", self.seeds, 2)
         for c in self.conditions + self.corner_conditions:
             condition_named(c)
         for c in self.controllers:
@@ -206,6 +226,51 @@ def _with(cfg: LoopConfig, command, duration_s: float) -> LoopConfig:
                                                             log_period_s=1e-3))
 
 
+def draws_noise(cfg: LoopConfig) -> bool:
+    """Whether a run of ``cfg`` draws random numbers (series noise or the ADCs' internal
+    noise): only then do its figures need several seeds."""
+    acq = cfg.acquisition
+    return acq is not None and (acq.noise.rms_v > 0.0
+                                or any(a.internal_noise_lsb_rms > 0.0 for a in acq.adc))
+
+
+def seeded_runs(runs: list, seed: int, seeds: int) -> tuple[list, list]:
+    """(items, groups): every run of ``runs`` ((label, configuration), ``corner_configs``)
+    once per seed of its own (``seeds`` of them if it draws noise, else one, its
+    configuration's), and for each run the indices of its items."""
+    sets = spawn_seed_sets(seed, SEED_STREAM, len(runs), seeds)
+    items, groups = [], []
+    for (label, cfg), run_seeds in zip(runs, sets):
+        start = len(items)
+        for s in (run_seeds if draws_noise(cfg) else [cfg.simulation.seed]):
+            items.append((label, replace(cfg, simulation=replace(cfg.simulation, seed=s))))
+        groups.append(range(start, len(items)))
+    return items, groups
+
+
+def over_seeds(results: list[dict], seed_values: list[int]) -> dict:
+    """One hybrid run's row from its seeds' results: each figure the mean over the seeds
+    where it is defined, ``<figure>_ci95`` its t interval (None from one seed), ``settled``
+    whether every seed settled with the count and its Clopper-Pearson interval, the first
+    seed's traces."""
+    first = results[0]
+    figures = STEP_FIGURES if first["kind"] == "step" else SINE_FIGURES
+    out = {k: v for k, v in first.items() if k not in figures}
+    out["wall_s"] = sum(r["wall_s"] for r in results)
+    out["seeds"], out["seed_values"] = len(results), list(seed_values)
+    out["per_seed"] = {k: [r[k] for r in results] for k in figures}
+    for key in figures:
+        values = [r[key] for r in results if r[key] is not None]
+        m = mean_interval(values) if values else {"mean": None, "ci": None}
+        out[key], out[f"{key}_ci95"] = m["mean"], m["ci"]
+    if first["kind"] == "step":
+        count = sum(bool(r["settled"]) for r in results)
+        out["per_seed"]["settled"] = [bool(r["settled"]) for r in results]
+        out["settled"], out["settled_seeds"] = count == len(results), count
+        out["settled_ci95"] = proportion_interval(count, len(results))["ci"]
+    return out
+
+
 def hybrid_run(item) -> dict:
     """One hybrid run and what it shows; the traces for the step runs."""
     from drake_lvdt.loop import simulate
@@ -285,9 +350,12 @@ def run_envelope(out: Path, base: LoopConfig | None = None, grid: EnvelopeGrid =
     out = Path(out)
     rows = linear_grid(base, grid, jobs, progress)
     (out / "envelope.json").write_text(json.dumps({"rows": rows}, indent=1) + "\n")
-    runs = run_all(hybrid_run, corner_configs(base, grid), jobs, progress, desc="hybrid corners",
-                   cost=lambda item: item[1].simulation.duration_s
-                   * (1.0 if item[1].acquisition is None else 6.0))
+    items, groups = seeded_runs(corner_configs(base, grid), base.simulation.seed, grid.seeds)
+    results = run_all(hybrid_run, items, jobs, progress, desc="hybrid corners",
+                      cost=lambda item: item[1].simulation.duration_s
+                      * (1.0 if item[1].acquisition is None else 6.0))
+    runs = [over_seeds([results[i] for i in g], [items[i][1].simulation.seed for i in g])
+            for g in groups]
     linear_predictions(base, runs)
     envelope_report.write_traces(out / "traces", runs)
     (out / "envelope_hybrid.json").write_text(json.dumps(

@@ -18,6 +18,21 @@ def _fmt(v, spec=".2f", none="-"):
     return none if v is None else format(v, spec)
 
 
+def _stat(run: dict, key: str, spec: str = ".2f") -> str:
+    """A hybrid figure: its value, or over several seeds their mean [95 % interval]."""
+    ci = run.get(f"{key}_ci95")
+    if ci is None:
+        return _fmt(run[key], spec)
+    return f"{run[key]:{spec}} [{ci[0]:{spec}}, {ci[1]:{spec}}]"
+
+
+def _settled(run: dict) -> str:
+    if run.get("seeds", 1) == 1:
+        return "yes" if run["settled"] else "no"
+    lo, hi = run["settled_ci95"]
+    return f"{run['settled_seeds']}/{run['seeds']} [{lo:.2f}, {hi:.2f}]"
+
+
 def _run_name(run: dict) -> str:
     sensor = run["sensor"].replace(":", "_")
     return (f"{run['condition']}_{run['controller']}_{sensor}_trim{run['trim_deg']:+.0f}_"
@@ -105,7 +120,9 @@ def step_figure(runs, path: Path):
                 entry = CONTROLLERS[r["controller"]]
                 ax.plot(r["traces"]["t_s"], r["traces"]["surface_deg"], color=entry.color,
                         label=f"{entry.label} (p-p last {TAIL_S:g} s "
-                              f"{r['tail_peak_to_peak_deg']:.3f} deg)", lw=1)
+                              f"{r['tail_peak_to_peak_deg']:.3f} deg"
+                              + (f", mean of {r['seeds']} seeds; the first seed's trace"
+                                 if r.get("seeds", 1) > 1 else "") + ")", lw=1)
             ax.set_title(f"{condition}, {sensor}", fontsize=9)
             ax.set_xlabel("t [s]")
             ax.set_ylabel("surface [deg]")
@@ -182,29 +199,33 @@ def markdown(rows, runs, grid) -> str:
     lines += ["", "## Hybrid simulation at the corners", "",
               "Steps: overshoot, 1 % settling, peak to peak over the last "
               f"{TAIL_S:g} s (and its dominant frequency), the linear model's overshoot and "
-              "settling beside.", "",
-              "| condition | sensor | controller | trim [deg] | step [deg] | settled | settling "
-              "[s] | overshoot [%] | p-p last 0.5 s [deg] | at [Hz] | linear: stable, "
-              "overshoot [%], settling [s] |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+              "settling beside. A run through the acquisition chain draws noise: its figures "
+              "are the mean over its seeds [95 % t interval], over the seeds where the "
+              "figure is defined (settling: those that settled; frequency: those that "
+              "oscillate), and 'settled' the count with its Clopper-Pearson interval; a run "
+              "with the ideal sensor is deterministic and run once.", "",
+              "| condition | sensor | controller | trim [deg] | step [deg] | seeds | settled | "
+              "settling [s] | overshoot [%] | p-p last 0.5 s [deg] | at [Hz] | linear: stable, "
+              "overshoot [%], settling [s] |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in (r for r in runs if r["kind"] == "step"):
         lin = ("stable" if r.get("linear_stable") else "UNSTABLE")
         if "linear_overshoot_pct" in r and r.get("linear_stable"):
             lin += f", {_fmt(r['linear_overshoot_pct'])}, {_fmt(r['linear_settling_time_s'], '.3f')}"
         lines.append(f"| {r['condition']} | {r['sensor']} | {r['controller']} | "
-                     f"{r['trim_deg']:+.0f} | {r['amplitude_deg']:+g} | "
-                     f"{'yes' if r['settled'] else 'no'} | {_fmt(r['settling_time_s'], '.3f')} | "
-                     f"{r['overshoot_pct']:.2f} | {r['tail_peak_to_peak_deg']:.4f} | "
-                     f"{_fmt(r['tail_frequency_hz'], '.1f')} | {lin} |")
+                     f"{r['trim_deg']:+.0f} | {r['amplitude_deg']:+g} | {r.get('seeds', 1)} | "
+                     f"{_settled(r)} | {_stat(r, 'settling_time_s', '.3f')} | "
+                     f"{_stat(r, 'overshoot_pct')} | {_stat(r, 'tail_peak_to_peak_deg', '.4f')} | "
+                     f"{_stat(r, 'tail_frequency_hz', '.1f')} | {lin} |")
     lines += ["", "Sines at 0 deg trim, 0.5 deg: closed-loop gain and phase, hybrid beside "
-              "linear.", "",
-              "| condition | sensor | controller | f [Hz] | hybrid [dB] | linear [dB] | "
+              "linear (over several seeds: mean [95 % t interval]).", "",
+              "| condition | sensor | controller | f [Hz] | seeds | hybrid [dB] | linear [dB] | "
               "hybrid [deg] | linear [deg] | residual [deg rms] |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in (r for r in runs if r["kind"] == "sine"):
         lines.append(f"| {r['condition']} | {r['sensor']} | {r['controller']} | "
-                     f"{r['freq_hz']:g} | {r['gain_db']:+.2f} | {r['linear_gain_db']:+.2f} | "
-                     f"{r['phase_deg']:+.1f} | {r['linear_phase_deg']:+.1f} | "
-                     f"{r['residual_rms_deg']:.4f} |")
+                     f"{r['freq_hz']:g} | {r.get('seeds', 1)} | {_stat(r, 'gain_db', '+.2f')} | "
+                     f"{r['linear_gain_db']:+.2f} | {_stat(r, 'phase_deg', '+.1f')} | "
+                     f"{r['linear_phase_deg']:+.1f} | {_stat(r, 'residual_rms_deg', '.4f')} |")
     lines += ["", "Figures: envelope_gain_margin.png, envelope_phase_margin.png, "
               "envelope_small_steps.png; traces of every step in traces/.", ""]
     return "\n".join(lines)

@@ -23,7 +23,11 @@ uncommanded (passivated runs: from where it was at the fault; runs that ride thr
 transient and recover: from the fault-free trajectory), every short and open is detected
 within 3 frames (6 ms); without monitors the Appendix-A run goes hard over (> 33 deg).
 Separately, 10 simulated seconds at 1.12 Vrms of injected noise (Table 4.11's worst level,
-worst-case ADC errors) with each demodulator must give zero monitor trips, and the level-3
+worst-case ADC errors) with each demodulator and each filter, over ``FALSE_TRIP_SEEDS``
+independent seeds (seed j of configuration g from ``SeedSequence(seed, spawn_key=
+(FALSE_TRIP_STREAM, g, j))``), must give zero monitor trips; the report gives the count, the
+exposure (runs, simulated seconds, frames) and the 95 % Clopper-Pearson upper bound on the
+per-frame false-trip rate (each frame a trial), and per hour of operation. The level-3
 WF3/WF4 bench (Fig. 2.22) must keep the filter output within the ratings of ``RATINGS``.
 
 The same catalogue on the redundant architectures (duplex, duplex with dissimilar
@@ -52,8 +56,9 @@ from drake_lvdt.sensor.complete_filter import CompleteFilterParams, matched_rang
 from drake_lvdt.sensor.faults import FAULT_CHANNELS, FAULT_KINDS, FaultParams
 from drake_lvdt.sensor.lightning import WAVEFORMS, BiasParams, InjectionParams, \
     simulate_filter_injection
+from drake_lvdt.numerics.sampling import mean_interval, proportion_interval
 from drake_lvdt.studies.reference import WORST_ADC_ERRORS_LSB
-from drake_lvdt.studies.runner import run_all
+from drake_lvdt.studies.runner import run_all, spawn_seed_sets
 from drake_lvdt.validation import ParameterError, check_int_at_least, check_nonnegative, \
     check_positive
 
@@ -61,6 +66,9 @@ DEFAULT_TIMES = (0.1003, 0.3507, 1.2015)
 LATENCY_LIMIT_S = 6e-3
 EXCURSION_LIMIT_DEG = 2.0
 HARDOVER_DEG = 33.0
+FALSE_TRIP_SEEDS = 8                # independent noise seeds per false-trip configuration
+QUICK_FALSE_TRIP_SEEDS = 2
+FALSE_TRIP_STREAM = 0               # the false-trip runs' spawn keys (module docstring)
 #: What the filter output and the ADC input must stay within under injection.
 RATINGS = {
     # The dissertation's design aim for the complete filter ("so the maximum output lies
@@ -244,22 +252,81 @@ def check(rows: list[dict]) -> dict:
 # ---------------------------------------------------------------------------- false trips
 
 def false_trip_runs(duration_s: float = 10.0, noise_vrms: float = 1.12, seed: int = 0,
-                    algorithms=None, filters=("complete", "simplified")) -> list[Case]:
+                    algorithms=None, filters=("complete", "simplified"),
+                    seeds: int = FALSE_TRIP_SEEDS) -> list[Case]:
     """Monitored runs at Table 4.11's worst noise, worst-case ADC errors (Tables 4.7-4.11),
     for each demodulator (default: all registered that read the carrier: the monitors watch
-    the carrier frames)."""
-    cases = []
+    the carrier frames) and filter, each over ``seeds`` independent seeds spawned from
+    ``seed`` (module docstring); a configuration's runs share its name."""
+    check_int_at_least("seeds", seeds, 2)
     if algorithms is None:
         algorithms = carrier_estimators()
-    for flt in filters:
-        for algo in algorithms:
-            kw = dict(noise__rms_v=noise_vrms, monitors=MonitorParams(),
-                      **{f"adc__{k}": v for k, v in WORST_ADC_ERRORS_LSB.items()})
-            if flt == "complete":
-                kw.update(transient_filter=CompleteFilterParams(), bias_network=BiasParams())
-            cases.append(Case(f"false_trip_{flt}_{algo}", "none", "-", -1.0, True,
-                              run_config(algo, duration_s, seed, **kw)))
+    configs = [(flt, algo) for flt in filters for algo in algorithms]
+    cases = []
+    for (flt, algo), run_seeds in zip(configs, spawn_seed_sets(seed, FALSE_TRIP_STREAM,
+                                                               len(configs), seeds)):
+        kw = dict(noise__rms_v=noise_vrms, monitors=MonitorParams(),
+                  **{f"adc__{k}": v for k, v in WORST_ADC_ERRORS_LSB.items()})
+        if flt == "complete":
+            kw.update(transient_filter=CompleteFilterParams(), bias_network=BiasParams())
+        cases += [Case(f"false_trip_{flt}_{algo}", "none", "-", -1.0, True,
+                       run_config(algo, duration_s, s, **kw)) for s in run_seeds]
     return cases
+
+
+def false_trip_rows(cases: list[Case], runs: list[dict]) -> list[dict]:
+    """One row per configuration from its seeds' runs: the trips (monitor episodes) summed,
+    the runs that tripped, the exposure in frames, the 95 % Clopper-Pearson interval of the
+    per-frame rate, and the final surface angle as the mean over the seeds [t interval]."""
+    groups = {}
+    for case, run in zip(cases, runs):
+        groups.setdefault(case.name, []).append((case, run))
+    rows = []
+    for name, members in groups.items():
+        per = []
+        for case, r in members:
+            s = dict(zip(STATUS_FIELDS, r["final_status"]))
+            period = case.config.acquisition.frame_period_s
+            per.append(dict(seed=case.config.simulation.seed, trips=int(s["episodes"]),
+                            first_detection_s=float(s["first_detection_s"]),
+                            bits=bit_names(int(s["latched_bits"])),
+                            frames=int(np.floor(float(r["t"][-1]) / period + 1e-9)),
+                            final_deg=float(r["surface_deg"][-1]), wall_s=r["wall_s"],
+                            duration_s=float(r["t"][-1])))
+        trips, frames = sum(p["trips"] for p in per), sum(p["frames"] for p in per)
+        detections = [p["first_detection_s"] for p in per if p["first_detection_s"] >= 0]
+        final = mean_interval([p["final_deg"] for p in per])
+        rate = proportion_interval(trips, frames)
+        rows.append(dict(
+            name=name, filter=members[0][1]["filter"], duration_s=per[0]["duration_s"],
+            trips=trips, first_detection_s=min(detections, default=-1.0),
+            bits=sorted({b for p in per for b in p["bits"]}), final_deg=final["mean"],
+            final_deg_ci95=final["ci"], wall_s=sum(p["wall_s"] for p in per),
+            seeds=len(per), seed_values=[p["seed"] for p in per],
+            runs_tripped=sum(p["trips"] > 0 for p in per), frames=frames,
+            frame_period_s=period, run_s=sum(p["duration_s"] for p in per),
+            trip_rate_per_frame_ci95=rate["ci"],
+            per_seed=[{k: p[k] for k in ("seed", "trips", "first_detection_s", "final_deg")}
+                      for p in per]))
+    return rows
+
+
+def false_trip_totals(rows: list[dict]) -> dict:
+    """The false-trip runs pooled: trips, exposure and the 95 % Clopper-Pearson upper bound
+    on the per-frame rate (each frame one trial), and per hour of operation (the bound times
+    the frames in an hour); None without runs."""
+    if not rows:
+        return dict(false_trip_count=None, false_trip_runs=0, false_trip_run_s=0.0,
+                    false_trip_frames=0, false_trip_rate_per_frame_ci95=None,
+                    false_trip_rate_upper95_per_frame=None,
+                    false_trip_rate_upper95_per_hour=None)
+    trips, frames = sum(r["trips"] for r in rows), sum(r["frames"] for r in rows)
+    ci = proportion_interval(trips, frames)["ci"]
+    return dict(false_trip_count=trips, false_trip_runs=sum(r["seeds"] for r in rows),
+                false_trip_seeds=rows[0]["seeds"], false_trip_run_s=sum(r["run_s"] for r in rows),
+                false_trip_frames=frames, false_trip_rate_per_frame_ci95=ci,
+                false_trip_rate_upper95_per_frame=ci[1],
+                false_trip_rate_upper95_per_hour=ci[1] * 3600.0 / rows[0]["frame_period_s"])
 
 
 # ------------------------------------------------------------------------ lightning bench
@@ -291,7 +358,7 @@ def run_faults(out_dir: Path, jobs: int = 2, times=DEFAULT_TIMES, duration_s: fl
                algorithm: str = "oversampling_averaging", seed: int = 0,
                progress: bool = True, quick: bool = False, architectures=None,
                healthy: int = 4, healthy_s: float = 10.0, healthy_only: bool = False,
-               healthy_start: int = 0) -> dict:
+               healthy_start: int = 0, false_trip_seeds: int | None = None) -> dict:
     """Everything ``drake-lvdt faults`` does; writes the table, JSON and figures in out_dir.
 
     ``quick``: the first fault time only, 1 s runs, WF3 1 MHz and WF4 only, 1 s false-trip
@@ -299,7 +366,9 @@ def run_faults(out_dir: Path, jobs: int = 2, times=DEFAULT_TIMES, duration_s: fl
     (a smoke run). ``architectures``: the redundant architectures' catalogue
     (``redundancy_faults.ARCHITECTURES``; default all, () none), with ``healthy`` healthy runs of ``healthy_s`` per redundant architecture;
     ``healthy_only``: the healthy runs alone (the false-isolation campaign), from run
-    ``healthy_start`` of it (a campaign in parts)."""
+    ``healthy_start`` of it (a campaign in parts). ``false_trip_seeds``: seeds per
+    false-trip configuration (default ``FALSE_TRIP_SEEDS``, ``QUICK_FALSE_TRIP_SEEDS`` with
+    ``quick``)."""
     from drake_lvdt.studies import redundancy_faults as rf
 
     check_int_at_least("jobs", jobs, 1)
@@ -307,6 +376,9 @@ def run_faults(out_dir: Path, jobs: int = 2, times=DEFAULT_TIMES, duration_s: fl
     check_int_at_least("healthy", healthy, 0)
     check_int_at_least("healthy_start", healthy_start, 0)
     check_positive("healthy_s", healthy_s, "s")
+    if false_trip_seeds is None:
+        false_trip_seeds = QUICK_FALSE_TRIP_SEEDS if quick else FALSE_TRIP_SEEDS
+    check_int_at_least("false_trip_seeds", false_trip_seeds, 2)
     if architectures is None:                 # a smoke run: the duplex alone
         architectures = ("duplex",) if quick else tuple(rf.ARCHITECTURES)
     architectures = tuple(architectures)
@@ -327,7 +399,8 @@ def run_faults(out_dir: Path, jobs: int = 2, times=DEFAULT_TIMES, duration_s: fl
         return _run_healthy(out_dir, jobs, architectures, healthy, healthy_s, noise_vrms, seed,
                             progress, healthy_start)
     cases = catalogue(times, duration_s, noise_vrms, algorithm, seed, **kw)
-    trips = false_trip_runs(false_trip_s, seed=seed) if false_trip_s > 0 else []
+    trips = (false_trip_runs(false_trip_s, seed=seed, seeds=false_trip_seeds)
+             if false_trip_s > 0 else [])
     red_cases = rf.catalogue(protected_config(True, duration_s, noise_vrms, algorithm, seed),
                              architectures, times, FAULT_KINDS, FAULT_CHANNELS,
                              kw.get("waveforms", WAVEFORMS), seed, healthy,
@@ -340,16 +413,10 @@ def run_faults(out_dir: Path, jobs: int = 2, times=DEFAULT_TIMES, duration_s: fl
     refs = {r["monitors"]: r for r in cat_runs if r["event"] == "none"}
     rows = [metrics(r, refs.get(r["monitors"]) if r["filter"] == "complete" else None)
             for r in cat_runs]
-    trip_rows = []
-    for r in trip_runs:
-        s = dict(zip(STATUS_FIELDS, r["final_status"]))
-        trip_rows.append(dict(name=r["name"], filter=r["filter"], duration_s=float(r["t"][-1]),
-                              trips=int(s["episodes"]), first_detection_s=float(
-                                  s["first_detection_s"]),
-                              bits=bit_names(int(s["latched_bits"])),
-                              final_deg=float(r["surface_deg"][-1]), wall_s=r["wall_s"]))
+    trip_rows = false_trip_rows(trips, trip_runs)
     summary = check(rows)
     summary["false_trip_runs_ok"] = all(r["trips"] == 0 for r in trip_rows)
+    summary.update(false_trip_totals(trip_rows))
     summary["lightning_within_ratings"] = all(b["all_ok"] for b in bench)
     table = format_table(rows)
     (out_dir / "faults_table.md").write_text(
@@ -452,14 +519,34 @@ def format_table(rows: list[dict]) -> str:
 
 def format_false_trips(rows: list[dict], noise: float) -> str:
     lines = [f"False trips at {noise} Vrms injected noise (0.1 us updates), worst-case ADC "
-             "errors (2 LSB gain, 0.8 LSB offset), monitors on:", "",
-             "| filter | demodulator | simulated [s] | trips | final surface [deg] |",
-             "|---|---|---|---|---|"]
+             "errors (2 LSB gain, 0.8 LSB offset), monitors on; each configuration over its "
+             "own independent seeds, each frame a trial of the per-frame rate (95 % "
+             "Clopper-Pearson interval); the final surface angle is the mean over the seeds "
+             "[95 % t interval]:", "",
+             "| filter | demodulator | seeds | simulated per run [s] | frames | trips | "
+             "per-frame rate, 95 % interval | final surface [deg] |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         algo = r["name"].split("_", 3)[-1]
-        lines.append(f"| {r['filter']} | {algo} | {r['duration_s']:.1f} | {r['trips']} | "
-                     f"{r['final_deg']:.3f} |")
+        lo, hi = r["trip_rate_per_frame_ci95"]
+        ci = r["final_deg_ci95"]
+        final = f"{r['final_deg']:.3f}" + ("" if ci is None else f" [{ci[0]:.3f}, {ci[1]:.3f}]")
+        lines.append(f"| {r['filter']} | {algo} | {r['seeds']} | {r['duration_s']:.1f} | "
+                     f"{r['frames']:,} | {r['trips']} | [{lo:.2g}, {hi:.2g}] | {final} |")
     return "\n".join(lines)
+
+
+def _false_trip_line(s: dict) -> str:
+    """The summary's false-trip check: the count, the exposure and the bound."""
+    if not s.get("false_trip_frames"):
+        return "- false trips at 1.12 Vrms: not run (--false-trip-s 0)"
+    verdict = "PASS" if s["false_trip_runs_ok"] else "FAIL"
+    return (f"- false trips at 1.12 Vrms: {verdict}: {s['false_trip_count']} in "
+            f"{s['false_trip_frames']:,} frames ({s['false_trip_runs']} runs, "
+            f"{s['false_trip_seeds']} independent seeds per configuration, "
+            f"{s['false_trip_run_s']:g} run-seconds); 95 % Clopper-Pearson upper bound on "
+            f"the per-frame rate {s['false_trip_rate_upper95_per_frame']:.2g}, i.e. "
+            f"{s['false_trip_rate_upper95_per_hour']:.3g} per hour of operation")
 
 
 def format_bench(bench: list[dict]) -> str:
@@ -495,8 +582,9 @@ def format_summary(s: dict) -> str:
         f"- without monitors the Appendix-A run goes hard over: "
         f"{'PASS' if s['appendix_a_hardover_without_monitors'] else 'FAIL'} "
         f"(final {_fmt(s['appendix_a_final_deg'], '.2f')} deg)",
-        f"- false trips at 1.12 Vrms: {'PASS (none)' if s['false_trip_runs_ok'] else 'FAIL'}; "
-        f"in the catalogue: {s['false_trips_in_catalogue']}",
+        _false_trip_line(s),
+        f"- false trips in the catalogue (detections before the fault): "
+        f"{s['false_trips_in_catalogue']}",
         f"- level-3 WF3/WF4 within ratings: "
         f"{'PASS' if s['lightning_within_ratings'] else 'FAIL'}"])
 

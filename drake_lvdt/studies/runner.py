@@ -92,3 +92,13 @@ def spawn_seeds(seed: int, count: int) -> list[int]:
     """``count`` independent 32-bit seeds from ``numpy.random.SeedSequence(seed)``."""
     check_int_at_least("seed", seed, 0)
     return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(count)]
+
+
+def spawn_seed_sets(seed: int, stream: int, groups: int, count: int) -> list[list[int]]:
+    """``count`` independent 32-bit seeds for each of ``groups`` runs: seed j of group g from
+    ``numpy.random.SeedSequence(seed, spawn_key=(stream, g, j))`` (``stream`` keeps one
+    study's uses of ``seed`` apart; a group's seeds do not depend on ``count``)."""
+    check_int_at_least("seed", seed, 0)
+    check_int_at_least("seeds", count, 1)
+    return [[int(np.random.SeedSequence(seed, spawn_key=(stream, g, j)).generate_state(1)[0])
+             for j in range(count)] for g in range(groups)]
