@@ -12,13 +12,14 @@ import numpy as np
 import pytest
 
 from drake_lvdt.cli import main
-from drake_lvdt.demod.monitors import MonitorParams, carrier_fit
+from drake_lvdt.demod.monitors import STATUS_FIELDS, MonitorParams, carrier_fit
 from drake_lvdt.config import configure
 from drake_lvdt.frontends.frame import FrameCircuit, FrameFrontEnd
 from drake_lvdt.loop import simulate
 from drake_lvdt.sensor.complete_filter import CompleteFilterParams, matched_range_converter
 from drake_lvdt.sensor.faults import FaultParams
-from drake_lvdt.studies.faults import catalogue
+from drake_lvdt.studies.faults import (catalogue, false_trip_rows, false_trip_runs,
+                                       false_trip_totals)
 from drake_lvdt.sensor.lightning import BiasParams, InjectionParams
 from drake_lvdt.sensor.lvdt import LvdtParams
 from drake_lvdt.sensor.noise import NoiseParams
@@ -189,3 +190,57 @@ def test_catalogue_and_cli_validation(capsys):
     with pytest.raises(ValueError, match="acquisition.monitors = .* is not modelled by "
                        "front_end = 'continuous'"):
         loop(acquisition__monitors=MonitorParams(), acquisition__front_end="continuous")
+
+
+def test_false_trip_runs_have_independent_spawned_seeds():
+    cases = false_trip_runs(10.0, seeds=3, algorithms=("synchronous", "oversampling_averaging"),
+                            filters=("simplified",))
+    assert [c.name for c in cases] == (["false_trip_simplified_synchronous"] * 3
+                                       + ["false_trip_simplified_oversampling_averaging"] * 3)
+    seeds = [c.config.simulation.seed for c in cases]
+    assert len(set(seeds)) == 6
+    assert seeds == [c.config.simulation.seed for c in false_trip_runs(
+        10.0, seeds=3, algorithms=("synchronous", "oversampling_averaging"),
+        filters=("simplified",))]
+    two = false_trip_runs(10.0, seeds=2, algorithms=("synchronous",), filters=("simplified",))
+    assert [c.config.simulation.seed for c in two] == seeds[:2]
+    other = false_trip_runs(10.0, seed=1, seeds=3, algorithms=("synchronous",),
+                            filters=("simplified",))
+    assert not {c.config.simulation.seed for c in other} & set(seeds)
+    with pytest.raises(ValueError, match="seeds = 1"):
+        false_trip_runs(seeds=1)
+
+
+def _trip_run(episodes: int, first_s: float = -1.0) -> dict:
+    status = dict.fromkeys(STATUS_FIELDS, 0.0)
+    status.update(episodes=episodes, first_detection_s=first_s)
+    return dict(final_status=np.array([status[k] for k in STATUS_FIELDS]), filter="simplified",
+                t=np.linspace(0.0, 10.0, 10001), surface_deg=np.full(10001, 30.0),
+                wall_s=2.0)
+
+
+def test_false_trip_rows_count_the_exposure_and_bound_the_rate():
+    cases = false_trip_runs(10.0, seeds=3, algorithms=("synchronous",), filters=("simplified",))
+    none = false_trip_rows(cases, [_trip_run(0) for _ in cases])[0]
+    # 3 runs x 10 s / 2 ms = 15,000 frames, no trip: the upper end solves (1 - p)^n = 0.025
+    assert none["trips"] == 0 and none["frames"] == 15_000 and none["seeds"] == 3
+    assert none["trip_rate_per_frame_ci95"] == pytest.approx([0.0, 1 - 0.025 ** (1 / 15_000)])
+    assert none["first_detection_s"] == -1.0 and none["final_deg"] == 30.0
+    one = false_trip_rows(cases, [_trip_run(0), _trip_run(2, 4.5), _trip_run(1, 7.0)])[0]
+    assert one["trips"] == 3 and one["runs_tripped"] == 2 and one["first_detection_s"] == 4.5
+    totals = false_trip_totals([none, one])
+    assert totals["false_trip_count"] == 3 and totals["false_trip_frames"] == 30_000
+    assert totals["false_trip_runs"] == 6 and totals["false_trip_run_s"] == 60.0
+    # 3 of 30,000: the upper end solves P(X <= 3 | p) = 0.025 (Poisson-close: 8.77 / n)
+    upper = totals["false_trip_rate_upper95_per_frame"]
+    assert 8.6 / 30_000 < upper < 8.9 / 30_000
+    assert totals["false_trip_rate_upper95_per_hour"] == pytest.approx(upper * 1.8e6)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--seeds", "1"], "--seeds = 1 is invalid: must be an integer >= 2"),
+    (["--seeds", "3", "--false-trip-s", "0"], "--seeds = 3 has no effect with --false-trip-s 0"),
+    (["--seeds", "3", "--healthy-only"], "--seeds = 3 has no effect with --healthy-only")])
+def test_faults_seeds_option_refused_where_it_cannot_act(argv, message, capsys, tmp_path):
+    assert main(["faults", "--out", str(tmp_path), *argv]) == 2
+    assert message in capsys.readouterr().err
