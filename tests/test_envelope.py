@@ -44,6 +44,8 @@ def test_noisy_hybrid_runs_carry_their_seeds_and_intervals(envelope):
         assert r["seeds"] == (2 if noisy else 1) and len(set(r["seed_values"])) == r["seeds"]
         key = "overshoot_pct" if r["kind"] == "step" else "gain_db"
         assert (r[f"{key}_ci95"] is not None) == noisy
+        if r["kind"] == "step":
+            assert (r["settled_ci95"] is not None) == noisy
         assert r[key] == pytest.approx(np.mean(r["per_seed"][key]))
 
 

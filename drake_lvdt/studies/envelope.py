@@ -251,8 +251,8 @@ def seeded_runs(runs: list, seed: int, seeds: int) -> tuple[list, list]:
 def over_seeds(results: list[dict], seed_values: list[int]) -> dict:
     """One hybrid run's row from its seeds' results: each figure the mean over the seeds
     where it is defined, ``<figure>_ci95`` its t interval (None from one seed), ``settled``
-    whether every seed settled with the count and its Clopper-Pearson interval, the first
-    seed's traces."""
+    whether every seed settled with the count and its Clopper-Pearson interval (None from one
+    seed), the first seed's traces."""
     first = results[0]
     figures = STEP_FIGURES if first["kind"] == "step" else SINE_FIGURES
     out = {k: v for k, v in first.items() if k not in figures}
@@ -267,7 +267,8 @@ def over_seeds(results: list[dict], seed_values: list[int]) -> dict:
         count = sum(bool(r["settled"]) for r in results)
         out["per_seed"]["settled"] = [bool(r["settled"]) for r in results]
         out["settled"], out["settled_seeds"] = count == len(results), count
-        out["settled_ci95"] = proportion_interval(count, len(results))["ci"]
+        out["settled_ci95"] = (proportion_interval(count, len(results))["ci"]
+                               if len(results) > 1 else None)
     return out
 
 
