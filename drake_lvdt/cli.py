@@ -677,6 +677,8 @@ def _dump(base) -> int:
 def cmd_robustness(args) -> int:
     """Worst-case margins over envelope x uncertainty set, the hybrid loop at the worst
     points, dynamic stiffness (studies.robustness)."""
+    from dataclasses import replace
+
     from drake_lvdt.studies import uncertainty
     from drake_lvdt.studies.robustness import RobustnessGrid, run_robustness
     from drake_lvdt.studies.robustness_report import per_controller
@@ -688,6 +690,8 @@ def cmd_robustness(args) -> int:
     uncertainty.load(args.uncertainty)                 # refused before any work
     out = writable_dir("--out", args.out)
     grid = RobustnessGrid.quick() if args.quick else RobustnessGrid()
+    if args.controllers is not None:
+        grid = replace(grid, controllers=_controller_list(args.controllers))
     res = run_robustness(out, base, grid, args.jobs, progress=True,
                          uncertainty_file=args.uncertainty)
     for e in per_controller(res["rows"]):
@@ -701,6 +705,14 @@ def cmd_robustness(args) -> int:
           f"{out / 'robustness_summary.json'}, {len(res['figures'])} figures and traces/ in "
           f"{out}")
     return 0
+
+
+def _controller_list(text: str) -> tuple:
+    """``--controllers``' comma-separated names (each checked by the grid)."""
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise ParameterError("--controllers", text, "is invalid: name one or more controllers")
+    return names
 
 
 def _signed(v, spec: str) -> str:
@@ -1239,6 +1251,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "parameters")
     p.add_argument("--uncertainty", metavar="FILE", default=None,
                    help="uncertainty set (CSV; default drake_lvdt/studies/uncertainty.csv)")
+    p.add_argument("--controllers", metavar="NAMES", default=None,
+                   help="comma-separated controllers to study (default: the study's "
+                        "list, or the quick grid's with --quick)")
     p.set_defaults(func=cmd_robustness)
 
     p = sub.add_parser("readings", help="chapter 4 under each reading of the text "

@@ -335,14 +335,17 @@ def test_analog_dpf_needs_the_continuous_first_stage():
 
 def test_the_documented_tables_are_the_committed_summary_s():
     """docs/controllers.md's robustness tables are what the generator writes from the
-    committed study summary (a number typed into them, or a stale summary, fails)."""
+    committed study summaries, merged (a number typed into them, or a stale summary, fails):
+    the whole study's and the run of the scheduled law alone."""
     import json
     from pathlib import Path
-    from drake_lvdt.studies.robustness_report import BLOCK, fill_blocks
+    from drake_lvdt.studies.robustness_report import BLOCK, fill_blocks, merge
 
     root = Path(__file__).resolve().parents[1]
     doc = (root / "docs" / "controllers.md").read_text()
-    summary = json.loads((root / "docs" / "data" / "robustness_summary.json").read_text())
+    summary = merge([json.loads((root / "docs" / "data" / name).read_text()) for name in
+                     ("robustness_summary.json", "robustness_summary_scheduled.json")])
+    assert "pid_dpf_scheduled" in summary["grid"]["controllers"]
     assert len(BLOCK.findall(doc)) == 5
     assert fill_blocks(doc, summary) == doc
 

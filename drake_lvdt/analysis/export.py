@@ -22,6 +22,7 @@ import numpy as np
 from drake_lvdt.analysis.linearize import OUTPUT_NAMES, linearize_actuator
 from drake_lvdt.analysis.sampled_data import SensorModel, build_sampled_loop, controller_law
 from drake_lvdt.config import LoopConfig
+from drake_lvdt.control import at_condition
 from drake_lvdt.validation import check_range
 
 
@@ -65,7 +66,7 @@ def linear_models(cfg: LoopConfig = LoopConfig(), trim_deg: float = 0.0,
     dt = loop.period_s
     current = ("servo_current_ma",)
     outputs = OUTPUT_NAMES
-    law = controller_law(cfg.controller)
+    law = controller_law(at_condition(cfg.controller, cfg.actuator.condition))
     return {
         "plant": StateSpace(plant.A, plant.B, plant.C, plant.D, None, current, outputs),
         "plant_zoh": StateSpace(*loop.plant_zoh, dt, current, outputs),

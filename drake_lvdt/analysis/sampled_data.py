@@ -317,7 +317,10 @@ def build_sampled_loop(plant: LinearPlant, controller=PidParams(),
     """Assemble the discrete loop (module docstring): ZOH plant -> sensor and load pressure ->
     controller -> plant. States [continuous part, frame delay, controller, (command latch)];
     ``io`` (default: the controller's, :func:`loop_io` at the trim) adds the sampling
-    instant, the pressure transducers and an analog law."""
+    instant, the pressure transducers and an analog law. A law that reads the air data runs
+    at the plant's flight condition (``control.at_condition``)."""
+    from drake_lvdt.control import at_condition
+    controller = at_condition(controller, plant.params.condition)
     T = controller.period_s
     io = loop_io(controller, plant.trim.rod_in) if io is None else io
     if not io.computation_delay_s < T:

@@ -176,6 +176,19 @@ def compose_law(position: PositionPath, current_limit_ma: float, pressure=None):
     return lti.series(law, lti.gain([[1.0, 1.0, 1.0]]))
 
 
+def with_numbers(law, numbers: dict):
+    """A structured DPF law (``DpfLawFields``) with the seven numbers the design tunes:
+    ``kp_ma_per_in``, ``kd``, ``ki`` [mA/in, mA s/in, mA/(in s)], ``gain_ma_per_kpsi``
+    [mA / 1000 psi], ``highpass_hz``, ``lowpass_hz``, ``error_lowpass_hz`` [Hz]."""
+    from dataclasses import replace
+    pid = replace(law.position.pid, kp_ma_per_in=numbers["kp_ma_per_in"], kd=numbers["kd"],
+                  ki=numbers["ki"])
+    position = replace(law.position, pid=pid, error_lowpass_hz=numbers["error_lowpass_hz"])
+    pressure = replace(law.pressure, gain_ma_per_psi=numbers["gain_ma_per_kpsi"] * 1e-3,
+                       highpass_hz=numbers["highpass_hz"], lowpass_hz=numbers["lowpass_hz"])
+    return replace(law, position=position, pressure=pressure)
+
+
 @dataclass(frozen=True)
 class DpfLawFields:
     """The fields a structured DPF law's parameters share (each entry's dataclass derives

@@ -19,6 +19,8 @@ over the whole grid (every condition, trim, sensor, and a search inside the box)
 
     python -m drake_lvdt.studies.robust_design [analog|digital] [FLOOR] [OUT.json]
     python -m drake_lvdt.studies.robust_design evaluate [analog|digital]   (the shipped law)
+    python -m drake_lvdt.studies.robust_design schedule CONDITION [FLOOR] [OUT.json]
+        (a point of ``pid_dpf_scheduled``'s schedule: ``tune_point``)
 """
 
 from __future__ import annotations
@@ -31,13 +33,13 @@ from dataclasses import replace
 import numpy as np
 from scipy.optimize import minimize
 
+from drake_lvdt.actuator.aero import CONDITIONS
 from drake_lvdt.analysis.linearize import linearize_actuator
 from drake_lvdt.analysis.sampled_data import (SensorModel, build_sampled_loop,
                                               dynamic_stiffness, frequency_grid)
 from drake_lvdt.config import LoopConfig
 from drake_lvdt.control import CONTROLLERS
-from drake_lvdt.control.pid import PidParams
-from drake_lvdt.control.servo_law import PositionPath, PressureFeedbackPath
+from drake_lvdt.control.servo_law import with_numbers
 from drake_lvdt.studies import uncertainty
 from drake_lvdt.studies.robustness import (NORMAL, PointEvaluator, normalised_margin)
 from drake_lvdt.validation import ParameterError
@@ -58,14 +60,8 @@ def law_of(kind: str, x) -> object:
     for (name, lo, hi), v in zip(VARIABLES, x):
         if not lo <= v <= hi:
             raise ParameterError(name, v, f"is outside the design range {lo:g} to {hi:g}")
-    kp, kd, ki, k, f_hp, f_lp, f_e = (float(v) for v in x)
     base = CONTROLLERS.default({"analog": "pid_dpf_analog", "digital": "pid_dpf_digital"}[kind])
-    position = replace(base.position, pid=PidParams(kp_ma_per_in=kp, kd=kd, ki=ki,
-                                                    back_calculation_gain_per_s=0.0),
-                       error_lowpass_hz=f_e)
-    pressure = replace(base.pressure, gain_ma_per_psi=k * 1e-3, highpass_hz=f_hp,
-                       highpass_order=2, lowpass_hz=f_lp)
-    return replace(base, position=position, pressure=pressure)
+    return with_numbers(base, {v[0]: float(value) for v, value in zip(VARIABLES, x)})
 
 
 def x_of(controller) -> list[float]:
@@ -78,16 +74,18 @@ def x_of(controller) -> list[float]:
 class Design:
     """The design points and the stiffness reference, evaluated for any x."""
 
-    def __init__(self, base: LoopConfig | None = None, uset=None, points: int = 700):
+    def __init__(self, base: LoopConfig | None = None, uset=None, points: int = 700,
+                 conditions: tuple = DESIGN_CONDITIONS, stiffness_condition: str = "sizing"):
         base = LoopConfig() if base is None else base
         self.uset = uncertainty.load() if uset is None else uset
         freqs = frequency_grid(base.control_period_s, points=points)
         self.evaluators = {(c, t): PointEvaluator(base, c, t, freqs)
-                           for c in DESIGN_CONDITIONS for t in DESIGN_TRIMS_DEG}
+                           for c in conditions for t in DESIGN_TRIMS_DEG}
         corners = self.uset.corners(self.uset.linear_names())
         self.points = [(c, t, s, p) for (c, t) in self.evaluators for s in DESIGN_SENSORS
                        for p in corners]
-        self.nominal = linearize_actuator(base.actuator, 0.0)
+        self.nominal = linearize_actuator(
+            replace(base.actuator, condition=CONDITIONS[stiffness_condition]), 0.0)
         self.reference = self.stiffness(CONTROLLERS.default("pid_tuned"))
 
     def stiffness(self, controller) -> np.ndarray:
@@ -153,6 +151,18 @@ def tune(kind: str = "analog", floor: float = 0.8, start=None, rounds: int = 6,
             "history": history}
 
 
+def tune_point(condition: str, floor: float = 0.8, active: int = 15, iterations: int = 200,
+               **kw) -> dict:
+    """One point of ``pid_dpf_scheduled``'s schedule: the analog law tuned by ``tune`` from
+    ``TUNED`` on ``condition``'s design points alone (its 64 corners x 3 trims x 2 sensors:
+    384), the stiffness ratio to ``pid_tuned`` at that condition; a smaller active set and
+    fewer iterations per round than the 1152-point design (a third of the points)."""
+    d = Design(conditions=(condition,), stiffness_condition=condition)
+    return dict(tune("analog", floor, active=active, iterations=iterations, design=d, **kw),
+                condition=condition,
+                dynamic_pressure_pa=CONDITIONS[condition].q_pa)
+
+
 def evaluate(kind: str = "analog", design: Design | None = None) -> dict:
     """The shipped law of ``kind`` on the design points: its smallest normalised margin,
     where, and its stiffness ratio."""
@@ -169,15 +179,21 @@ def evaluate(kind: str = "analog", design: Design | None = None) -> dict:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "schedule":
+        floor = float(argv[2]) if len(argv) > 2 else 0.8
+        return _emit(tune_point(argv[1], floor), argv[3] if len(argv) > 3 else None)
     if argv and argv[0] == "evaluate":
         print(json.dumps(evaluate(argv[1] if len(argv) > 1 else "analog"), indent=1))
         return 0
     kind = argv[0] if argv else "analog"
     floor = float(argv[1]) if len(argv) > 1 else 0.8
-    result = tune(kind, floor)
+    return _emit(tune(kind, floor), argv[2] if len(argv) > 2 else None)
+
+
+def _emit(result: dict, path) -> int:
     text = json.dumps(result, indent=1)
-    if len(argv) > 2:
-        with open(argv[2], "w") as f:
+    if path is not None:
+        with open(path, "w") as f:
             f.write(text + "\n")
     print(text)
     return 0 if math.isfinite(result["min_margin"]) else 1

@@ -45,7 +45,7 @@ from drake_lvdt.analysis.linearize import linearize_actuator
 from drake_lvdt.analysis.sampled_data import (ModalLoop, controller_law, frequency_grid,
                                               law_responses, loop_io, margin_summary)
 from drake_lvdt.config import LoopConfig, update
-from drake_lvdt.control import CONTROLLERS
+from drake_lvdt.control import CONTROLLERS, at_condition
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.studies import uncertainty
 from drake_lvdt.studies.envelope import sensor_model
@@ -65,7 +65,7 @@ FALLBACK_LAWS = ("pid_lowpass",)
 #: To the stops (+-33.29 deg), 0.09 deg inside so the stop contact is not linearised.
 TRIMS_DEG = (-33.2, -30.0, -15.0, 0.0, 15.0, 30.0, 33.2)
 CONTROLLERS_STUDIED = ("pid_tuned", "pid_dpf", "pid_dpf_digital", "pid_dpf_analog",
-                       "pid_lowpass")
+                       "pid_dpf_scheduled", "pid_lowpass")
 SMALL_STEP_DEG = 0.5
 TAIL_S = 0.5
 LIMIT_CYCLE_DEG = 0.005
@@ -146,6 +146,7 @@ class PointEvaluator:
         return self._sensors[name]
 
     def margins(self, controller, sensor: str, point: dict) -> dict:
+        controller = at_condition(controller, self.actuator.condition)
         if controller not in self._laws:
             law = controller_law(controller)
             self._laws[controller] = (law, law_responses(law, self.freqs, controller.period_s))

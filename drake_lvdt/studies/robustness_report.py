@@ -1,10 +1,12 @@
 """Files of ``drake-lvdt robustness``: the markdown report, the figures, the traces, the
 summary the documentation's tables are generated from, and that generator.
 
-``python -m drake_lvdt.studies.robustness_report SUMMARY DOC`` rewrites, in the markdown file
-DOC, every block between ``<!-- robustness:NAME -->`` and ``<!-- /robustness:NAME -->`` with
-the table ``NAME`` of ``doc_tables(summary)`` (SUMMARY: a run's ``robustness_summary.json``),
-so the documentation's numbers are the study's, never typed in.
+``python -m drake_lvdt.studies.robustness_report SUMMARY [SUMMARY ...] DOC`` rewrites, in the
+markdown file DOC, every block between ``<!-- robustness:NAME -->`` and
+``<!-- /robustness:NAME -->`` with the table ``NAME`` of ``doc_tables(summary)`` (SUMMARY: a
+run's ``robustness_summary.json``; several, runs of the same grid with different
+``--controllers``, are merged by ``merge``), so the documentation's numbers are the study's,
+never typed in.
 """
 
 from __future__ import annotations
@@ -268,14 +270,45 @@ def fill_blocks(text: str, s: dict) -> str:
     return BLOCK.sub(table, text)
 
 
+def merge(summaries: list[dict]) -> dict:
+    """One summary from several runs over the same grid and set with different controllers:
+    a later run's controllers replace an earlier run's entries of the same controllers (its
+    rows, hybrid runs and stiffness ratios); the rest is kept in order."""
+    from drake_lvdt.validation import ParameterError
+
+    out = json.loads(json.dumps(summaries[0]))
+    for s in summaries[1:]:
+        for key in ("requirements", "uncertainty_set"):
+            if s[key] != out[key]:
+                raise ParameterError("summary " + key, s[key], "differs between the runs "
+                                     "merged: merge only runs of the same set")
+        for key in ("conditions", "trims_deg", "sensors", "optimiser_evaluations"):
+            if s["grid"][key] != out["grid"][key]:
+                raise ParameterError("summary grid " + key, s["grid"][key], "differs "
+                                     "between the runs merged: merge only runs of one grid")
+        names = set(s["grid"]["controllers"])
+        for key in ("controllers", "hybrid", "stiffness_ratios"):
+            replaced = {e["controller"] for e in s[key]} & (names | {stiffness.REFERENCE})
+            out[key] = [e for e in out[key] if e["controller"] not in replaced] + [
+                e for e in s[key] if e["controller"] in replaced]
+        out["grid"]["controllers"] = list(dict.fromkeys(out["grid"]["controllers"]
+                                                        + s["grid"]["controllers"]))
+    order = {n: k for k, n in enumerate(out["grid"]["controllers"])}
+    order.setdefault(stiffness.REFERENCE, -1)
+    for key in ("controllers", "stiffness_ratios"):
+        out[key].sort(key=lambda e: order.get(e["controller"], len(order)))
+    return out
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 2:
-        print("usage: python -m drake_lvdt.studies.robustness_report SUMMARY DOC",
-              file=sys.stderr)
+    if len(argv) < 2:
+        print("usage: python -m drake_lvdt.studies.robustness_report SUMMARY [SUMMARY ...] "
+              "DOC  (several summaries: merged, a later run's controllers replacing an "
+              "earlier's)", file=sys.stderr)
         return 2
-    s = json.loads(Path(argv[0]).read_text())
-    doc = Path(argv[1])
+    s = merge([json.loads(Path(a).read_text()) for a in argv[:-1]])
+    doc = Path(argv[-1])
     doc.write_text(fill_blocks(doc.read_text(), s))
     return 0
 

@@ -1,0 +1,147 @@
+"""``pid_dpf_analog``'s law with its seven numbers scheduled on the air data's dynamic pressure.
+
+    x(q)   = the schedule's numbers, linear in q between its points, constant outside them
+    law(q) = ``pid_dpf_analog``'s law (``dpf_analog``) with x(q)
+
+x = (Kp, Kd, Ki, K, f_hp, f_lp, f_e), the numbers ``studies.robust_design`` tunes. q is a
+parameter of the law (``dynamic_pressure_pa``), the air data it reads: where the law meets a
+plant it is set from that plant's flight condition (``control.at_condition``: the loop's
+``cfg.actuator.condition``, as the monitor's air data is; the sampled-data analysis's
+linearised plant's condition). A run has one flight condition, so the law is the fixed law of
+its q: a schedule's transitions (q changing during a flight) are not simulated.
+
+The ground point is ``pid_dpf_analog``'s ``TUNED`` (its design binds on the ground corners,
+where the valve's flow gain is +30 % and there is no aerodynamic damping); the flight points
+are tuned on their own condition's design points with the stiffness floor where ``pid_tuned``
+is stable (``studies.robust_design.tune_point``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from drake_lvdt.actuator.aero import CONDITIONS
+from drake_lvdt.control import CONTROLLERS
+from drake_lvdt.control import dpf_analog
+from drake_lvdt.control.degraded import fallback_position
+from drake_lvdt.control.dpf_analog import TUNED, AnalogDpfParams
+from drake_lvdt.control.pid import RATED_CURRENT_MA
+from drake_lvdt.control.servo_law import (DpfLawFields, PositionPath,
+                                          PressureFeedbackPath, with_numbers)
+from drake_lvdt.sensor.pressure_transducer import PressureTransducerParams
+from drake_lvdt.validation import ParameterError, check_nonnegative
+
+#: The seven numbers' names, in ``studies.robust_design.VARIABLES``'s order.
+NUMBERS = ("kp_ma_per_in", "kd", "ki", "gain_ma_per_kpsi", "highpass_hz", "lowpass_hz",
+           "error_lowpass_hz")
+
+#: Climb's point: ``python -m drake_lvdt.studies.robust_design schedule climb 0.8`` (its 384
+#: design points), to 4 figures.
+CLIMB = dict(TUNED)
+#: Sizing's point: ``python -m drake_lvdt.studies.robust_design schedule sizing 0.8``.
+SIZING = dict(TUNED)
+
+
+@dataclass(frozen=True)
+class SchedulePoint:
+    """The seven numbers (``NUMBERS``) at one dynamic pressure."""
+
+    dynamic_pressure_pa: float
+    numbers: tuple
+
+    def __post_init__(self):
+        check_nonnegative("dynamic_pressure_pa", self.dynamic_pressure_pa, "Pa")
+        if len(self.numbers) != len(NUMBERS):
+            raise ParameterError("numbers", self.numbers,
+                                 f"is invalid: needs {len(NUMBERS)} values ({', '.join(NUMBERS)})")
+
+    @classmethod
+    def at(cls, condition: str, numbers: dict) -> "SchedulePoint":
+        return cls(CONDITIONS[condition].q_pa, tuple(float(numbers[n]) for n in NUMBERS))
+
+
+def default_schedule() -> tuple:
+    return (SchedulePoint.at("ground", TUNED), SchedulePoint.at("climb", CLIMB),
+            SchedulePoint.at("sizing", SIZING))
+
+
+@dataclass(frozen=True)
+class ScheduledDpfParams(DpfLawFields):
+    """``pid_dpf_analog``'s fields (``position`` and ``pressure`` give the law's structure;
+    the schedule its seven numbers), the schedule, and the air data's dynamic pressure.
+
+    ``dynamic_pressure_pa``: None takes the flight condition of the loop or plant the law is
+    built for (``control.at_condition``); read with none (no plant), the ground point, whose
+    gains hold over the whole set. A number is an air-data reading held whatever the
+    condition (e.g. a wrong air data)."""
+
+    position: PositionPath = field(default_factory=dpf_analog._position)
+    pressure: PressureFeedbackPath = field(default_factory=dpf_analog._pressure)
+    transducer: PressureTransducerParams = field(
+        default_factory=lambda: PressureTransducerParams(anti_alias_hz=None))
+    fallback: PositionPath = field(default_factory=fallback_position)
+    schedule: tuple = field(default_factory=default_schedule)
+    dynamic_pressure_pa: float | None = None
+
+    def __post_init__(self):
+        super().__post_init__()
+        if not self.schedule or not all(isinstance(p, SchedulePoint) for p in self.schedule):
+            raise ParameterError("schedule", self.schedule,
+                                 "is invalid: needs one or more SchedulePoint")
+        q = [p.dynamic_pressure_pa for p in self.schedule]
+        if any(b <= a for a, b in zip(q, q[1:])):
+            raise ParameterError("schedule", q, "is invalid: dynamic pressures must increase",
+                                 "Pa")
+        if self.dynamic_pressure_pa is not None:
+            check_nonnegative("dynamic_pressure_pa", self.dynamic_pressure_pa, "Pa")
+
+    def numbers_at(self, dynamic_pressure_pa: float) -> dict:
+        """x(q): each number linear in q between the points, constant outside."""
+        q = [p.dynamic_pressure_pa for p in self.schedule]
+        return {n: float(np.interp(dynamic_pressure_pa, q, [p.numbers[i] for p in self.schedule]))
+                for i, n in enumerate(NUMBERS)}
+
+    def law(self) -> AnalogDpfParams:
+        """The fixed analog law at this law's q (None: the ground point, q = 0)."""
+        q = 0.0 if self.dynamic_pressure_pa is None else self.dynamic_pressure_pa
+        return with_numbers(AnalogDpfParams(
+            position=self.position, pressure=self.pressure, transducer=self.transducer,
+            computation_delay_s=self.computation_delay_s, fallback=self.fallback),
+            self.numbers_at(q))
+
+
+def at_condition(params: ScheduledDpfParams, condition) -> ScheduledDpfParams:
+    """The law reading the air data of ``condition`` (unless it holds a q of its own)."""
+    if params.dynamic_pressure_pa is not None:
+        return params
+    return replace(params, dynamic_pressure_pa=float(condition.q_pa))
+
+
+def linear_model(params: ScheduledDpfParams = ScheduledDpfParams(),
+                 current_limit_ma: float = RATED_CURRENT_MA):
+    return dpf_analog.linear_model(params.law(), current_limit_ma)
+
+
+def io(params: ScheduledDpfParams, rod_in: float = 0.0):
+    return dpf_analog.io(params.law(), rod_in)
+
+
+def add(builder, params, prefix, current_limit_ma):
+    from drake_lvdt.actuator.params import ActuatorParams
+    return add_in_loop(builder, params, prefix, current_limit_ma, ActuatorParams(), 0)
+
+
+def add_in_loop(builder, params: ScheduledDpfParams, prefix: str, current_limit_ma: float,
+                actuator, seed: int) -> dict:
+    law = at_condition(params, actuator.condition).law()
+    return dpf_analog.add_in_loop(builder, law, prefix, current_limit_ma, actuator, seed)
+
+
+CONTROLLERS.register("pid_dpf_scheduled", ScheduledDpfParams,
+                     label="PID + analog DPF, scheduled on q", color="tab:brown",
+                     add=add, add_in_loop=add_in_loop, linear_model=linear_model, io=io,
+                     at_condition=at_condition, held_output=False,
+                     doc="pid_dpf_analog with its gains scheduled on the air data's dynamic "
+                         "pressure (linear between points, constant outside)")
