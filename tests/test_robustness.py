@@ -346,7 +346,7 @@ def test_the_documented_tables_are_the_committed_summary_s():
     summary = merge([json.loads((root / "docs" / "data" / name).read_text()) for name in
                      ("robustness_summary.json", "robustness_summary_scheduled.json")])
     assert "pid_dpf_scheduled" in summary["grid"]["controllers"]
-    assert len(BLOCK.findall(doc)) == 5
+    assert len(BLOCK.findall(doc)) == 6
     assert fill_blocks(doc, summary) == doc
 
 

@@ -37,11 +37,16 @@ from drake_lvdt.validation import ParameterError, check_nonnegative
 NUMBERS = ("kp_ma_per_in", "kd", "ki", "gain_ma_per_kpsi", "highpass_hz", "lowpass_hz",
            "error_lowpass_hz")
 
-#: Climb's point: ``python -m drake_lvdt.studies.robust_design schedule climb 0.8`` (its 384
-#: design points), to 4 figures.
-CLIMB = dict(TUNED)
-#: Sizing's point: ``python -m drake_lvdt.studies.robust_design schedule sizing 0.8``.
-SIZING = dict(TUNED)
+#: Climb's point, to 4 figures: ``python -m drake_lvdt.studies.robust_design schedule climb
+#: 0.68`` (normalised margin 1.051 over its 384 design points, stiffness ratio 0.713; with
+#: the floor at 0.8 the max-min ends at 0.944 / 0.750, below the margins).
+CLIMB = {"kp_ma_per_in": 45.09, "kd": 0.03217, "ki": 120.8, "gain_ma_per_kpsi": 2.533,
+         "highpass_hz": 35.23, "lowpass_hz": 17.73, "error_lowpass_hz": 66.43}
+#: Sizing's point, to 4 figures: ``python -m drake_lvdt.studies.robust_design schedule sizing
+#: 0.6`` (normalised margin 1.208, stiffness ratio 0.725; the floor at 0.8 ended at 0.824 /
+#: 0.654: the max-min from ``TUNED`` is local).
+SIZING = {"kp_ma_per_in": 43.67, "kd": 0.1135, "ki": 24.91, "gain_ma_per_kpsi": 2.693,
+          "highpass_hz": 52.63, "lowpass_hz": 16.28, "error_lowpass_hz": 164.5}
 
 
 @dataclass(frozen=True)
@@ -63,8 +68,11 @@ class SchedulePoint:
 
 
 def default_schedule() -> tuple:
-    return (SchedulePoint.at("ground", TUNED), SchedulePoint.at("climb", CLIMB),
-            SchedulePoint.at("sizing", SIZING))
+    """``TUNED`` up to cruise's q (cruise, at 11 km, has the aerodynamic damping of approach:
+    climb's gains interpolated to its q, 0.88 of the way, leave a normalised margin of 0.95
+    over its design points), then climb's and sizing's points."""
+    return (SchedulePoint.at("ground", TUNED), SchedulePoint.at("cruise", TUNED),
+            SchedulePoint.at("climb", CLIMB), SchedulePoint.at("sizing", SIZING))
 
 
 @dataclass(frozen=True)
@@ -96,6 +104,10 @@ class ScheduledDpfParams(DpfLawFields):
                                  "Pa")
         if self.dynamic_pressure_pa is not None:
             check_nonnegative("dynamic_pressure_pa", self.dynamic_pressure_pa, "Pa")
+
+    @property
+    def number_names(self) -> tuple:
+        return NUMBERS
 
     def numbers_at(self, dynamic_pressure_pa: float) -> dict:
         """x(q): each number linear in q between the points, constant outside."""

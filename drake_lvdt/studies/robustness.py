@@ -418,6 +418,18 @@ def _cost(item) -> float:
 
 # --- the whole study --------------------------------------------------------------------------
 
+def schedules(names) -> list[dict]:
+    """The gain schedule of each studied law that has one (``schedule`` of
+    ``SchedulePoint``): per point its dynamic pressure and numbers."""
+    out = []
+    for name in names:
+        c = CONTROLLERS.default(name)
+        for p in getattr(c, "schedule", ()):
+            out.append({"controller": name, "dynamic_pressure_pa": p.dynamic_pressure_pa,
+                        **dict(zip(c.number_names, p.numbers))})
+    return out
+
+
 def run_robustness(out: Path, base: LoopConfig | None = None,
                    grid: RobustnessGrid = RobustnessGrid(), jobs: int = 1,
                    progress: bool = True, uncertainty_file=None) -> dict:
@@ -435,6 +447,7 @@ def run_robustness(out: Path, base: LoopConfig | None = None,
     result = {"rows": rows, "hybrid": [{k: v for k, v in r.items() if k != "traces"}
                                        for r in runs],
               "stiffness": curves, "stiffness_ratios": stiffness.ratios(curves),
+              "schedules": schedules(grid.controllers),
               "requirements": {"normal": list(NORMAL), "failure_state": list(FAILURE_STATE)},
               "uncertainty_set": [vars(r) for r in uset.ranges],
               "grid": {"conditions": list(grid.conditions), "trims_deg": list(grid.trims_deg),

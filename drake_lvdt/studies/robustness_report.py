@@ -83,6 +83,7 @@ def summary(result: dict) -> dict:
     docs."""
     return {"controllers": per_controller(result["rows"]),
             "hybrid": result["hybrid"], "stiffness_ratios": result["stiffness_ratios"],
+            "schedules": result.get("schedules", []),
             "requirements": result["requirements"], "grid": result["grid"],
             "uncertainty_set": result["uncertainty_set"]}
 
@@ -152,13 +153,26 @@ def uncertainty_table(ranges: list[dict]) -> list[str]:
     return lines
 
 
+def schedule_table(points: list[dict]) -> list[str]:
+    lines = ["| controller | q [Pa] | Kp [mA/in] | Kd [mA s/in] | Ki [mA/(in s)] | "
+             "K [mA / 1000 psi] | high-pass [Hz] | low-pass [Hz] | error low-pass [Hz] |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for p in points:
+        lines.append(f"| `{p['controller']}` | {p['dynamic_pressure_pa']:.0f} | "
+                     + " | ".join(f"{p[k]:.4g}" for k in (
+                         "kp_ma_per_in", "kd", "ki", "gain_ma_per_kpsi", "highpass_hz",
+                         "lowpass_hz", "error_lowpass_hz")) + " |")
+    return lines
+
+
 def doc_tables(s: dict) -> dict:
     """The documentation's tables from a summary, by name."""
     return {"uncertainty": uncertainty_table(s["uncertainty_set"]),
             "margins": controllers_table(s["controllers"]),
             "hybrid": hybrid_table(s["hybrid"]),
             "performance": performance_table(s["hybrid"]),
-            "stiffness": stiffness_table(s["stiffness_ratios"])}
+            "stiffness": stiffness_table(s["stiffness_ratios"]),
+            "schedule": schedule_table(s.get("schedules", []))}
 
 
 def markdown(result: dict) -> str:
@@ -180,6 +194,8 @@ def markdown(result: dict) -> str:
         + tables["performance"] + [
              "", "## Dynamic stiffness: min over 1-10 Hz of |H/theta| / pid_tuned's "
              "(0 deg, nominal)", ""] + tables["stiffness"] + [
+             "", "## Gain schedules (linear in q between the points, constant outside)",
+             ""] + tables["schedule"] + [
              "", "Figures: robustness_margins.png, robustness_stiffness.png, "
              "robustness_hybrid.png; traces of every hybrid run in traces/.", ""]
     return "\n".join(lines)
@@ -287,7 +303,9 @@ def merge(summaries: list[dict]) -> dict:
                 raise ParameterError("summary grid " + key, s["grid"][key], "differs "
                                      "between the runs merged: merge only runs of one grid")
         names = set(s["grid"]["controllers"])
-        for key in ("controllers", "hybrid", "stiffness_ratios"):
+        for key in ("controllers", "hybrid", "stiffness_ratios", "schedules"):
+            out.setdefault(key, [])
+            s = dict(s, **{key: s.get(key, [])})
             replaced = {e["controller"] for e in s[key]} & (names | {stiffness.REFERENCE})
             out[key] = [e for e in out[key] if e["controller"] not in replaced] + [
                 e for e in s[key] if e["controller"] in replaced]
