@@ -14,7 +14,7 @@ from drake_lvdt.actuator.params import ActuatorParams
 from drake_lvdt.analysis.linearize import linearize_actuator
 from drake_lvdt.analysis.sampled_data import SensorModel, build_sampled_loop, controller_law
 from drake_lvdt.control import CONTROLLERS, at_condition
-from drake_lvdt.control.dpf_analog import AnalogDpfParams
+from drake_lvdt.control.dpf_analog import TUNED, AnalogDpfParams
 from drake_lvdt.control.dpf_scheduled import (CLIMB, NUMBERS, SIZING, SchedulePoint,
                                               ScheduledDpfParams)
 from drake_lvdt.control.pid import PidParams
@@ -87,8 +87,14 @@ def test_the_ground_point_is_the_robust_law_and_flight_points_differ():
     assert ground.law() == CONTROLLERS.default("pid_dpf_analog")
     # Unbound (no air data): the ground point's gains, which hold over the whole set.
     assert CONTROLLERS.default("pid_dpf_scheduled").law() == ground.law()
-    between = at_condition(ground, CONDITIONS["sizing"])    # q held: a reading of its own
-    assert between.dynamic_pressure_pa == 0.0
+    held = at_condition(ground, CONDITIONS["sizing"])       # q held: a reading of its own
+    assert held.dynamic_pressure_pa == 0.0
+    # Up to cruise's q the ground point's gains; beyond, climb's and sizing's.
+    cruise = at_condition(CONTROLLERS.default("pid_dpf_scheduled"), CONDITIONS["cruise"])
+    assert cruise.law() == ground.law()
+    climb = at_condition(CONTROLLERS.default("pid_dpf_scheduled"), CONDITIONS["climb"])
+    assert climb.law().position.pid.kp_ma_per_in == CLIMB["kp_ma_per_in"] != TUNED[
+        "kp_ma_per_in"]
 
 
 def test_the_loop_s_controller_reads_the_flight_condition():

@@ -21,6 +21,7 @@ over the whole grid (every condition, trim, sensor, and a search inside the box)
     python -m drake_lvdt.studies.robust_design evaluate [analog|digital]   (the shipped law)
     python -m drake_lvdt.studies.robust_design schedule CONDITION [FLOOR] [OUT.json]
         (a point of ``pid_dpf_scheduled``'s schedule: ``tune_point``)
+    python -m drake_lvdt.studies.robust_design between   (the schedule between its points)
 """
 
 from __future__ import annotations
@@ -54,10 +55,15 @@ VARIABLES = (("kp_ma_per_in", 20.0, 200.0), ("kd", 1e-4, 0.6), ("ki", 1.0, 600.0
              ("lowpass_hz", 15.0, 2000.0), ("error_lowpass_hz", 5.0, 240.0))
 
 
-def law_of(kind: str, x) -> object:
+#: The schedule points' least Ki [mA/(in s)], just under ``TUNED``'s 112 (which holds the 30 deg
+#: step's steady error at sizing to 0.001 %; a point tuned without it, Ki 25, left 0.065 %).
+KI_MIN = 100.0
+
+
+def law_of(kind: str, x, variables=VARIABLES) -> object:
     """The controller of ``kind`` (``analog``: ``pid_dpf_analog``, ``digital``:
-    ``pid_dpf_digital``) with the seven numbers x."""
-    for (name, lo, hi), v in zip(VARIABLES, x):
+    ``pid_dpf_digital``) with the seven numbers x (within ``variables``' bounds)."""
+    for (name, lo, hi), v in zip(variables, x):
         if not lo <= v <= hi:
             raise ParameterError(name, v, f"is outside the design range {lo:g} to {hi:g}")
     base = CONTROLLERS.default({"analog": "pid_dpf_analog", "digital": "pid_dpf_digital"}[kind])
@@ -84,8 +90,10 @@ class Design:
         corners = self.uset.corners(self.uset.linear_names())
         self.points = [(c, t, s, p) for (c, t) in self.evaluators for s in DESIGN_SENSORS
                        for p in corners]
-        self.nominal = linearize_actuator(
-            replace(base.actuator, condition=CONDITIONS[stiffness_condition]), 0.0)
+        if isinstance(stiffness_condition, str):
+            stiffness_condition = CONDITIONS[stiffness_condition]
+        self.nominal = linearize_actuator(replace(base.actuator, condition=stiffness_condition),
+                                          0.0)
         self.reference = self.stiffness(CONTROLLERS.default("pid_tuned"))
 
     def stiffness(self, controller) -> np.ndarray:
@@ -102,19 +110,19 @@ class Design:
 
 def tune(kind: str = "analog", floor: float = 0.8, start=None, rounds: int = 6,
          active: int = 30, iterations: int = 300, design: Design | None = None,
-         progress: bool = True) -> dict:
+         progress: bool = True, variables=VARIABLES) -> dict:
     """The outer-approximation max-min of the module docstring. Returns the tuned x, the
     controller, its worst design point, margin and stiffness ratio, and the history."""
     d = Design() if design is None else design
     x = np.log(x_of(CONTROLLERS.default(f"pid_dpf_{kind}")) if start is None else start)
 
     def evaluate_all(x):
-        c = law_of(kind, np.exp(x))
+        c = law_of(kind, np.exp(x), variables)
         return c, np.array([d.margin(c, k) for k in range(len(d.points))])
 
     def objective(x, idx):
         try:
-            c = law_of(kind, np.exp(x))
+            c = law_of(kind, np.exp(x), variables)
         except ParameterError:
             return 10.0
         worst = min(d.margin(c, k) for k in idx)
@@ -156,11 +164,40 @@ def tune_point(condition: str, floor: float = 0.8, active: int = 15, iterations:
     """One point of ``pid_dpf_scheduled``'s schedule: the analog law tuned by ``tune`` from
     ``TUNED`` on ``condition``'s design points alone (its 64 corners x 3 trims x 2 sensors:
     384), the stiffness ratio to ``pid_tuned`` at that condition; a smaller active set and
-    fewer iterations per round than the 1152-point design (a third of the points)."""
+    fewer iterations per round than the 1152-point design (a third of the points). Ki is kept
+    at or above ``KI_MIN``: neither the margins nor the 1-10 Hz stiffness see it, the steady
+    error under the hinge load within the 30 deg step's 2 s does (``robustness``)."""
+    variables = tuple((n, KI_MIN, hi) if n == "ki" else (n, lo, hi)
+                      for n, lo, hi in VARIABLES)
     d = Design(conditions=(condition,), stiffness_condition=condition)
-    return dict(tune("analog", floor, active=active, iterations=iterations, design=d, **kw),
+    return dict(tune("analog", floor, active=active, iterations=iterations, design=d,
+                     variables=variables, **kw),
                 condition=condition,
                 dynamic_pressure_pa=CONDITIONS[condition].q_pa)
+
+
+def between(airspeed_m_s: float = 250.0) -> list[dict]:
+    """``pid_dpf_scheduled`` at q midway between each two adjacent points of its schedule, at
+    ``airspeed_m_s`` (the envelope's highest, sizing's: for a given q the least aerodynamic
+    damping, rho V = 2 q / V), on the design points there: the interpolation where the
+    robustness grid has no condition."""
+    from drake_lvdt.actuator.aero import FlightCondition
+    c = CONTROLLERS.default("pid_dpf_scheduled")
+    q = [p.dynamic_pressure_pa for p in c.schedule]
+    out = []
+    for lo, hi in zip(q, q[1:]):
+        condition = FlightCondition(airspeed_m_s=airspeed_m_s,
+                                    dynamic_pressure_pa=0.5 * (lo + hi))
+        d = Design(conditions=(condition,), stiffness_condition=condition)
+        m = np.array([d.margin(c, k) for k in range(len(d.points))])
+        worst = int(np.argmin(m))
+        out.append({"dynamic_pressure_pa": condition.q_pa, "airspeed_m_s": airspeed_m_s,
+                    "between_pa": [lo, hi], "min_margin": float(m[worst]),
+                    "worst_point": {"trim_deg": d.points[worst][1],
+                                    "sensor": d.points[worst][2],
+                                    "point": d.points[worst][3]},
+                    "design_points": len(d.points)})
+    return out
 
 
 def evaluate(kind: str = "analog", design: Design | None = None) -> dict:
@@ -182,6 +219,9 @@ def main(argv=None) -> int:
     if argv and argv[0] == "schedule":
         floor = float(argv[2]) if len(argv) > 2 else 0.8
         return _emit(tune_point(argv[1], floor), argv[3] if len(argv) > 3 else None)
+    if argv and argv[0] == "between":
+        print(json.dumps(between(), indent=1))
+        return 0
     if argv and argv[0] == "evaluate":
         print(json.dumps(evaluate(argv[1] if len(argv) > 1 else "analog"), indent=1))
         return 0

@@ -128,8 +128,11 @@ class PointEvaluator:
     """The linear loop at one (condition, trim) for any point of the box: plants cached by
     their parameters, laws' responses by controller."""
 
-    def __init__(self, base: LoopConfig, condition: str, trim_deg: float, freqs):
-        self.actuator = replace(base.actuator, condition=CONDITIONS[condition])
+    def __init__(self, base: LoopConfig, condition, trim_deg: float, freqs):
+        """``condition``: a name of ``CONDITIONS`` or a ``FlightCondition``."""
+        if isinstance(condition, str):
+            condition = CONDITIONS[condition]
+        self.actuator = replace(base.actuator, condition=condition)
         self.trim_deg, self.freqs, self.base = trim_deg, freqs, base
         self._plants, self._laws, self._sensors = {}, {}, {}
 
