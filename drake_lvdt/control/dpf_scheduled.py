@@ -38,15 +38,15 @@ NUMBERS = ("kp_ma_per_in", "kd", "ki", "gain_ma_per_kpsi", "highpass_hz", "lowpa
            "error_lowpass_hz")
 
 #: Climb's point, to 4 figures: ``python -m drake_lvdt.studies.robust_design schedule climb
-#: 0.68`` (normalised margin 1.051 over its 384 design points, stiffness ratio 0.713; with
-#: the floor at 0.8 the max-min ends at 0.944 / 0.750, below the margins).
-CLIMB = {"kp_ma_per_in": 45.09, "kd": 0.03217, "ki": 120.8, "gain_ma_per_kpsi": 2.533,
-         "highpass_hz": 35.23, "lowpass_hz": 17.73, "error_lowpass_hz": 66.43}
+#: 0.68`` (normalised margin 1.037 over its 384 design points, stiffness ratio 0.705; with
+#: the floor at 0.8 the max-min ended at 0.944 / 0.750, short of the margins).
+CLIMB = {"kp_ma_per_in": 43.88, "kd": 0.02143, "ki": 112.1, "gain_ma_per_kpsi": 1.971,
+         "highpass_hz": 24.36, "lowpass_hz": 19.88, "error_lowpass_hz": 192.1}
 #: Sizing's point, to 4 figures: ``python -m drake_lvdt.studies.robust_design schedule sizing
-#: 0.6`` (normalised margin 1.208, stiffness ratio 0.725; the floor at 0.8 ended at 0.824 /
+#: 0.72`` (normalised margin 1.068, stiffness ratio 0.768; the floor at 0.8 ended at 0.824 /
 #: 0.654: the max-min from ``TUNED`` is local).
-SIZING = {"kp_ma_per_in": 43.67, "kd": 0.1135, "ki": 24.91, "gain_ma_per_kpsi": 2.693,
-          "highpass_hz": 52.63, "lowpass_hz": 16.28, "error_lowpass_hz": 164.5}
+SIZING = {"kp_ma_per_in": 47.88, "kd": 0.1324, "ki": 127.9, "gain_ma_per_kpsi": 2.15,
+          "highpass_hz": 50.18, "lowpass_hz": 17.95, "error_lowpass_hz": 224.9}
 
 
 @dataclass(frozen=True)
