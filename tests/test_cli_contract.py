@@ -122,6 +122,12 @@ REFUSED = {
     ("faults", "--healthy-s"): (["--healthy-s", "0"], "--healthy-s = 0.0 s is invalid"),
     ("faults", "--healthy-only"): (["--healthy-only", "--duration", "3"],
                                    "--duration = 3.0 has no effect with --healthy-only"),
+    ("faults", "--seeds"): (["--seeds", "1"], "--seeds = 1 is invalid: must be an integer >= 2"),
+    ("envelope", "--seeds"): (["--seeds", "1"],
+                              "--seeds = 1 is invalid: must be an integer >= 2"),
+    ("robustness", "--controllers"): (["--controllers", "pid,lqr"],
+                                      "--controllers = 'pid,lqr' is invalid: 'lqr' is not a "
+                                      "controller"),
     ("faults", "--healthy-start"): (["--healthy-start", "5"],
                                     "--healthy-start = 5 has no effect without --healthy-only"),
     ("thresholds", "--out"): (["--out", "/proc/x"], "--out = '/proc/x' is not writable"),

@@ -65,7 +65,7 @@ def linear_models(cfg: LoopConfig = LoopConfig(), trim_deg: float = 0.0,
     dt = loop.period_s
     current = ("servo_current_ma",)
     outputs = OUTPUT_NAMES
-    law = controller_law(cfg.controller)
+    law = controller_law(cfg.controller.at_condition(cfg.actuator.condition))
     return {
         "plant": StateSpace(plant.A, plant.B, plant.C, plant.D, None, current, outputs),
         "plant_zoh": StateSpace(*loop.plant_zoh, dt, current, outputs),

@@ -12,6 +12,8 @@ __all__ = ["CONTROLLERS", "Controller", "COMMANDS", "Command", "add_controller"]
 
 def add_controller(builder, cfg, prefix: str) -> dict:
     """The blocks of ``cfg.controller`` for the loop ``cfg`` (a ``config.LoopConfig``): its
-    ``add_in_loop``. Returns its ports."""
-    return cfg.controller.add_in_loop(builder, prefix, cfg.actuator.current_limit_ma,
-                                      cfg.actuator, cfg.simulation.seed)
+    ``add_in_loop``, at the loop's flight condition (``Controller.at_condition``). Returns
+    its ports."""
+    law = cfg.controller.at_condition(cfg.actuator.condition)
+    return law.add_in_loop(builder, prefix, cfg.actuator.current_limit_ma, cfg.actuator,
+                           cfg.simulation.seed)

@@ -14,7 +14,8 @@ that same law.
 and the run's seed; its ports then include the input ``chamber_pressures``); ``io(rod_in)`` is
 its ``analysis.sampled_data.LoopIo`` (sampling instant, transducers, analog law; None: the
 law alone, read at t_k); ``held_output`` False says its current changes between samples (it
-needs a first stage that takes any current).
+needs a first stage that takes any current); ``at_condition(condition)`` the law at a flight
+condition (a law that reads the air data).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from drake_lvdt.registry import Registry, Variant
 CONTROLLERS = Registry("controller", modules=(
     "drake_lvdt.control.pid", "drake_lvdt.control.notch", "drake_lvdt.control.pressure_feedback",
     "drake_lvdt.control.degraded", "drake_lvdt.control.dpf_analog",
-    "drake_lvdt.control.dpf_digital"))
+    "drake_lvdt.control.dpf_digital", "drake_lvdt.control.dpf_scheduled"))
 
 
 @dataclass(frozen=True)
@@ -53,3 +54,9 @@ class Controller(Variant, registry=CONTROLLERS):
     def io(self, rod_in: float = 0.0):
         """Its ``LoopIo`` at the rod position ``rod_in`` [in], or None (the law alone)."""
         return None
+
+    def at_condition(self, condition) -> "Controller":
+        """The law as it runs at the flight condition ``condition`` (an
+        ``actuator.aero.FlightCondition``): itself, unless it reads the air data (a gain
+        schedule). Applied wherever a law meets a loop or a linearised plant."""
+        return self

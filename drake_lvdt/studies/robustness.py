@@ -65,7 +65,7 @@ FALLBACK_LAWS = ("pid_lowpass",)
 #: To the stops (+-33.29 deg), 0.09 deg inside so the stop contact is not linearised.
 TRIMS_DEG = (-33.2, -30.0, -15.0, 0.0, 15.0, 30.0, 33.2)
 CONTROLLERS_STUDIED = ("pid_tuned", "pid_dpf", "pid_dpf_digital", "pid_dpf_analog",
-                       "pid_lowpass")
+                       "pid_dpf_scheduled", "pid_lowpass")
 SMALL_STEP_DEG = 0.5
 TAIL_S = 0.5
 LIMIT_CYCLE_DEG = 0.005
@@ -128,8 +128,11 @@ class PointEvaluator:
     """The linear loop at one (condition, trim) for any point of the box: plants cached by
     their parameters, laws' responses by controller."""
 
-    def __init__(self, base: LoopConfig, condition: str, trim_deg: float, freqs):
-        self.actuator = replace(base.actuator, condition=CONDITIONS[condition])
+    def __init__(self, base: LoopConfig, condition, trim_deg: float, freqs):
+        """``condition``: a name of ``CONDITIONS`` or a ``FlightCondition``."""
+        if isinstance(condition, str):
+            condition = CONDITIONS[condition]
+        self.actuator = replace(base.actuator, condition=condition)
         self.trim_deg, self.freqs, self.base = trim_deg, freqs, base
         self._plants, self._laws, self._sensors = {}, {}, {}
 
@@ -146,6 +149,7 @@ class PointEvaluator:
         return self._sensors[name]
 
     def margins(self, controller, sensor: str, point: dict) -> dict:
+        controller = controller.at_condition(self.actuator.condition)
         if controller not in self._laws:
             law = controller_law(controller)
             self._laws[controller] = (law, law_responses(law, self.freqs, controller.period_s))
@@ -417,6 +421,18 @@ def _cost(item) -> float:
 
 # --- the whole study --------------------------------------------------------------------------
 
+def schedules(names) -> list[dict]:
+    """The gain schedule of each studied law that has one (``schedule`` of
+    ``SchedulePoint``): per point its dynamic pressure and numbers."""
+    out = []
+    for name in names:
+        c = CONTROLLERS.default(name)
+        for p in getattr(c, "schedule", ()):
+            out.append({"controller": name, "dynamic_pressure_pa": p.dynamic_pressure_pa,
+                        **dict(zip(c.number_names, p.numbers))})
+    return out
+
+
 def run_robustness(out: Path, base: LoopConfig | None = None,
                    grid: RobustnessGrid = RobustnessGrid(), jobs: int = 1,
                    progress: bool = True, uncertainty_file=None) -> dict:
@@ -434,6 +450,7 @@ def run_robustness(out: Path, base: LoopConfig | None = None,
     result = {"rows": rows, "hybrid": [{k: v for k, v in r.items() if k != "traces"}
                                        for r in runs],
               "stiffness": curves, "stiffness_ratios": stiffness.ratios(curves),
+              "schedules": schedules(grid.controllers),
               "requirements": {"normal": list(NORMAL), "failure_state": list(FAILURE_STATE)},
               "uncertainty_set": [vars(r) for r in uset.ranges],
               "grid": {"conditions": list(grid.conditions), "trims_deg": list(grid.trims_deg),

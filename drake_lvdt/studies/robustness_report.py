@@ -1,10 +1,12 @@
 """Files of ``drake-lvdt robustness``: the markdown report, the figures, the traces, the
 summary the documentation's tables are generated from, and that generator.
 
-``python -m drake_lvdt.studies.robustness_report SUMMARY DOC`` rewrites, in the markdown file
-DOC, every block between ``<!-- robustness:NAME -->`` and ``<!-- /robustness:NAME -->`` with
-the table ``NAME`` of ``doc_tables(summary)`` (SUMMARY: a run's ``robustness_summary.json``),
-so the documentation's numbers are the study's, never typed in.
+``python -m drake_lvdt.studies.robustness_report SUMMARY [SUMMARY ...] DOC`` rewrites, in the
+markdown file DOC, every block between ``<!-- robustness:NAME -->`` and
+``<!-- /robustness:NAME -->`` with the table ``NAME`` of ``doc_tables(summary)`` (SUMMARY: a
+run's ``robustness_summary.json``; several, runs of the same grid with different
+``--controllers``, are merged by ``merge``), so the documentation's numbers are the study's,
+never typed in.
 """
 
 from __future__ import annotations
@@ -81,6 +83,7 @@ def summary(result: dict) -> dict:
     docs."""
     return {"controllers": per_controller(result["rows"]),
             "hybrid": result["hybrid"], "stiffness_ratios": result["stiffness_ratios"],
+            "schedules": result.get("schedules", []),
             "requirements": result["requirements"], "grid": result["grid"],
             "uncertainty_set": result["uncertainty_set"]}
 
@@ -150,13 +153,26 @@ def uncertainty_table(ranges: list[dict]) -> list[str]:
     return lines
 
 
+def schedule_table(points: list[dict]) -> list[str]:
+    lines = ["| controller | q [Pa] | Kp [mA/in] | Kd [mA s/in] | Ki [mA/(in s)] | "
+             "K [mA / 1000 psi] | high-pass [Hz] | low-pass [Hz] | error low-pass [Hz] |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for p in points:
+        lines.append(f"| `{p['controller']}` | {p['dynamic_pressure_pa']:.0f} | "
+                     + " | ".join(f"{p[k]:.4g}" for k in (
+                         "kp_ma_per_in", "kd", "ki", "gain_ma_per_kpsi", "highpass_hz",
+                         "lowpass_hz", "error_lowpass_hz")) + " |")
+    return lines
+
+
 def doc_tables(s: dict) -> dict:
     """The documentation's tables from a summary, by name."""
     return {"uncertainty": uncertainty_table(s["uncertainty_set"]),
             "margins": controllers_table(s["controllers"]),
             "hybrid": hybrid_table(s["hybrid"]),
             "performance": performance_table(s["hybrid"]),
-            "stiffness": stiffness_table(s["stiffness_ratios"])}
+            "stiffness": stiffness_table(s["stiffness_ratios"]),
+            "schedule": schedule_table(s.get("schedules", []))}
 
 
 def markdown(result: dict) -> str:
@@ -178,6 +194,8 @@ def markdown(result: dict) -> str:
         + tables["performance"] + [
              "", "## Dynamic stiffness: min over 1-10 Hz of |H/theta| / pid_tuned's "
              "(0 deg, nominal)", ""] + tables["stiffness"] + [
+             "", "## Gain schedules (linear in q between the points, constant outside)",
+             ""] + tables["schedule"] + [
              "", "Figures: robustness_margins.png, robustness_stiffness.png, "
              "robustness_hybrid.png; traces of every hybrid run in traces/.", ""]
     return "\n".join(lines)
@@ -268,14 +286,47 @@ def fill_blocks(text: str, s: dict) -> str:
     return BLOCK.sub(table, text)
 
 
+def merge(summaries: list[dict]) -> dict:
+    """One summary from several runs over the same grid and set with different controllers:
+    a later run's controllers replace an earlier run's entries of the same controllers (its
+    rows, hybrid runs and stiffness ratios); the rest is kept in order."""
+    from drake_lvdt.validation import ParameterError
+
+    out = json.loads(json.dumps(summaries[0]))
+    for s in summaries[1:]:
+        for key in ("requirements", "uncertainty_set"):
+            if s[key] != out[key]:
+                raise ParameterError("summary " + key, s[key], "differs between the runs "
+                                     "merged: merge only runs of the same set")
+        for key in ("conditions", "trims_deg", "sensors", "optimiser_evaluations"):
+            if s["grid"][key] != out["grid"][key]:
+                raise ParameterError("summary grid " + key, s["grid"][key], "differs "
+                                     "between the runs merged: merge only runs of one grid")
+        names = set(s["grid"]["controllers"])
+        for key in ("controllers", "hybrid", "stiffness_ratios", "schedules"):
+            out.setdefault(key, [])
+            s = dict(s, **{key: s.get(key, [])})
+            replaced = {e["controller"] for e in s[key]} & (names | {stiffness.REFERENCE})
+            out[key] = [e for e in out[key] if e["controller"] not in replaced] + [
+                e for e in s[key] if e["controller"] in replaced]
+        out["grid"]["controllers"] = list(dict.fromkeys(out["grid"]["controllers"]
+                                                        + s["grid"]["controllers"]))
+    order = {n: k for k, n in enumerate(out["grid"]["controllers"])}
+    order.setdefault(stiffness.REFERENCE, -1)
+    for key in ("controllers", "stiffness_ratios"):
+        out[key].sort(key=lambda e: order.get(e["controller"], len(order)))
+    return out
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 2:
-        print("usage: python -m drake_lvdt.studies.robustness_report SUMMARY DOC",
-              file=sys.stderr)
+    if len(argv) < 2:
+        print("usage: python -m drake_lvdt.studies.robustness_report SUMMARY [SUMMARY ...] "
+              "DOC  (several summaries: merged, a later run's controllers replacing an "
+              "earlier's)", file=sys.stderr)
         return 2
-    s = json.loads(Path(argv[0]).read_text())
-    doc = Path(argv[1])
+    s = merge([json.loads(Path(a).read_text()) for a in argv[:-1]])
+    doc = Path(argv[-1])
     doc.write_text(fill_blocks(doc.read_text(), s))
     return 0
 
