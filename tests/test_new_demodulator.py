@@ -190,7 +190,7 @@ def test_a_fresh_process_knows_every_built_in_name_from_the_registry_alone():
                               "tracking_loop", "whitened", "half_wave_rc", "full_wave",
                               "synchronous_analog"]
     assert out[1].split() == ["pid", "pid_tuned", "pid_notch", "pid_dpf", "pid_lowpass",
-                              "pid_dpf_analog", "pid_dpf_digital"]
+                              "pid_dpf_analog", "pid_dpf_digital", "pid_dpf_scheduled"]
 
 
 def test_an_entry_point_module_is_loaded_on_the_first_lookup(monkeypatch):
