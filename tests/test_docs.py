@@ -1,7 +1,8 @@
 """The README and docs/ against the code they describe: the command tables and every
 ``drake-lvdt`` invocation against the parser, the registries' entries as the registries have
-them, the module paths and the Layout table against the package, the ``--set`` examples
-against the configuration tree."""
+them, the module paths against the package, the ``--set`` examples against the configuration
+tree. What each module is, and each public function's parameters, are its docstrings'
+(``tests/test_docstrings.py``)."""
 
 import re
 from pathlib import Path
@@ -73,30 +74,6 @@ def test_module_paths_exist(doc):
     ``drake_lvdt/loop.py``, ``tests/test_docs.py``) is in the repository."""
     paths = set(re.findall(r"`((?:[a-z_]+/)+[a-z_0-9]+\.py)`", doc.read_text()))
     missing = [p for p in paths if not ((ROOT / p).exists() or (ROOT / "drake_lvdt" / p).exists())]
-    assert not missing, missing
-
-
-def test_layout_names_every_module():
-    """The README's Layout table names every module in the row of its folder (a module of a
-    sub-package by the sub-package's folder), so a newcomer finds each by file name."""
-    layout = README.split("## Layout", 1)[1].split("\n## ", 1)[0]
-    rows = {}          # folder -> the text of the rows whose first cell names it
-    for line in layout.splitlines():
-        for folder in re.findall(r"`drake_lvdt/([a-z_]+)/", line.split(" | ")[0]):
-            rows[folder] = rows.get(folder, "") + line.replace(f"drake_lvdt/{folder}/", "")
-    package = ROOT / "drake_lvdt"
-    missing = []
-    for module in sorted(package.rglob("*.py")):
-        if module.name == "__init__.py":
-            continue
-        parts = module.relative_to(package).parts
-        if len(parts) == 1:
-            found = f"`drake_lvdt/{parts[0]}`" in layout or f"`{parts[0]}`" in layout
-        else:
-            row = rows.get(parts[0], "")
-            found = (f"`{parts[1]}`" in row if len(parts) == 2 else f"`{parts[1]}/`" in row)
-        if not found:
-            missing.append("/".join(parts))
     assert not missing, missing
 
 

@@ -77,7 +77,21 @@ class VaristorParams:
     """Metal-oxide varistor: ``I = i_ref (V / v_ref)^alpha`` (odd), in parallel with a capacitance.
 
     Defaults: VDRS 14 V_rms class, 7 mm disc (see the module docstring; ``clamp_v`` at
-    ``clamp_a`` and ``capacitance_f`` are class-typical, not read from the VDRS table)."""
+    ``clamp_a`` and ``capacitance_f`` are class-typical, not read from the VDRS table).
+
+    Parameters
+    ----------
+    v_ref_v : float
+        Varistor voltage at ``i_ref_a``, V.
+    i_ref_a : float
+        Current at which the varistor voltage is given, A.
+    clamp_v : float
+        Clamping voltage at ``clamp_a``, V (above ``v_ref_v``).
+    clamp_a : float
+        Class current at which ``clamp_v`` is given (8/20 us), A (above ``i_ref_a``).
+    capacitance_f : float
+        Capacitance in parallel with the varistor, F.
+    """
 
     v_ref_v: float = 22.0          # varistor voltage at 1 mA (14 V_rms class, +-10 %)
     i_ref_a: float = 1e-3
@@ -100,7 +114,13 @@ class VaristorParams:
         return math.log(self.clamp_a / self.i_ref_a) / math.log(self.clamp_v / self.v_ref_v)
 
     def current(self, v):
-        """Current [A] at voltage v (numpy or pydrake.symbolic)."""
+        """Current [A] at voltage v (numpy or pydrake.symbolic).
+
+        Parameters
+        ----------
+        v : float or array_like or symbolic
+            Voltage across the varistor, V.
+        """
         u = v / self.v_ref_v
         if isinstance(u, (sym.Expression, sym.Variable)):
             return self.i_ref_a * u * sym.pow(u * u, 0.5 * (self.alpha - 1.0))
@@ -112,7 +132,28 @@ class VaristorParams:
 class TvsParams:
     """Bidirectional TVS: ``I = f(V) - f(-V)``, ``f(V) = (w / R_d) softplus((V - V_k) / w)``:
     exponential below the knee V_k, a dynamic resistance R_d above it. V_k and R_d are fitted
-    through the datasheet's (V_BR, I_T) and (V_C, I_PP). Defaults: SMAJ6.5CA."""
+    through the datasheet's (V_BR, I_T) and (V_C, I_PP). Defaults: SMAJ6.5CA.
+
+    Parameters
+    ----------
+    breakdown_v : float
+        Breakdown voltage V_BR at ``test_current_a``, V (between ``standoff_v`` and ``clamp_v``).
+    test_current_a : float
+        Test current I_T of the breakdown voltage, A.
+    clamp_v : float
+        Clamping voltage V_C at ``peak_pulse_current_a``, V.
+    peak_pulse_current_a : float
+        Peak pulse current I_PP (10/1000 us), A.
+    standoff_v : float
+        Stand-off voltage V_RWM, V.
+    max_leakage_a : float
+        Guaranteed maximum leakage I_R at the stand-off voltage, A (a datasheet limit, not used by
+        the law).
+    knee_v : float
+        Width w of the softplus knee, V.
+    capacitance_f : float
+        Capacitance in parallel with the TVS, F.
+    """
 
     breakdown_v: float = 7.6        # middle of 7.22-7.98 V, at test_current_a
     test_current_a: float = 10e-3
@@ -154,7 +195,13 @@ class TvsParams:
         return vk, rd
 
     def current(self, v):
-        """Current [A] at voltage v (numpy or pydrake.symbolic)."""
+        """Current [A] at voltage v (numpy or pydrake.symbolic).
+
+        Parameters
+        ----------
+        v : float or array_like or symbolic
+            Voltage across the TVS, V.
+        """
         vk, rd = self.knee
         w = self.knee_v
         if isinstance(v, (sym.Expression, sym.Variable)):
@@ -174,7 +221,21 @@ def _softplus(z):
 class CompleteFilterParams(TransientFilter, name="complete",
                            label="complete DO-160 filter (Fig. 2.21)", color="tab:red",
                            doc="series R, varistor, RC and TVS per channel"):
-    """Fig. 2.21 per channel: R_s, MOV, R_lp, C_lp || TVS. See the module docstring."""
+    """Fig. 2.21 per channel: R_s, MOV, R_lp, C_lp || TVS. See the module docstring.
+
+    Parameters
+    ----------
+    series_resistance_ohm : float
+        R_s, from the pin to the varistor node, ohm.
+    varistor : VaristorParams
+        The varistor (MOV) from the first node to ground.
+    lowpass_resistance_ohm : float
+        R_lp, from the varistor node to the output node, ohm.
+    lowpass_capacitance_f : float
+        C_lp, from the output node to ground, F.
+    tvs : TvsParams
+        The TVS across C_lp.
+    """
 
     clamps = True
 
@@ -226,7 +287,13 @@ def make_complete_filter(p: CompleteFilterParams = CompleteFilterParams()):
     varistor and TVS included) with the ports of ``make_transient_filter``: inputs
     ``secondary_currents`` [A, 2] and ``load_currents`` [A, 2]; outputs ``output_voltages``
     [V, 2] (output-node voltages, state only) and ``input_voltages`` [V, 2] (pin voltages seen
-    by the LVDT: v1 + R_s i_in). States: [v1_a, v1_b, v2_a, v2_b]."""
+    by the LVDT: v1 + R_s i_in). States: [v1_a, v1_b, v2_a, v2_b].
+
+    Parameters
+    ----------
+    p : CompleteFilterParams
+        The filter.
+    """
     return make_ladder_filter(p.network, "complete_transient_filter")
 
 
@@ -237,7 +304,26 @@ def solve_complete_steady_state(x: float, load: str = "meter", lvdt: LvdtParams 
                                 frequency_hz: float | None = None) -> SteadyState:
     """Phasor steady state of LVDT + complete (linearised) filter at core position x, by nodal
     analysis: an independent check of the time-domain models. ``load``: "meter" (10 Mohm at
-    the output, Tables 2.9/2.10) or "converter" (the range converter's input, with its DC)."""
+    the output, Tables 2.9/2.10) or "converter" (the range converter's input, with its DC).
+
+    Parameters
+    ----------
+    x : float
+        Normalised core position, -1..+1.
+    load : str
+        "meter" (``meter_ohm`` at the output) or "converter" (the range converter's input, with its
+        DC).
+    lvdt : LvdtParams
+        The LVDT.
+    flt : CompleteFilterParams
+        The complete filter (its clamps at their capacitances only).
+    converter : RangeConverterParams
+        The range converter (used for the "converter" load).
+    meter_ohm : float
+        Input resistance of the meter at the output, ohm.
+    frequency_hz : float | None
+        Frequency of the excitation, Hz; None: the LVDT's ``excitation_hz``.
+    """
     check_core_position(x)
     w = 2 * np.pi * (lvdt.excitation_hz if frequency_hz is None else frequency_hz)
     if load == "meter":
@@ -274,7 +360,15 @@ def solve_complete_steady_state(x: float, load: str = "meter", lvdt: LvdtParams 
 def table_2_9_2_10(flt: CompleteFilterParams = CompleteFilterParams(),
                    lvdt: LvdtParams = LvdtParams()) -> dict:
     """The complete-filter column of Tables 2.9/2.10 from the model, with the dissertation's
-    values and the differences."""
+    values and the differences.
+
+    Parameters
+    ----------
+    flt : CompleteFilterParams
+        The complete filter.
+    lvdt : LvdtParams
+        The LVDT.
+    """
     ss = solve_complete_steady_state(1.0, "meter", lvdt, flt)
     vexc = np.sqrt(2.0) * lvdt.excitation_rms_v
     model = dict(mag_db=float(20 * np.log10(abs(ss.filter_output_v[0]) / vexc)),
@@ -296,7 +390,13 @@ E96 = np.array([1.00, 1.02, 1.05, 1.07, 1.10, 1.13, 1.15, 1.18, 1.21, 1.24, 1.27
 
 
 def nearest_e96(value: float) -> float:
-    """Closest E96 (1 %) resistor value."""
+    """Closest E96 (1 %) resistor value.
+
+    Parameters
+    ----------
+    value : float
+        Resistance to round, ohm (positive).
+    """
     decade = 10.0 ** math.floor(math.log10(value))
     cands = np.concatenate([E96 * decade, [10 * decade]])
     return float(cands[np.argmin(np.abs(np.log(cands / value)))])
@@ -308,7 +408,15 @@ def matched_range_converter(input_peak_v: float = 6.0, base: RangeConverterParam
     -> 0.1..9.9 V, keeping R1 and R_f of Table 3.2 and rounding R2 and R_g to E96.
 
     Ideal op-amp: V_out = (1 + Rf/Rg) (R2 V_in + R1 V_ref) / (R1 + R2), so
-    R1/R2 = b / (m V_ref) and 1 + Rf/Rg = m (R1 + R2) / R2."""
+    R1/R2 = b / (m V_ref) and 1 + Rf/Rg = m (R1 + R2) / R2.
+
+    Parameters
+    ----------
+    input_peak_v : float
+        Peak input the stage maps onto 0.1..9.9 V, V.
+    base : RangeConverterParams
+        The range converter whose R1, R_f, reference and op-amp are kept.
+    """
     check_positive("input_peak_v", input_peak_v, "V")
     m = (9.9 - 0.1) / (2 * input_peak_v)
     b = 0.1 + m * input_peak_v

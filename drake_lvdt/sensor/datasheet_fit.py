@@ -35,7 +35,36 @@ COUPLINGS = ("coupling_min", "coupling_max")
 
 @dataclass(frozen=True)
 class DatasheetFigures:
-    """The electrical figures of a datasheet (None: not given). Voltages are rms."""
+    """The electrical figures of a datasheet (None: not given). Voltages are rms.
+
+    Parameters
+    ----------
+    excitation_rms_v : float
+        Excitation of the datasheet's figures, Vrms.
+    excitation_hz : float
+        Excitation frequency, Hz.
+    stroke_in : float
+        Half-stroke (full scale), in.
+    va_full_scale_rms_v : float | None
+        Secondary A's voltage at full stroke, Vrms; None: not given.
+    vb_full_scale_rms_v : float | None
+        Secondary B's voltage at full stroke, Vrms; None: not given.
+    sensitivity_mv_per_v_per_mil : float | None
+        Sensitivity, mV of (Va - Vb) per V of excitation per 0.001 in; None: not given.
+    primary_impedance_ohm : float | None
+        Magnitude of the primary's impedance at null, secondaries open, ohm; None: not given.
+    primary_phase_deg : float | None
+        Angle of the primary's impedance, deg; None: not given.
+    secondary_impedance_ohm : float | None
+        Magnitude of a secondary's impedance with the primary driven, ohm; None: not given.
+    secondary_phase_deg : float | None
+        Angle of a secondary's impedance, deg; None: not given.
+    phase_shift_deg : float | None
+        Angle of a secondary's voltage against the excitation at full stroke (positive: leading),
+        deg; None: not given.
+    load_ohm : float
+        The datasheet's measuring load on the secondaries, ohm.
+    """
 
     excitation_rms_v: float
     excitation_hz: float
@@ -64,7 +93,15 @@ class DatasheetFigures:
 
 
 def model_figures(lvdt: LvdtParams, load_ohm: float = METER_RESISTANCE_OHM) -> dict:
-    """Every figure of ``DatasheetFigures`` computed from the model ``lvdt``."""
+    """Every figure of ``DatasheetFigures`` computed from the model ``lvdt``.
+
+    Parameters
+    ----------
+    lvdt : LvdtParams
+        The LVDT model.
+    load_ohm : float
+        Measuring load on the secondaries, ohm.
+    """
     full = solve_steady_state(1.0, "meter", lvdt, meter_ohm=load_ohm)
     va, vb = full.secondary_voltages_v
     w = lvdt.omega_rad_s
@@ -93,7 +130,18 @@ def fit_lvdt(figures: DatasheetFigures, free=COUPLINGS, prior: LvdtParams = Lvdt
     """(fitted ``LvdtParams``, {figure: {"datasheet", "model", "residual"}}): the ``free``
     parameters of ``prior`` (its excitation and stroke replaced by the datasheet's) fitted to
     the figures the datasheet gives. Refused if there are fewer figures than free
-    parameters. The secondaries are taken as a matched pair (B's coil is A's)."""
+    parameters. The secondaries are taken as a matched pair (B's coil is A's).
+
+    Parameters
+    ----------
+    figures : DatasheetFigures
+        The datasheet's figures.
+    free : tuple of str
+        Names of the ``LvdtParams`` fields fitted (from ``FREE_PARAMETERS``).
+    prior : LvdtParams
+        The starting parameters; those not free are kept (the excitation and stroke are the
+        datasheet's).
+    """
     from scipy.optimize import least_squares
 
     for name in free:

@@ -47,7 +47,21 @@ class FaultParams:
       every ``period_s`` from ``time_s``, connected otherwise.
 
     Faults take effect at the first 200 us block starting at or after the event (the frame
-    front end's block resolution); an intermittent contact is sampled at each block start."""
+    front end's block resolution); an intermittent contact is sampled at each block start.
+
+    Parameters
+    ----------
+    kind : str
+        "short_to_ground", "open" or "intermittent" (see above).
+    channel : str
+        The faulted wire: "a", "b" (a channel's signal wire) or "excitation" (the primary drive).
+    time_s : float
+        Time of the fault, s.
+    period_s : float
+        Period of an intermittent contact, s.
+    duty : float
+        Fraction of each period an intermittent contact is open, 0..1 (exclusive).
+    """
 
     kind: str = "short_to_ground"
     channel: str = "a"
@@ -63,7 +77,13 @@ class FaultParams:
         check_open_range("duty", self.duty, 0.0, 1.0)
 
     def state_at(self, t: float) -> str:
-        """``"ok"``, ``"short"`` or ``"open"`` for the faulted wire at time t."""
+        """``"ok"``, ``"short"`` or ``"open"`` for the faulted wire at time t.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        """
         if t < self.time_s - 1e-12:
             return "ok"
         if self.kind == "short_to_ground":
@@ -80,7 +100,15 @@ OK_WIRING = ("ok", "ok", "ok")
 
 def wiring_at(fault: FaultParams | None, t: float) -> tuple:
     """(primary, channel A, channel B) wiring states at time t: ``"ok"``, ``"short"`` or
-    ``"open"``."""
+    ``"open"``.
+
+    Parameters
+    ----------
+    fault : FaultParams | None
+        The wiring fault, or None.
+    t : float
+        Time, s.
+    """
     wiring = list(OK_WIRING)
     if fault is not None:
         wiring[("excitation", "a", "b").index(fault.channel)] = fault.state_at(t)
@@ -94,7 +122,15 @@ class CoreFaultParams:
     """The core stops following the rod from ``time_s`` on (a broken or disconnected core
     rod: the core stays where it was), on redundancy channel ``channel`` (1 .. N; with a
     dual-winding LVDT the core is one, so every channel). The channel's own monitors cannot
-    see it: the carrier, its sum and the ratio stay those of a healthy LVDT at rest."""
+    see it: the carrier, its sum and the ratio stay those of a healthy LVDT at rest.
+
+    Parameters
+    ----------
+    channel : int
+        Redundancy channel whose core stops following the rod, 1..N.
+    time_s : float
+        Time of the fault, s.
+    """
 
     channel: int = 1
     time_s: float = 0.75
@@ -110,7 +146,16 @@ class GroundShiftParams:
     from ``time_s`` on (a degraded ground or return shared by the harnesses), in series with
     every secondary of every channel: the noise's injection point (``sensor.noise``).
     ``shift_v`` None: the largest shift that clips no ADC sample over the rod's travel
-    (:func:`blind_shift_v`), so that no channel monitor sees it."""
+    (:func:`blind_shift_v`), so that no channel monitor sees it.
+
+    Parameters
+    ----------
+    shift_v : float | None
+        DC offset in series with every secondary, V, -10..10; None: the largest no channel monitor
+        sees (:func:`blind_shift_v`).
+    time_s : float
+        Time the shift appears, s.
+    """
 
     shift_v: float | None = None
     time_s: float = 0.75
@@ -125,7 +170,15 @@ class CoreLink(LeafSystem):
     """Inputs ``rod_position`` [in], ``rod_velocity`` [in/s]; outputs ``core_rod_position``
     [in] and ``core_rod_velocity`` [in/s]: the rod's, or from ``fault.time_s`` on the rod
     position held at the last frame instant before it and zero velocity. The front end reads
-    the core at frame instants only, so the hold is sampled there."""
+    the core at frame instants only, so the hold is sampled there.
+
+    Parameters
+    ----------
+    fault : CoreFaultParams
+        The core fault.
+    frame_period_s : float
+        Frame period, s: the instants at which the rod position is held.
+    """
 
     def __init__(self, fault: CoreFaultParams, frame_period_s: float):
         super().__init__()
@@ -156,7 +209,13 @@ class CoreLink(LeafSystem):
 def ground_shift_gains(acq) -> np.ndarray:
     """[A, B]: the shift at each ADC input [V] per volt of DC in series with the secondaries,
     from the circuit's DC solution (LVDT coils, filter ladder, range converter load: the
-    capacitors open, the coils' resistance in series) times each range converter's gain."""
+    capacitors open, the coils' resistance in series) times each range converter's gain.
+
+    Parameters
+    ----------
+    acq : AcquisitionConfig
+        The chain (its LVDT, filter and range converters).
+    """
     from drake_lvdt.frontends.frame import circuit_matrices, state_layout
     from drake_lvdt.sensor.range_converter import converter_lines
 
@@ -173,7 +232,17 @@ def blind_shift_v(acq, rod_travel_in: float, margin: float = 0.95) -> float:
     headroom between the larger channel's carrier peak there (the phasor solution,
     ``monitors.nominal_amplitudes_codes``) about the digital offset and the nearer end of
     the codes, over the shift's gain, times ``margin`` (for the noise and the tolerances).
-    Its sign is the one that moves the codes towards the nearer end."""
+    Its sign is the one that moves the codes towards the nearer end.
+
+    Parameters
+    ----------
+    acq : AcquisitionConfig
+        The chain.
+    rod_travel_in : float
+        Rod travel from mid stroke over which no sample may clip, in.
+    margin : float
+        Factor on the headroom, 0..1 (room for the noise and the tolerances).
+    """
     from drake_lvdt.demod.monitors import nominal_amplitudes_codes
 
     check_positive("rod_travel_in", rod_travel_in, "in")
@@ -194,7 +263,20 @@ class GroundShiftStage(LeafSystem):
     """Input ``frame_voltages`` [V, 2 x N] (what the sample-and-holds hold); output
     ``shifted_frame_voltages``: the same plus ``gains * shift_v`` on the samples taken at or
     after ``time_s``. Evaluated, as ``adc.sampler.AdcFrameConverter``, at the end of the
-    frame it converts (frame index round(t / T) - 1)."""
+    frame it converts (frame index round(t / T) - 1).
+
+    Parameters
+    ----------
+    shift : GroundShiftParams
+        The ground shift (its ``time_s``).
+    shift_v : float
+        The shift resolved to volts, V.
+    gains : array_like
+        Shift at each ADC input per volt of the ground shift, V/V, [A, B]
+        (:func:`ground_shift_gains`).
+    schedule : AdcSchedule
+        The ADC schedule: samples per frame, frame and sample periods.
+    """
 
     def __init__(self, shift: GroundShiftParams, shift_v: float, gains, schedule):
         super().__init__()

@@ -45,7 +45,17 @@ TRANSIENT_FILTERS = Registry("transient filter", modules=(
 @dataclass(frozen=True)
 class Ladder:
     """``series_ohm``: R_0 (pin to node 1), then R_j (node j to node j + 1); ``capacitance_f``
-    and ``clamps``: per node, its capacitance to ground and its clamp (or None)."""
+    and ``clamps``: per node, its capacitance to ground and its clamp (or None).
+
+    Parameters
+    ----------
+    series_ohm : tuple of float
+        Series resistances, ohm: R_0 (pin to node 1), then R_j (node j to node j + 1).
+    capacitance_f : tuple of float
+        Each node's capacitance to ground, F.
+    clamps : tuple
+        Each node's clamp (an object with ``current(v)`` in A of the node voltage in V), or None.
+    """
 
     series_ohm: tuple
     capacitance_f: tuple
@@ -63,13 +73,31 @@ class Ladder:
 
     def clamp_currents(self, v) -> list:
         """The clamps' currents [A] at node voltages ``v`` (one per node), for the nodes
-        that have one."""
+        that have one.
+
+        Parameters
+        ----------
+        v : sequence of float or symbolic
+            Node voltages, V, one per node.
+        """
         return [c.current(vj) for c, vj in zip(self.clamps, v) if c is not None]
 
     def derivatives(self, v, i_in, i_load, nonlinear: bool = True) -> list:
         """dv_j/dt of one channel at node voltages ``v`` (one per node), with ``i_in`` into
         the pin and ``i_load`` out of the output node; ``nonlinear`` False leaves the clamps
-        out. Generic arithmetic (floats or symbolic expressions)."""
+        out. Generic arithmetic (floats or symbolic expressions).
+
+        Parameters
+        ----------
+        v : sequence of float or symbolic
+            Node voltages of one channel, V, one per node.
+        i_in : float or symbolic
+            Current into the pin, A.
+        i_load : float or symbolic
+            Current drawn out of the output node by the next stage, A.
+        nonlinear : bool
+            False leaves the clamps out.
+        """
         out, inflow = [], i_in
         for j, (cap, clamp) in enumerate(zip(self.capacitance_f, self.clamps)):
             outflow = (v[j] - v[j + 1]) / self.series_ohm[j + 1] if j + 1 < self.nodes \
@@ -86,7 +114,15 @@ def make_ladder_filter(ladder: Ladder, name: str):
     """Two-channel filter of ``ladder``, clamps included: inputs ``secondary_currents`` [A, 2]
     (into the pins) and ``load_currents`` [A, 2] (drawn by the next stage); outputs
     ``output_voltages`` [V, 2] (the output nodes', state only) and ``input_voltages`` [V, 2]
-    (the pins' v_1 + R_0 i_in, seen by the LVDT). States: node 1 (a, b), node 2 (a, b), ..."""
+    (the pins' v_1 + R_0 i_in, seen by the LVDT). States: node 1 (a, b), node 2 (a, b), ...
+
+    Parameters
+    ----------
+    ladder : Ladder
+        The netlist of one channel.
+    name : str
+        Name of the Drake diagram.
+    """
     n = ladder.nodes
     v = [[Variable(f"v{j + 1}_{c}") for c in "ab"] for j in range(n)]
     u = [Variable("i_in_a"), Variable("i_in_b"), Variable("i_load_a"), Variable("i_load_b")]
@@ -146,7 +182,20 @@ class TransientFilter(Variant, registry=TRANSIENT_FILTERS, requires=("clamps",))
     @abc.abstractmethod
     def steady_state(self, x: float, load: str, lvdt, converter):
         """The phasor solution at core position ``x`` [-1..1] with ``load`` (a
-        ``phasor.SteadyState``)."""
+        ``phasor.SteadyState``).
+
+        Parameters
+        ----------
+        x : float
+            Normalised core position, -1..+1.
+        load : str
+            The secondaries' load: "meter" or "converter" (the simplified filter's
+            ``phasor.solve_steady_state`` also takes "filter": the meter across its capacitors).
+        lvdt : LvdtParams
+            The LVDT.
+        converter : RangeConverterParams
+            The range converter (used for the "converter" load).
+        """
 
     @abc.abstractmethod
     def default_converter(self):

@@ -96,7 +96,23 @@ def wf4_constants(t1_s: float = WF4_T1_S, t2_s: float = WF4_T2_S) -> tuple[float
 class InjectionParams:
     """One pin injection: ``waveform`` in :data:`WAVEFORMS`, DO-160 ``level`` 1..5, on the pin of
     ``channel`` "a" or "b", at ``time_s``. ``settle_s``: how long the nonlinear integration
-    continues after the generator is disconnected."""
+    continues after the generator is disconnected.
+
+    Parameters
+    ----------
+    waveform : str
+        The waveform: "wf3_1mhz", "wf3_10mhz" or "wf4" (:data:`WAVEFORMS`).
+    level : int
+        DO-160G pin-injection level, 1..5 (Table 22-2).
+    channel : str
+        The channel whose pin is injected: "a" or "b".
+    time_s : float
+        Injection instant, s (simulation time).
+    wf3_fifth_peak_ratio : float
+        Waveform 3's 5th peak over its largest, 0.25..0.75 (sets its damping).
+    settle_s : float
+        How long the nonlinear integration continues after the generator is disconnected, s.
+    """
 
     waveform: str = "wf3_1mhz"
     level: int = 3
@@ -159,7 +175,13 @@ class InjectionParams:
         return self.on_duration_s + self.settle_s
 
     def voltage(self, tau):
-        """Open-circuit voltage [V] at ``tau`` = time since the injection (numpy, 0 before)."""
+        """Open-circuit voltage [V] at ``tau`` = time since the injection (numpy, 0 before).
+
+        Parameters
+        ----------
+        tau : float or array_like
+            Time since the injection, s.
+        """
         tau = np.asarray(tau, dtype=float)
         v = self.open_circuit_v
         if self.family == "wf3":
@@ -171,7 +193,13 @@ class InjectionParams:
         return np.where(tau >= 0.0, out, 0.0)
 
     def symbolic_voltage(self, t):
-        """Same as :meth:`voltage` for a pydrake.symbolic time ``t`` (absolute time)."""
+        """Same as :meth:`voltage` for a pydrake.symbolic time ``t`` (absolute time).
+
+        Parameters
+        ----------
+        t : pydrake.symbolic.Expression
+            Absolute time, s.
+        """
         tau = t - self.time_s
         v = self.open_circuit_v
         if self.family == "wf3":
@@ -190,7 +218,15 @@ class BiasParams:
     With the LVDT connected the coil (150 ohm to ground) holds the pin at
     supply_v * 150 / (R + 150) = 22 mV; with the wire open the pin goes to ~13.7 V (with the
     range converter's 651-749 kohm to its 5 V reference), beyond the converter's input range:
-    the ADC reads a clipped, recognisable out-of-band level instead of a floating input."""
+    the ADC reads a clipped, recognisable out-of-band level instead of a floating input.
+
+    Parameters
+    ----------
+    resistance_ohm : float
+        Bias resistor from each pin to the supply, ohm.
+    supply_v : float
+        Bias supply voltage, V.
+    """
 
     resistance_ohm: float = 100e3
     supply_v: float = 15.0
@@ -206,6 +242,29 @@ class BiasParams:
 
 @dataclass
 class InjectionRecord:
+    """Waveforms of the Fig. 2.22 test circuit on a uniform time grid.
+
+    Parameters
+    ----------
+    t : np.ndarray
+        Sample times from the injection instant, s.
+    generator_v : np.ndarray
+        Generator's open-circuit voltage, V.
+    pin_v : np.ndarray
+        Voltage at the pin (the filter input), V.
+    varistor_v : np.ndarray
+        Voltage of the first (varistor) node, V.
+    output_v : np.ndarray
+        Filter output voltage (the range-converter input), V.
+    converter_v : np.ndarray
+        Range-converter output (the ADC input), within the rails, V.
+    varistor_a : np.ndarray
+        Varistor current, A.
+    tvs_a : np.ndarray
+        TVS current, A.
+    wall_s : float
+        Wall-clock time of the integration, s.
+    """
     t: np.ndarray                 # [s], from the injection instant
     generator_v: np.ndarray       # open-circuit voltage
     pin_v: np.ndarray             # filter input
@@ -217,6 +276,8 @@ class InjectionRecord:
     wall_s: float
 
     def peaks(self) -> dict:
+        """Largest absolute values (V, A), the output's extremes (V) and the energy absorbed
+        by the varistor and the TVS (J)."""
         def absmax(y):
             return float(np.max(np.abs(y)))
         return dict(generator_v=absmax(self.generator_v), pin_v=absmax(self.pin_v),
@@ -245,7 +306,19 @@ def make_filter_test_circuit(inj: InjectionParams, flt: CompleteFilterParams, lo
                              bias: BiasParams | None = None):
     """Fig. 2.22 as a SymbolicVectorSystem: states [v1, v2]; output [v_gen, pin, v1, v2,
     i_mov, i_tvs]. ``load`` = (g, i0) of the range converter's input. Time is the absolute
-    time; the generator stays connected."""
+    time; the generator stays connected.
+
+    Parameters
+    ----------
+    inj : InjectionParams
+        The injection (its waveform and level; the generator stays connected).
+    flt : CompleteFilterParams
+        The complete filter.
+    load : tuple of float
+        (g, i0) of the range converter's input: conductance in S and current in A.
+    bias : BiasParams | None
+        The open-wire bias network at the pin, or None.
+    """
     t = Variable("t")
     v1, v2 = Variable("v1"), Variable("v2")
     g, i0 = load
@@ -273,7 +346,23 @@ def simulate_filter_injection(inj: InjectionParams = InjectionParams(time_s=0.0)
                               points: int = 4000, accuracy: float = 1e-6) -> InjectionRecord:
     """Run Fig. 2.22 from rest (the filter's DC operating point with the converter load) for
     ``duration_s`` (default: until the waveform has decayed, at least 20 us) and return the
-    waveforms on a uniform grid of ``points`` samples (plus a finer start for WF3)."""
+    waveforms on a uniform grid of ``points`` samples (plus a finer start for WF3).
+
+    Parameters
+    ----------
+    inj : InjectionParams
+        The injection (its ``time_s`` is set to 0).
+    flt : CompleteFilterParams
+        The complete filter.
+    converter : RangeConverterParams or None
+        The range converter that loads the filter; None: the default one.
+    duration_s : float | None
+        Length of the run, s; None: until the waveform has decayed (at least 20 us).
+    points : int
+        Number of samples of the uniform output grid.
+    accuracy : float
+        Target accuracy of the radau3 integrator (relative).
+    """
     import time as _time
 
     from drake_lvdt.sensor.range_converter import RangeConverterParams, transfer_coefficients
@@ -319,7 +408,21 @@ def make_injection_circuit(inj: InjectionParams, lvdt: LvdtParams, flt: Complete
     States [i_p, i_a, i_b, node 1 (a, b), node 2 (a, b)] (the frame front end's layout; for
     the complete filter v1 and v2); inputs [x, xdot, n_a, n_b] (frozen core position and
     velocity, series noise); outputs [output node (a, b), the clamps' currents per clamped
-    node (a, b)] (for the complete filter v2, i_mov, i_tvs)."""
+    node (a, b)] (for the complete filter v2, i_mov, i_tvs).
+
+    Parameters
+    ----------
+    inj : InjectionParams
+        The injection (its channel, waveform, level and instant).
+    lvdt : LvdtParams
+        The LVDT.
+    flt : CompleteFilterParams
+        The complete filter (any filter with clamps).
+    load : tuple
+        (g, i0) of the range converter's input (S, A), one for both channels or a pair (A, B).
+    bias : BiasParams | None
+        The open-wire bias network at each pin, or None.
+    """
     t = Variable("t")
     i = [Variable("i_p"), Variable("i_a"), Variable("i_b")]
     net = flt.network
@@ -359,7 +462,25 @@ class InjectionWindow:
     ``run(t0, z0, x_of_sample, xdot, noise, count)``: from state z0 at time t0 (a sample
     instant), advance ``count`` sample periods; returns the filter-output voltages at the
     samples t0, t0 + h, ... (2, count), the state at t0 + count h and the largest clamp
-    currents seen (for the hand-back check)."""
+    currents seen (for the hand-back check).
+
+    Parameters
+    ----------
+    inj : InjectionParams
+        The injection.
+    lvdt : LvdtParams
+        The LVDT.
+    flt : CompleteFilterParams
+        The filter (with its clamps).
+    load : tuple
+        (g, i0) of the range converter's input (S, A), one for both channels or a pair (A, B).
+    bias : BiasParams | None
+        The open-wire bias network at each pin, or None.
+    sample_period_s : float
+        ADC sample period, s: the step of the outputs.
+    accuracy : float
+        Target accuracy of the radau3 integrator (relative).
+    """
 
     def __init__(self, inj: InjectionParams, lvdt: LvdtParams, flt: CompleteFilterParams,
                  load: tuple, bias: BiasParams | None, sample_period_s: float,
@@ -379,7 +500,24 @@ class InjectionWindow:
             count: int):
         """``x``: (count,) frozen core position per sample; ``noise``: (2, count * sub)
         series-noise voltages held over equal sub-intervals of each sample period. Records
-        (t_end, largest clamp current at the segment's samples) in ``self.segments``."""
+        (t_end, largest clamp current at the segment's samples) in ``self.segments``.
+
+        Parameters
+        ----------
+        t0 : float
+            Start time, s (a sample instant).
+        z0 : np.ndarray
+            State at ``t0`` in the layout of :func:`make_injection_circuit`.
+        x : np.ndarray
+            Frozen normalised core position per sample, (count,).
+        xdot : float
+            Core velocity, normalised position per second (1/s).
+        noise : np.ndarray
+            Series-noise voltages, V, (2, count * sub): held over equal sub-intervals of each
+            sample period.
+        count : int
+            Number of sample periods to advance.
+        """
         context = self.simulator.get_mutable_context()
         context.SetTime(t0)
         context.SetContinuousState(z0)

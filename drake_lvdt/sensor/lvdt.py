@@ -32,7 +32,35 @@ from drake_lvdt.validation import ParameterError, check_positive, check_range
 
 @dataclass(frozen=True)
 class LvdtParams:
-    """Table 2.2 and Fig. 3.2."""
+    """Table 2.2 and Fig. 3.2.
+
+    Parameters
+    ----------
+    excitation_rms_v : float
+        Amplitude of the primary's sinusoidal excitation, V rms.
+    excitation_hz : float
+        Frequency of the excitation (the carrier), Hz.
+    primary_inductance_h : float
+        Self-inductance L_p of the primary coil, H.
+    primary_resistance_ohm : float
+        Winding resistance of the primary coil, ohm.
+    secondary_a_inductance_h : float
+        Self-inductance L_a of secondary A, H.
+    secondary_a_resistance_ohm : float
+        Winding resistance of secondary A, ohm.
+    secondary_b_inductance_h : float
+        Self-inductance L_b of secondary B, H.
+    secondary_b_resistance_ohm : float
+        Winding resistance of secondary B, ohm.
+    coupling_min : float
+        Smallest coupling coefficient of a secondary with the primary over the stroke, K_min
+        (ka at x = -1, kb at x = +1; eq. 3.19), 0..1.
+    coupling_max : float
+        Largest coupling coefficient over the stroke, K_max (ka at x = +1, kb at x = -1;
+        eq. 3.19), coupling_min..1.
+    stroke_in : float
+        Half-stroke of the core (normalised position +-1), in.
+    """
 
     excitation_rms_v: float = 7.0
     excitation_hz: float = 3000.0
@@ -86,7 +114,15 @@ def _coupling_line(p: LvdtParams) -> tuple[float, float]:
 
 
 def coupling_coefficients(x, p: LvdtParams):
-    """ka, kb at normalised core position x (eq. 3.19)."""
+    """ka, kb at normalised core position x (eq. 3.19).
+
+    Parameters
+    ----------
+    x : float or array or symbolic
+        Normalised core position, -1..+1.
+    p : LvdtParams
+        The LVDT.
+    """
     mid, half_span = _coupling_line(p)
     return mid + half_span * x, mid - half_span * x
 
@@ -95,7 +131,15 @@ def mutual_inductances(x, p: LvdtParams):
     """The coils' law: ((M_ap, M_bp) at normalised core position x, (dM_ap/dx, dM_bp/dx)) in
     henry, M = k(x) sqrt(L_p L_s) (eqs. 3.16, 3.19-3.20). Affine in x, so
     L(x) = L(0) + x dL/dx exactly. Generic arithmetic: ``x`` may be a float, an array or a
-    symbolic expression."""
+    symbolic expression.
+
+    Parameters
+    ----------
+    x : float or array or symbolic
+        Normalised core position, -1..+1.
+    p : LvdtParams
+        The LVDT.
+    """
     ka, kb = coupling_coefficients(x, p)
     _, half_span = _coupling_line(p)
     lp, la, lb = p.primary_inductance_h, p.secondary_a_inductance_h, p.secondary_b_inductance_h
@@ -104,14 +148,28 @@ def mutual_inductances(x, p: LvdtParams):
 
 
 def inductance_matrix(x: float, p: LvdtParams) -> np.ndarray:
-    """L(x) in henry (eqs. 3.16, 3.20): the secondaries are not coupled."""
+    """L(x) in henry (eqs. 3.16, 3.20): the secondaries are not coupled.
+
+    Parameters
+    ----------
+    x : float
+        Normalised core position, -1..+1.
+    p : LvdtParams
+        The LVDT.
+    """
     (ma, mb), _ = mutual_inductances(x, p)
     lp, la, lb = p.primary_inductance_h, p.secondary_a_inductance_h, p.secondary_b_inductance_h
     return np.array([[lp, ma, mb], [ma, la, 0.0], [mb, 0.0, lb]])
 
 
 def inductance_slope(p: LvdtParams) -> np.ndarray:
-    """dL/dx in henry per unit normalised position (eq. 3.21)."""
+    """dL/dx in henry per unit normalised position (eq. 3.21).
+
+    Parameters
+    ----------
+    p : LvdtParams
+        The LVDT.
+    """
     _, (dma, dmb) = mutual_inductances(0.0, p)
     return np.array([[0.0, dma, dmb], [dma, 0.0, 0.0], [dmb, 0.0, 0.0]])
 
@@ -120,7 +178,19 @@ def coil_operators(xs: np.ndarray, xdot, p: LvdtParams, coils: tuple = (0, 1, 2)
     """(L(x)^-1, R + xdot dL/dx) over the coils ``coils`` (those not open), one pair per
     position of ``xs`` (an array; ``xdot`` a scalar or one per position), so that the coils'
     currents obey di/dt = L(x)^-1 (v - (R + xdot dL/dx) i) (eqs. 3.21-3.24). L(x) is
-    formed as L(0) + x dL/dx (:func:`mutual_inductances`: the law is affine in x)."""
+    formed as L(0) + x dL/dx (:func:`mutual_inductances`: the law is affine in x).
+
+    Parameters
+    ----------
+    xs : np.ndarray
+        Normalised core positions, -1..+1, one pair of operators per entry.
+    xdot : float or numpy.ndarray
+        Core velocity, normalised position per second (1/s): a scalar or one per position.
+    p : LvdtParams
+        The LVDT.
+    coils : tuple
+        Indices of the coils kept (0 primary, 1 secondary A, 2 secondary B): those not open.
+    """
     idx = np.array(coils)
     slope = inductance_slope(p)
     stack = inductance_matrix(0.0, p) + xs[:, None, None] * slope
@@ -135,6 +205,19 @@ def current_derivatives(i, v, x, xdot, p: LvdtParams):
 
     Generic arithmetic: works for floats and for symbolic expressions. The 3x3 inverse is
     written out (L is symmetric with a zero between the secondaries).
+
+    Parameters
+    ----------
+    i : sequence of float or symbolic
+        Coil currents [i_p, i_a, i_b], A (passive sign convention).
+    v : sequence of float or symbolic
+        Coil terminal voltages [v_p, v_a, v_b], V.
+    x : float or symbolic
+        Normalised core position, -1..+1.
+    xdot : float or symbolic
+        Core velocity, normalised position per second (1/s).
+    p : LvdtParams
+        The LVDT.
     """
     (ma, mb), _ = mutual_inductances(x, p)
     lp, la, lb = p.primary_inductance_h, p.secondary_a_inductance_h, p.secondary_b_inductance_h
@@ -149,7 +232,13 @@ def current_derivatives(i, v, x, xdot, p: LvdtParams):
 
 
 def check_core_position(x: float) -> float:
-    """Normalised core position must lie within the LVDT's stroke."""
+    """Normalised core position must lie within the LVDT's stroke.
+
+    Parameters
+    ----------
+    x : float
+        Normalised core position to check, -1..+1 (+-1 is the stroke's end).
+    """
     return check_range("core_position", x, -1.0, 1.0, "(normalised, +-1 = +-5 in)")
 
 
@@ -160,6 +249,11 @@ def make_lvdt(p: LvdtParams = LvdtParams()):
 
     The dynamics are a SymbolicVectorSystem, so Drake evaluates them in C++ (this block sits
     on the 1-microsecond path of the loop) and can take their derivatives (AutoDiff).
+
+    Parameters
+    ----------
+    p : LvdtParams
+        The LVDT.
     """
     i = [Variable("i_p"), Variable("i_a"), Variable("i_b")]
     u = [Variable("v_exc"), Variable("x"), Variable("xdot"), Variable("v_a"), Variable("v_b")]

@@ -57,7 +57,20 @@ class NoiseParams:
     """``rms_v``: the noise's rms [Vrms], of the source voltage (``series_voltage``) or at the
     channel node (``node_current``); ``update_period_s``: the zero-order hold of the Gaussian
     sequence [s], i.e. its bandwidth; ``injection`` and ``channels``: see the module
-    docstring. The seed is the run's."""
+    docstring. The seed is the run's.
+
+    Parameters
+    ----------
+    rms_v : float
+        RMS of the noise, Vrms: of the source voltage (``series_voltage``) or at the channel node
+        (``node_current``).
+    update_period_s : float
+        Zero-order hold of the Gaussian sequence (its bandwidth), s.
+    injection : str
+        How the noise enters: "series_voltage" or "node_current".
+    channels : str
+        "independent" sources per channel, or one "common" sequence.
+    """
 
     rms_v: float = 0.0
     update_period_s: float = 1e-7
@@ -75,7 +88,19 @@ def noise_frame(p: NoiseParams, seed: int, frame_index: int, samples: int) -> np
     """Unit-scaled noise (2, samples) of frame ``frame_index`` times ``rms_v`` (one value per
     update period): source volts for ``series_voltage``; for ``node_current`` the front end
     turns it into the source current (divides by the node's gain). ``common``: one sequence
-    for both channels."""
+    for both channels.
+
+    Parameters
+    ----------
+    p : NoiseParams
+        The noise.
+    seed : int
+        The run's seed.
+    frame_index : int
+        Index of the frame.
+    samples : int
+        Number of values in the frame (one per update period).
+    """
     if p.rms_v == 0.0:
         return np.zeros((2, samples))
     if p.channels == "common":
@@ -86,7 +111,20 @@ def noise_frame(p: NoiseParams, seed: int, frame_index: int, samples: int) -> np
 
 class NoiseSource(LeafSystem):
     """Output ``noise`` [2], held between updates (reference front end): ``noise_frame`` times
-    ``scale`` (1: the series voltages [V]; 1 / node gain: the node currents [A])."""
+    ``scale`` (1: the series voltages [V]; 1 / node gain: the node currents [A]).
+
+    Parameters
+    ----------
+    p : NoiseParams
+        The noise.
+    seed : int
+        The run's seed.
+    frame_period_s : float
+        Length of one frame, s (a whole number of update periods).
+    scale : float
+        Factor on the noise: 1 for the series voltages (V), 1 / node gain for the node currents
+        (A).
+    """
 
     def __init__(self, p: NoiseParams, seed: int, frame_period_s: float,
                  scale: float = 1.0):

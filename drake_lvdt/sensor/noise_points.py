@@ -34,7 +34,21 @@ def noise_level_gain(injection: str, channels: str, hold_s: float, point: str,
     """RMS at ``point`` (channel A) per unit ``NoiseParams.rms_v`` of a noise injected as
     ``injection`` (``series_voltage`` or ``node_current``) into ``channels`` (``independent``
     or ``common``), held ``hold_s`` [s], in the chain ``acq`` (an ``AcquisitionConfig``; None:
-    the default chain's LVDT, filter and range converter)."""
+    the default chain's LVDT, filter and range converter).
+
+    Parameters
+    ----------
+    injection : str
+        "series_voltage" or "node_current".
+    channels : str
+        "independent" or "common".
+    hold_s : float
+        Zero-order hold of the noise sequence, s.
+    point : str
+        Where the rms is read: "source", "pin" or "filter_output".
+    acq : AcquisitionConfig or None
+        The chain (its LVDT, filter and range converters); None: the default chain.
+    """
     from drake_lvdt.config import AcquisitionConfig
     from drake_lvdt.sensor.noise import CHANNELS, INJECTIONS
 

@@ -22,7 +22,26 @@ METER_RESISTANCE_OHM = 10e6  # the SPICE "R_METER" of Section 2.1.2 (Fluke input
 
 @dataclass(frozen=True)
 class SteadyState:
-    """Phasors are complex peak values; angles are relative to the excitation voltage."""
+    """Phasors are complex peak values; angles are relative to the excitation voltage.
+
+    Parameters
+    ----------
+    primary_current_a : complex
+        Primary current phasor, complex peak A.
+    secondary_voltages_v : np.ndarray
+        Secondary voltage phasors at the LVDT terminals (the filter input), complex peak V,
+        channels A and B.
+    filter_output_v : np.ndarray | None
+        Filter output (capacitor) voltage phasors, complex peak V, A and B; None for the meter
+        load.
+    filter_output_dc_v : np.ndarray | None
+        DC part of the filter output voltages, V, A and B; None for the meter load.
+    converter_output_v : np.ndarray | None
+        Range converter output phasors, complex peak V, A and B; None unless the load is the
+        converter.
+    converter_output_dc_v : np.ndarray | None
+        DC part of the range converter outputs, V, A and B; None unless the load is the converter.
+    """
 
     primary_current_a: complex
     secondary_voltages_v: np.ndarray  # at the LVDT terminals (filter input), complex, 2
@@ -33,10 +52,24 @@ class SteadyState:
 
     @staticmethod
     def rms(phasor) -> np.ndarray:
+        """The rms value of a complex peak phasor (or an array of them).
+
+        Parameters
+        ----------
+        phasor : complex or numpy.ndarray
+            Complex peak value(s).
+        """
         return np.abs(phasor) / np.sqrt(2.0)
 
     @staticmethod
     def phase_deg(phasor) -> np.ndarray:
+        """The angle of a phasor (or an array of them), deg.
+
+        Parameters
+        ----------
+        phasor : complex or numpy.ndarray
+            Complex peak value(s).
+        """
         return np.degrees(np.angle(phasor))
 
 
@@ -49,6 +82,23 @@ def solve_steady_state(x: float, load: str = "meter", lvdt: LvdtParams = LvdtPar
     "meter": secondaries into ``meter_ohm`` (Tables 2.4, 2.6); "filter": the RC filter with
     ``meter_ohm`` across each capacitor (Tables 2.9, 2.10); "converter": the filter loaded by
     the range converter's input (Table 3.5).
+
+    Parameters
+    ----------
+    x : float
+        Normalised core position, -1..+1.
+    load : str
+        The secondaries' load: "meter" (``meter_ohm`` across each secondary), "filter" (the RC
+        filter with ``meter_ohm`` across each capacitor) or "converter" (the filter loaded by the
+        range converter's input).
+    lvdt : LvdtParams
+        The LVDT.
+    flt : TransientFilterParams
+        The simplified RC filter.
+    converter : RangeConverterParams
+        The range converter (used for the "converter" load).
+    meter_ohm : float
+        Input resistance of the meter on the secondaries or the filter capacitors, ohm.
     """
     check_core_position(x)
     w = lvdt.omega_rad_s

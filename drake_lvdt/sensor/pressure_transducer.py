@@ -50,7 +50,33 @@ VALID_BAND = (-0.025, 1.025)
 
 @dataclass(frozen=True)
 class PressureTransducerParams:
-    """Two chamber-pressure transducers, their anti-alias filters and their ADC channel."""
+    """Two chamber-pressure transducers, their anti-alias filters and their ADC channel.
+
+    Parameters
+    ----------
+    range_psi : float
+        Full range of each transducer, psi (gauge).
+    bandwidth_hz : float
+        Transducer's first-order bandwidth, Hz.
+    anti_alias_hz : float | None
+        Corner of the analog Butterworth anti-alias filter, Hz; None: no filter.
+    anti_alias_order : int
+        Order of the anti-alias filter, 1..4.
+    noise_rms_psi : float
+        White noise added to each sample, psi rms.
+    adc_bits : int
+        Resolution of the ADC over the output span, bits.
+    gain : float
+        Scale of the reading (a calibration error), 0.1..10.
+    failure_time_s : float | None
+        Time one channel fails, s; None: healthy.
+    failure_channel : int
+        The channel that fails: 1 (chamber 1) or 2 (chamber 2).
+    failure_reading_psi : float
+        What the failed channel reads, psi (within the ADC span).
+    monitor_persistence_samples : int
+        Failing samples in a row before the monitor latches.
+    """
 
     # 0-5000 psi gauge for a 3000 psi system, room for pressure peaks (assumed).
     range_psi: float = 5000.0
@@ -100,7 +126,13 @@ class PressureTransducerParams:
 def analog_model(p: PressureTransducerParams):
     """One channel's analog part, pressure [psi] in, the scaled filter output [psi] out, as a
     continuous (A, B, C, D): the transducer's pole at ``bandwidth_hz`` in series with the
-    anti-alias Butterworth (scipy.signal.butter, analog), times ``gain``."""
+    anti-alias Butterworth (scipy.signal.butter, analog), times ``gain``.
+
+    Parameters
+    ----------
+    p : PressureTransducerParams
+        The transducers.
+    """
     w = 2.0 * math.pi * p.bandwidth_hz
     sys = tuple(np.atleast_2d(m) for m in tf2ss([w], [1.0, w]))
     if p.anti_alias_hz is not None:
@@ -111,7 +143,15 @@ def analog_model(p: PressureTransducerParams):
 
 
 def quantize(reading_psi, p: PressureTransducerParams):
-    """The ADC's reading of a filtered, noisy value: clipped to the span, rounded to a code."""
+    """The ADC's reading of a filtered, noisy value: clipped to the span, rounded to a code.
+
+    Parameters
+    ----------
+    reading_psi : float or array_like
+        Filtered, noisy value, psi.
+    p : PressureTransducerParams
+        The transducers (their range and ADC).
+    """
     lo, hi = SPAN[0] * p.range_psi, SPAN[1] * p.range_psi
     codes = np.round((np.clip(reading_psi, lo, hi) - lo) / p.lsb_psi)
     return lo + codes * p.lsb_psi
@@ -120,7 +160,21 @@ def quantize(reading_psi, p: PressureTransducerParams):
 def readings_valid(p1_psi: float, p2_psi: float, p: PressureTransducerParams,
                    supply_psi: float, return_psi: float) -> bool:
     """The monitor's test of one sample (module docstring): both in band, and the sum
-    check."""
+    check.
+
+    Parameters
+    ----------
+    p1_psi : float
+        Chamber 1's reading, psi.
+    p2_psi : float
+        Chamber 2's reading, psi.
+    p : PressureTransducerParams
+        The transducers (their range).
+    supply_psi : float
+        Supply pressure, psi.
+    return_psi : float
+        Return pressure, psi.
+    """
     lo, hi = VALID_BAND[0] * p.range_psi, VALID_BAND[1] * p.range_psi
     in_band = lo <= p1_psi <= hi and lo <= p2_psi <= hi
     return in_band and abs(p1_psi + p2_psi - (supply_psi + return_psi)) <= 0.5 * (
@@ -129,7 +183,19 @@ def readings_valid(p1_psi: float, p2_psi: float, p: PressureTransducerParams,
 
 def channel_value(p: PressureTransducerParams, channel: int, healthy, t):
     """A channel's analog output at time ``t``: ``healthy``, or the failure reading once the
-    channel has failed. Generic arithmetic (floats; symbolic ``t`` and ``healthy``)."""
+    channel has failed. Generic arithmetic (floats; symbolic ``t`` and ``healthy``).
+
+    Parameters
+    ----------
+    p : PressureTransducerParams
+        The transducers (their failure).
+    channel : int
+        The channel, 1 or 2.
+    healthy : float or symbolic
+        The channel's healthy output, psi.
+    t : float or symbolic
+        Time, s.
+    """
     if p.failure_time_s is None or channel != p.failure_channel:
         return healthy
     if isinstance(t, float):
@@ -142,7 +208,23 @@ def sample_readings(deviation_psi, t: float, k: int, p: PressureTransducerParams
     """Both channels' readings [psi] at a sampling instant: the analog outputs (deviation
     from the rest reading ``gain * rest_psi``, ``add_pressure_transducers``), a failed
     channel's reading, the noise of sample ``k`` (``frame_normals(seed, NOISE_STREAM, k)``:
-    the same numbers whatever was simulated before) and the ADC's code."""
+    the same numbers whatever was simulated before) and the ADC's code.
+
+    Parameters
+    ----------
+    deviation_psi : array_like
+        Both analog outputs' deviations from the rest reading ``gain * rest_psi``, psi.
+    t : float
+        Sampling instant, s.
+    k : int
+        Index of the sample (the noise's frame index).
+    p : PressureTransducerParams
+        The transducers.
+    seed : int
+        The run's seed.
+    rest_psi : float
+        Rest chamber pressure, psi.
+    """
     healthy = p.gain * rest_psi + np.asarray(deviation_psi, dtype=float)
     raw = np.array([channel_value(p, ch, healthy[ch - 1], float(t)) for ch in (1, 2)])
     noise = frame_normals(int(seed), NOISE_STREAM, int(k), (2,), p.noise_rms_psi)
@@ -154,7 +236,21 @@ def add_pressure_transducers(builder, p: PressureTransducerParams, chamber_press
     """Both channels' analog parts as one continuous C++ ``AffineSystem``: input the chamber
     pressures [psi, 2], output ``reading - gain * rest_psi`` per channel [psi, 2] (state
     relative to the rest pressure, so the default context is at rest and a zero-initialised
-    sample-and-hold reads the rest). Returns its output port."""
+    sample-and-hold reads the rest). Returns its output port.
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The builder the block is added to.
+    p : PressureTransducerParams
+        The transducers.
+    chamber_pressures_port : OutputPort
+        The output port of the chamber pressures, psi, 2.
+    rest_psi : float
+        Rest chamber pressure, psi (the state's origin).
+    name : str
+        Name of the block.
+    """
     a, b, c, d = analog_model(p)
     eye = np.eye(2)
     a2, b2, c2, d2 = (np.kron(eye, m) for m in (a, b, c, d))

@@ -24,7 +24,15 @@ from drake_lvdt.validation import check_positive
 @dataclass(frozen=True)
 class TransientFilterParams(TransientFilter, name="simplified", label="simplified RC (Fig. 2.25)",
                             color="tab:blue", doc="R_f 510 ohm + C_f 10 nF per channel"):
-    """Table 2.8."""
+    """Table 2.8.
+
+    Parameters
+    ----------
+    resistance_ohm : float
+        Series resistance R_f from the pin to the filter node, ohm.
+    capacitance_f : float
+        Capacitance C_f from the filter node to ground, F.
+    """
 
     clamps = False
 
@@ -61,5 +69,11 @@ def make_transient_filter(p: TransientFilterParams = TransientFilterParams()):
     """Two-channel filter (``filter_ladder.make_ladder_filter`` of ``p.network``). Inputs
     ``secondary_currents`` [A, 2] (from the LVDT) and ``load_currents`` [A, 2] (drawn by the
     next stage); outputs ``output_voltages`` [V, 2] (capacitor voltages, state only) and
-    ``input_voltages`` [V, 2] (seen by the LVDT)."""
+    ``input_voltages`` [V, 2] (seen by the LVDT).
+
+    Parameters
+    ----------
+    p : TransientFilterParams
+        The filter.
+    """
     return make_ladder_filter(p.network, "transient_filter")
