@@ -44,6 +44,15 @@ def run_adc_test(duration_s: float = 0.1, adc: AdcParams = AdcParams(), seed: in
 
     A publish at t = 2k ms sees the complete frame k - 1 (the sample of t = 2k ms is a
     discrete update at the start of the next step); the t = 0 publish is skipped.
+
+    Parameters
+    ----------
+    duration_s : float
+        Length of the simulation, s: a whole number (1 or more) of 2 ms frames.
+    adc : AdcParams
+        The converter (both ADCs).
+    seed : int
+        The run's seed.
     """
     check_positive("duration_s", duration_s, "s")
     diagram, schedule, log_codes, log_volts = _adc_test_diagram(adc, seed)
@@ -73,7 +82,15 @@ def run_adc_test(duration_s: float = 0.1, adc: AdcParams = AdcParams(), seed: in
 
 def simulate_adc_controller(mst_s: float = 1e-7, frames: int = 2):
     """AdcController (default schedule: channel 0 for 1.2 ms, 7 dummy windows) simulated in
-    Drake with the dissertation's MST; returns (t, selected_channel, data_ready)."""
+    Drake with the dissertation's MST; returns (t, selected_channel, data_ready).
+
+    Parameters
+    ----------
+    mst_s : float
+        Simulation step, the schedule's sample period, s.
+    frames : int
+        Number of frames simulated.
+    """
     schedule = AdcSchedule(sample_period_s=mst_s)
     builder = DiagramBuilder()
     ctrl = builder.AddNamedSystem("adc_controller", AdcController(schedule))

@@ -24,7 +24,20 @@ DEFAULT_WINDOWS = ((0, 1.2e-3),) + tuple((k, 0.8e-3 / 7) for k in range(1, 8))
 
 @dataclass(frozen=True)
 class AdcSchedule:
-    """Channel windows of one frame. ``windows`` = ((channel, duration_s), ...)."""
+    """Channel windows of one frame. ``windows`` = ((channel, duration_s), ...).
+
+    Parameters
+    ----------
+    windows : tuple
+        The frame's windows, ((channel, duration_s), ...) in order, channel 0..channels - 1,
+        durations in s summing to ``frame_period_s``.
+    frame_period_s : float
+        Length of the frame (the control period), s: a whole number of sample periods.
+    sample_period_s : float
+        ADC sample period, s.
+    channels : int
+        Number of mux channels.
+    """
 
     windows: tuple = DEFAULT_WINDOWS
     frame_period_s: float = math.fsum(d for _, d in DEFAULT_WINDOWS)
@@ -71,7 +84,13 @@ class AdcSchedule:
         return channel
 
     def window_slice(self, channel: int = 0) -> slice:
-        """Sample indices of the first window of ``channel`` (the LVDT window)."""
+        """Sample indices of the first window of ``channel`` (the LVDT window).
+
+        Parameters
+        ----------
+        channel : int
+            The channel whose first window is wanted.
+        """
         sel = np.flatnonzero(self.channel_of_sample() == channel)
         if sel.size == 0:
             raise ParameterError("channel", channel, "has no window in the schedule")
@@ -85,6 +104,11 @@ class AdcController(LeafSystem):
     ``selected_channel``: the channel sampled at the current instant; ``data_ready``: 1.0 at
     the first sample of each frame (the previous frame is complete), else 0.0. The samplers use
     the same table directly (one lookup per sample instead of one port evaluation).
+
+    Parameters
+    ----------
+    schedule : AdcSchedule
+        The channel schedule.
     """
 
     def __init__(self, schedule: AdcSchedule = AdcSchedule()):

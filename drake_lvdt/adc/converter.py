@@ -93,6 +93,15 @@ def harmonic_levels_dbc(gains, offset_v=TEST_OFFSET_V, amplitude_v=TEST_AMPLITUD
     ``gains`` = (g2 [1/V], g3 [1/V^2], g4 [1/V^3]) in the absolute-volts form. Returns a dict
     with ``h2_dbc``, ``h3_dbc``, ``h4_dbc``, ``thd_db``, ``sfdr_dbc`` (positive) and the
     fundamental amplitude ``a1_v``.
+
+    Parameters
+    ----------
+    gains : tuple of float
+        (g2 [1/V], g3 [1/V^2], g4 [1/V^3]) in the absolute-volts form.
+    offset_v : float
+        DC offset c of the test signal c + a sin(wt), V.
+    amplitude_v : float
+        Amplitude a of the test signal, V.
     """
     rows, base = _harmonic_coefficients(offset_v, amplitude_v)
     a1, b2, b3, b4 = base + rows @ np.asarray(gains, dtype=float)
@@ -115,6 +124,23 @@ def harmonic_gains_for_levels(h2_dbc, h3_dbc, offset_v=TEST_OFFSET_V,
     ``_harmonic_coefficients`` is linear in (g2, g3) once g4 is fixed, because A1 itself is
     linear in the gains: an exact 2x2 solve, no iteration. The signs s2, s3 default to those
     of the printed Table 3.7 gains (B2 > 0, B3 > 0, i.e. compressive g3 < 0).
+
+    Parameters
+    ----------
+    h2_dbc : float
+        Wanted 2nd-harmonic level, dBc, -300..-1.
+    h3_dbc : float
+        Wanted 3rd-harmonic level, dBc, -300..-1.
+    offset_v : float
+        DC offset of the test signal, V.
+    amplitude_v : float
+        Amplitude of the test signal, V (positive).
+    gain_4th_per_v3 : float
+        The fixed quartic gain g4, 1/V^3.
+    h2_sign : float
+        Sign s2 of the 2nd harmonic's coefficient B2 relative to A1.
+    h3_sign : float
+        Sign s3 of the 3rd harmonic's coefficient B3 relative to A1.
     """
     for name, v in (("h2_dbc", h2_dbc), ("h3_dbc", h3_dbc)):
         check_range(name, v, -300.0, -1.0, "dBc")
@@ -159,6 +185,51 @@ class AdcParams:
     cannot be an rms in LSB (likely a Simulink band-limited-white-noise "power" setting).
     To model a quieter INL and more internal noise, lower the INL bounds or weight the
     high-frequency terms down with ``inl_weights`` and recalibrate.
+
+    Parameters
+    ----------
+    bits : int
+        Resolution n, bits, 2..24.
+    input_min_v : float
+        Lowest input of the range, V.
+    input_max_v : float
+        Highest input of the range, V.
+    sample_rate_hz : float
+        Conversion rate, Hz, 1e3..1e6.
+    channels : int
+        Number of multiplexed input channels.
+    input_resistance_ohm : float
+        Resistance of the input stage, ohm (Fig. 3.17).
+    crosstalk_db : float
+        Crosstalk between every pair of channels, dB, -400..0 (Table 3.6).
+    gain_2nd_per_v : float
+        Quadratic harmonic gain g2 of eq. 3.32 (absolute-volts form), 1/V.
+    gain_3rd_per_v2 : float
+        Cubic harmonic gain g3, 1/V^2.
+    gain_4th_per_v3 : float
+        Quartic harmonic gain g4, 1/V^3.
+    gain_error_lsb : float
+        Gain error: the shift of the full-scale point, LSB.
+    offset_error_lsb : float
+        Offset error: the shift of every code, LSB.
+    internal_noise_lsb_rms : float
+        Gaussian internal noise, LSB rms, white per sample.
+    quantizer : str
+        "round", "ideal_lut" or "nonideal_lut" (:data:`QUANTIZERS`, Fig. 3.23).
+    inl_seed : int
+        Seed of the INL pattern's noise.
+    inl_min_lsb : float
+        Lowest INL, LSB, -10..0 (Table 3.6).
+    inl_max_lsb : float
+        Highest INL, LSB, 0..10.
+    dnl_min_lsb : float
+        Lowest DNL, LSB, -0.99..0.
+    dnl_max_lsb : float
+        Highest DNL, LSB, 0..0.99.
+    inl_noise_fraction : float
+        RMS of the Gaussian noise added to the normalised INL pattern (peak 1).
+    inl_weights : tuple of float or None
+        Weights W_0..W_{n-1} of eqs. 3.33-3.34, one per bit; None: all 1.
     """
 
     bits: int = 12
@@ -243,12 +314,26 @@ class AdcParams:
 # Input stage and crosstalk (Sections 3.3.1-3.3.2)
 
 def input_current_a(volts, params: AdcParams = AdcParams()):
-    """Current the 1 Mohm input stage (Fig. 3.17) draws from the source at ``volts``."""
+    """Current the 1 Mohm input stage (Fig. 3.17) draws from the source at ``volts``.
+
+    Parameters
+    ----------
+    volts : float or array_like
+        Source voltage(s), V.
+    params : AdcParams
+        The converter (its input resistance).
+    """
     return np.asarray(volts, dtype=float) / params.input_resistance_ohm
 
 
 def crosstalk_matrix(params: AdcParams = AdcParams()) -> np.ndarray:
-    """CT_M of eq. 3.29: ones on the diagonal, CT_g between every pair of channels."""
+    """CT_M of eq. 3.29: ones on the diagonal, CT_g between every pair of channels.
+
+    Parameters
+    ----------
+    params : AdcParams
+        The converter (its channels and crosstalk).
+    """
     n = params.channels
     ct = np.full((n, n), params.crosstalk_gain)
     np.fill_diagonal(ct, 1.0)
@@ -256,7 +341,15 @@ def crosstalk_matrix(params: AdcParams = AdcParams()) -> np.ndarray:
 
 
 def apply_crosstalk(channel_volts, params: AdcParams = AdcParams()):
-    """Eqs. 3.30-3.31 on ``channel_volts`` of shape (..., channels)."""
+    """Eqs. 3.30-3.31 on ``channel_volts`` of shape (..., channels).
+
+    Parameters
+    ----------
+    channel_volts : array_like
+        Input voltages, V, shape (..., channels).
+    params : AdcParams
+        The converter.
+    """
     v = np.asarray(channel_volts, dtype=float)
     if v.shape[-1] != params.channels:
         raise ParameterError("channel_volts", f"{v.shape[-1]} channels",
@@ -278,7 +371,15 @@ def _gain_offset(v, vmin, slope, offset_v):
 
 
 def harmonic_distortion(volts, params: AdcParams = AdcParams()):
-    """y = x + g2 x^2 + g3 x^3 + g4 x^4 on the absolute input in volts (Fig. 3.20, eq. 3.32)."""
+    """y = x + g2 x^2 + g3 x^3 + g4 x^4 on the absolute input in volts (Fig. 3.20, eq. 3.32).
+
+    Parameters
+    ----------
+    volts : float or array_like
+        Absolute input voltage(s), V.
+    params : AdcParams
+        The converter (its harmonic gains).
+    """
     return _distorted(np.asarray(volts, dtype=float), *params.harmonic_gains)
 
 
@@ -287,6 +388,13 @@ def gain_offset_error(volts, params: AdcParams = AdcParams()):
 
     The gain error moves the full-scale point by ``gain_error_lsb`` (slope 1 + e_g/(2^n - 1)
     about ``input_min_v``); the offset error then shifts every code by ``offset_error_lsb``.
+
+    Parameters
+    ----------
+    volts : float or array_like
+        Input voltage(s), V.
+    params : AdcParams
+        The converter (its gain and offset errors).
     """
     return _gain_offset(np.asarray(volts, dtype=float), *_gain_offset_args(params))
 
@@ -302,6 +410,17 @@ def internal_noise_v(shape, params: AdcParams = AdcParams(), rng=None, standard_
 
     Draws come from ``standard_normal`` (an array of N(0, 1) draws of ``shape``, e.g. from a
     Drake ``RandomSource``) if given, else from the numpy Generator ``rng``.
+
+    Parameters
+    ----------
+    shape : tuple of int
+        Shape of the noise array.
+    params : AdcParams
+        The converter (its internal noise).
+    rng : numpy.random.Generator or None
+        Generator of the draws when ``standard_normal`` is None.
+    standard_normal : array_like or None
+        N(0, 1) draws of ``shape``; None: drawn from ``rng``.
     """
     z = _standard_draws(shape, params, rng, standard_normal)
     sigma_v = params.internal_noise_lsb_rms * params.lsb_v
@@ -344,6 +463,11 @@ def generate_inl_dnl(params: AdcParams = AdcParams()):
          DNL = diff(INL) (eq. 3.36) in [dnl_min, dnl_max]; both are linear in the factor, so
          the bounds hold exactly and |DNL| < 1 (no missing codes) is guaranteed.
     Returns (inl_lsb of length 2^n - 1, dnl_lsb of length 2^n - 2 for codes 1..2^n - 2).
+
+    Parameters
+    ----------
+    params : AdcParams
+        The converter (its bits, INL/DNL bounds, seed, noise fraction and weights).
     """
     return _inl_dnl_cached(params.bits, params.inl_seed, params.inl_min_lsb,
                            params.inl_max_lsb, params.dnl_min_lsb, params.dnl_max_lsb,
@@ -384,6 +508,11 @@ def transition_levels(params: AdcParams = AdcParams()) -> np.ndarray:
     Ideal: T_k = input_min_v + (k - 1/2) LSB. Non-ideal LUT: T_k shifted by INL_k LSB
     (``generate_inl_dnl``), so code k's width is (1 + DNL_k) LSB. Cached per parameter set
     (the table is generated once per converter) and returned read-only.
+
+    Parameters
+    ----------
+    params : AdcParams
+        The converter (its quantizer, range and INL).
     """
     return _levels_cached(params if params.quantizer == "nonideal_lut"
                           else _ideal_key(params))
@@ -418,6 +547,15 @@ def quantize(volts, params: AdcParams = AdcParams(), levels=None):
     "round": ideal rounding to the nearest code. "ideal_lut" / "nonideal_lut": lookup in the
     transition levels (the LUT with interpolation disabled): code = number of T_k <= v,
     through :class:`LevelIndex` for the cached table of ``params``.
+
+    Parameters
+    ----------
+    volts : float or array_like
+        Impaired voltage(s), V.
+    params : AdcParams
+        The converter (its quantizer).
+    levels : array_like or None
+        Transition levels T_1..T_{2^n-1}, V; None: the cached table of ``params``.
     """
     v = np.asarray(volts, dtype=float)
     if params.quantizer == "round":
@@ -439,7 +577,13 @@ class LevelIndex:
     start of the cell before it, and two comparisons with the next levels finish the
     count (the grid's cell of v is off by at most one in floating point, and 3 cells, 1.5
     codes, hold at most 2 levels). Exact: ``tests/test_adc_converter.py`` checks it against
-    ``searchsorted``."""
+    ``searchsorted``.
+
+    Parameters
+    ----------
+    levels : np.ndarray
+        Strictly increasing transition levels, V.
+    """
 
     def __init__(self, levels: np.ndarray):
         levels = np.asarray(levels, dtype=float)
@@ -456,6 +600,13 @@ class LevelIndex:
         self.padded = np.concatenate([levels, np.full(2, np.inf)])
 
     def count(self, v: np.ndarray) -> np.ndarray:
+        """The number of levels <= ``v``, element by element (int64, the shape of ``v``).
+
+        Parameters
+        ----------
+        v : np.ndarray
+            Voltages, V.
+        """
         v = np.asarray(v, dtype=float)
         return _counts(v.ravel(), *self.tables()).reshape(v.shape)
 
@@ -500,7 +651,13 @@ _NO_DRAWS = np.empty(0)
 
 
 def level_index(params: AdcParams) -> LevelIndex:
-    """The :class:`LevelIndex` of ``transition_levels(params)`` (cached with the table)."""
+    """The :class:`LevelIndex` of ``transition_levels(params)`` (cached with the table).
+
+    Parameters
+    ----------
+    params : AdcParams
+        The converter.
+    """
     return _index_cached(params if params.quantizer == "nonideal_lut" else _ideal_key(params))
 
 
@@ -525,6 +682,19 @@ def convert(volts, params: AdcParams = AdcParams(), rng=None, transition_levels=
     noise -> quantizer. ``rng`` (numpy Generator) supplies the noise unless
     ``standard_normal`` draws are given; with zero internal noise neither is needed.
     ``transition_levels`` defaults to the cached table of ``params``. Per sample memoryless.
+
+    Parameters
+    ----------
+    volts : float or array_like
+        Analog samples of the selected channel, V, any shape.
+    params : AdcParams
+        The converter.
+    rng : numpy.random.Generator or None
+        Generator of the internal noise when ``standard_normal`` is None.
+    transition_levels : array_like or None
+        Transition levels, V; None: the cached table of ``params``.
+    standard_normal : array_like or None
+        N(0, 1) draws of the shape of ``volts``; None: drawn from ``rng``.
     """
     v = np.asarray(volts, dtype=float)
     if transition_levels is not None or params.quantizer == "round":
@@ -537,5 +707,13 @@ def convert(volts, params: AdcParams = AdcParams(), rng=None, transition_levels=
 
 
 def code_to_volts(codes, params: AdcParams = AdcParams()):
-    """Ideal mid-step voltage of each code: input_min_v + code LSB (eq. 2.29)."""
+    """Ideal mid-step voltage of each code: input_min_v + code LSB (eq. 2.29).
+
+    Parameters
+    ----------
+    codes : int or array_like
+        Output codes.
+    params : AdcParams
+        The converter (its range and LSB).
+    """
     return params.input_min_v + np.asarray(codes, dtype=float) * params.lsb_v

@@ -46,12 +46,30 @@ DISSERTATION_TABLE_3_8 = dict(snr_db=72.2, thd_db=-81.05, sinad_db=71.6, sfdr_db
 
 def eq_3_37_signal(t_s, offset_v=TEST_OFFSET_V, amplitude_v=TEST_AMPLITUDE_V,
                    frequency_hz=TEST_FREQUENCY_HZ):
-    """y(t) = 5 + 4.9 sin(2 pi 3000 t) (eq. 3.37)."""
+    """y(t) = 5 + 4.9 sin(2 pi 3000 t) (eq. 3.37).
+
+    Parameters
+    ----------
+    t_s : float or array_like
+        Time(s), s.
+    offset_v : float
+        DC offset, V.
+    amplitude_v : float
+        Amplitude, V.
+    frequency_hz : float
+        Frequency, Hz.
+    """
     return offset_v + amplitude_v * np.sin(2 * np.pi * frequency_hz * np.asarray(t_s))
 
 
 def enob_bits(sinad_db):
-    """ENOB = (SINAD - 1.76) / 6.02 (eq. 2.31)."""
+    """ENOB = (SINAD - 1.76) / 6.02 (eq. 2.31).
+
+    Parameters
+    ----------
+    sinad_db : float or array_like
+        SINAD, dB.
+    """
     return (np.asarray(sinad_db) - 1.76) / 6.02
 
 
@@ -75,6 +93,22 @@ def spectral_metrics(codes, sample_rate_hz, signal_frequency_hz=None, n_harmonic
     the record is coherent, else Blackman-Harris), "rect" or "blackman_harris". Returns a
     dict with snr_db, thd_db, sinad_db, sfdr_db, enob_bits and the details used
     (fundamental_bin, harmonic_bins, coherent, window).
+
+    Parameters
+    ----------
+    codes : array_like
+        The record of codes (at least 64).
+    sample_rate_hz : float
+        Sample rate of the record, Hz.
+    signal_frequency_hz : float or None
+        Frequency of the tone, Hz; None: the largest non-DC peak.
+    n_harmonics : int
+        Number of harmonics counted (2nd .. n_harmonics + 1).
+    window : str
+        "auto" (rectangular if the record is coherent, else Blackman-Harris), "rect" or
+        "blackman_harris".
+    lobe_bins : int
+        Half-width of a tone's lobe under the Blackman-Harris window, bins.
     """
     x = np.asarray(codes, dtype=float).ravel()
     n = x.size
@@ -166,6 +200,25 @@ def adc_dynamic_test(params: AdcParams = AdcParams(), rng=None, n_samples=100_00
     ``n_samples`` = 100000 at 1 MSPS holds exactly 300 cycles of 3 kHz (coherent). ``rng``
     defaults to ``np.random.default_rng(0)``. Returns the ``spectral_metrics`` dict (and
     the codes as ``codes`` if ``return_codes``).
+
+    Parameters
+    ----------
+    params : AdcParams
+        The converter.
+    rng : numpy.random.Generator or None
+        Generator of the internal noise; None: ``np.random.default_rng(0)``.
+    n_samples : int
+        Length of the record, samples (at least 64).
+    offset_v : float
+        DC offset of the test signal, V.
+    amplitude_v : float
+        Amplitude of the test signal, V.
+    frequency_hz : float
+        Frequency of the test signal, Hz.
+    n_harmonics : int
+        Number of harmonics counted (``spectral_metrics``).
+    return_codes : bool
+        Also return the codes (as ``codes``).
     """
     check_int_at_least("n_samples", n_samples, 64)
     if rng is None:
@@ -189,6 +242,21 @@ def calibrate_internal_noise_lsb_rms(params: AdcParams = AdcParams(), target_snr
     with 3 kHz at 1 MSPS the deterministic floor depends on the sampled phases; a tiny
     dither (0.02 LSB) keeps it representative. Returns 0 if the floor already exceeds the
     target.
+
+    Parameters
+    ----------
+    params : AdcParams
+        The converter.
+    target_snr_db : float
+        SNR wanted, dB.
+    n_samples : int
+        Length of each record, samples.
+    n_records : int
+        Number of records (seeds) averaged.
+    seed : int
+        Seed of the first record (the others follow it).
+    frequency_hz : float
+        Frequency of the test signal, Hz.
     """
     from dataclasses import replace
 

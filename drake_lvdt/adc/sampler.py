@@ -30,7 +30,17 @@ from drake_lvdt.validation import check_int_at_least
 def mux_weights(schedule: AdcSchedule, adc, dummy_channel_v: float = 0.0):
     """What the mux passes at each sample instant of the frame, per converter (eq. 3.31):
     held = w0 * v_channel0 + dummy, the selected row of CT_M split into the channel-0 weight
-    and the constant contribution of the dummy channels. Returns (w0, dummy), each (2, N)."""
+    and the constant contribution of the dummy channels. Returns (w0, dummy), each (2, N).
+
+    Parameters
+    ----------
+    schedule : AdcSchedule
+        The channel schedule.
+    adc : tuple of AdcParams
+        The two converters (A, B): their crosstalk.
+    dummy_channel_v : float
+        Voltage of the dummy channels 1..7, V.
+    """
     selected = schedule.channel_of_sample()
     w0 = np.empty((2, selected.size))
     dummy = np.empty((2, selected.size))
@@ -53,6 +63,15 @@ class AdcPairSampler(LeafSystem):
     taken strictly *before* the frame event that reads frame k - 1, and with a single buffer it
     overwrote that frame's sample 0 (invisible at constant x without noise, where whole
     carrier periods repeat, but one wrong sample per such frame with noise).
+
+    Parameters
+    ----------
+    schedule : AdcSchedule
+        The channel schedule.
+    adc : tuple[AdcParams, AdcParams]
+        The two converters (A, B).
+    dummy_channel_v : float
+        Voltage of the dummy channels 1..7, V.
     """
 
     def __init__(self, schedule: AdcSchedule = AdcSchedule(),
@@ -71,7 +90,13 @@ class AdcPairSampler(LeafSystem):
                                       self.discrete_state_ticket(self._state)})
 
     def completed_frame_index(self, t: float) -> int:
-        """Index of the last frame whose samples are all taken by time t (-1: none yet)."""
+        """Index of the last frame whose samples are all taken by time t (-1: none yet).
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        """
         return int(np.floor(t / self.schedule.frame_period_s + 1e-6)) - 1
 
     def _sample(self, context, discrete_state):
@@ -99,7 +124,21 @@ def frame_codes(frame_voltages: np.ndarray, adc, seed: int, frame_index: int,
     2 N; all N by default): converter k's internal noise is the generator (seed, 10 + k,
     frame)'s first draws, which numpy takes one after the other, so a frame's first samples
     get the same codes whether or not the rest are converted. Two converters with the same
-    parameters are converted as one array."""
+    parameters are converted as one array.
+
+    Parameters
+    ----------
+    frame_voltages : np.ndarray
+        One frame of held voltages, V, ADC A then B (2 N).
+    adc : tuple of AdcParams
+        The two converters (A, B).
+    seed : int
+        The run's seed.
+    frame_index : int
+        Index of the frame (of the noise's generator).
+    stop : int | None
+        Number of samples converted from the start of the frame; None: all N.
+    """
     v = np.asarray(frame_voltages).reshape(2, -1)
     n = v.shape[1] if stop is None else stop
     v = v[:, :n]
@@ -121,6 +160,15 @@ class AdcFrameConverter(LeafSystem):
 
     Evaluated at the end of frame k (when the demodulator reads it) it converts the samples
     of frame k - 1 ... k, i.e. the frame that just completed.
+
+    Parameters
+    ----------
+    schedule : AdcSchedule
+        The channel schedule.
+    adc : tuple[AdcParams, AdcParams]
+        The two converters (A, B).
+    seed : int
+        The run's seed (0 or more).
     """
 
     def __init__(self, schedule: AdcSchedule = AdcSchedule(),
@@ -140,7 +188,17 @@ class AdcFrameConverter(LeafSystem):
 
     def frame_codes(self, frame_voltages: np.ndarray, frame_index: int,
                     stop: int | None = None) -> np.ndarray:
-        """:func:`frame_codes` of this system's converters and seed."""
+        """:func:`frame_codes` of this system's converters and seed.
+
+        Parameters
+        ----------
+        frame_voltages : np.ndarray
+            One frame of held voltages, V, ADC A then B (2 N).
+        frame_index : int
+            Index of the frame.
+        stop : int | None
+            Number of samples converted from the start of the frame; None: all N.
+        """
         return frame_codes(frame_voltages, self.adc, self.seed, frame_index, stop)
 
     def _frame_index(self, context) -> int:
