@@ -8,14 +8,16 @@ What is checked, in each module in scope (walked with ``pkgutil.walk_packages``)
 - the functions and classes the module defines (an object imported into it is checked where it
   is defined; a name with a leading underscore is private and left out);
 - a class's constructor parameters in the class docstring (numpydoc's convention): a dataclass's
-  ``init`` fields, else its ``__init__``'s parameters. A field a dataclass inherits may be
+  ``init`` fields (or a named tuple's), else its ``__init__``'s parameters. A field may be
+  listed under ``Parameters`` or ``Attributes``, and a field a dataclass inherits may be
   documented in the base class that declares it;
 - the public methods a class defines (static and class methods included). A method that
   overrides a base-class method of the package and has no ``Parameters`` of its own is checked
   against the nearest base's docstring of that method (the docstring Python's ``inspect.getdoc``
   inherits): one description serves every variant that implements the base's method, and its
   parameter names must still be the override's;
-- ``*args`` and ``**kwargs`` by their names without the stars.
+- ``*args`` and ``**kwargs`` by their names without the stars; a parameter whose name starts
+  with an underscore is private (a cache a method passes itself) and left out.
 
 Left out: properties (read like fields, named with their unit; no parameters to check) and the
 exclusions below, each with its reason.
@@ -36,7 +38,7 @@ import drake_lvdt
 # The packages and top-level modules whose API is checked. The study code (``studies/``,
 # ``analysis/``, ``demod/study.py``, ``demod/figures.py``) and ``cli.py`` are documented by
 # their commands' ``--help``.
-SCOPE = ("sensor", "adc")
+SCOPE = ("sensor", "adc", "demod")
 OUT_OF_SCOPE = {"drake_lvdt.demod.study", "drake_lvdt.demod.figures"}
 
 # Objects that cannot reasonably follow the rule, by qualified name, with the reason.
@@ -80,10 +82,10 @@ def _parse(obj):
         return npd.FunctionDoc(obj)
 
 
-def _entries(doc):
-    """(name, type, description) of each entry of a parsed docstring's ``Parameters`` and
-    ``Other Parameters``, an entry ``x, y : float`` split into its names."""
-    for section in ("Parameters", "Other Parameters"):
+def _entries(doc, sections=("Parameters", "Other Parameters")):
+    """(name, type, description) of each entry of the ``sections`` of a parsed docstring, an
+    entry ``x, y : float`` split into its names."""
+    for section in sections:
         for entry in doc[section]:
             for name in entry.name.split(","):
                 yield name.strip().lstrip("*"), entry.type.strip(), " ".join(entry.desc).strip()
@@ -91,14 +93,20 @@ def _entries(doc):
 
 def _signature_names(function, drop_first: bool):
     names = list(inspect.signature(function).parameters)
-    return names[1:] if drop_first else names
+    return [n for n in (names[1:] if drop_first else names) if not n.startswith("_")]
+
+
+def _is_named_tuple(cls) -> bool:
+    return issubclass(cls, tuple) and hasattr(cls, "_fields")
 
 
 def _class_parameters(cls):
     """The constructor parameters of a class of the package, and the classes (itself and its
     bases in the package) whose docstrings may document them."""
     if dataclasses.is_dataclass(cls):
-        names = [f.name for f in dataclasses.fields(cls) if f.init]
+        names = [f.name for f in dataclasses.fields(cls) if f.init and f.name[0] != "_"]
+    elif _is_named_tuple(cls):
+        names = list(cls._fields)
     elif "__init__" in vars(cls):
         names = _signature_names(cls.__init__, drop_first=True)
     else:
@@ -127,21 +135,24 @@ def _function(member):
     return member.__func__ if isinstance(member, (staticmethod, classmethod)) else member
 
 
-def _check(label, names, docs, has_docstring):
+def _check(label, names, docs, has_docstring, fields=False):
     """The problems of one callable: ``names`` its parameters, ``docs`` the parsed docstrings
-    that may document them (the first that does is used for a callable, all for a class)."""
+    that may document them. ``fields``: a dataclass's, whose fields may be listed under
+    ``Attributes`` too (where other attributes, e.g. properties, may also be)."""
     if not has_docstring:
         return [f"{label}: no docstring"]
     problems = []
     entries = [e for doc in docs if doc is not None for e in _entries(doc)]
-    documented = [e[0] for e in entries]
+    attributes = [e for doc in docs if doc is not None and fields
+                  for e in _entries(doc, ("Attributes",))]
+    documented = [e[0] for e in entries + attributes]
     missing = [n for n in names if n not in documented]
-    extra = [n for n in documented if n not in names]
+    extra = [e[0] for e in entries if e[0] not in names]
     if missing:
         problems.append(f"{label}: parameters not documented: {missing}")
     if extra:
         problems.append(f"{label}: documented parameters it does not take: {extra}")
-    bare = [e[0] for e in entries if e[0] in names and not (e[1] and e[2])]
+    bare = [e[0] for e in entries + attributes if e[0] in names and not (e[1] and e[2])]
     if bare:
         problems.append(f"{label}: entries without a type or a description: {bare}")
     return problems
@@ -153,7 +164,8 @@ def _check_class(module_name, cls):
         return [], 0, 0
     names, owners = _class_parameters(cls)
     problems = _check(label, names, [_parse(c) for c in owners if c.__doc__],
-                      cls.__doc__ is not None and cls.__doc__.strip() != "")
+                      cls.__doc__ is not None and cls.__doc__.strip() != "",
+                      fields=dataclasses.is_dataclass(cls) or _is_named_tuple(cls))
     checked, count = 1, len(names)
     for name, member in vars(cls).items():
         function = _function(member)

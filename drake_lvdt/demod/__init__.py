@@ -19,7 +19,13 @@ __all__ = ["DEMODULATORS", "Demodulator", "is_analog", "carrier_estimators"]
 
 def is_analog(name: str) -> bool:
     """Whether the demodulator ``name`` demodulates before the ADC (``demod.analog``): its
-    ADCs see DC levels, so it needs its own chain and has no carrier for the monitors."""
+    ADCs see DC levels, so it needs its own chain and has no carrier for the monitors.
+
+    Parameters
+    ----------
+    name : str
+        Name of the demodulator in ``DEMODULATORS``.
+    """
     return DEMODULATORS[name].is_analog
 
 

@@ -56,7 +56,19 @@ class AnalogDemodulator(Demodulator):
     """A demodulator before the ADC. ``bandwidth_hz``: the output filter's -3 dB (None: a
     tenth of the carrier); ``poles``: equal real poles; ``output_gain``: the output amplifier [V/V];
     ``channel_b_gain_ratio``: channel B's stage gain over channel A's (1: matched; each
-    channel has its own amplifier, whose gain resistors the tolerance study draws)."""
+    channel has its own amplifier, whose gain resistors the tolerance study draws).
+
+    Parameters
+    ----------
+    bandwidth_hz : float | None
+        The output filter's -3 dB frequency, Hz; None: a tenth of the carrier.
+    poles : int
+        Number of equal real poles of the output filter.
+    output_gain : float
+        Gain of the output amplifier, V/V, 1e-3..1e3.
+    channel_b_gain_ratio : float
+        Channel B's stage gain over channel A's, 0.5..2 (1: matched).
+    """
 
     bandwidth_hz: float | None = None
     poles: int = 2
@@ -72,6 +84,14 @@ class AnalogDemodulator(Demodulator):
         check_range("channel_b_gain_ratio", self.channel_b_gain_ratio, 0.5, 2.0)
 
     def pole_hz(self, carrier_hz: float) -> float:
+        """Frequency of each of the ``poles`` equal real poles that puts the cascade's -3 dB at
+        ``bandwidth_hz``, Hz.
+
+        Parameters
+        ----------
+        carrier_hz : float
+            Carrier frequency, Hz (sets the default bandwidth).
+        """
         bw = BANDWIDTH_PER_CARRIER * carrier_hz if self.bandwidth_hz is None else \
             self.bandwidth_hz
         return bw / math.sqrt(2.0 ** (1.0 / self.poles) - 1.0)
@@ -81,7 +101,19 @@ class AnalogDemodulator(Demodulator):
     @abc.abstractmethod
     def rectify(self, v: np.ndarray, t: np.ndarray, omega: float, phase_rad: float):
         """The rectifier's (or the switch's) output for voltages ``v`` (2, n) at times
-        ``t``."""
+        ``t``.
+
+        Parameters
+        ----------
+        v : np.ndarray
+            Filter-output voltages, V, (2, n).
+        t : np.ndarray
+            Their times, s, (n,).
+        omega : float
+            Carrier angular frequency, rad/s.
+        phase_rad : float
+            Phase of the synchronous switch against the excitation, rad (unused by the rectifiers).
+        """
 
     def amplitudes(self, codes_a, codes_b, spec: FrameSpec):
         """The readout: each window's mean code minus the code of 0 V (the DC level in
@@ -108,7 +140,23 @@ class AnalogDemodulator(Demodulator):
 
     def analog_stage(self, v: np.ndarray, t0: float, h: float, carrier_hz: float,
                      state: np.ndarray, phase_rad: float = 0.0):
-        """The stage over a frame (:func:`stage`)."""
+        """The stage over a frame (:func:`stage`).
+
+        Parameters
+        ----------
+        v : np.ndarray
+            Filter-output voltages over the frame, V, (2, n).
+        t0 : float
+            Time of the first sample, s.
+        h : float
+            Sample period, s.
+        carrier_hz : float
+            Carrier frequency, Hz.
+        state : np.ndarray
+            The output filters' states, V, (2 poles,).
+        phase_rad : float
+            Phase of the synchronous switch, rad.
+        """
         return stage(self, v, t0, h, carrier_hz, state, phase_rad)
 
     def analog_state_size(self) -> int:
@@ -116,7 +164,13 @@ class AnalogDemodulator(Demodulator):
         return 2 * self.poles
 
     def analog_phase(self, acq) -> float:
-        """The switch's phase in the chain ``acq`` (0 for the rectifiers)."""
+        """The switch's phase in the chain ``acq`` (0 for the rectifiers).
+
+        Parameters
+        ----------
+        acq : AcquisitionConfig
+            The acquisition chain.
+        """
         return 0.0
 
 
@@ -152,7 +206,13 @@ class SynchronousAnalog(AnalogDemodulator, name="synchronous_analog",
                         label="Analog synchronous (AD698-like)", color="tab:cyan",
                         doc="analog +-1 synchronous switch against the excitation, two poles"):
     """+-1 synchronous demodulation against the excitation, two poles (AD698-like);
-    ``phase_compensation_deg``: the lead/lag network's phase (None: matched to the chain)."""
+    ``phase_compensation_deg``: the lead/lag network's phase (None: matched to the chain).
+
+    Parameters
+    ----------
+    phase_compensation_deg : float | None
+        Phase of the lead/lag network, deg, -180..180; None: matched to the chain.
+    """
 
     phase_compensation_deg: float | None = None
 
@@ -179,7 +239,25 @@ def stage(params, v: np.ndarray, t0: float, h: float, carrier_hz: float, state: 
           phase_rad: float = 0.0):
     """(outputs (2, n) [V], new state) of the stage over a frame of filter-output voltages
     ``v`` (2, n) sampled every ``h`` from ``t0``: the output at each sample instant is the
-    filter's state there, times the gain (the input acts over the sample that follows)."""
+    filter's state there, times the gain (the input acts over the sample that follows).
+
+    Parameters
+    ----------
+    params : AnalogDemodulator
+        The analog demodulator.
+    v : np.ndarray
+        Filter-output voltages over the frame, V, (2, n).
+    t0 : float
+        Time of the first sample, s.
+    h : float
+        Sample period, s.
+    carrier_hz : float
+        Carrier frequency, Hz.
+    state : np.ndarray
+        The output filters' states, V, (2 poles,).
+    phase_rad : float
+        Phase of the synchronous switch against the excitation, rad.
+    """
     n = v.shape[1]
     t = t0 + h * np.arange(n)
     u = params.rectify(v, t, 2.0 * math.pi * carrier_hz, phase_rad)
@@ -201,6 +279,12 @@ def stage(params, v: np.ndarray, t0: float, h: float, carrier_hz: float, state: 
 
 def matched_phase_rad(acq) -> float:
     """The filter output's phase at null relative to the excitation (phasor solution): the
-    lead/lag network of a matched AD698-like design."""
+    lead/lag network of a matched AD698-like design.
+
+    Parameters
+    ----------
+    acq : AcquisitionConfig
+        The acquisition chain (its LVDT, filter and range converter).
+    """
     ss = acq.transient_filter.steady_state(0.0, "converter", acq.lvdt, acq.range_converter)
     return float(np.angle(ss.filter_output_v[0]))

@@ -39,6 +39,10 @@ from drake_lvdt.validation import (ParameterError, check_finite, check_int_at_le
 class FrameSpec:
     """The frame as the acquisition chain delivers it.
 
+    The defaults are the default chain's (``config.AcquisitionConfig().frame_spec()``), read
+    from its parts; ``r_max`` is the one place of eq. 4.9's full-scale ratio, which the
+    configuration's ``full_scale_ratio`` takes as its default.
+
     Attributes
     ----------
     carrier_hz : float
@@ -57,10 +61,6 @@ class FrameSpec:
         The chain's noise at the converters as a function of the rod position
         (``demod.whitened.ChainNoise``), for an estimator that weighs the samples by it;
         None: white, independent per channel (no injected noise).
-
-    The defaults are the default chain's (``config.AcquisitionConfig().frame_spec()``), read
-    from its parts; ``r_max`` is the one place of eq. 4.9's full-scale ratio, which the
-    configuration's ``full_scale_ratio`` takes as its default.
     """
 
     carrier_hz: float = LvdtParams.excitation_hz
@@ -80,16 +80,38 @@ class FrameSpec:
         check_int_at_least("full_scale_code", self.full_scale_code, 1)
 
     def effective_sample_rate_hz(self, decimation: int) -> float:
-        """Sample rate after decimation (Table 4.6, third column)."""
+        """Sample rate after decimation (Table 4.6, third column).
+
+        Parameters
+        ----------
+        decimation : int
+            Keep one sample every ``decimation``.
+        """
         return self.sample_rate_hz / decimation
 
     def samples_per_half_cycle(self, decimation: int) -> float:
-        """fs / (2 fc D): 166.7, 83.3, 41.7, 20.8 (Table 4.6 lists the integer parts)."""
+        """fs / (2 fc D): 166.7, 83.3, 41.7, 20.8 (Table 4.6 lists the integer parts).
+
+        Parameters
+        ----------
+        decimation : int
+            Keep one sample every ``decimation``.
+        """
         return self.effective_sample_rate_hz(decimation) / (2.0 * self.carrier_hz)
 
     def check_decimation(self, decimation: int, name: str = "decimation",
                          window_samples: int | None = None) -> None:
-        """``check_decimation`` with this frame's carrier and sample rate."""
+        """``check_decimation`` with this frame's carrier and sample rate.
+
+        Parameters
+        ----------
+        decimation : int
+            The decimation to check.
+        name : str
+            Name of the parameter in the error message.
+        window_samples : int | None
+            Samples per channel in the window before decimation; None: not checked.
+        """
         check_decimation(decimation, self.carrier_hz, self.sample_rate_hz, window_samples, name)
 
 
@@ -99,7 +121,15 @@ MIN_WINDOW_SAMPLES = 3
 
 
 def decimated_size(samples: int, decimation: int) -> int:
-    """Samples left of ``samples`` kept one every ``decimation`` from the first (ceil)."""
+    """Samples left of ``samples`` kept one every ``decimation`` from the first (ceil).
+
+    Parameters
+    ----------
+    samples : int
+        Number of samples before decimation.
+    decimation : int
+        Keep one sample every ``decimation``.
+    """
     return -(-samples // decimation)
 
 
@@ -121,7 +151,17 @@ def _decimation_fails(decimation: int, carrier_hz: float, sample_rate_hz: float,
 def max_decimation(carrier_hz: float, sample_rate_hz: float,
                    window_samples: int | None = None) -> int:
     """The largest decimation ``check_decimation`` accepts (0: none): below fs / (2 fc)
-    (Nyquist) and, for a window of W samples, at most floor((W - 1) / 2) (three left)."""
+    (Nyquist) and, for a window of W samples, at most floor((W - 1) / 2) (three left).
+
+    Parameters
+    ----------
+    carrier_hz : float
+        Carrier frequency, Hz.
+    sample_rate_hz : float
+        Sample rate before decimation, Hz.
+    window_samples : int | None
+        Samples per channel in the window before decimation; None: Nyquist only.
+    """
     n = int(math.ceil(sample_rate_hz / (2.0 * carrier_hz)))
     if window_samples is not None:
         n = min(n, max(window_samples - 1, 0) // (MIN_WINDOW_SAMPLES - 1))
@@ -134,7 +174,21 @@ def check_decimation(decimation: int, carrier_hz: float, sample_rate_hz: float,
                      window_samples: int | None = None, name: str = "decimation") -> None:
     """Refuse a decimation that puts the carrier at or above the decimated Nyquist
     frequency or (given the window's length) leaves fewer than ``MIN_WINDOW_SAMPLES``
-    samples; the message names the valid range."""
+    samples; the message names the valid range.
+
+    Parameters
+    ----------
+    decimation : int
+        The decimation to check (1 or more).
+    carrier_hz : float
+        Carrier frequency, Hz.
+    sample_rate_hz : float
+        Sample rate before decimation, Hz.
+    window_samples : int | None
+        Samples per channel in the window before decimation; None: Nyquist only.
+    name : str
+        Name of the parameter in the error message.
+    """
     check_int_at_least(name, decimation, 1)
     why = _decimation_fails(decimation, carrier_hz, sample_rate_hz, window_samples)
     if why is not None:
@@ -159,6 +213,11 @@ class Demodulator(Variant, registry=DEMODULATORS):
 
     ``table_suffix``: the suffix of its chapter-4 tables (``4.8:name`` unless set);
     ``is_analog``: it demodulates before the ADC (``analog.AnalogDemodulator``).
+
+    Parameters
+    ----------
+    decimation : int
+        Keep one sample every ``decimation`` (1 or more).
     """
 
     decimation: int = 1
@@ -172,21 +231,53 @@ class Demodulator(Variant, registry=DEMODULATORS):
     @abc.abstractmethod
     def amplitudes(self, codes_a: np.ndarray, codes_b: np.ndarray, spec: FrameSpec):
         """(va, vb): the carrier amplitude of each channel [codes, the estimator's own
-        scale] from one frame's checked, decimated windows."""
+        scale] from one frame's checked, decimated windows.
+
+        Parameters
+        ----------
+        codes_a : np.ndarray
+            Channel A's window, checked and decimated, codes.
+        codes_b : np.ndarray
+            Channel B's window, same length, codes.
+        spec : FrameSpec
+            The frame: carrier, sample rate, digital offset, full-scale ratio, stroke.
+        """
 
     def position_weights(self, carrier_hz: float, window_s: float):
         """(taus [s], weights): the small-signal sensor model (``analysis.sampled_data``),
         the position read as a weighted sum of its samples at ``taus`` after the window
-        opens; by default the window's uniform mean."""
+        opens; by default the window's uniform mean.
+
+        Parameters
+        ----------
+        carrier_hz : float
+            Carrier frequency, Hz.
+        window_s : float
+            Length of the window, s.
+        """
         return None
 
     def operations_per_frame(self, spec: FrameSpec, n: int) -> dict | None:
         """Float operations per frame of ``n`` samples per channel (``demod-study``'s cost
-        table), or None if not counted."""
+        table), or None if not counted.
+
+        Parameters
+        ----------
+        spec : FrameSpec
+            The frame.
+        n : int
+            Samples per channel in the window (after decimation).
+        """
         return None
 
     def check(self, acq) -> None:
-        """A rule of its own on the acquisition chain ``acq``: raise ``ParameterError``."""
+        """A rule of its own on the acquisition chain ``acq``: raise ``ParameterError``.
+
+        Parameters
+        ----------
+        acq : AcquisitionConfig
+            The acquisition chain.
+        """
 
 
 @dataclass(frozen=True)
@@ -195,16 +286,48 @@ class TrackingDemodulator(Demodulator):
 
     @abc.abstractmethod
     def initial_state(self, ratio: float):
-        """The state before the first frame, at the ratio ``ratio``."""
+        """The state before the first frame, at the ratio ``ratio``.
+
+        Parameters
+        ----------
+        ratio : float
+            The ratio r = (Va - Vb) / (Va + Vb) to start from.
+        """
 
     @abc.abstractmethod
     def track(self, state, codes_a: np.ndarray, codes_b: np.ndarray, spec: FrameSpec,
               frame_period_s: float):
-        """(new state, va, vb) of one frame's checked, decimated windows."""
+        """(new state, va, vb) of one frame's checked, decimated windows.
+
+        Parameters
+        ----------
+        state : object
+            The state after the previous frame (``initial_state`` before the first).
+        codes_a : np.ndarray
+            Channel A's window, checked and decimated, codes.
+        codes_b : np.ndarray
+            Channel B's window, same length, codes.
+        spec : FrameSpec
+            The frame.
+        frame_period_s : float
+            Time from one frame to the next, s.
+        """
 
 
 class DemodResult(NamedTuple):
-    """Output of :func:`demodulate` (a tuple: ``x, va, vb, ok = demodulate(...)``)."""
+    """Output of :func:`demodulate` (a tuple: ``x, va, vb, ok = demodulate(...)``).
+
+    Parameters
+    ----------
+    position_in : float
+        The position (eq. 4.9), in; NaN when the frame is invalid.
+    amplitude_a_codes : float
+        Channel A's carrier amplitude, codes (the estimator's own scale).
+    amplitude_b_codes : float
+        Channel B's carrier amplitude, codes.
+    valid : bool
+        Whether the position is finite.
+    """
 
     position_in: float
     amplitude_a_codes: float
@@ -214,7 +337,15 @@ class DemodResult(NamedTuple):
 
 def as_codes(name: str, codes) -> np.ndarray:
     """``codes`` as a 1-D float array of at least 3 finite samples, or a ``ParameterError``
-    naming ``name`` (``codes_a`` is channel A's, not a current: no unit)."""
+    naming ``name`` (``codes_a`` is channel A's, not a current: no unit).
+
+    Parameters
+    ----------
+    name : str
+        Name of the argument in the error message.
+    codes : array_like
+        The samples, codes.
+    """
     arr = np.asarray(codes, dtype=float)
     if arr.ndim != 1 or arr.size < MIN_WINDOW_SAMPLES:
         raise ParameterError(name, f"shape {arr.shape}", f"is invalid: must be a 1-D array of "
@@ -225,13 +356,29 @@ def as_codes(name: str, codes) -> np.ndarray:
 
 
 def decimate(codes, decimation: int) -> np.ndarray:
-    """Keep one sample every ``decimation`` starting with the first (Table 4.6, rule 1/N)."""
+    """Keep one sample every ``decimation`` starting with the first (Table 4.6, rule 1/N).
+
+    Parameters
+    ----------
+    codes : array_like
+        The samples.
+    decimation : int
+        Keep one sample every ``decimation`` (1 or more).
+    """
     check_int_at_least("decimation", decimation, 1)
     return np.asarray(codes)[::decimation]
 
 
 def rectify(codes, offset_code: float) -> np.ndarray:
-    """``|codes - offset|`` (eqs. 4.8 and 4.13): folds the negative half-waves up."""
+    """``|codes - offset|`` (eqs. 4.8 and 4.13): folds the negative half-waves up.
+
+    Parameters
+    ----------
+    codes : array_like
+        The samples, codes.
+    offset_code : float
+        The digital offset V_off_d, codes.
+    """
     check_finite("offset_code", offset_code, "codes")
     return np.abs(np.asarray(codes, dtype=float) - float(offset_code))
 
@@ -243,7 +390,19 @@ RATIO_FLOPS = 5
 
 def ratio_to_position_in(amp_a: float, amp_b: float, r_max: float = FrameSpec.r_max,
                          stroke_in: float = FrameSpec.stroke_in) -> float:
-    """Ratiometric position: r = (Va - Vb) / (Va + Vb) (eq. 4.1), x = r / r_max S_max (4.9)."""
+    """Ratiometric position: r = (Va - Vb) / (Va + Vb) (eq. 4.1), x = r / r_max S_max (4.9).
+
+    Parameters
+    ----------
+    amp_a : float
+        Channel A's amplitude (any scale shared with B).
+    amp_b : float
+        Channel B's amplitude.
+    r_max : float
+        The ratio at full stroke (eq. 4.9).
+    stroke_in : float
+        S_max, the LVDT's half stroke, in.
+    """
     total = amp_a + amp_b
     if not (math.isfinite(total) and total > 0):
         return math.nan
@@ -298,13 +457,35 @@ def _windows(codes_a, codes_b, params) -> tuple[np.ndarray, np.ndarray]:
 
 def tracks(params) -> bool:
     """Whether the estimator of ``params`` carries a state from frame to frame (a
-    :class:`TrackingDemodulator`, e.g. ``tracking_loop``)."""
+    :class:`TrackingDemodulator`, e.g. ``tracking_loop``).
+
+    Parameters
+    ----------
+    params : Demodulator
+        The estimator.
+    """
     return isinstance(params, TrackingDemodulator)
 
 
 def track_frame(state, codes_a, codes_b, spec: FrameSpec, params, frame_period_s: float):
     """(new state, ``DemodResult``) of one frame for an estimator that tracks (``tracks``);
-    for the others the state is passed through and the result is :func:`demodulate`'s."""
+    for the others the state is passed through and the result is :func:`demodulate`'s.
+
+    Parameters
+    ----------
+    state : object
+        The estimator's state after the previous frame (None for one that does not track).
+    codes_a : array_like
+        Channel A's window, codes.
+    codes_b : array_like
+        Channel B's window, codes.
+    spec : FrameSpec
+        The frame.
+    params : Demodulator
+        The estimator.
+    frame_period_s : float
+        Time from one frame to the next, s.
+    """
     if not tracks(params):
         return state, demodulate(codes_a, codes_b, spec, params)
     a, b = _windows(codes_a, codes_b, params)
@@ -316,7 +497,21 @@ def track_frame(state, codes_a, codes_b, spec: FrameSpec, params, frame_period_s
 def demodulate_frames(frames, spec: FrameSpec, params, frame_period_s: float,
                       initial_position_in: float = 0.0) -> np.ndarray:
     """Positions [in] of consecutive frames ``(frames, 2, window)`` (NaN where invalid), the
-    state of a tracking estimator carried from each frame to the next."""
+    state of a tracking estimator carried from each frame to the next.
+
+    Parameters
+    ----------
+    frames : array_like
+        Consecutive frames' windows, (frames, 2, window), codes.
+    spec : FrameSpec
+        The frame.
+    params : Demodulator
+        The estimator.
+    frame_period_s : float
+        Time from one frame to the next, s.
+    initial_position_in : float
+        Position a tracking estimator starts from, in.
+    """
     state = None
     if tracks(params):
         state = params.initial_state(initial_position_in / spec.stroke_in * spec.r_max)

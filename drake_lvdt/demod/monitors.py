@@ -66,7 +66,33 @@ class MonitorParams:
     (peak) amplitude sum Va + Vb in codes; ``None`` = derived from the modelled chain at
     build time (:func:`nominal_amplitudes_codes` at mid stroke). The carrier, the sample rate,
     the full-scale ratio and the ADC's full-scale code come with the frame
-    (``frame.FrameSpec``)."""
+    (``frame.FrameSpec``).
+
+    Parameters
+    ----------
+    sum_band : float
+        SUM check: largest relative departure of the carrier amplitude sum from the nominal.
+    ratio_margin : float
+        RATIO check: margin on the full-scale ratio r_max.
+    los_fraction : float
+        LOS check: a channel's smallest amplitude as a fraction of half the nominal sum.
+    min_zero_crossings : int
+        FRAME check: fewest zero crossings per channel.
+    crossing_hysteresis_codes : float
+        Hysteresis of the zero-crossing count's Schmitt trigger, codes.
+    max_clipped_samples : int
+        CLIP check: most samples at code 0 or full scale in the frame.
+    hold_frames : int
+        Most faulty frames in one episode before passivation.
+    recover_frames : int
+        Consecutive healthy frames that end an episode (HOLD -> NORMAL).
+    max_episodes : int
+        Most episodes before passivation.
+    passivation : str
+        The passivated state: "zero_current" (the servo current forced to zero).
+    nominal_sum_codes : float | None
+        The healthy Va + Vb (peak), codes; None: derived from the modelled chain at build time.
+    """
 
     sum_band: float = 0.2
     ratio_margin: float = 0.1
@@ -97,6 +123,27 @@ class MonitorParams:
 
 @dataclass(frozen=True)
 class MonitorResult:
+    """The checks of one frame: the bit mask and the quantities it was decided on.
+
+    Parameters
+    ----------
+    bits : int
+        Bit mask of the checks that failed (0: healthy; ``BIT_NAMES``).
+    amplitude_a : float
+        Channel A's least-squares carrier amplitude, codes (peak).
+    amplitude_b : float
+        Channel B's least-squares carrier amplitude, codes (peak).
+    amplitude_sum : float
+        Their sum, codes.
+    ratio : float
+        (Va - Vb) / (Va + Vb) of the demodulator's amplitudes; NaN if unusable.
+    crossings_a : int
+        Zero crossings counted in channel A.
+    crossings_b : int
+        Zero crossings counted in channel B.
+    clipped : int
+        Samples of both channels at code 0 or full scale.
+    """
     bits: int
     amplitude_a: float      # least-squares carrier amplitude [codes, peak]
     amplitude_b: float
@@ -107,22 +154,48 @@ class MonitorResult:
     clipped: int
 
     def names(self) -> list[str]:
+        """The names of the checks that failed."""
         return bit_names(self.bits)
 
 
 def bit_names(bits: int) -> list[str]:
+    """The names of the checks set in a bit mask.
+
+    Parameters
+    ----------
+    bits : int
+        Bit mask of the checks (``BIT_NAMES``).
+    """
     return [name for bit, name in BIT_NAMES.items() if int(bits) & bit]
 
 
 def carrier_fit(codes: np.ndarray, spec: FrameSpec = FrameSpec()):
-    """(offset, amplitude) of the least-squares fit c + a cos + b sin at the carrier."""
+    """(offset, amplitude) of the least-squares fit c + a cos + b sin at the carrier.
+
+    Parameters
+    ----------
+    codes : np.ndarray
+        One channel's window at the ADC's rate, codes.
+    spec : FrameSpec
+        The frame (its carrier and sample rate).
+    """
     codes = np.asarray(codes, dtype=float)
     c, a, b = fit_operator(codes.size, spec.carrier_hz / spec.sample_rate_hz) @ codes
     return float(c), float(np.hypot(a, b))
 
 
 def count_zero_crossings(codes: np.ndarray, offset_code: float, hysteresis: float) -> int:
-    """Sign changes of (codes - offset) with a +-hysteresis/2 Schmitt trigger."""
+    """Sign changes of (codes - offset) with a +-hysteresis/2 Schmitt trigger.
+
+    Parameters
+    ----------
+    codes : np.ndarray
+        One channel's window, codes.
+    offset_code : float
+        The digital offset, codes.
+    hysteresis : float
+        Width of the Schmitt trigger's band about the offset, codes.
+    """
     d = np.asarray(codes, dtype=float) - offset_code
     h = 0.5 * hysteresis
     state = np.where(d > h, 1, np.where(d < -h, -1, 0))
@@ -135,7 +208,27 @@ def frame_monitors(codes_a, codes_b, spec: FrameSpec, va: float, vb: float, vali
                    ) -> MonitorResult:
     """The five checks on one frame (channel-0 windows of both ADCs, in codes).
 
-    ``va, vb, valid``: the demodulator's amplitudes and validity for this frame."""
+    ``va, vb, valid``: the demodulator's amplitudes and validity for this frame.
+
+    Parameters
+    ----------
+    codes_a : array_like
+        Channel A's window, codes.
+    codes_b : array_like
+        Channel B's window, codes.
+    spec : FrameSpec
+        The frame.
+    va : float
+        The demodulator's amplitude of channel A, codes.
+    vb : float
+        The demodulator's amplitude of channel B, codes.
+    valid : bool
+        Whether the demodulator accepted the frame.
+    nominal_sum_codes : float
+        The healthy Va + Vb, codes.
+    params : MonitorParams
+        The monitors' thresholds.
+    """
     check_positive("nominal_sum_codes", nominal_sum_codes, "codes")
     a = np.asarray(codes_a, dtype=float)
     b = np.asarray(codes_b, dtype=float)
@@ -171,6 +264,7 @@ STATUS_SIZE = len(STATUS_FIELDS)
 
 
 def initial_status() -> np.ndarray:
+    """The logic's state before the first frame (``STATUS_FIELDS``): NORMAL, nothing detected."""
     s = np.zeros(STATUS_SIZE)
     s[STATUS_FIELDS.index("first_detection_s")] = -1.0
     s[STATUS_FIELDS.index("passivation_s")] = -1.0
@@ -182,7 +276,19 @@ def passivation_step(status: np.ndarray, bits: int, t: float,
     """Advance the logic by one frame with this frame's ``bits`` at time ``t``.
 
     Returns (new status, use_frame): ``use_frame`` is True when the frame's position may be
-    used (NORMAL and healthy)."""
+    used (NORMAL and healthy).
+
+    Parameters
+    ----------
+    status : np.ndarray
+        The logic's state (``STATUS_FIELDS``).
+    bits : int
+        This frame's bit mask.
+    t : float
+        Time of the frame, s.
+    params : MonitorParams
+        The hold/passivate policy.
+    """
     mode, _, latched, first, episodes, bad, good, t_pass = (float(v) for v in status)
     mode, episodes, bad, good = int(mode), int(episodes), int(bad), int(good)
     latched = int(latched) | int(bits)
@@ -209,12 +315,38 @@ def passivation_step(status: np.ndarray, bits: int, t: float,
 
 def nominal_amplitudes_codes(x: float, lvdt, flt, converter, adc) -> tuple[float, float]:
     """Healthy carrier amplitudes (peak, codes) of both channels at core position x, from the
-    independent phasor solution of LVDT + filter + range converter."""
+    independent phasor solution of LVDT + filter + range converter.
+
+    Parameters
+    ----------
+    x : float
+        Normalised core position, -1..+1.
+    lvdt : LvdtParams
+        The LVDT.
+    flt : TransientFilter
+        The transient filter.
+    converter : RangeConverterParams
+        The range converter.
+    adc : AdcParams
+        The ADC (its LSB).
+    """
     ss = flt.steady_state(x, "converter", lvdt, converter)
     amp = np.abs(ss.converter_output_v) / adc.lsb_v
     return float(amp[0]), float(amp[1])
 
 
 def nominal_sum_codes(lvdt, flt, converter, adc) -> float:
-    """Va + Vb at mid stroke (the sum varies by < 2 % over the rod's travel)."""
+    """Va + Vb at mid stroke (the sum varies by < 2 % over the rod's travel).
+
+    Parameters
+    ----------
+    lvdt : LvdtParams
+        The LVDT.
+    flt : TransientFilter
+        The transient filter.
+    converter : RangeConverterParams
+        The range converter.
+    adc : AdcParams
+        The ADC (its LSB).
+    """
     return float(sum(nominal_amplitudes_codes(0.0, lvdt, flt, converter, adc)))

@@ -35,7 +35,13 @@ class OversamplingAveraging(ZeroCrossingParams, name="oversampling_averaging",
                             doc="mean of the rectified samples between zero crossings "
                                 "(Section 4.3)"):
     """``fractional_window``: divide by the sub-sample window length (True) instead of the
-    integer sample count of eq. 4.12 (False, default)."""
+    integer sample count of eq. 4.12 (False, default).
+
+    Parameters
+    ----------
+    fractional_window : bool
+        Divide by the sub-sample window length (True) or by the sample count of eq. 4.12 (False).
+    """
 
     fractional_window: bool = False
 
@@ -50,7 +56,17 @@ class OversamplingAveraging(ZeroCrossingParams, name="oversampling_averaging",
         """The small-signal sensor model (``analysis.sampled_data``): the mean of the rectified
         samples between the first and last zero crossing weighs the position at each sample by
         the carrier's |sin| there (the window taken to start at a crossing), over whole
-        half-waves; a midpoint grid of ``per_half_wave`` points per half-wave."""
+        half-waves; a midpoint grid of ``per_half_wave`` points per half-wave.
+
+        Parameters
+        ----------
+        carrier_hz : float
+            Carrier frequency, Hz.
+        window_s : float
+            Length of the window, s.
+        per_half_wave : int
+            Points of the midpoint grid per half-wave.
+        """
         half_waves = int(math.floor(2.0 * carrier_hz * window_s))
         n = half_waves * per_half_wave
         taus = (np.arange(n) + 0.5) * half_waves / (2.0 * carrier_hz * n)
@@ -68,7 +84,17 @@ class OversamplingAveraging(ZeroCrossingParams, name="oversampling_averaging",
 def amplitude(codes, spec: FrameSpec, params: OversamplingAveraging) -> float:
     """Mean of ``|x - offset|`` between the first and last zero crossings [codes] (eq. 4.12).
     ``codes`` are at the effective rate (already decimated). NaN if there are crossings but
-    fewer than ``params.min_half_waves`` complete half-waves."""
+    fewer than ``params.min_half_waves`` complete half-waves.
+
+    Parameters
+    ----------
+    codes : array_like
+        One channel's window at the effective rate (decimated), codes.
+    spec : FrameSpec
+        The frame.
+    params : OversamplingAveraging
+        The Oversampling/Averaging estimator.
+    """
     return _amplitude(as_codes("codes", codes), spec, params)
 
 

@@ -44,6 +44,11 @@ class PeakDetector(ZeroCrossingParams, name="peak_detector", label="Peak Detecto
     records the peak at the first sample that is lower than the one before. Noise-free the
     two agree; under noise the first rule can only read high, the second reads early, i.e.
     low, once the noise per sample exceeds the signal's rise per sample.
+
+    Parameters
+    ----------
+    peak_rule : str
+        "running_max" or "first_decrease" (above).
     """
 
     peak_rule: str = "running_max"
@@ -76,7 +81,17 @@ def amplitude(codes, spec: FrameSpec, params: PeakDetector) -> float:
 
     ``codes`` are at the effective rate (already decimated). NaN if there are crossings but
     fewer than ``params.min_half_waves`` complete half-waves (or none and
-    ``missing_crossings="invalid"``)."""
+    ``missing_crossings="invalid"``).
+
+    Parameters
+    ----------
+    codes : array_like
+        One channel's window at the effective rate (decimated), codes.
+    spec : FrameSpec
+        The frame.
+    params : PeakDetector
+        The Peak Detector.
+    """
     return _amplitude(as_codes("codes", codes), spec, params)
 
 
@@ -97,7 +112,17 @@ def _amplitude(codes: np.ndarray, spec: FrameSpec, params: PeakDetector) -> floa
 def first_decrease_peaks(rect: np.ndarray, starts: np.ndarray, stops: np.ndarray) -> np.ndarray:
     """For each half-wave searched from ``starts[i]`` (the first sample back above the
     threshold after its crossing) to ``stops[i]`` (the next crossing), the last sample before
-    the signal first decreases; the half-wave's last sample if it never does."""
+    the signal first decreases; the half-wave's last sample if it never does.
+
+    Parameters
+    ----------
+    rect : np.ndarray
+        The rectified window, codes.
+    starts : np.ndarray
+        Per half-wave, the first sample back above the threshold after its crossing.
+    stops : np.ndarray
+        Per half-wave, the (ceiled) position of the next crossing, samples.
+    """
     falls = np.flatnonzero(rect[1:] < rect[:-1])       # rect[j + 1] < rect[j]
     k = np.searchsorted(falls, starts)
     j = np.where(k < falls.size, falls[np.minimum(k, falls.size - 1)], rect.size - 1)

@@ -35,7 +35,13 @@ class PostFilter(Variant, registry=POST_FILTERS):
 
     @abc.abstractmethod
     def coefficients(self, period_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """(b, a) of the filter in z at the sample period ``period_s``, a[0] = 1."""
+        """(b, a) of the filter in z at the sample period ``period_s``, a[0] = 1.
+
+        Parameters
+        ----------
+        period_s : float
+            Sample period of the filter (the control period), s.
+        """
 
 
 @dataclass(frozen=True)
@@ -48,7 +54,15 @@ class NoPostFilter(PostFilter, name="none", label="none"):
 
 @dataclass(frozen=True)
 class ButterworthPostFilter(PostFilter, name="butterworth", label="Butterworth"):
-    """Maximally flat; ``cutoff_hz`` its -3 dB point."""
+    """Maximally flat; ``cutoff_hz`` its -3 dB point.
+
+    Parameters
+    ----------
+    cutoff_hz : float
+        The -3 dB frequency, Hz (below the Nyquist frequency of the control rate).
+    order : int
+        Order of the filter, 1..4.
+    """
 
     cutoff_hz: float = 125.0
     order: int = 2
@@ -62,7 +76,15 @@ class ButterworthPostFilter(PostFilter, name="butterworth", label="Butterworth")
 
 @dataclass(frozen=True)
 class BesselPostFilter(PostFilter, name="bessel", label="Bessel"):
-    """Maximally flat group delay; ``cutoff_hz`` its -3 dB point."""
+    """Maximally flat group delay; ``cutoff_hz`` its -3 dB point.
+
+    Parameters
+    ----------
+    cutoff_hz : float
+        The -3 dB frequency, Hz (below the Nyquist frequency of the control rate).
+    order : int
+        Order of the filter, 1..4.
+    """
 
     cutoff_hz: float = 125.0
     order: int = 2
@@ -83,7 +105,15 @@ def _check(p) -> None:
 
 
 def check_rate(p, period_s: float) -> None:
-    """The cutoff must lie below the Nyquist frequency of the control rate."""
+    """The cutoff must lie below the Nyquist frequency of the control rate.
+
+    Parameters
+    ----------
+    p : PostFilter
+        The filter.
+    period_s : float
+        Sample period (the control period), s.
+    """
     nyquist = 0.5 / period_s
     cutoff = getattr(p, "cutoff_hz", None)
     if cutoff is not None and not cutoff < nyquist:
@@ -93,19 +123,43 @@ def check_rate(p, period_s: float) -> None:
 
 
 def coefficients(p, period_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """(b, a) of the filter ``p`` in z, a[0] = 1."""
+    """(b, a) of the filter ``p`` in z, a[0] = 1.
+
+    Parameters
+    ----------
+    p : PostFilter
+        The filter.
+    period_s : float
+        Sample period, s.
+    """
     return p.coefficients(period_s)
 
 
 def low_frequency_delay_s(p, period_s: float) -> float:
-    """Group delay at 1 Hz [s] (the delay the loop sees at its crossover and below)."""
+    """Group delay at 1 Hz [s] (the delay the loop sees at its crossover and below).
+
+    Parameters
+    ----------
+    p : PostFilter
+        The filter.
+    period_s : float
+        Sample period, s.
+    """
     b, a = coefficients(p, period_s)
     w = 2.0 * math.pi * 1.0 * period_s
     return float(group_delay((b, a), w=[w])[1][0] * period_s)
 
 
 def state_space(p, period_s: float):
-    """(A, B, C, D) of the filter (direct form II transposed), or None for ``none``."""
+    """(A, B, C, D) of the filter (direct form II transposed), or None for ``none``.
+
+    Parameters
+    ----------
+    p : PostFilter
+        The filter.
+    period_s : float
+        Sample period, s.
+    """
     if isinstance(p, NoPostFilter):
         return None
     from scipy.signal import tf2ss

@@ -28,7 +28,15 @@ class Synchronous(Demodulator, name="synchronous", label="Synchronous (least squ
     """``phase``: ``"common"`` (default) projects both channels on the carrier phase of
     Va + Vb (linear, unbiased, signed); ``"per_channel"`` uses sqrt(a^2 + b^2) per channel.
     ``estimate_offset``: fit the offset jointly (default) instead of subtracting the digital
-    offset. See :func:`synchronous_iq`."""
+    offset. See :func:`synchronous_iq`.
+
+    Parameters
+    ----------
+    phase : str
+        "common" or "per_channel" (above).
+    estimate_offset : bool
+        Fit the offset jointly (True) or subtract the digital offset (False).
+    """
 
     table_suffix = "s"
 
@@ -50,7 +58,17 @@ class Synchronous(Demodulator, name="synchronous", label="Synchronous (least squ
     def position_weights(self, carrier_hz: float, window_s: float, points: int = 120):
         """The small-signal sensor model (``analysis.sampled_data``): the least-squares fit at the
         carrier projects the window on sin and cos, so the position at each sample is weighed by
-        the carrier's sin^2 there (its in-phase part) over the whole window; a midpoint grid."""
+        the carrier's sin^2 there (its in-phase part) over the whole window; a midpoint grid.
+
+        Parameters
+        ----------
+        carrier_hz : float
+            Carrier frequency, Hz.
+        window_s : float
+            Length of the window, s.
+        points : int
+            Points of the midpoint grid over the window.
+        """
         taus = (np.arange(points) + 0.5) * window_s / points
         w = np.sin(2.0 * math.pi * carrier_hz * taus) ** 2
         return taus, w / w.sum()
@@ -89,6 +107,15 @@ def synchronous_iq(codes, spec: FrameSpec, params: Synchronous) -> tuple[float, 
     * ``"per_channel"``: ``sqrt(a^2 + b^2)`` per channel, which is biased upward by about
       sigma^2 / (N A) (Rice statistics), i.e. 2e-5 relative at sigma = 100 codes, A = 600,
       N = 1200 -- negligible too, but not linear.
+
+    Parameters
+    ----------
+    codes : array_like
+        One channel's window at the effective rate (decimated), codes.
+    spec : FrameSpec
+        The frame.
+    params : Synchronous
+        The synchronous estimator (its decimation and ``estimate_offset``).
     """
     codes = as_codes("codes", codes)
     op = fit_operator(codes.size,
@@ -103,7 +130,19 @@ def synchronous_amplitude(codes, spec: FrameSpec, params: Synchronous,
                           phase_rad: float | None = None) -> float:
     """Carrier amplitude [codes, peak]: ``sqrt(a^2 + b^2)`` (``phase_rad=None``), or the
     signed projection ``a cos(phase) + b sin(phase)`` on the given phase reference.
-    ``codes`` are at the effective rate."""
+    ``codes`` are at the effective rate.
+
+    Parameters
+    ----------
+    codes : array_like
+        One channel's window at the effective rate (decimated), codes.
+    spec : FrameSpec
+        The frame.
+    params : Synchronous
+        The synchronous estimator.
+    phase_rad : float | None
+        Phase reference of the projection, rad; None: the magnitude.
+    """
     a, b = synchronous_iq(codes, spec, params)
     if phase_rad is None:
         return math.hypot(a, b)

@@ -44,7 +44,26 @@ class Demodulator(LeafSystem):
     ``frame_valid`` [0/1], ``fault_status`` and ``servo_enable`` [0/1].
 
     ``params`` selects the estimator (a ``frame.Demodulator``), ``spec`` describes the
-    frame (carrier, sample rate, digital offset, full-scale ratio, stroke)."""
+    frame (carrier, sample rate, digital offset, full-scale ratio, stroke).
+
+    Parameters
+    ----------
+    params : frame.Demodulator
+        The estimator.
+    spec : FrameSpec
+        The frame (carrier, sample rate, digital offset, full-scale ratio, stroke).
+    schedule : AdcSchedule
+        The ADC schedule (its channel-0 window and frame period).
+    initial_position_in : float
+        Position held before the first valid frame, in.
+    monitors : MonitorParams | None
+        The frame monitors and passivation; None: no monitors.
+    nominal_sum_codes : float | None
+        The healthy Va + Vb, codes, for the monitors; None: ``monitors.nominal_sum_codes``.
+    post_filter : tuple or None
+        (b, a) of a digital low-pass on the position, once per frame (``demod.post_filter``); None:
+        no filter.
+    """
 
     def __init__(self, params, spec: FrameSpec, schedule: AdcSchedule,
                  initial_position_in: float = 0.0,

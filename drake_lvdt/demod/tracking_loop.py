@@ -49,7 +49,15 @@ class TrackingLoop(TrackingDemodulator, name="tracking_loop", label="Tracking lo
                    doc="type-II critically damped ratio tracking loop on the frame"):
     """``bandwidth_hz``: the loop's -3 dB bandwidth while it sees samples (the AD2S93 offers
     45 to 1250 Hz); ``lock_threshold``: largest mean ratio error over a window that counts as
-    tracking."""
+    tracking.
+
+    Parameters
+    ----------
+    bandwidth_hz : float
+        The loop's -3 dB bandwidth while it sees samples, Hz.
+    lock_threshold : float
+        Largest mean ratio error over a window that counts as tracking, 0..2 (exclusive).
+    """
 
     table_suffix = "t"
 

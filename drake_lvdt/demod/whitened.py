@@ -47,7 +47,13 @@ class WhitenedLeastSquares(Demodulator, name="whitened", label="Whitened least s
                            doc="generalised least squares of both channels under the chain's "
                                "noise covariance (not in the dissertation)"):
     """``grid_step_in``: spacing of the rod positions [in] at which the whitening operator is
-    computed (and between which it is interpolated)."""
+    computed (and between which it is interpolated).
+
+    Parameters
+    ----------
+    grid_step_in : float
+        Spacing of the rod positions at which the whitening operator is computed, in.
+    """
 
     table_suffix = "w"
 
@@ -85,7 +91,17 @@ class WhitenedLeastSquares(Demodulator, name="whitened", label="Whitened least s
         """The small-signal sensor model (``analysis.sampled_data``): see the module docstring of
         ``demod.whitened`` and ``docs/demodulators.md``: within the sensor model's resolution the
         whitened fit weighs the rod over the window as the synchronous fit does (the carrier's
-        sin^2), so it shares that model."""
+        sin^2), so it shares that model.
+
+        Parameters
+        ----------
+        carrier_hz : float
+            Carrier frequency, Hz.
+        window_s : float
+            Length of the window, s.
+        points : int
+            Points of the midpoint grid over the window.
+        """
         from drake_lvdt.demod.synchronous import Synchronous
 
         return Synchronous().position_weights(carrier_hz, window_s, points)
@@ -96,7 +112,14 @@ class ChainNoise:
     """The noise of an acquisition chain at its two converters, as a function of the rod
     position: the parts of an ``AcquisitionConfig`` its noise path has (the LVDT, the
     transient filter, both range converters, both ADCs, the schedule and the noise), and a
-    cache of the operators computed from it (one instance per distinct chain: ``of``)."""
+    cache of the operators computed from it (one instance per distinct chain: ``of``).
+
+    Parameters
+    ----------
+    acq : AcquisitionConfig
+        The chain's noise path: LVDT, transient filter, both range converters, both ADCs, schedule
+        and noise.
+    """
 
     acq: object
     _operators: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
@@ -105,7 +128,13 @@ class ChainNoise:
     def of(acq):
         """The noise model of the chain ``acq`` (an ``AcquisitionConfig``), or None without
         injected noise (white and independent per channel: GLS is then ordinary least
-        squares)."""
+        squares).
+
+        Parameters
+        ----------
+        acq : AcquisitionConfig
+            The acquisition chain.
+        """
         if acq.noise.rms_v == 0.0:
             return None
         from drake_lvdt.config import AcquisitionConfig
@@ -122,7 +151,15 @@ class ChainNoise:
     def covariance(self, position_in: float, lags: int) -> np.ndarray:
         """r[p][q][k] = E[e_p(i + k) e_q(i)] [codes^2], k = 0 .. lags - 1 at the ADC's sample
         rate, with the rod at ``position_in``: the injected noise through the circuit plus
-        each converter's quantisation and internal noise (white)."""
+        each converter's quantisation and internal noise (white).
+
+        Parameters
+        ----------
+        position_in : float
+            Rod position, in.
+        lags : int
+            Number of lags, at the ADC's sample period.
+        """
         from drake_lvdt.frontends.frame import adc_noise_covariance
 
         acq = self.acq
@@ -133,7 +170,17 @@ class ChainNoise:
 
     def markov(self, position_in: float, n: int, decimation: int = 1) -> MarkovNoise:
         """The same noise in its state-space form over ``n`` samples kept 1 in
-        ``decimation`` (``numerics.gls.MarkovNoise``)."""
+        ``decimation`` (``numerics.gls.MarkovNoise``).
+
+        Parameters
+        ----------
+        position_in : float
+            Rod position, in.
+        n : int
+            Samples kept in the window.
+        decimation : int
+            Keep one sample every ``decimation``.
+        """
         from drake_lvdt.frontends.frame import adc_noise_state_space
 
         acq = self.acq
@@ -143,7 +190,19 @@ class ChainNoise:
 
     def operator(self, position_in: float, n: int, decimation: int, cycles_per_sample: float):
         """``numerics.gls.gls_operator`` of a window of ``n`` samples kept 1 in
-        ``decimation``, with the rod at ``position_in`` (cached)."""
+        ``decimation``, with the rod at ``position_in`` (cached).
+
+        Parameters
+        ----------
+        position_in : float
+            Rod position, in.
+        n : int
+            Samples kept in the window.
+        decimation : int
+            Keep one sample every ``decimation``.
+        cycles_per_sample : float
+            Carrier cycles per kept sample.
+        """
         key = (position_in, n, decimation, cycles_per_sample)
         op = self._operators.get(key)
         if op is None:
@@ -159,7 +218,15 @@ def _shared(acq) -> ChainNoise:
 
 def grid(params: WhitenedLeastSquares, stroke_in: float) -> np.ndarray:
     """The rod positions [in] of the operator table: every ``grid_step_in`` from -stroke
-    to +stroke (both ends included)."""
+    to +stroke (both ends included).
+
+    Parameters
+    ----------
+    params : WhitenedLeastSquares
+        The whitened estimator (its ``grid_step_in``).
+    stroke_in : float
+        The LVDT's half stroke, in.
+    """
     m = max(1, int(math.ceil(2.0 * stroke_in / params.grid_step_in - 1e-9)))
     return np.linspace(-stroke_in, stroke_in, m + 1)
 
@@ -175,7 +242,19 @@ def _bracket(x: float, positions: np.ndarray):
 def whitened_iq(codes_a, codes_b, spec: FrameSpec, params: WhitenedLeastSquares):
     """(i_a, q_a, i_b, q_b) [codes]: each channel's carrier as i cos wk + q sin wk, by GLS
     under ``spec.noise_model`` (module docstring), or by ordinary least squares per channel
-    when the spec has none."""
+    when the spec has none.
+
+    Parameters
+    ----------
+    codes_a : numpy.ndarray
+        Channel A's window, decimated, codes.
+    codes_b : numpy.ndarray
+        Channel B's window, same length, codes.
+    spec : FrameSpec
+        The frame (its ``noise_model``).
+    params : WhitenedLeastSquares
+        The whitened estimator.
+    """
     n = codes_a.size
     cps = spec.carrier_hz / spec.effective_sample_rate_hz(params.decimation)
     ols = fit_operator(n, cps, True)[1:]

@@ -98,7 +98,13 @@ class ZeroCrossingParams(Demodulator):
         check_bool("merge_crossings", self.merge_crossings)
 
     def count(self, spec: FrameSpec) -> int:
-        """Z_c actually used (resolves the ``None`` default)."""
+        """Z_c actually used (resolves the ``None`` default).
+
+        Parameters
+        ----------
+        spec : FrameSpec
+            The frame (its sample rate).
+        """
         if self.zero_cross_count is not None:
             return self.zero_cross_count
         # 4 samples at 1 MSPS; scaled with the effective rate (decimation or a slower ADC)
@@ -111,6 +117,11 @@ class ZeroCrossingParams(Demodulator):
         2 Z_xt / (A w Ts) wide (26 samples at D = 1 for the 606-code channel), so they are
         never merged, while noise-split pieces of one crossing are. 0 with
         ``merge_crossings=False``.
+
+        Parameters
+        ----------
+        spec : FrameSpec
+            The frame (its carrier and sample rate).
         """
         if not self.merge_crossings:
             return 0.0
@@ -120,7 +131,19 @@ class ZeroCrossingParams(Demodulator):
 def zero_crossings(rectified, threshold_codes: float, count: int,
                    merge_gap_samples: float = 0.0) -> np.ndarray:
     """Sub-sample positions (in samples) of the zero crossings of a rectified signal
-    (``crossing_runs`` without the run ends)."""
+    (``crossing_runs`` without the run ends).
+
+    Parameters
+    ----------
+    rectified : array_like
+        The rectified signal, codes.
+    threshold_codes : float
+        Z_xt, the threshold, codes.
+    count : int
+        Z_c, consecutive samples below the threshold that make a crossing.
+    merge_gap_samples : float
+        Runs separated by fewer samples above the threshold are merged, samples.
+    """
     return crossing_runs(rectified, threshold_codes, count, merge_gap_samples)[0]
 
 
@@ -139,6 +162,17 @@ def crossing_runs(rectified, threshold_codes: float, count: int,
 
     One compiled pass over the samples (numba; ``tests/test_demod_algorithms.py`` checks it
     bit for bit against a vectorised numpy formulation).
+
+    Parameters
+    ----------
+    rectified : array_like
+        The rectified signal, codes.
+    threshold_codes : float
+        Z_xt, the threshold, codes.
+    count : int
+        Z_c, consecutive samples below the threshold that make a crossing.
+    merge_gap_samples : float
+        Runs separated by fewer samples above the threshold are merged, samples.
     """
     x = np.asarray(rectified, dtype=float)
     check_nonnegative("threshold", threshold_codes, "codes")
@@ -217,6 +251,17 @@ def half_wave_segments(rectified, threshold_codes: float, count: int,
     The samples before the first and after the last crossing are incomplete half-waves and are
     discarded (Figs. 4.8, 4.9). A sample belongs to the half-wave whose interval
     ``[c_i, c_{i+1})`` contains its index.
+
+    Parameters
+    ----------
+    rectified : array_like
+        The rectified signal, codes.
+    threshold_codes : float
+        Z_xt, the threshold, codes.
+    count : int
+        Z_c, consecutive samples below the threshold that make a crossing.
+    merge_gap_samples : float
+        Runs separated by fewer samples above the threshold are merged, samples.
     """
     x = np.asarray(rectified, dtype=float)
     bounds = np.ceil(zero_crossings(x, threshold_codes, count, merge_gap_samples)).astype(int)
@@ -228,7 +273,19 @@ def crossings(codes: np.ndarray, spec: FrameSpec, params: ZeroCrossingParams,
     """(rectified codes, crossing positions) of one channel's (decimated) window, and with
     ``with_ends`` the index after each crossing's run: ``rectify`` and ``crossing_runs`` in
     one compiled pass (``spec`` and ``params`` are checked when they are made; a test
-    compares the two formulations bit for bit)."""
+    compares the two formulations bit for bit).
+
+    Parameters
+    ----------
+    codes : np.ndarray
+        One channel's (decimated) window, codes.
+    spec : FrameSpec
+        The frame (its digital offset, carrier and sample rate).
+    params : ZeroCrossingParams
+        The zero-crossing detection.
+    with_ends : bool
+        Also return the index after each crossing's run.
+    """
     rect, c, ends = _rectified_runs(np.asarray(codes, dtype=float), float(spec.offset_code),
                                     float(params.zero_cross_threshold_codes),
                                     params.count(spec), float(params.merge_gap_samples(spec)))
@@ -245,7 +302,15 @@ def _rectified_runs(codes, offset, t, count, gap):
 
 
 def whole_window(crossings: np.ndarray, params: ZeroCrossingParams) -> bool:
-    """True if the channel has no complete half-wave and is measured over the whole window."""
+    """True if the channel has no complete half-wave and is measured over the whole window.
+
+    Parameters
+    ----------
+    crossings : np.ndarray
+        The channel's crossing positions, samples.
+    params : ZeroCrossingParams
+        The zero-crossing detection (its ``missing_crossings``).
+    """
     return crossings.size < 2 and params.missing_crossings == "whole_window"
 
 
@@ -253,6 +318,16 @@ def crossing_flops(params: ZeroCrossingParams, spec: FrameSpec, n: int) -> tuple
     """(float operations, expected crossings) of ``crossings`` on one channel of ``n``
     samples: the subtraction and absolute value of the rectification and the threshold
     comparison per sample, and ten operations to place each crossing (two interpolations and
-    their mean); a noise-free window has one crossing per half cycle."""
+    their mean); a noise-free window has one crossing per half cycle.
+
+    Parameters
+    ----------
+    params : ZeroCrossingParams
+        The zero-crossing detection.
+    spec : FrameSpec
+        The frame.
+    n : int
+        Samples of the channel (after decimation).
+    """
     c = int(n // spec.samples_per_half_cycle(params.decimation))
     return 3 * n + 10 * c, c
