@@ -38,7 +38,7 @@ import drake_lvdt
 # The packages and top-level modules whose API is checked. The study code (``studies/``,
 # ``analysis/``, ``demod/study.py``, ``demod/figures.py``) and ``cli.py`` are documented by
 # their commands' ``--help``.
-SCOPE = ("sensor", "adc", "demod")
+SCOPE = ("sensor", "adc", "demod", "control")
 OUT_OF_SCOPE = {"drake_lvdt.demod.study", "drake_lvdt.demod.figures"}
 
 # Objects that cannot reasonably follow the rule, by qualified name, with the reason.
@@ -214,9 +214,10 @@ def test_parameters_documented(name):
 
 
 def test_scope_is_not_empty():
-    """The walk finds the modules in scope, and each of them defines something checked."""
-    assert len(MODULES) >= 13
-    assert sum(_check_module(m)[1] for m in MODULES) >= 90
+    """The walk finds every package in scope and the callables they define (a walk that
+    found nothing would pass the test above vacuously)."""
+    assert {m.split(".")[1] for m in MODULES} == set(SCOPE)
+    assert sum(_check_module(m)[1] for m in MODULES) >= 300
 
 
 def test_exclusions_exist():

@@ -35,7 +35,13 @@ class Command(Variant, registry=COMMANDS):
 
     @abc.abstractmethod
     def surface_deg(self, tau: float) -> float:
-        """The command [deg] at ``tau`` [s] after ``start_s``."""
+        """The command [deg] at ``tau`` [s] after ``start_s``.
+
+        Parameters
+        ----------
+        tau : float
+            Time since ``start_s``, s (0 or more).
+        """
 
 
 def _check_common(p) -> None:
@@ -46,7 +52,15 @@ def _check_common(p) -> None:
 @dataclass(frozen=True)
 class StepCommand(Command, name="step", label="step"):
     """0 before ``start_s``, ``amplitude_deg`` after (default: the dissertation's test, 30 deg
-    at 0.202 s)."""
+    at 0.202 s).
+
+    Parameters
+    ----------
+    amplitude_deg : float
+        Surface command after the step, deg, within +-30.
+    start_s : float
+        Time of the step, s.
+    """
 
     amplitude_deg: float = 30.0
     start_s: float = 0.202
@@ -61,7 +75,17 @@ class StepCommand(Command, name="step", label="step"):
 @dataclass(frozen=True)
 class RampCommand(Command, name="ramp", label="ramp"):
     """From 0 at ``start_s`` at ``rate_deg_per_s`` (signed by the amplitude), holding at
-    ``amplitude_deg``."""
+    ``amplitude_deg``.
+
+    Parameters
+    ----------
+    amplitude_deg : float
+        Surface command the ramp holds at, deg, within +-30 (its sign is the ramp's).
+    start_s : float
+        Time the ramp starts, s.
+    rate_deg_per_s : float
+        Rate of the ramp, deg/s.
+    """
 
     amplitude_deg: float = 30.0
     start_s: float = 0.202
@@ -78,7 +102,17 @@ class RampCommand(Command, name="ramp", label="ramp"):
 
 @dataclass(frozen=True)
 class SineCommand(Command, name="sine", label="sine"):
-    """``amplitude_deg`` sin(2 pi f (t - start_s)) after ``start_s``."""
+    """``amplitude_deg`` sin(2 pi f (t - start_s)) after ``start_s``.
+
+    Parameters
+    ----------
+    amplitude_deg : float
+        Amplitude of the sine, deg, within +-30.
+    start_s : float
+        Time the sine starts, s.
+    frequency_hz : float
+        Frequency of the sine, Hz.
+    """
 
     amplitude_deg: float = 30.0
     start_s: float = 0.202
@@ -94,7 +128,17 @@ class SineCommand(Command, name="sine", label="sine"):
 
 @dataclass(frozen=True)
 class DoubletCommand(Command, name="doublet", label="doublet"):
-    """+amplitude for ``hold_s``, then -amplitude for ``hold_s``, then 0."""
+    """+amplitude for ``hold_s``, then -amplitude for ``hold_s``, then 0.
+
+    Parameters
+    ----------
+    amplitude_deg : float
+        Amplitude of each half of the doublet, deg, within +-30.
+    start_s : float
+        Time the doublet starts, s.
+    hold_s : float
+        Length of each half, s.
+    """
 
     amplitude_deg: float = 30.0
     start_s: float = 0.202
@@ -116,7 +160,19 @@ class DoubletCommand(Command, name="doublet", label="doublet"):
 class TrimStepCommand(Command, name="trim_step", label="step about a trim"):
     """A small step about a trim: ``trim_deg`` from ``start_s`` (the loop, at rest at 0 deg,
     slews there), then ``trim_deg + amplitude_deg`` from ``start_s + hold_s`` (by default
-    0.5 deg back from the +30 deg limit)."""
+    0.5 deg back from the +30 deg limit).
+
+    Parameters
+    ----------
+    amplitude_deg : float
+        The small step about the trim, deg.
+    start_s : float
+        Time the command goes to the trim, s.
+    trim_deg : float
+        The trim, deg.
+    hold_s : float
+        Time from ``start_s`` to the small step, s.
+    """
 
     amplitude_deg: float = -0.5
     start_s: float = 0.2
@@ -146,7 +202,15 @@ class ExternalCommand(Command, name="external", label="input port"):
 
 
 def command_deg(t: float, profile=StepCommand()) -> float:
-    """Surface command [deg] at time ``t`` [s] of a profile of ``COMMANDS``."""
+    """Surface command [deg] at time ``t`` [s] of a profile of ``COMMANDS``.
+
+    Parameters
+    ----------
+    t : float
+        Time, s.
+    profile : Command
+        The profile (a variant of ``COMMANDS``; not ``external``).
+    """
     if isinstance(profile, ExternalCommand):
         profile.surface_deg(0.0)
     tau = t - profile.start_s
@@ -162,6 +226,17 @@ class CommandSamples:
     previous tick, so a step at 0.202 s reaches the current command at 0.204 s: one frame of
     transport delay, as in a latched command bus. Before t = T it sees zero; after the last
     sample, the last one.
+
+    Parameters
+    ----------
+    profile : Command
+        The profile.
+    period_s : float
+        Sample period of the command (the controller's), s.
+    kinematics : KinematicsParams
+        The linkage that turns the surface command into rod travel (eq. 4.5).
+    end_s : float
+        Time of the last sample, s.
     """
 
     def __init__(self, profile=StepCommand(), period_s: float = PidParams.period_s,
@@ -185,7 +260,13 @@ class CommandSamples:
 
     def held_surface_deg(self, t):
         """Surface command [deg] seen by a reader at time(s) ``t`` [s]: the sample of the last
-        instant t_k < t (zero before the first), held to the end of the samples."""
+        instant t_k < t (zero before the first), held to the end of the samples.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time(s) of the reader, s.
+        """
         k = np.ceil(np.asarray(t, dtype=float) / self.period_s - 1e-9).astype(int) - 1
         k = np.minimum(k, len(self.surface_deg) - 2)      # the trajectory's last sample
         return np.where(k >= 0, self.surface_deg[np.maximum(k, 0)], 0.0)
@@ -194,7 +275,17 @@ class CommandSamples:
 def add_surface_command(builder, samples: CommandSamples, name: str = "surface_command"):
     """The 500 Hz rod command as one C++ block (a TrajectorySource of
     ``samples.rod_trajectory()``: no Python and no event at 500 Hz). Returns its output port,
-    the rod command [in]."""
+    the rod command [in].
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The builder the block is added to.
+    samples : CommandSamples
+        The sampled command.
+    name : str
+        Name of the block.
+    """
     return builder.AddNamedSystem(name, TrajectorySource(samples.rod_trajectory())) \
         .get_output_port()
 
@@ -202,7 +293,19 @@ def add_surface_command(builder, samples: CommandSamples, name: str = "surface_c
 class SurfaceCommand(Diagram):
     """``CommandSamples`` as a Diagram with output ``rod_position_command`` [in] (the loop adds
     the block itself, ``add_surface_command``). ``held_surface_deg(t)`` gives the surface
-    command [deg] a reader at ``t`` sees."""
+    command [deg] a reader at ``t`` sees.
+
+    Parameters
+    ----------
+    profile : Command
+        The profile.
+    period_s : float
+        Sample period of the command, s.
+    kinematics : KinematicsParams
+        The linkage (eq. 4.5).
+    end_s : float
+        Time of the last sample, s.
+    """
 
     def __init__(self, profile=StepCommand(), period_s: float = PidParams.period_s,
                  kinematics: KinematicsParams = KinematicsParams(), end_s: float = 10.0):
@@ -214,6 +317,14 @@ class SurfaceCommand(Diagram):
         builder.BuildInto(self)
 
     def held_surface_deg(self, t):
+        """Surface command [deg] a reader at time(s) ``t`` sees
+        (``CommandSamples.held_surface_deg``).
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time(s) of the reader, s.
+        """
         return self._samples.held_surface_deg(t)
 
     @property

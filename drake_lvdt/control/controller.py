@@ -39,24 +39,66 @@ class Controller(Variant, registry=CONTROLLERS):
 
     @abc.abstractmethod
     def linear_model(self, current_limit_ma: float):
-        """The discrete law (A, B, C, D) at ``period_s``."""
+        """The discrete law (A, B, C, D) at ``period_s``.
+
+        Parameters
+        ----------
+        current_limit_ma : float
+            The servo amplifier's current limit, mA.
+        """
 
     @abc.abstractmethod
     def add(self, builder, prefix: str, current_limit_ma: float) -> dict:
-        """Add the controller's blocks; returns its ports."""
+        """Add the controller's blocks; returns its ports.
+
+        Parameters
+        ----------
+        builder : DiagramBuilder
+            The builder the blocks are added to.
+        prefix : str
+            Prefix of the blocks' names.
+        current_limit_ma : float
+            The servo amplifier's current limit, mA.
+        """
 
     def add_in_loop(self, builder, prefix: str, current_limit_ma: float, actuator,
                     seed: int) -> dict:
         """The blocks the loop adds (``add``; a controller with its own transducers uses the
-        actuator ``actuator`` and the run's ``seed``)."""
+        actuator ``actuator`` and the run's ``seed``).
+
+        Parameters
+        ----------
+        builder : DiagramBuilder
+            The builder the blocks are added to.
+        prefix : str
+            Prefix of the blocks' names.
+        current_limit_ma : float
+            The servo amplifier's current limit, mA.
+        actuator : ActuatorConfig
+            The loop's actuator (for a controller with its own pressure transducers).
+        seed : int
+            The run's seed.
+        """
         return self.add(builder, prefix, current_limit_ma)
 
     def io(self, rod_in: float = 0.0):
-        """Its ``LoopIo`` at the rod position ``rod_in`` [in], or None (the law alone)."""
+        """Its ``LoopIo`` at the rod position ``rod_in`` [in], or None (the law alone).
+
+        Parameters
+        ----------
+        rod_in : float
+            Rod position, in.
+        """
         return None
 
     def at_condition(self, condition) -> "Controller":
         """The law as it runs at the flight condition ``condition`` (an
         ``actuator.aero.FlightCondition``): itself, unless it reads the air data (a gain
-        schedule). Applied wherever a law meets a loop or a linearised plant."""
+        schedule). Applied wherever a law meets a loop or a linearised plant.
+
+        Parameters
+        ----------
+        condition : FlightCondition
+            The flight condition (``actuator.aero.FlightCondition``).
+        """
         return self

@@ -33,7 +33,15 @@ def fallback_position() -> PositionPath:
 class DegradedParams(SupervisedLaw, name="pid_lowpass", label="PID + low-pass (fallback)",
                      color="tab:red", doc="position-only law with a low-pass, stable "
                      "without pressure feedback"):
-    """The fallback law on its own (a controller of its own, so it can be run and analysed)."""
+    """The fallback law on its own (a controller of its own, so it can be run and analysed).
+
+    Parameters
+    ----------
+    position : PositionPath
+        The position path (PID, error low-pass, integrator band, rate limit).
+    computation_delay_s : float
+        Delay from the sampling of the inputs to the change of the current, s, below the period.
+    """
 
     position: PositionPath = field(default_factory=fallback_position)
     computation_delay_s: float = 0.5e-3

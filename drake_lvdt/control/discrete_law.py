@@ -26,7 +26,13 @@ R, Y, P, W = range(4)
 
 
 def check_law(law) -> tuple:
-    """(A, B, C, D) as float arrays of consistent shapes (one output, the four ``INPUTS``)."""
+    """(A, B, C, D) as float arrays of consistent shapes (one output, the four ``INPUTS``).
+
+    Parameters
+    ----------
+    law : tuple
+        (A, B, C, D) of the law: one output, the four ``INPUTS``.
+    """
     a, b, c, d = (np.atleast_2d(np.asarray(m, dtype=float)) for m in law)
     n = a.shape[0]
     if a.shape != (n, n) or b.shape != (n, len(INPUTS)) or c.shape != (1, n) or \
@@ -38,7 +44,15 @@ def check_law(law) -> tuple:
 
 
 def uses(law, column: int) -> bool:
-    """Whether input ``column`` of the law enters it at all."""
+    """Whether input ``column`` of the law enters it at all.
+
+    Parameters
+    ----------
+    law : tuple
+        (A, B, C, D) of the law.
+    column : int
+        Index of the input in ``INPUTS``.
+    """
     _, b, _, d = check_law(law)
     return bool(np.any(b[:, column]) or np.any(d[:, column]))
 
@@ -59,6 +73,19 @@ def add_discrete_law(builder, law, period_s: float, current_limit_ma: float,
 
     Returns the input ports by name (``rod_position_command``, ``measured_rod_position`` and,
     if the law uses it, ``load_pressure``) and the output ``servo_current`` [mA].
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The builder the blocks are added to.
+    law : tuple
+        (A, B, C, D) of the law (``INPUTS`` in, servo current in mA out).
+    period_s : float
+        Sample period of the law, s.
+    current_limit_ma : float
+        The servo amplifier's current limit, mA.
+    prefix : str
+        Prefix of the blocks' names.
     """
     check_positive("period_s", period_s, "s")
     check_positive("current_limit_ma", current_limit_ma, "mA")
@@ -84,7 +111,17 @@ def add_discrete_law(builder, law, period_s: float, current_limit_ma: float,
 
 
 def add_load_pressure(builder, chamber_pressures_port, name: str = "load_pressure"):
-    """P1 - P2 [psi] from the actuator's ``chamber_pressures`` output."""
+    """P1 - P2 [psi] from the actuator's ``chamber_pressures`` output.
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The builder the block is added to.
+    chamber_pressures_port : OutputPort
+        The actuator's ``chamber_pressures`` output [psi, 2].
+    name : str
+        Name of the block.
+    """
     gain = builder.AddNamedSystem(name, MatrixGain(np.array([[1.0, -1.0]])))
     builder.Connect(chamber_pressures_port, gain.get_input_port())
     return gain.get_output_port()

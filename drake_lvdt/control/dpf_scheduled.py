@@ -51,7 +51,15 @@ SIZING = {"kp_ma_per_in": 47.88, "kd": 0.1324, "ki": 127.9, "gain_ma_per_kpsi": 
 
 @dataclass(frozen=True)
 class SchedulePoint:
-    """The seven numbers (``NUMBERS``) at one dynamic pressure."""
+    """The seven numbers (``NUMBERS``) at one dynamic pressure.
+
+    Parameters
+    ----------
+    dynamic_pressure_pa : float
+        The dynamic pressure q of the point, Pa.
+    numbers : tuple of float
+        The seven numbers, in ``NUMBERS``' order (units as in ``servo_law.with_numbers``).
+    """
 
     dynamic_pressure_pa: float
     numbers: tuple
@@ -64,6 +72,15 @@ class SchedulePoint:
 
     @classmethod
     def at(cls, condition: str, numbers: dict) -> "SchedulePoint":
+        """The point at a flight condition's dynamic pressure (``actuator.aero.CONDITIONS``).
+
+        Parameters
+        ----------
+        condition : str
+            Name of the flight condition.
+        numbers : dict
+            The seven numbers by name (``NUMBERS``).
+        """
         return cls(CONDITIONS[condition].q_pa, tuple(float(numbers[n]) for n in NUMBERS))
 
 
@@ -86,7 +103,15 @@ class ScheduledDpfParams(DpfLawFields, Controller, name="pid_dpf_scheduled",
     ``dynamic_pressure_pa``: None takes the flight condition of the loop or plant the law is
     built for (``at_condition``); read with none (no plant), the ground point, whose gains
     hold over the whole set. A number is an air-data reading held whatever the condition
-    (e.g. a wrong air data)."""
+    (e.g. a wrong air data).
+
+    Parameters
+    ----------
+    schedule : tuple of SchedulePoint
+        The schedule's points, in increasing dynamic pressure.
+    dynamic_pressure_pa : float | None
+        The air data's dynamic pressure, Pa; None: the flight condition's of the loop or plant.
+    """
 
     position: PositionPath = field(default_factory=dpf_analog._position)
     pressure: PressureFeedbackPath = field(default_factory=dpf_analog._pressure)
@@ -115,7 +140,13 @@ class ScheduledDpfParams(DpfLawFields, Controller, name="pid_dpf_scheduled",
         return NUMBERS
 
     def numbers_at(self, dynamic_pressure_pa: float) -> dict:
-        """x(q): each number linear in q between the points, constant outside."""
+        """x(q): each number linear in q between the points, constant outside.
+
+        Parameters
+        ----------
+        dynamic_pressure_pa : float
+            Dynamic pressure q, Pa.
+        """
         q = [p.dynamic_pressure_pa for p in self.schedule]
         return {n: float(np.interp(dynamic_pressure_pa, q, [p.numbers[i] for p in self.schedule]))
                 for i, n in enumerate(NUMBERS)}

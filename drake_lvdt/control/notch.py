@@ -30,7 +30,17 @@ class NotchParams(Controller, name="pid_notch", label="PID + notch at the hydrau
     default centre is the load resonance at mid stroke, 45.6 Hz (``analyze``: 45.57 Hz at the
     sizing condition, 45.4 Hz by Merritt's closed form, 44 Hz on the ground); Q = 1 makes it
     wide enough (-3 dB from 28 to 74 Hz) for the 41-56 Hz the mode spans over trim and flight
-    condition."""
+    condition.
+
+    Parameters
+    ----------
+    pid : PidParams
+        The PID (its own gains).
+    notch_hz : float
+        Centre of the notch, Hz.
+    quality : float
+        Quality factor Q of the notch.
+    """
 
     pid: PidParams = field(default_factory=PidParams)
     notch_hz: float = 45.6
@@ -60,6 +70,16 @@ class NotchParams(Controller, name="pid_notch", label="PID + notch at the hydrau
 
 def notch_filter(notch_hz: float, quality: float, period_s: float):
     """N(z) as a state-space model (A, B, C, D): scipy's second-order IIR notch (unity gain
-    at DC and Nyquist, zero at ``notch_hz``)."""
+    at DC and Nyquist, zero at ``notch_hz``).
+
+    Parameters
+    ----------
+    notch_hz : float
+        Centre of the notch, Hz.
+    quality : float
+        Quality factor Q.
+    period_s : float
+        Sample period, s.
+    """
     b, a = iirnotch(notch_hz, quality, fs=1.0 / period_s)
     return tuple(np.atleast_2d(m) for m in tf2ss(b, a))

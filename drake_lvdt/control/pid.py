@@ -45,7 +45,23 @@ class PidParams(Controller, name="pid", label="PID, eq. 3.45 (Table 3.9)", color
                 doc="the dissertation's discrete PID with filtered derivative"):
     """Table 3.9 gains; error in inches of rod travel, output in mA. The dissertation's
     controller and the reproduction default (``Ki = 1e-6`` is an integral time of 6e7 s: no
-    integral action, as printed)."""
+    integral action, as printed).
+
+    Parameters
+    ----------
+    kp_ma_per_in : float
+        Proportional gain Kp, mA/in.
+    ki : float
+        Integral gain Ki, mA/(in s).
+    kd : float
+        Derivative gain Kd, mA s/in.
+    derivative_filter_n : float
+        Derivative filter N, 1/s (N period_s < 2).
+    period_s : float
+        Sample period Ts, s.
+    back_calculation_gain_per_s : float | None
+        Back-calculation anti-windup gain Kb, 1/s; None: sqrt(Ki / Kd).
+    """
 
     kp_ma_per_in: float = 60.0
     ki: float = 1e-6                         # mA / (in s)
@@ -96,6 +112,18 @@ def pid_step(state, error_in: float, params: PidParams = PidParams(),
 
     ``state`` is [integrator mA, previous error in, previous derivative term mA, previous
     saturation excess u_sat - u mA].
+
+    Parameters
+    ----------
+    state : array_like
+        [integrator mA, previous error in, previous derivative term mA, previous saturation excess
+        mA].
+    error_in : float
+        This sample's error r - y, in.
+    params : PidParams
+        The PID.
+    current_limit_ma : float
+        The output limit, mA.
     """
     *new_state, u_sat = PidCoefficients(params, current_limit_ma).step(
         *(float(v) for v in state), float(error_in))
@@ -108,7 +136,15 @@ class PidCoefficients:
 
     ``ki_half`` = Ki Ts / 2 (Tustin integrator), ``d_pole`` = (1 - a) / (1 + a) and
     ``d_gain`` = Kd N / (1 + a) with a = N Ts / 2 (Tustin-filtered derivative), ``kb_ts`` =
-    Kb Ts (back-calculation), ``lim`` the output limit [mA]."""
+    Kb Ts (back-calculation), ``lim`` the output limit [mA].
+
+    Parameters
+    ----------
+    params : PidParams
+        The PID.
+    current_limit_ma : float
+        The output limit, mA.
+    """
 
     def __init__(self, params: PidParams, current_limit_ma: float = RATED_CURRENT_MA):
         check_positive("current_limit_ma", current_limit_ma, "mA")
@@ -123,6 +159,22 @@ class PidCoefficients:
 
     def step(self, integ, e_prev, d_prev, excess_prev, e):
         # Tustin integral, plus back-calculation of last sample's excess.
+        """One sample of eq. 3.45: (integrator mA, error in, derivative term mA, saturation excess
+        mA, saturated current mA).
+
+        Parameters
+        ----------
+        integ : float
+            Integrator after the previous sample, mA.
+        e_prev : float
+            Previous error, in.
+        d_prev : float
+            Previous derivative term, mA.
+        excess_prev : float
+            Previous saturation excess u_sat - u, mA.
+        e : float
+            This sample's error, in.
+        """
         integ = integ + self.ki_half * (e + e_prev) + self.kb_ts * excess_prev
         # Tustin-filtered derivative, eq. 3.45: (1+a) d[k] = (1-a) d[k-1] + Kd N (e[k]-e[k-1]).
         d = self.d_pole * d_prev + self.d_gain * (e - e_prev)
@@ -142,13 +194,32 @@ def add_discrete_pid(builder, params: PidParams = PidParams(), prefix: str = "",
     Returns the ports ``{"rod_position_command": in [in], "measured_rod_position": in [in],
     "servo_current": out [mA]}``; the current is held between samples (no direct
     feedthrough).
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The builder the blocks are added to.
+    params : PidParams
+        The PID.
+    prefix : str
+        Prefix of the blocks' names.
+    current_limit_ma : float
+        The output limit, mA.
     """
     return add_discrete_law(builder, linear_model(params, current_limit_ma), params.period_s,
                             current_limit_ma, prefix)
 
 
 class DiscretePid(Diagram):
-    """``add_discrete_pid`` as a Diagram with those ports (the loop adds the blocks itself)."""
+    """``add_discrete_pid`` as a Diagram with those ports (the loop adds the blocks itself).
+
+    Parameters
+    ----------
+    params : PidParams
+        The PID.
+    current_limit_ma : float
+        The output limit, mA.
+    """
 
     def __init__(self, params: PidParams = PidParams(),
                  current_limit_ma: float = RATED_CURRENT_MA):
@@ -175,7 +246,15 @@ def linear_model(params: PidParams = PidParams(), current_limit_ma: float = RATE
         u[k]  = Kp e[k] + I[k] + d[k]
 
     (w the previous sample's saturation excess; the load pressure is not used). The same
-    numbers as ``pid_step``, summed in the same order."""
+    numbers as ``pid_step``, summed in the same order.
+
+    Parameters
+    ----------
+    params : PidParams
+        The PID.
+    current_limit_ma : float
+        The output limit, mA.
+    """
     k = PidCoefficients(params, current_limit_ma)
     c, g, r, kb = k.ki_half, k.d_gain, k.d_pole, k.kb_ts
     a = np.array([[1.0, c, 0.0], [0.0, 0.0, 0.0], [0.0, -g, r]])

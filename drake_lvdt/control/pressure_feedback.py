@@ -25,7 +25,17 @@ from drake_lvdt.validation import check_instance, check_nonnegative, check_open_
 class PressureFeedbackParams(Controller, name="pid_dpf", label="PID + dynamic pressure feedback",
                              color="tab:green", doc="PID with the load pressure high-passed "
                              "and fed back to the current"):
-    """The PID (eq. 3.45; its own gains) plus the pressure feedback's gain and corner."""
+    """The PID (eq. 3.45; its own gains) plus the pressure feedback's gain and corner.
+
+    Parameters
+    ----------
+    pid : PidParams
+        The PID (eq. 3.45; its own gains).
+    gain_ma_per_psi : float
+        Pressure feedback gain K_p, mA/psi.
+    corner_hz : float
+        Corner of the high-pass HP, Hz.
+    """
 
     pid: PidParams = field(default_factory=TunedPidParams)
     gain_ma_per_psi: float = 0.00175         # 1.75 mA per 1000 psi of load pressure
@@ -56,7 +66,15 @@ class PressureFeedbackParams(Controller, name="pid_dpf", label="PID + dynamic pr
 
 
 def high_pass(corner_hz: float, period_s: float):
-    """HP(z): s / (s + w_c) by Tustin, as a one-state model (A, B, C, D)."""
+    """HP(z): s / (s + w_c) by Tustin, as a one-state model (A, B, C, D).
+
+    Parameters
+    ----------
+    corner_hz : float
+        Corner w_c / 2 pi, Hz.
+    period_s : float
+        Sample period, s.
+    """
     num, den = lti.tustin([1.0, 0.0], [1.0, 2.0 * math.pi * corner_hz], period_s)
     # y[k] = -den1 y[k-1] + num0 p[k] + num1 p[k-1]; state: [num1 p - den1 y] of the last sample
     # (direct form II transposed).

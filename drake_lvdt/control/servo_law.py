@@ -46,7 +46,25 @@ from drake_lvdt.validation import (ParameterError, check_instance, check_positiv
 
 @dataclass(frozen=True)
 class PositionPath:
-    """The position part of a structured law (module docstring)."""
+    """The position part of a structured law (module docstring).
+
+    Parameters
+    ----------
+    pid : PidParams
+        The PID (eq. 3.45) of the position path.
+    error_lowpass_hz : float | None
+        Natural frequency of the second-order low-pass LP on the error, Hz; None: no low-pass.
+    error_lowpass_damping : float
+        Damping ratio of LP.
+    integrator_band_in : float | None
+        The integrator integrates only while |e| is within this band, in; None: always.
+    command_rate_limit_in_per_s : float | None
+        Rate limit on the rod command, in/s; None: none.
+    large_error_gain_ma_per_in : float
+        The extra gain dKp beyond |e| = ``large_error_in``, mA/in (0: none).
+    large_error_in : float
+        Error beyond which the large-error gain acts, in.
+    """
 
     pid: PidParams = field(default_factory=lambda: PidParams(
         kd=0.095, ki=60.0, back_calculation_gain_per_s=0.0))
@@ -77,7 +95,21 @@ class PositionPath:
 
 @dataclass(frozen=True)
 class PressureFeedbackPath:
-    """Dynamic pressure feedback, -K s(y) HP LP on the load-pressure reading."""
+    """Dynamic pressure feedback, -K s(y) HP LP on the load-pressure reading.
+
+    Parameters
+    ----------
+    gain_ma_per_psi : float
+        Feedback gain K, mA/psi.
+    highpass_hz : float
+        Corner w_h of the high-pass HP, Hz.
+    highpass_order : int
+        Order of HP, 1 or 2.
+    lowpass_hz : float | None
+        Corner of the first-order low-pass LP, Hz; None: none.
+    schedule_rod_in : float | None
+        y_0 of the gain schedule s(y) = 1 - (y / y_0)^2, in; None: no schedule.
+    """
 
     gain_ma_per_psi: float = 0.00175
     highpass_hz: float = 15.0
@@ -96,7 +128,13 @@ class PressureFeedbackPath:
             check_positive("schedule_rod_in", self.schedule_rod_in, "in")
 
     def schedule(self, rod_in: float) -> float:
-        """s(y) = 1 - (y / y_0)^2, kept >= 0.05 (module docstring)."""
+        """s(y) = 1 - (y / y_0)^2, kept >= 0.05 (module docstring).
+
+        Parameters
+        ----------
+        rod_in : float
+            Measured rod position y, in.
+        """
         if self.schedule_rod_in is None:
             return 1.0
         return max(0.05, 1.0 - (rod_in / self.schedule_rod_in) ** 2)
@@ -119,7 +157,15 @@ def _ss(num, den) -> tuple:
 
 
 def error_lowpass(path: PositionPath, period_s: float):
-    """LP(z), or a unit gain."""
+    """LP(z), or a unit gain.
+
+    Parameters
+    ----------
+    path : PositionPath
+        The position path.
+    period_s : float
+        Sample period, s.
+    """
     if path.error_lowpass_hz is None:
         return lti.gain([[1.0]])
     w = 2.0 * math.pi * path.error_lowpass_hz
@@ -129,7 +175,15 @@ def error_lowpass(path: PositionPath, period_s: float):
 
 def pd_part(path: PositionPath, current_limit_ma: float):
     """Eq. 3.45 without its integrator: input e_f, output [mA], states [e previous,
-    derivative] (``pid.linear_model`` with Ki = 0, its constant integrator state dropped)."""
+    derivative] (``pid.linear_model`` with Ki = 0, its constant integrator state dropped).
+
+    Parameters
+    ----------
+    path : PositionPath
+        The position path (its PID).
+    current_limit_ma : float
+        The output limit, mA.
+    """
     from dataclasses import replace
     a, b, c, d = pid_law(replace(path.pid, ki=0.0, back_calculation_gain_per_s=0.0),
                          current_limit_ma)
@@ -137,7 +191,13 @@ def pd_part(path: PositionPath, current_limit_ma: float):
 
 
 def integrator_part(path: PositionPath):
-    """I(z): inputs [e_f, w], state [I, e_f previous], output I[k] (module docstring)."""
+    """I(z): inputs [e_f, w], state [I, e_f previous], output I[k] (module docstring).
+
+    Parameters
+    ----------
+    path : PositionPath
+        The position path (its PID's Ki, Kb and period).
+    """
     ts, ki = path.pid.period_s, path.pid.ki
     c, kb = ki * ts / 2.0, path.pid.back_calculation_gain * ts
     a = np.array([[1.0, c], [0.0, 0.0]])
@@ -146,13 +206,29 @@ def integrator_part(path: PositionPath):
 
 
 def digital_pressure_part(path: PressureFeedbackPath, period_s: float):
-    """-K F(z) (Tustin) on the (scheduled) reading: input p [psi], output [mA]."""
+    """-K F(z) (Tustin) on the (scheduled) reading: input p [psi], output [mA].
+
+    Parameters
+    ----------
+    path : PressureFeedbackPath
+        The pressure feedback.
+    period_s : float
+        Sample period, s.
+    """
     a, b, c, d = _ss(*lti.tustin(*path.filter_tf(), period_s))
     return a, b, -path.gain_ma_per_psi * c, -path.gain_ma_per_psi * d
 
 
 def analog_law(path: PressureFeedbackPath, rod_in: float = 0.0):
-    """-K s(y) F(s), continuous: the reading [psi] in, the current it adds [mA] out."""
+    """-K s(y) F(s), continuous: the reading [psi] in, the current it adds [mA] out.
+
+    Parameters
+    ----------
+    path : PressureFeedbackPath
+        The pressure feedback.
+    rod_in : float
+        Rod position the schedule s(y) is taken at, in.
+    """
     a, b, c, d = _ss(*path.filter_tf())
     k = -path.gain_ma_per_psi * path.schedule(rod_in)
     return a, b, k * c, k * d
@@ -162,7 +238,18 @@ def compose_law(position: PositionPath, current_limit_ma: float, pressure=None):
     """The whole law in the ``discrete_law`` form: inputs [r, y, p, w], states [LP, PD,
     integrator, (pressure)], output the current [mA] (``pressure``: a part from p, e.g.
     ``digital_pressure_part``, or None). The rate limit and the integrator's gate are
-    inactive in the small-signal regime."""
+    inactive in the small-signal regime.
+
+    Parameters
+    ----------
+    position : PositionPath
+        The position path.
+    current_limit_ma : float
+        The output limit, mA.
+    pressure : tuple or None
+        A part from the load pressure p, (A, B, C, D) with p [psi] in and mA out (e.g.
+        ``digital_pressure_part``), or None.
+    """
     lp = error_lowpass(position, position.pid.period_s)
     # [r, y, p, w] -> [e, w, p]
     pick = np.array([[1.0, -1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 1.0, 0.0]])
@@ -179,7 +266,15 @@ def compose_law(position: PositionPath, current_limit_ma: float, pressure=None):
 def with_numbers(law, numbers: dict):
     """A structured DPF law (``DpfLawFields``) with the seven numbers the design tunes:
     ``kp_ma_per_in``, ``kd``, ``ki`` [mA/in, mA s/in, mA/(in s)], ``gain_ma_per_kpsi``
-    [mA / 1000 psi], ``highpass_hz``, ``lowpass_hz``, ``error_lowpass_hz`` [Hz]."""
+    [mA / 1000 psi], ``highpass_hz``, ``lowpass_hz``, ``error_lowpass_hz`` [Hz].
+
+    Parameters
+    ----------
+    law : DpfLawFields
+        The structured DPF law.
+    numbers : dict
+        The seven numbers by name (above).
+    """
     from dataclasses import replace
     pid = replace(law.position.pid, kp_ma_per_in=numbers["kp_ma_per_in"], kd=numbers["kd"],
                   ki=numbers["ki"])
@@ -194,7 +289,21 @@ class DpfLawFields:
     """The fields a structured DPF law's parameters share (each controller's dataclass derives
     from it with its own defaults): the digital position law, the pressure feedback, the
     transducers, the computation delay (nominal; the robustness set varies it) and the
-    fallback law."""
+    fallback law.
+
+    Parameters
+    ----------
+    position : PositionPath
+        The digital position law.
+    pressure : PressureFeedbackPath
+        The pressure feedback.
+    transducer : PressureTransducerParams
+        The chamber-pressure transducers.
+    computation_delay_s : float
+        Delay from the sampling of the inputs to the change of the current, s, below the period.
+    fallback : PositionPath
+        The position law used once the transducers' monitor has failed.
+    """
 
     position: PositionPath = field(default_factory=PositionPath)
     pressure: PressureFeedbackPath = field(default_factory=PressureFeedbackPath)

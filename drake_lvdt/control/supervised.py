@@ -48,7 +48,17 @@ from drake_lvdt.sensor.pressure_transducer import (PressureTransducerParams,
 
 class StructuredLaw:
     """One law's parts (``servo_law``) and its step. State: [LP, PD, integrator,
-    (pressure)] flat, in that order."""
+    (pressure)] flat, in that order.
+
+    Parameters
+    ----------
+    position : PositionPath
+        The position path.
+    current_limit_ma : float
+        The output limit, mA.
+    pressure : PressureFeedbackPath | None
+        The digital pressure feedback, or None.
+    """
 
     def __init__(self, position: PositionPath, current_limit_ma: float,
                  pressure: PressureFeedbackPath | None = None):
@@ -68,7 +78,19 @@ class StructuredLaw:
 
     def step(self, x: np.ndarray, e: float, p: float, integrate: bool):
         """(next state, current [mA]) for error e [in] and reading p [psi]; the integrator's
-        error input is zero unless ``integrate`` and |e| is within the band."""
+        error input is zero unless ``integrate`` and |e| is within the band.
+
+        Parameters
+        ----------
+        x : np.ndarray
+            The law's state ([LP, PD, integrator, (pressure)]).
+        e : float
+            The error r_lim - y, in.
+        p : float
+            The load-pressure reading, psi.
+        integrate : bool
+            Whether the integrator may integrate this sample (conditional integration).
+        """
         xs = np.split(np.asarray(x, dtype=float), np.cumsum(self.sizes)[:-1])
         out = []
         # e -> e_f
@@ -95,7 +117,23 @@ class StructuredLaw:
 
 @dataclass(frozen=True)
 class BlockDesign:
-    """What ``SupervisedController`` runs (built by the controllers)."""
+    """What ``SupervisedController`` runs (built by the controllers).
+
+    Parameters
+    ----------
+    position : PositionPath
+        The normal law's position path.
+    fallback : PositionPath | None
+        The fallback law's position path; None: no fallback law.
+    digital_pressure : PressureFeedbackPath | None
+        The digital pressure feedback; None: none.
+    schedule : PressureFeedbackPath | None
+        The pressure feedback whose s(y) the analog gain output holds; None: none.
+    transducer : PressureTransducerParams | None
+        The chamber-pressure transducers; None: none.
+    computation_delay_s : float
+        Delay from the sampling of the inputs to the change of the current, s.
+    """
 
     position: PositionPath
     fallback: PositionPath | None = None          # None: no fallback law
@@ -115,6 +153,7 @@ class SupervisedLaw(Controller):
         """The digital block's parts."""
 
     def analog_feedback(self) -> PressureFeedbackPath | None:
+        """The pressure feedback path added in the servo amplifier, or None."""
         return None
 
     def add(self, builder, prefix: str, current_limit_ma: float) -> dict:
@@ -134,7 +173,23 @@ class SupervisedController(LeafSystem):
     t_k - d); outputs ``servo_current`` [mA] (digital, saturated), ``analog_gain`` (s(y), 0
     after a detected failure), ``pressure_valid`` [1/0] and ``load_pressure_reading`` [psi].
     State: [normal law, fallback law, r_lim, u_normal, u_fallback, u_applied, valid,
-    failing samples, analog gain, P1 read, P2 read]."""
+    failing samples, analog gain, P1 read, P2 read].
+
+    Parameters
+    ----------
+    design : BlockDesign
+        The parts the block runs.
+    current_limit_ma : float
+        The output limit, mA.
+    seed : int
+        The run's seed (the transducers' noise).
+    rest_psi : float
+        Rest chamber pressure, psi.
+    supply_psi : float
+        Supply pressure, psi (the monitor's sum check).
+    return_psi : float
+        Return pressure, psi (the monitor's sum check).
+    """
 
     def __init__(self, design: BlockDesign, current_limit_ma: float, seed: int,
                  rest_psi: float, supply_psi: float, return_psi: float):
@@ -228,7 +283,25 @@ def add_supervised(builder, design: BlockDesign, current_limit_ma: float, prefix
     actuator's parameters (rest, supply and return pressures). Returns the ports
     ``rod_position_command``, ``measured_rod_position``, ``chamber_pressures`` (if it reads
     them) and ``servo_current`` (what reaches the amplifier's input, saturated), plus
-    ``pressure_valid``."""
+    ``pressure_valid``.
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The builder the blocks are added to.
+    design : BlockDesign
+        The parts the digital block runs.
+    current_limit_ma : float
+        The output limit, mA.
+    prefix : str
+        Prefix of the blocks' names.
+    seed : int
+        The run's seed.
+    actuator : ActuatorParams
+        The actuator's parameters (rest, supply and return pressures).
+    analog : PressureFeedbackPath | None
+        The analog pressure feedback in the servo amplifier; None: none.
+    """
     period = design.position.pid.period_s
     rest = 0.5 * (actuator.supply_pressure_psi + actuator.return_pressure_psi)
     block = builder.AddNamedSystem(prefix + "law", SupervisedController(
@@ -278,7 +351,29 @@ def add_analog_feedback(builder, path: PressureFeedbackPath, transducer, rest: f
                         current_limit_ma: float, prefix: str):
     """u = sat(u_digital + g (-K F(s)) (r1 - r2)): F's states continuous, g the held gain
     (s(y), 0 after a detected failure), r_i the channels' readings (a failed channel's from
-    its failure time on). Returns the output port [mA]."""
+    its failure time on). Returns the output port [mA].
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The builder the block is added to.
+    path : PressureFeedbackPath
+        The analog pressure feedback.
+    transducer : PressureTransducerParams
+        The transducers (their gain and failure).
+    rest : float
+        Rest chamber pressure, psi.
+    deviations_port : OutputPort
+        The transducers' analog outputs' deviations from the rest reading, psi, 2.
+    gain_port : OutputPort
+        The held analog gain g (s(y), 0 after a detected failure).
+    digital_current_port : OutputPort
+        The digital law's current, mA.
+    current_limit_ma : float
+        The output limit, mA.
+    prefix : str
+        Prefix of the block's name.
+    """
     from drake_lvdt.control.servo_law import _ss
 
     a, b, c, d = _ss(*path.filter_tf())

@@ -37,7 +37,21 @@ _BLOCK = 5000
 class TurbulenceCommand(Command, name="turbulence", label="random (Dryden spectrum)",
                         doc="white noise through the Dryden vertical-gust form, scaled to "
                             "rms_deg"):
-    """Dryden-shaped random command (module docstring)."""
+    """Dryden-shaped random command (module docstring).
+
+    Parameters
+    ----------
+    rms_deg : float
+        RMS of the command before the clipping, deg.
+    corner_hz : float
+        Corner frequency of the Dryden form, Hz.
+    start_s : float
+        Time the command starts, s.
+    seed : int
+        Seed of the white noise.
+    sample_period_s : float
+        Sample period of the sequence, s.
+    """
 
     rms_deg: float = 5.0
     corner_hz: float = 0.5
@@ -61,7 +75,15 @@ class TurbulenceCommand(Command, name="turbulence", label="random (Dryden spectr
 
 def dryden_filter(corner_hz: float, period_s: float):
     """(b, a) of the ZOH-discretised H(s) of the module docstring, and its output variance for
-    unit white input."""
+    unit white input.
+
+    Parameters
+    ----------
+    corner_hz : float
+        Corner frequency, Hz.
+    period_s : float
+        Sample period, s.
+    """
     tau = 1.0 / (2.0 * math.pi * corner_hz)
     # controllable form of (1 + sqrt(3) tau s) / (tau^2 s^2 + 2 tau s + 1)
     a = np.array([[0.0, 1.0], [-1.0 / tau ** 2, -2.0 / tau]])
