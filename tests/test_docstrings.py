@@ -41,13 +41,14 @@ import drake_lvdt
 SCOPE = ("sensor", "adc", "demod", "control")
 OUT_OF_SCOPE = {"drake_lvdt.demod.study", "drake_lvdt.demod.figures"}
 
-# Objects that cannot reasonably follow the rule, by qualified name, with the reason.
-EXCLUDED = {
-}
+# Objects that cannot reasonably follow the rule, by qualified name, each with its reason (none
+# in the scope so far: the compiled kernels are private, a numba dispatcher is not a function).
+EXCLUDED: dict[str, str] = {}
 
 
 def _modules(prefixes=None):
-    """The package's public modules (every module when ``prefixes`` is None), imported."""
+    """The names of the package's public modules whose first part is in ``prefixes`` (every
+    module when None)."""
     found = []
     for info in pkgutil.walk_packages(drake_lvdt.__path__, "drake_lvdt."):
         parts = info.name.split(".")[1:]
