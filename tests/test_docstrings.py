@@ -6,7 +6,8 @@ parameter of its signature, with a type and a description, and no parameter it l
 What is checked, in each module in scope (walked with ``pkgutil.walk_packages``):
 
 - the functions and classes the module defines (an object imported into it is checked where it
-  is defined; a name with a leading underscore is private and left out);
+  is defined; a name with a leading underscore is private and left out), a numba-compiled
+  function through the Python function it compiles;
 - a class's constructor parameters in the class docstring (numpydoc's convention): a dataclass's
   ``init`` fields (or a named tuple's), else its ``__init__``'s parameters. A field may be
   listed under ``Parameters`` or ``Attributes``, and a field a dataclass inherits may be
@@ -42,7 +43,7 @@ SCOPE = ("sensor", "adc", "demod", "control")
 OUT_OF_SCOPE = {"drake_lvdt.demod.study", "drake_lvdt.demod.figures"}
 
 # Objects that cannot reasonably follow the rule, by qualified name, each with its reason (none
-# in the scope so far: the compiled kernels are private, a numba dispatcher is not a function).
+# so far: a numba-compiled function is checked through its Python function, ``py_func``).
 EXCLUDED: dict[str, str] = {}
 
 
@@ -194,7 +195,8 @@ def _check_module(name):
             continue
         if inspect.isclass(obj):
             found, n_callables, n_params = _check_class(name, obj)
-        elif inspect.isfunction(obj):
+        elif inspect.isfunction(getattr(obj, "py_func", obj)):
+            obj = getattr(obj, "py_func", obj)      # a numba dispatcher: its Python function
             label = f"{name}.{attr}"
             if label in EXCLUDED:
                 continue
