@@ -66,3 +66,23 @@ def test_turbulence_command_has_its_rms_and_dryden_shape():
 
     (p_lo, h_lo), (p_hi, h_hi) = band(0.1), band(4.0)
     assert (p_hi / p_lo) == pytest.approx(h_hi / h_lo, rel=0.25)
+
+
+def test_detection_excursions_before_and_after_the_passivation():
+    """A surface ramping at 10 deg/s from the onset, passivated 60 ms later and still
+    moving (a jammed spool): 0.6 deg at the passivation, 1.1 deg 50 ms after (the settle
+    time), against a fault-free reference at rest; hand values."""
+    from drake_lvdt.studies.fdi import SETTLE_S, detection_metrics
+
+    onset, t_pass = 3.0, 3.06
+    t = np.arange(0.0, 4.0, 0.001)
+    y = np.where(t > onset, 10.0 * (t - onset), 0.0)
+    run = {"status": np.array([2.0, 2.0, t_pass, t_pass, 0.0]),
+           "log": {"t_s": t, "bits": np.full(t.size, 2.0)}, "t_s": t, "surface_deg": y,
+           "end_s": 4.0}
+    task = {"reference_t_s": [0.0, 4.0], "reference_surface_deg": [0.0, 0.0],
+            "frequency_hz": None, "window_s": 2.0}
+    m = detection_metrics(run, task, onset)
+    assert m["excursion_at_passivation_deg"] == pytest.approx(0.6, abs=0.011)
+    assert m["excursion_deg"] == pytest.approx(10.0 * (0.06 + SETTLE_S), abs=0.011)
+    assert m["detection_time_s"] == pytest.approx(0.06)

@@ -451,7 +451,8 @@ def evaluate_detection(task: dict) -> dict:
 
 def detection_metrics(run: dict, task: dict, onset: float) -> dict:
     """detected (at or after the onset), detection time [s] and periods, the first tests, the
-    excursion [deg] from the fault-free run up to the passivation plus ``SETTLE_S``."""
+    excursion [deg] from the fault-free run up to the passivation plus ``SETTLE_S``, and up to
+    the passivation instant alone."""
     mode, bits, first, t_pass, _ = run["status"]
     log = run["log"]
     detected = bool(first >= onset - 1e-9)
@@ -464,6 +465,8 @@ def detection_metrics(run: dict, task: dict, onset: float) -> dict:
     end = t_pass + SETTLE_S if t_pass >= 0.0 else onset + task["window_s"]
     sel = (t >= onset) & (t <= end + 1e-9)
     deviation = np.abs(y[sel] - np.interp(t[sel], ref_t, ref))
+    # before the passivation acts: what the detection's latency alone let through
+    until = t[sel] <= (t_pass if t_pass >= 0.0 else end) + 1e-9
     # after the passivation the surface should stay where it is (a held actuator)
     drift = float(abs(y[-1] - y[sel][-1])) if t_pass >= 0.0 and sel.any() else None
     f = task["frequency_hz"]
@@ -471,6 +474,8 @@ def detection_metrics(run: dict, task: dict, onset: float) -> dict:
     return {"detected": detected, "detection_time_s": dt,
             "periods": dt * f if (dt is not None and f) else None,
             "excursion_deg": float(deviation.max()) if deviation.size else 0.0,
+            "excursion_at_passivation_deg": float(deviation[until].max()) if until.any()
+            else 0.0,
             "tests": ",".join(fired), "false_alarm_before_onset": bool(0.0 <= first < onset),
             "drift_after_passivation_deg": drift,
             "passivation_s": float(t_pass) if t_pass >= 0.0 else None,
@@ -567,7 +572,7 @@ def write_coverage(result: dict, path, source: str) -> None:
 
 DETECTION_KEYS = ("case", "location", "kind", "frequency_hz", "amplitude", "unit",
                   "condition", "detected", "detection_time_s", "periods", "excursion_deg",
-                  "drift_after_passivation_deg", "tests", "false_alarm_before_onset", "error")
+                  "excursion_at_passivation_deg", "drift_after_passivation_deg", "tests", "false_alarm_before_onset", "error")
 
 
 def validation_summary(rows: list[dict], kappa: float = 0.0) -> dict:

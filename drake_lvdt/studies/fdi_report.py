@@ -79,8 +79,9 @@ def _threshold_table(th: dict) -> list[str]:
 
 
 def _other_cases(detection: list[dict]) -> list[str]:
-    lines = ["| case | parameter | condition | detected | time [ms] | tests | excursion [deg] | "
-             "moved after passivation [deg] |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| case | parameter | condition | detected | time [ms] | tests | "
+             "excursion at passivation [deg] | excursion to 50 ms after [deg] | "
+             "moved after passivation [deg] |", "|---|---|---|---|---|---|---|---|---|"]
     for r in detection:
         if r["case"] in OFC_CASES:
             continue
@@ -88,7 +89,9 @@ def _other_cases(detection: list[dict]) -> list[str]:
         t = None if r["detection_time_s"] is None else 1e3 * r["detection_time_s"]
         lines.append(f"| {r['case']} | {par} | {r['condition']} | "
                      f"{'yes' if r['detected'] else 'no'} | {_f(t, '{:.0f}')} | "
-                     f"{r['tests'] or '-'} | {_f(r['excursion_deg'], '{:.3f}')} | "
+                     f"{r['tests'] or '-'} | "
+                     f"{_f(r.get('excursion_at_passivation_deg'), '{:.3f}')} | "
+                     f"{_f(r['excursion_deg'], '{:.3f}')} | "
                      f"{_f(r.get('drift_after_passivation_deg'), '{:.3f}')} |")
     return lines
 
