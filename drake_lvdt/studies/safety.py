@@ -25,7 +25,7 @@ Model (per flight of ``FLIGHT_H`` hours; a part of rate lambda fails in it with 
 * simplex: any failure loses the surface (a detected one passivates the actuator, an
   undetected one leaves it wrong or stuck), as does a false alarm (the monitor's budget);
   uncommanded motion: an undetected failure that moves the surface (``MOVES``), or a
-  detected one whose excursion before the passivation exceeded the angle;
+  detected one whose excursion to 50 ms after the passivation exceeded the angle;
 * duplex: two channels (each its own LVDT, chain, lane, driver, torque-motor coil and
   pressure transducer) on one servovalve and actuator: the surface is lost when both channels
   are (in the same flight, or one latent from an earlier flight), when a single erroneous
