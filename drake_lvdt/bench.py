@@ -38,7 +38,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LinearSystem, Sine, ZeroOrderHold
 
-from drake_lvdt.config import LoopConfig, configure
+from drake_lvdt.config import LoopConfig
+from drake_lvdt.config_io import configure
 from drake_lvdt.loop import build_loop, make_simulator
 from drake_lvdt.sensor.lvdt import LvdtParams
 from drake_lvdt.validation import check_int_at_least

@@ -99,7 +99,8 @@ def _parse_set(items) -> list[tuple[str, str]]:
 def _base_config(args, base=None):
     """``base`` (default ``LoopConfig()``) with ``--config FILE`` (TOML, UTF-8, a byte-order
     mark allowed) on top."""
-    from drake_lvdt.config import LoopConfig, load_toml
+    from drake_lvdt.config import LoopConfig
+    from drake_lvdt.config_io import load_toml
     from drake_lvdt.validation import read_text
 
     cfg = LoopConfig() if base is None else base
@@ -123,7 +124,7 @@ def _finish_config(cfg, args, assignments):
     """``cfg`` with the command's options (``assignments``: (path, value[, option])), then
     ``--set`` (last), then ``--temperature-c``. An option whose path a ``--set`` replaces
     has no effect: refused, naming both."""
-    from drake_lvdt.config import update
+    from drake_lvdt.config_io import update
 
     options = [(path, getattr(args, option), f"--{option}")
                for option, path in CONDITION_OPTIONS.items() if _given(args, option)]
@@ -250,7 +251,7 @@ def cmd_step(args) -> int:
     plot = writable_file("--plot", args.plot, PLOT_SUFFIXES)
     traces = writable_file("--traces", args.traces, TRACE_SUFFIXES)
     if args.dump_config:
-        from drake_lvdt.config import dump_toml
+        from drake_lvdt.config_io import dump_toml
         print(dump_toml(cfg), end="")
         return 0
     from drake_lvdt.control.command import StepCommand, TrimStepCommand
@@ -390,7 +391,8 @@ def run_configs(base) -> list:
 
 def cmd_run(args) -> int:
     """The main job: the 30 deg step with the ideal sensor and each demodulator."""
-    from drake_lvdt.config import changed_fields, dump_toml
+    from drake_lvdt.config import changed_fields
+    from drake_lvdt.config_io import dump_toml
     from drake_lvdt.loop import simulate
     from drake_lvdt.plots import plot_steps, run_parts
     from drake_lvdt.studies.runner import run_all
@@ -573,7 +575,7 @@ def _parse_freqs(text: str, period_s: float) -> tuple:
 def cmd_analyze(args) -> int:
     """Linearisation, sampled-data loop, margins and validation (drake_lvdt.analysis)."""
     from drake_lvdt.analysis.validation import DEFAULT_FREQUENCIES_HZ
-    from drake_lvdt.config import dump_toml
+    from drake_lvdt.config_io import dump_toml
     from drake_lvdt.validation import check_int_at_least, check_range
 
     refuse_with_dump_config(args, ("out", "jobs", "freqs", "amplitude", "no_validation"))
@@ -678,7 +680,7 @@ def _study_base(args, default, check):
 
 
 def _dump(base) -> int:
-    from drake_lvdt.config import dump_toml
+    from drake_lvdt.config_io import dump_toml
     print(dump_toml(base), end="")
     return 0
 
@@ -872,7 +874,7 @@ def cmd_montecarlo(args) -> int:
              if args.noise_vrms is not None else [])
     base = _finish_config(_base_config(args, default_base()), args, noise)
     if args.dump_config:
-        from drake_lvdt.config import dump_toml
+        from drake_lvdt.config_io import dump_toml
         print(dump_toml(base), end="")
         return 0
     study = make_study(method=args.method, samples=samples, seed=args.seed,

@@ -303,7 +303,7 @@ def _position_loop():
 
 
 def _redundant_loop():
-    from drake_lvdt.config import configure
+    from drake_lvdt.config_io import configure
     from drake_lvdt.loop import build_loop
 
     cfg = configure(redundancy__channels=2, acquisition__monitors__sum_band=0.2)

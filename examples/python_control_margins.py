@@ -24,7 +24,7 @@ import numpy as np
 from drake_lvdt.analysis.export import linear_models
 from drake_lvdt.analysis.linearize import linearize_actuator
 from drake_lvdt.analysis.sampled_data import build_sampled_loop, loop_metrics
-from drake_lvdt.config import configure
+from drake_lvdt.config_io import configure
 
 
 def main():

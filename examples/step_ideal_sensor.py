@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from drake_lvdt.actuator.first_stage import FIRST_STAGES
-from drake_lvdt.config import LoopConfig, replace_path
+from drake_lvdt.config import LoopConfig
+from drake_lvdt.config_io import replace_path
 from drake_lvdt.loop import simulate
 from drake_lvdt.plots import save, subplots
 

@@ -9,7 +9,8 @@ from drake_lvdt.actuator.aero import (CONDITIONS, FlightCondition, SurfaceAero,
                                       hinge_damping_inlb_s_per_rad, hinge_stiffness_inlb_per_rad,
                                       isa_density_kg_m3, isa_pressure_pa, isa_temperature_k)
 from drake_lvdt.actuator.params import ActuatorParams
-from drake_lvdt.config import LoopConfig, replace_path
+from drake_lvdt.config import LoopConfig
+from drake_lvdt.config_io import replace_path
 from drake_lvdt.validation import ParameterError
 
 # U.S. Standard Atmosphere 1976 (NOAA-S/T 76-1562), Table I, at geopotential altitude:

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from drake_lvdt.config import configure
+from drake_lvdt.config_io import configure
 from drake_lvdt.demod import DEMODULATORS, is_analog
 from drake_lvdt.demod.analog import FullWave, HalfWaveRc, SynchronousAnalog, stage
 from drake_lvdt.demod.frame import demodulate_frames
@@ -121,7 +121,7 @@ def test_the_configured_bandwidth_reaches_the_small_signal_model(bandwidth_hz):
     sqrt(2^(1/n) - 1): by hand, BW 300 Hz (a tenth of the carrier), d = 0.683 ms, D_m =
     111.4 us; BW 1000 Hz, d = 0.205 ms, D_m = 412.6 us (the window T_w = 1.2 ms)."""
     from drake_lvdt.analysis.report import linear_models
-    from drake_lvdt.config import update
+    from drake_lvdt.config_io import update
 
     paths = {"acquisition.demod": "full_wave"}
     if bandwidth_hz is not None:

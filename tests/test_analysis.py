@@ -322,7 +322,7 @@ def test_exported_models_are_the_analysis_loop_in_scipy():
     from scipy.signal import dfreqresp
 
     from drake_lvdt.analysis.export import linear_models
-    from drake_lvdt.config import configure
+    from drake_lvdt.config_io import configure
 
     cfg = configure(controller="pid_dpf", actuator__condition="ground", acquisition="none")
     models = linear_models(cfg)

@@ -12,7 +12,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_lvdt.actuator.aero import FlightCondition
 from drake_lvdt.analysis.sampled_data import SensorModel
-from drake_lvdt.config import configure
+from drake_lvdt.config_io import configure
 from drake_lvdt.loop import simulate
 from drake_lvdt.redundancy import monitor as m
 from drake_lvdt.redundancy.arbiter import ArbiterParams, ModelArbiter, verdict

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from drake_lvdt.cli import build_parser, main
-from drake_lvdt.config import LoopConfig, load_toml
+from drake_lvdt.config import LoopConfig
+from drake_lvdt.config_io import load_toml
 
 KEYS = {
     "2.4": {"va_rms_v", "va_phase_deg", "vb_rms_v", "vb_phase_deg", "ip_rms_ma"},

@@ -14,7 +14,8 @@ import pytest
 import drake_lvdt
 from drake_lvdt.adc.controller import AdcSchedule
 from drake_lvdt.analysis.sampled_data import SensorModel
-from drake_lvdt.config import AcquisitionConfig, LoopConfig, configure
+from drake_lvdt.config import AcquisitionConfig, LoopConfig
+from drake_lvdt.config_io import configure
 from drake_lvdt.demod.frame import FrameSpec
 from drake_lvdt.validation import ParameterError
 

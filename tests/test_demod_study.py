@@ -124,7 +124,7 @@ def test_findings_state_only_what_the_intervals_support():
 def test_the_base_configuration_is_the_users(capsys):
     """A path the study reads changes the result; one it sweeps, or a part it does not read,
     is refused before any work, naming it."""
-    from drake_lvdt.config import configure
+    from drake_lvdt.config_io import configure
     from drake_lvdt.studies.demod_study import default_base, static_point
 
     # eq. 4.9's ratio of the dissertation, 0.5, instead of the LVDT's 0.50070: +0.14 % at 2 in
@@ -155,7 +155,7 @@ def test_static_codes_are_the_drake_chains_codes(paths):
     and the frame conversion called directly) against the Drake chain run by the
     ``Simulator`` (``chain_codes``), bit for bit, position by position with its seed: noise,
     an analog demodulator in the front end, a wiring fault part-way through."""
-    from drake_lvdt.config import configure
+    from drake_lvdt.config_io import configure
     from drake_lvdt.studies.open_loop import static_codes
 
     acq = configure(**paths).acquisition

@@ -157,7 +157,8 @@ def test_every_invocation_uses_options_its_command_has(doc):
 def test_every_set_example_is_a_valid_assignment(doc):
     """Each concrete ``--set PATH=VALUE`` a document gives is accepted by the configuration
     tree (placeholders in capitals are skipped)."""
-    from drake_lvdt.config import LoopConfig, update
+    from drake_lvdt.config import LoopConfig
+    from drake_lvdt.config_io import update
 
     for path, value in re.findall(r"--set ([a-z_.0-9]+)=([^\s`)|]+)", doc.read_text()):
         if value.isupper():

@@ -13,7 +13,7 @@ import pytest
 
 from drake_lvdt.cli import main
 from drake_lvdt.demod.monitors import STATUS_FIELDS, MonitorParams, carrier_fit
-from drake_lvdt.config import configure
+from drake_lvdt.config_io import configure
 from drake_lvdt.frontends.frame import FrameCircuit, FrameFrontEnd
 from drake_lvdt.loop import simulate
 from drake_lvdt.sensor.complete_filter import CompleteFilterParams, matched_range_converter

@@ -10,7 +10,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 
-from drake_lvdt.config import LoopConfig, SimulationConfig, configure, update
+from drake_lvdt.config import LoopConfig, SimulationConfig
+from drake_lvdt.config_io import configure, update
 from drake_lvdt.control.command import CommandSamples, ExternalCommand
 from drake_lvdt.loop import OUTPUT_PORTS, build_loop, make_simulator, simulate
 from drake_lvdt.sensor.faults import FaultParams

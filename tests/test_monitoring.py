@@ -153,7 +153,7 @@ def test_signal_failure_coefficients():
 
 
 def _run(failure, t_end, thresholds, cfg_updates=None):
-    from drake_lvdt.config import configure
+    from drake_lvdt.config_io import configure
     from drake_lvdt.monitoring.monitor import FdiParams
     from drake_lvdt.monitoring.splice import FdiSetup
     from drake_lvdt.studies.fdi import simulate_case
@@ -191,7 +191,7 @@ def test_rod_jam_stops_the_rod():
     overshoot v sqrt(M / k); and, as the controller pushes against it, at least half the
     former. Without the jam the command would have moved it by half an inch."""
     from drake_lvdt.actuator.hydraulics import reflected_inertia
-    from drake_lvdt.config import configure
+    from drake_lvdt.config_io import configure
     from drake_lvdt.loop import build_loop, make_simulator
     from drake_lvdt.monitoring.splice import FdiSetup
 
@@ -279,7 +279,7 @@ def test_spool_jam_runs_at_its_opening():
     """A spool stuck at 20 % of its rated travel passes 20 % of the rated flow whatever the
     current: right after the jam the rod moves at 0.2 x the no-load velocity, slowed by the
     load pressure's square root, sqrt(1 - P_L / (Ps - Pr)), within 3 %."""
-    from drake_lvdt.config import configure
+    from drake_lvdt.config_io import configure
     from drake_lvdt.loop import build_loop, make_simulator
     from drake_lvdt.monitoring.splice import FdiSetup
 

@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_lvdt.config import LoopConfig, update
+from drake_lvdt.config import LoopConfig
+from drake_lvdt.config_io import update
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.frame import FrameSpec, demodulate
 from drake_lvdt.demod.monitors import (

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.stats import chi2, truncnorm
 
-from drake_lvdt.config import update
+from drake_lvdt.config_io import update
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.frame import demodulate_frames
 from drake_lvdt.studies.montecarlo import (OPEN_LOOP_FRAMES, OPEN_LOOP_POSITIONS_IN, corner_tasks,

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from drake_lvdt.cli import main
-from drake_lvdt.config import configure
+from drake_lvdt.config_io import configure
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.frame import Demodulator, FrameSpec, demodulate
 from drake_lvdt.demod.study import synthetic_frames
@@ -160,7 +160,7 @@ def test_a_second_variant_of_the_same_name_is_refused():
 def test_a_variant_s_fields_are_its_parameters_only(toy):
     """Its name, label, colour and the kind's class attributes are not fields: the
     configuration's paths, ``--dump-config`` and the tolerance rows see its parameters."""
-    from drake_lvdt import config
+    from drake_lvdt import config_io
     from drake_lvdt.actuator.failures import FAILURES
     from drake_lvdt.registry import Variant
 
@@ -172,7 +172,7 @@ def test_a_variant_s_fields_are_its_parameters_only(toy):
     assert [f.name for f in fields(toy.ToyRms)] == ["decimation", "read_at_s"]
     with pytest.raises(ParameterError, match="acquisition.demod.table_suffix = 'x' is not a "
                                              "parameter: choose one of decimation, read_at_s"):
-        config.update(configure(acquisition__demod="toy"),
+        config_io.update(configure(acquisition__demod="toy"),
                       {"acquisition.demod.table_suffix": "x"})
 
 

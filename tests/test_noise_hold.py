@@ -5,7 +5,7 @@ which holds the same sequence with its own periodic event, and the held sequence
 import numpy as np
 import pytest
 
-from drake_lvdt.config import configure
+from drake_lvdt.config_io import configure
 from drake_lvdt.frontends import FRONT_ENDS
 from drake_lvdt.studies.open_loop import chain_codes, static_codes
 from drake_lvdt.validation import ParameterError

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.signal import freqz
 
-from drake_lvdt.config import configure
+from drake_lvdt.config_io import configure
 from drake_lvdt.demod.post_filter import (BesselPostFilter, ButterworthPostFilter, NoPostFilter,
                                           coefficients, low_frequency_delay_s)
 from drake_lvdt.validation import ParameterError

@@ -13,7 +13,8 @@ from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_lvdt.cli import main
-from drake_lvdt.config import LoopConfig, configure, dump_toml, load_toml
+from drake_lvdt.config import LoopConfig
+from drake_lvdt.config_io import configure, dump_toml, load_toml
 from drake_lvdt.demod.monitors import HOLD, PASSIVATED, STATUS_FIELDS, \
     initial_status
 from drake_lvdt.loop import build_loop, simulate

@@ -300,7 +300,7 @@ def test_supply_ripple_is_at_the_piston_frequency():
 # --- the loop ------------------------------------------------------------------------------
 
 def test_a_failed_transducer_is_detected_and_the_fallback_holds():
-    from drake_lvdt.config import configure, update
+    from drake_lvdt.config_io import configure, update
     from drake_lvdt.loop import build_loop, make_simulator
 
     cfg = configure(acquisition="none", controller="pid_dpf_digital",
@@ -325,7 +325,7 @@ def test_a_failed_transducer_is_detected_and_the_fallback_holds():
 
 
 def test_analog_dpf_needs_the_continuous_first_stage():
-    from drake_lvdt.config import configure
+    from drake_lvdt.config_io import configure
     with pytest.raises(ParameterError, match="first_stage"):
         configure(controller="pid_dpf_analog")
     configure(controller="pid_dpf_analog", first_stage="continuous")
@@ -369,7 +369,7 @@ def test_hybrid_loop_follows_the_sampled_data_model(freq_hz):
     a 0.1 deg sine (small enough for the integrator's gate, |e| <= 0.02 in, to stay open;
     Coulomb friction removed, as in the linear model). Measured: within 0.03 dB, 0.2 deg."""
     from drake_lvdt.analysis.validation import fit_sine, run_length_s
-    from drake_lvdt.config import configure
+    from drake_lvdt.config_io import configure
     from drake_lvdt.loop import simulate
 
     duration, periods = run_length_s(freq_hz)

@@ -100,7 +100,7 @@ def test_the_ground_point_is_the_robust_law_and_flight_points_differ():
 def test_the_loop_s_controller_reads_the_flight_condition():
     from pydrake.systems.framework import DiagramBuilder
 
-    from drake_lvdt.config import configure
+    from drake_lvdt.config_io import configure
     from drake_lvdt.control import add_controller
     from drake_lvdt.control.supervised import SupervisedController
 

@@ -7,7 +7,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from drake_lvdt.config import LoopConfig, get_path, replace_path
+from drake_lvdt.config import LoopConfig
+from drake_lvdt.config_io import get_path, replace_path
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.sensor.range_converter import transfer_coefficients
 from drake_lvdt.studies.dask_runner import TABLE, run_samples
@@ -73,7 +74,7 @@ def test_each_channel_draws_its_own_converter_and_both_share_the_reference():
     apart from channel A's; the one reference is one row setting both converters. A path
     into ``converter_b`` starts from channel A's converter, also when A's is the filter's
     derived design (the complete filter's)."""
-    from drake_lvdt.config import update
+    from drake_lvdt.config_io import update
     from drake_lvdt.tolerance.model import apply, draw_sample
 
     rows = load_tolerances()
@@ -226,7 +227,7 @@ def test_copper_temperature_cancels_in_the_ratio():
 
 def test_temperature_of_a_single_run_applies_the_coefficients(capsys):
     from drake_lvdt.cli import main
-    from drake_lvdt.config import load_toml
+    from drake_lvdt.config_io import load_toml
     from drake_lvdt.tolerance.model import at_temperature
 
     cfg = replace_path(LoopConfig(), "acquisition.lvdt.secondary_b_resistance_ohm", 160.0)
@@ -480,7 +481,7 @@ def test_a_set_on_a_toleranced_path_moves_the_nominal_the_parts_vary_about(tmp_p
     import pyarrow.parquet as pq
 
     from drake_lvdt.cli import main
-    from drake_lvdt.config import update
+    from drake_lvdt.config_io import update
     from drake_lvdt.studies.montecarlo import default_base, mc_tasks
     from drake_lvdt.tolerance.model import apply, overridden
 

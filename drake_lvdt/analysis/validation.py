@@ -28,7 +28,8 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from drake_lvdt.config import LoopConfig, update
+from drake_lvdt.config import LoopConfig
+from drake_lvdt.config_io import update
 from drake_lvdt.control.command import SineCommand
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.loop import simulate

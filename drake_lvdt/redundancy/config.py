@@ -238,7 +238,7 @@ class RedundancyConfig:
                 and not self.rigging and getattr(self.excitation, "fault", None) is None)
 
 
-#: The variant fields of this tree, for ``config.VARIANT_FIELDS``.
+#: The variant fields of this tree, for ``config_io.VARIANT_FIELDS``.
 VARIANT_FIELDS = {
     (RedundancyConfig, "sensor"): SENSOR_ARRANGEMENTS,
     (RedundancyConfig, "excitation"): EXCITATIONS,
@@ -280,7 +280,7 @@ def own_adcs(adc: tuple, channel: int) -> tuple:
 
 
 def _lane_acquisition(acq, lane: LaneConfig, channel: int, prefix: str):
-    from drake_lvdt.config import update
+    from drake_lvdt.config_io import update
 
     try:
         out = dataclasses.replace(acq, fault=None, injection=None,

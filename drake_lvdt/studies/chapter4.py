@@ -24,7 +24,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from drake_lvdt.config import LoopConfig, configure
+from drake_lvdt.config import LoopConfig
+from drake_lvdt.config_io import configure
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.peak_detector import PEAK_RULES
 from drake_lvdt.metrics import FINAL_VALUES

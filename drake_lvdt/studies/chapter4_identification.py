@@ -167,7 +167,7 @@ def _detector(algorithm: str, variant: Variant, decimation: int):
 def chain_acquisition(chain: Reading, level_v: float, worst: bool):
     """The acquisition chain of ``chain``'s noise at ``level_v`` (as the reading reads it),
     with the worst-case ADC errors of Tables 4.7-4.11 or none (Table 4.5)."""
-    from drake_lvdt.config import configure
+    from drake_lvdt.config_io import configure
 
     paths = dict(chain.paths("synchronous"))
     paths.update(chain.adc_errors() if worst else {})
@@ -258,7 +258,7 @@ def predict(means: dict, r_max: float, ideal_error_pct: float) -> dict:
 def ideal_errors_pct() -> dict:
     """The ideal sensor's closed-loop steady-state error [%] with and without the hinge
     spring (the final value of each rule)."""
-    from drake_lvdt.config import configure
+    from drake_lvdt.config_io import configure
     from drake_lvdt.loop import simulate
 
     out = {}
@@ -463,7 +463,7 @@ def offset_sources(frames: int = 20) -> list[dict]:
     position] of the Peak Detector (running maximum and first decrease) and of
     Oversampling/Averaging, and its effect on the surface [pp] (a reading low by p % moves
     the surface up by about p x d ln(theta) / d ln(x))."""
-    from drake_lvdt.config import configure
+    from drake_lvdt.config_io import configure
     from drake_lvdt.demod.frame import demodulate
     from drake_lvdt.sensor.lvdt import LvdtParams
     from drake_lvdt.studies.open_loop import static_codes

@@ -138,7 +138,7 @@ DETECTORS = {
 def chain_acquisition(noise_rms_v: float, reading: Reading, base: LoopConfig | None = None):
     """The chain of the open-loop part: ``base``'s, with the ADCs' worst-case gain and
     offset errors of Tables 4.7-4.11 and the noise of ``reading`` at ``noise_rms_v``."""
-    from drake_lvdt.config import configure
+    from drake_lvdt.config_io import configure
     from drake_lvdt.studies.reference import WORST_ADC_ERRORS_LSB
 
     paths = {f"acquisition__adc__{k}": v for k, v in WORST_ADC_ERRORS_LSB.items()}

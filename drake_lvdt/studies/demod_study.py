@@ -55,7 +55,8 @@ from pathlib import Path
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_lvdt.config import LoopConfig, configure, update
+from drake_lvdt.config import LoopConfig
+from drake_lvdt.config_io import configure, update
 from drake_lvdt.demod import DEMODULATORS, is_analog
 from drake_lvdt.demod.frame import demodulate_frames
 from drake_lvdt.demod.whitened import ChainNoise
@@ -369,7 +370,7 @@ def sensitivity_point(item) -> dict:
 
 
 def _get(base, path):
-    from drake_lvdt.config import get_path
+    from drake_lvdt.config_io import get_path
     return get_path(base, path)
 
 

@@ -48,7 +48,8 @@ from drake_lvdt.analysis.linearize import linearize_actuator
 from drake_lvdt.analysis.sampled_data import (SensorModel, acquisition_sensor,
                                               build_sampled_loop, frequency_grid, loop_metrics)
 from drake_lvdt.analysis.validation import fit_sine, run_length_s
-from drake_lvdt.config import LoopConfig, update
+from drake_lvdt.config import LoopConfig
+from drake_lvdt.config_io import update
 from drake_lvdt.control import CONTROLLERS
 from drake_lvdt.control.command import SineCommand, StepCommand, TrimStepCommand
 from drake_lvdt.demod import DEMODULATORS

@@ -44,7 +44,7 @@ def demodulator_noise_study(figures_dir: Path | None = None, n_frames: int = 300
 
 
 def first_stage_comparison(figures_dir: Path) -> list[str]:
-    from drake_lvdt.config import replace_path
+    from drake_lvdt.config_io import replace_path
     from drake_lvdt.loop import LoopConfig, simulate
 
     runs = {fs: simulate(replace_path(LoopConfig(acquisition=None), "first_stage", fs))

@@ -46,7 +46,8 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_lvdt.config import LoopConfig, configure
+from drake_lvdt.config import LoopConfig
+from drake_lvdt.config_io import configure
 from drake_lvdt.demod import carrier_estimators
 from drake_lvdt.demod.monitors import MODE_NAMES, STATUS_FIELDS, MonitorParams, bit_names
 from drake_lvdt.loop import build_loop, make_simulator

@@ -48,7 +48,8 @@ import numpy as np
 
 from drake_lvdt.actuator import failures as F
 from drake_lvdt.actuator.aero import CONDITIONS
-from drake_lvdt.config import LoopConfig, configure, update
+from drake_lvdt.config import LoopConfig
+from drake_lvdt.config_io import configure, update
 from drake_lvdt.control.command import DoubletCommand, SineCommand, StepCommand
 from drake_lvdt.control.turbulence import TurbulenceCommand
 from drake_lvdt.monitoring.decision import (DecisionParams, Thresholds, excess, fired_tests,

@@ -47,7 +47,8 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import binomtest, norm
 
-from drake_lvdt.config import LoopConfig, dump_toml, update
+from drake_lvdt.config import LoopConfig
+from drake_lvdt.config_io import dump_toml, update
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.studies.dask_runner import check_scheduler, dask_client, run_samples
 from drake_lvdt.studies.open_loop import estimates_at_rest

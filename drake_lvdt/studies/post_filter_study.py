@@ -26,7 +26,8 @@ import numpy as np
 
 from drake_lvdt.analysis.linearize import linearize_actuator
 from drake_lvdt.analysis.sampled_data import acquisition_sensor, build_sampled_loop, loop_metrics
-from drake_lvdt.config import LoopConfig, configure, update
+from drake_lvdt.config import LoopConfig
+from drake_lvdt.config_io import configure, update
 from drake_lvdt.control import CONTROLLERS
 from drake_lvdt.demod.post_filter import (BesselPostFilter, ButterworthPostFilter, NoPostFilter,
                                           POST_FILTERS, low_frequency_delay_s)

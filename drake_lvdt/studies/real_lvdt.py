@@ -54,7 +54,7 @@ def printed_tolerance(decimals: int) -> float:
 
 def load_card(path=None):
     """The loop configuration of a model card (TOML, ``--config`` format)."""
-    from drake_lvdt.config import load_toml
+    from drake_lvdt.config_io import load_toml
     from drake_lvdt.validation import ParameterError
 
     from drake_lvdt.validation import read_text

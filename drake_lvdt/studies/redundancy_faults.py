@@ -39,7 +39,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from drake_lvdt.actuator.aero import CONDITIONS
-from drake_lvdt.config import LoopConfig, update
+from drake_lvdt.config import LoopConfig
+from drake_lvdt.config_io import update
 from drake_lvdt.control.command import DoubletCommand, SineCommand, StepCommand
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.redundancy.channels import rig_channels
@@ -113,7 +114,7 @@ def installation(base: LoopConfig, demods, seed: int, temperature_c: float = ROO
 
 def _parts(rows, acq) -> tuple:
     """((path, value), ...) of the rows' parameters in ``acq`` (paths into the acquisition)."""
-    from drake_lvdt.config import get_path
+    from drake_lvdt.config_io import get_path
 
     prefix = "acquisition."
     return tuple((p[len(prefix):], float(get_path(acq, p[len(prefix):])))

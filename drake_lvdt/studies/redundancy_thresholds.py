@@ -46,7 +46,8 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import chi2, norm
 
-from drake_lvdt.config import LoopConfig, configure
+from drake_lvdt.config import LoopConfig
+from drake_lvdt.config_io import configure
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.redundancy.config import channel_seed, own_adcs, rigged, rigging_of
 from drake_lvdt.redundancy.thresholds import TABLE, pair_key

@@ -44,7 +44,8 @@ from drake_lvdt.analysis import stiffness
 from drake_lvdt.analysis.linearize import linearize_actuator
 from drake_lvdt.analysis.sampled_data import (ModalLoop, controller_law, frequency_grid,
                                               law_responses, loop_io, margin_summary)
-from drake_lvdt.config import LoopConfig, update
+from drake_lvdt.config import LoopConfig
+from drake_lvdt.config_io import update
 from drake_lvdt.control import CONTROLLERS
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.studies import uncertainty

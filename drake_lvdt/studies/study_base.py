@@ -10,7 +10,7 @@ value and why.
 
 from __future__ import annotations
 
-from drake_lvdt.config import to_dict
+from drake_lvdt.config_io import to_dict
 from drake_lvdt.validation import ParameterError
 
 

@@ -1,7 +1,7 @@
 """Component tolerances and temperature coefficients, one row per parameter path.
 
 The table (``tolerances.csv`` beside this module, or a user's file of the same columns) says,
-for each path of the configuration tree (``config.get_path``; one part that several
+for each path of the configuration tree (``config_io.get_path``; one part that several
 parameters share names them all, joined by ``+``, e.g. the one voltage reference of both
 range converters). A row into ``acquisition.demod`` applies to each demodulator of a study
 that has the field (an analog stage's hardware, e.g. ``channel_b_gain_ratio``) and leaves the
@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import truncnorm
 
-from drake_lvdt.config import get_path, update
+from drake_lvdt.config_io import get_path, update
 from drake_lvdt.validation import (ParameterError, check_choice, check_finite,
                                    check_nonnegative, check_range, is_number, read_text,
                                    unit_of)
