@@ -42,6 +42,7 @@ from drake_lvdt.config import LoopConfig
 from drake_lvdt.config_io import configure
 from drake_lvdt.loop import build_loop, make_simulator
 from drake_lvdt.sensor.lvdt import LvdtParams
+from drake_lvdt.studies.study import Study
 from drake_lvdt.validation import check_int_at_least
 
 
@@ -111,10 +112,10 @@ def _closed_loop_row(task: dict) -> dict:
 
 def montecarlo_closed_loop_runs_per_min(jobs: int = 2, runs: int = 4) -> float:
     """Closed-loop runs per minute through the Monte Carlo's engine
-    (``studies.dask_runner.run_samples``, as ``drake-lvdt montecarlo`` runs them) on a
+    (``dask_runner.run_samples``, as ``drake-lvdt montecarlo`` runs them) on a
     LocalCluster of ``jobs`` workers that has started and run a short loop on each worker:
     a study pays the start-up (some seconds) once, not per run."""
-    from drake_lvdt.studies.dask_runner import client_for, run_samples
+    from drake_lvdt.dask_runner import client_for, run_samples
 
     client = client_for(None, jobs)
     try:
@@ -232,3 +233,29 @@ def format_table(r: dict) -> str:
     if "scaling" in r:
         lines.append("scaling: " + json.dumps(r["scaling"]))
     return "\n".join(lines)
+
+
+# --- the command --------------------------------------------------------------------------
+
+class Bench(Study, name="bench",
+            help="wall seconds per simulated second, as ratios to Drake's floor measured in the "
+                 "same run"):
+    """The model's cost in wall seconds per simulated second, against Drake's floor."""
+
+    def add_arguments(self, p) -> None:
+        p.add_argument("--json", action="store_true", help="print JSON")
+        p.add_argument("--repeats", type=int, default=5,
+                       help="median of this many, an integer >= 3")
+        p.add_argument("--quick", action="store_true", help="skip the reproduce timing")
+        p.add_argument("--scaling", action="store_true",
+                       help="also time duration, ADC-rate and --jobs scaling")
+
+    def run(self, args) -> int:
+        from drake_lvdt.validation import check_int_at_least
+
+        check_int_at_least("--repeats", args.repeats, 3)
+
+        result = run_bench(repeats=args.repeats, with_reproduce=not args.quick,
+                           scaling=args.scaling, progress=lambda m: print(m, file=sys.stderr))
+        print(json.dumps(result, indent=2) if args.json else format_table(result))
+        return 0

@@ -38,7 +38,7 @@ from drake_lvdt.actuator.aero import name_of
 from drake_lvdt.actuator.first_stage import FIRST_STAGES, FirstStage
 from drake_lvdt.actuator.first_stage.exact import ExactFirstStage
 from drake_lvdt.actuator.params import ActuatorParams
-from drake_lvdt.adc.controller import DEFAULT_WINDOWS, AdcSchedule
+from drake_lvdt.adc.adc_controller import DEFAULT_WINDOWS, AdcSchedule
 from drake_lvdt.adc.converter import AdcParams
 from drake_lvdt.control import COMMANDS, CONTROLLERS, Controller
 from drake_lvdt.control.command import Command, StepCommand
@@ -49,8 +49,8 @@ from drake_lvdt.demod.monitors import MonitorParams
 from drake_lvdt.demod.oversampling_averaging import OversamplingAveraging
 from drake_lvdt.demod.post_filter import POST_FILTERS, NoPostFilter, PostFilter, check_rate
 from drake_lvdt.frontends import FRONT_ENDS, FrontEnd
-from drake_lvdt.frontends.frame import FrameFrontEndParams
-from drake_lvdt.redundancy.config import RedundancyConfig, check_redundancy
+from drake_lvdt.frontends.frame_front_end import FrameFrontEndParams
+from drake_lvdt.redundancy.redundancy_config import RedundancyConfig, check_redundancy
 from drake_lvdt.sensor import TRANSIENT_FILTERS, TransientFilter
 from drake_lvdt.sensor.faults import FaultParams
 from drake_lvdt.sensor.lightning import BiasParams, InjectionParams

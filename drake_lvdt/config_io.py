@@ -33,7 +33,7 @@ from drake_lvdt.control import COMMANDS, CONTROLLERS
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.post_filter import POST_FILTERS
 from drake_lvdt.frontends import FRONT_ENDS
-from drake_lvdt.redundancy.config import VARIANT_FIELDS as REDUNDANCY_VARIANT_FIELDS
+from drake_lvdt.redundancy.redundancy_config import VARIANT_FIELDS as REDUNDANCY_VARIANT_FIELDS
 from drake_lvdt.registry import Registry
 from drake_lvdt.sensor import TRANSIENT_FILTERS
 from drake_lvdt.validation import ParameterError, is_number

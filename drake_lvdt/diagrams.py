@@ -24,6 +24,12 @@ from pathlib import Path
 
 import pydot
 
+from drake_lvdt.validation import ParameterError
+
+from drake_lvdt.studies.study import Study
+
+from drake_lvdt.studies.options import writable_dir
+
 GENERIC_PORT = re.compile(r"^[uy]\d*$")
 DROPPED_CLASSES = ("VectorLogSink",)
 LOGGING_PREFIX = "log_"        # the loop's logging multiplexers (loop.LoopLog), dropped too
@@ -379,3 +385,28 @@ def write_diagrams(out_dir, render: bool = True, formats=("svg", "png")) -> list
                 graph.write(str(target), format=fmt)
                 written.append(target)
     return written
+
+
+# --- the command --------------------------------------------------------------------------
+
+class Diagram(Study, name="diagram",
+              help="block diagrams (.dot, .svg, .png) of the model"):
+    """Graphviz .dot (and .svg/.png) of the loop, the acquisition chain and the actuator."""
+
+    def add_arguments(self, p) -> None:
+        p.add_argument("--out", default="diagrams", help="output folder")
+        p.add_argument("--no-render", action="store_true",
+                       help="write the .dot files only (no graphviz needed)")
+
+    def run(self, args) -> int:
+        import shutil
+
+        render = not args.no_render
+        if render and shutil.which("dot") is None:
+            raise ParameterError("--no-render", False, "is needed: graphviz 'dot' was not found "
+                                 "(apt-get install graphviz), or pass --no-render for the .dot "
+                                 "files only")
+        out = writable_dir("--out", args.out)
+        for path in write_diagrams(out, render=render):
+            print(path)
+        return 0

@@ -82,7 +82,7 @@ class LoopResult:
     # redundant sensing (``redundancy``), on the log grid; None for the simplex loop
     channel_rod_in: np.ndarray | None = None        # (channels, samples) each channel's [in]
     channel_status: np.ndarray | None = None        # (channels x STATUS_SIZE, samples)
-    redundancy_status: np.ndarray | None = None     # (redundancy.monitor state, samples)
+    redundancy_status: np.ndarray | None = None     # (redundancy.cross_channel_monitor state, samples)
     arbiter_gate_ratios: np.ndarray | None = None   # (channels, samples): |residual| / gate
 
     def step_metrics(self, final_value: str = "tail_mean") -> StepMetrics:

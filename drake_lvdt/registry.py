@@ -27,6 +27,7 @@ in any process.
 from __future__ import annotations
 
 import importlib
+import re
 from importlib import metadata
 from typing import ClassVar
 
@@ -36,6 +37,8 @@ from drake_lvdt.validation import ParameterError
 ENTRY_POINT_GROUP = "drake_lvdt.variants"
 
 _entry_points_loaded = False
+#: A dashed name: lowercase words joined by '-' ("real-lvdt").
+_DASHED = re.compile(r"[a-z][a-z0-9]*(-[a-z0-9]+)*")
 
 
 def load_entry_points() -> None:
@@ -59,11 +62,14 @@ class Registry:
     modules : tuple of str
         Import paths of the modules that define the built-in variants, imported on the
         first lookup.
+    dashed : bool
+        Names are lowercase words joined by '-' (the commands), not identifiers.
     """
 
-    def __init__(self, kind: str, modules: tuple = ()):
+    def __init__(self, kind: str, modules: tuple = (), dashed: bool = False):
         self.kind = kind
         self.modules = tuple(modules)
+        self.dashed = dashed
         self._classes: dict[str, type] = {}
         self._ordered: dict[str, type] | None = None
         self._loaded = False
@@ -71,7 +77,10 @@ class Registry:
     def add(self, cls: type) -> None:
         """Register ``cls`` under ``cls.name`` (called when the class is defined)."""
         name = cls.name
-        if not (isinstance(name, str) and name.isidentifier()):
+        if self.dashed and not (isinstance(name, str) and _DASHED.fullmatch(name)):
+            raise ParameterError(f"{self.kind} name", name, "is invalid: must be lowercase "
+                                 "words joined by '-'")
+        if not self.dashed and not (isinstance(name, str) and name.isidentifier()):
             raise ParameterError(f"{self.kind} name", name, "is invalid: must be an identifier")
         old = self._classes.get(name)
         if old is not None and (old.__module__, old.__qualname__) != (cls.__module__,

@@ -25,14 +25,14 @@ import numpy as np
 
 from drake_lvdt.actuator.aero import CONDITIONS
 from drake_lvdt.actuator.params import ActuatorParams
-from drake_lvdt.analysis import figures
 from drake_lvdt.analysis.linearize import friction_comparison, linearize_actuator, trim_table
-from drake_lvdt.analysis.report import step_check
 from drake_lvdt.analysis.sampled_data import (
     SensorModel, build_sampled_loop, frequency_grid, loop_metrics)
-from drake_lvdt.analysis.validation import measure_point, validation_configs
 from drake_lvdt.config import LoopConfig
 from drake_lvdt.control.pid import PidParams
+from drake_lvdt.studies import frequency_analysis_figures as figures
+from drake_lvdt.studies.frequency_analysis import step_check
+from drake_lvdt.studies.hybrid_frequency_response import measure_point, validation_configs
 
 
 def show_trims(p):

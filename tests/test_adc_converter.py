@@ -232,7 +232,7 @@ def test_frame_converter_is_the_per_sample_conversion_of_each_channel():
     """``AdcFrameConverter.frame_codes`` (the two converters as one array when their
     parameters agree) against ``convert`` of each channel with its own generator
     (seed, 10 + k, frame), for equal and for different converters."""
-    from drake_lvdt.adc.controller import AdcSchedule
+    from drake_lvdt.adc.adc_controller import AdcSchedule
     from drake_lvdt.adc.converter import convert
     from drake_lvdt.adc.sampler import AdcFrameConverter
     from drake_lvdt.numerics.streams import frame_rng
@@ -278,7 +278,7 @@ def test_window_codes_are_the_frame_codes_of_the_window(windows):
     its codes equal ``frame_codes`` over the window, bit for bit, with internal noise, two
     different converters and a window that does not start the frame (its noise draws follow
     the first channel's)."""
-    from drake_lvdt.adc.controller import AdcSchedule
+    from drake_lvdt.adc.adc_controller import AdcSchedule
     from drake_lvdt.adc.sampler import AdcFrameConverter
 
     schedule = AdcSchedule() if windows is None else AdcSchedule(windows=windows)

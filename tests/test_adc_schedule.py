@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from drake_lvdt.adc.controller import DEFAULT_WINDOWS, AdcController, AdcSchedule
+from drake_lvdt.adc.adc_controller import DEFAULT_WINDOWS, AdcController, AdcSchedule
 
 N = 2000  # 2 ms at 1 MSPS
 

@@ -120,7 +120,7 @@ def test_the_configured_bandwidth_reaches_the_small_signal_model(bandwidth_hz):
     tau_i = (i + 1/2) T_w / 60 of x_k + max(tau_i - d, 0) u_k, d = n / (2 pi f_p), f_p = BW /
     sqrt(2^(1/n) - 1): by hand, BW 300 Hz (a tenth of the carrier), d = 0.683 ms, D_m =
     111.4 us; BW 1000 Hz, d = 0.205 ms, D_m = 412.6 us (the window T_w = 1.2 ms)."""
-    from drake_lvdt.analysis.report import linear_models
+    from drake_lvdt.studies.frequency_analysis import linear_models
     from drake_lvdt.config_io import update
 
     paths = {"acquisition.demod": "full_wave"}

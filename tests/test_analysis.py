@@ -13,18 +13,18 @@ from pydrake.systems.primitives import LinearSystem, Linearize
 from scipy.optimize import brentq
 from scipy.signal import cont2discrete, dlsim
 
-from drake_lvdt.actuator.kinematics import moment_arm_in, surface_deg_from_rod_in
 from drake_lvdt.actuator.aero import CONDITIONS
+from drake_lvdt.actuator.kinematics import moment_arm_in, surface_deg_from_rod_in
 from drake_lvdt.actuator.params import ActuatorParams
 from drake_lvdt.analysis.linearize import (
     coulomb_describing_damping, find_trim, linearize_actuator, summarize)
 from drake_lvdt.analysis.sampled_data import (
     SensorModel, bandwidth_hz, build_sampled_loop, discretize_plant, frequency_grid, margins)
-from drake_lvdt.analysis.validation import fit_sine, measure_point, sine_config
 from drake_lvdt.cli import main
 from drake_lvdt.config import LoopConfig
 from drake_lvdt.control.pid import PidParams, pid_initial_state, pid_step
 from drake_lvdt.control.pid import linear_model
+from drake_lvdt.studies.hybrid_frequency_response import fit_sine, measure_point, sine_config
 
 
 def pid_state_space(p):

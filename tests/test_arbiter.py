@@ -14,7 +14,7 @@ from drake_lvdt.actuator.aero import FlightCondition
 from drake_lvdt.analysis.sampled_data import SensorModel
 from drake_lvdt.config_io import configure
 from drake_lvdt.loop import simulate
-from drake_lvdt.redundancy import monitor as m
+from drake_lvdt.redundancy import cross_channel_monitor as m
 from drake_lvdt.redundancy.arbiter import ArbiterParams, ModelArbiter, verdict
 from drake_lvdt.sensor.faults import CoreFaultParams
 from drake_lvdt.validation import ParameterError

@@ -47,7 +47,7 @@ def test_filter_output_rms_is_the_spectral_integral(injection):
     # A second formulation: the filter output's variance per unit source as the integral of
     # |H(f)|^2 times the held unit sequence's spectrum tau sinc^2(f tau); for the node
     # current, over the pin's (rms_v is defined at the pin).
-    from drake_lvdt.frontends.frame import circuit_matrices, state_layout
+    from drake_lvdt.frontends.frame_front_end import circuit_matrices, state_layout
     from drake_lvdt.sensor.lvdt import LvdtParams
     from drake_lvdt.sensor.range_converter import RangeConverterParams, transfer_coefficients
     from drake_lvdt.sensor.transient_filter import TransientFilterParams

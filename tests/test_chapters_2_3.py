@@ -7,15 +7,15 @@ long before the 10 ms fit window starts; ``test_short_span_is_converged`` checks
 import numpy as np
 import pytest
 
-from drake_lvdt.adc.controller import AdcSchedule
+from drake_lvdt.adc.adc_bench import run_adc_test, simulate_adc_controller
+from drake_lvdt.adc.adc_controller import AdcSchedule
 from drake_lvdt.adc.converter import AdcParams
 from drake_lvdt.adc.dynamic_test import DATASHEET_TABLE_3_8, DISSERTATION_TABLE_3_8
-from drake_lvdt.adc.bench import run_adc_test, simulate_adc_controller
+from drake_lvdt.sensor.transient_filter import TransientFilterParams
 from drake_lvdt.studies import chapter2, chapter3
 from drake_lvdt.studies.benches import run_bench
 from drake_lvdt.studies.common import simulate_bench
 from drake_lvdt.studies.tables import check_only
-from drake_lvdt.sensor.transient_filter import TransientFilterParams
 
 SPAN_S = 0.02
 
@@ -108,7 +108,7 @@ def test_table_3_8_drake_sampled_adc():
 
 
 def test_figures_and_table_registry(tmp_path):
-    out = chapter3.TABLES["3.4"](figures_dir=str(tmp_path))
+    out = chapter3.table_3_4(figures_dir=str(tmp_path))
     assert set(out["model"]) == {"vout_at_vin_min_v", "vout_at_vin_max_v"}
     assert (tmp_path / "fig_3_14_gain_offset_output.png").stat().st_size > 10_000
     t, channel, ready = simulate_adc_controller(mst_s=1e-6)

@@ -15,10 +15,10 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, MatrixGain, Sine
 
+from drake_lvdt.frontends.frame_front_end import FrameCircuit, FrameFrontEnd, circuit_matrices
 from drake_lvdt.sensor.complete_filter import (
     CompleteFilterParams, TvsParams, VaristorParams, make_complete_filter,
     matched_range_converter, nearest_e96, solve_complete_steady_state, table_2_9_2_10)
-from drake_lvdt.frontends.frame import FrameCircuit, FrameFrontEnd, circuit_matrices
 from drake_lvdt.sensor.lvdt import LvdtParams, make_lvdt
 from drake_lvdt.sensor.noise import NoiseParams
 from drake_lvdt.sensor.phasor import METER_RESISTANCE_OHM

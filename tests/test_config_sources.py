@@ -12,7 +12,7 @@ import tokenize
 import pytest
 
 import drake_lvdt
-from drake_lvdt.adc.controller import AdcSchedule
+from drake_lvdt.adc.adc_controller import AdcSchedule
 from drake_lvdt.analysis.sampled_data import SensorModel
 from drake_lvdt.config import AcquisitionConfig, LoopConfig
 from drake_lvdt.config_io import configure
@@ -124,7 +124,7 @@ def test_the_frame_applies_the_rule_the_configuration_checks(overrides, limit):
     """What the configuration accepts the frame demodulates; one more and the frame would
     be left with too few samples or an aliased carrier."""
     from drake_lvdt.demod.frame import demodulate, max_decimation
-    from drake_lvdt.demod.study import synthetic_frames
+    from drake_lvdt.studies.synthetic_frames import synthetic_frames
 
     acq = configure(**overrides).acquisition
     spec = acq.frame_spec()

@@ -1,7 +1,7 @@
 """Demodulation algorithms on synthetic frames, each checked against an independent number.
 
 Frames: offset + A sin(2 pi 3 kHz t + phi) (+ white Gaussian noise) at 1 MSPS, 1200 samples
-(3.6 carrier periods), built by ``drake_lvdt.demod.study.synthetic_frames``.
+(3.6 carrier periods), built by ``drake_lvdt.studies.synthetic_frames.synthetic_frames``.
 """
 
 import dataclasses
@@ -17,9 +17,10 @@ from drake_lvdt.demod.oversampling_averaging import OversamplingAveraging
 from drake_lvdt.demod.oversampling_averaging import amplitude as oversampling_averaging_amplitude
 from drake_lvdt.demod.peak_detector import PeakDetector
 from drake_lvdt.demod.peak_detector import amplitude as peak_detector_amplitude
-from drake_lvdt.demod.study import amplitudes_for_position, noise_sweep, synthetic_frames
 from drake_lvdt.demod.synchronous import Synchronous, synchronous_amplitude
 from drake_lvdt.demod.zero_crossings import half_wave_segments, zero_crossings
+from drake_lvdt.studies.synthetic_frames import (amplitudes_for_position, noise_sweep,
+                                                 synthetic_frames)
 
 FS, FC, N = 1e6, 3000.0, 1200
 OFFSET = 2012.4           # deliberately non-integer, as derived from the circuit model
@@ -338,7 +339,7 @@ def test_drake_demodulator_reports_the_dead_channel_position():
     """The Drake wrapper no longer holds the last position: the hard-over reaches the loop."""
     from pydrake.systems.analysis import Simulator
 
-    from drake_lvdt.adc.controller import AdcSchedule
+    from drake_lvdt.adc.adc_controller import AdcSchedule
     from drake_lvdt.demod.system import Demodulator
 
     schedule = AdcSchedule()

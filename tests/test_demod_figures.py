@@ -6,8 +6,8 @@ import math
 import matplotlib.image
 import numpy as np
 
-from drake_lvdt.demod.figures import cramer_rao_position_std_in, plot_noise_sweep
-from drake_lvdt.demod.study import noise_sweep
+from drake_lvdt.studies.demod_figures import cramer_rao_position_std_in, plot_noise_sweep
+from drake_lvdt.studies.synthetic_frames import noise_sweep
 
 
 def test_plot_noise_sweep_writes_a_png(tmp_path):

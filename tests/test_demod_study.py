@@ -10,7 +10,7 @@ from drake_lvdt.cli import main
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.frame import FrameSpec, demodulate
 from drake_lvdt.demod.synchronous import Synchronous
-from drake_lvdt.frontends.frame import adc_noise_covariance
+from drake_lvdt.frontends.frame_front_end import adc_noise_covariance
 from drake_lvdt.studies.demod_study import (NOISE_POSITION_IN, base_acquisition,
                                             cramer_rao_std_in)
 from drake_lvdt.studies.open_loop import chain_codes

@@ -108,7 +108,7 @@ def test_architecture_tree_lists_each_registry():
     from drake_lvdt.demod import DEMODULATORS
     from drake_lvdt.demod.post_filter import POST_FILTERS
     from drake_lvdt.frontends import FRONT_ENDS
-    from drake_lvdt.redundancy.config import EXCITATIONS, SENSOR_ARRANGEMENTS
+    from drake_lvdt.redundancy.redundancy_config import EXCITATIONS, SENSOR_ARRANGEMENTS
     from drake_lvdt.sensor import TRANSIENT_FILTERS
 
     registries = {"DEMODULATORS": DEMODULATORS, "COMMANDS": COMMANDS,

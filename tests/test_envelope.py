@@ -9,9 +9,9 @@ import pytest
 from drake_lvdt.cli import main
 from drake_lvdt.config import LoopConfig
 from drake_lvdt.loop import simulate
+from drake_lvdt.runner import spawn_seed_sets
 from drake_lvdt.studies.envelope import (ROW_KEYS, EnvelopeGrid, corner_configs, over_seeds,
                                          seeded_runs)
-from drake_lvdt.studies.runner import spawn_seed_sets
 
 
 @pytest.fixture(scope="module")

@@ -12,19 +12,19 @@ import numpy as np
 import pytest
 
 from drake_lvdt.cli import main
-from drake_lvdt.demod.monitors import STATUS_FIELDS, MonitorParams, carrier_fit
 from drake_lvdt.config_io import configure
-from drake_lvdt.frontends.frame import FrameCircuit, FrameFrontEnd
+from drake_lvdt.demod.monitors import STATUS_FIELDS, MonitorParams, carrier_fit
+from drake_lvdt.frontends.frame_front_end import FrameCircuit, FrameFrontEnd
 from drake_lvdt.loop import simulate
 from drake_lvdt.sensor.complete_filter import CompleteFilterParams, matched_range_converter
 from drake_lvdt.sensor.faults import FaultParams
-from drake_lvdt.studies.faults import (catalogue, false_trip_rows, false_trip_runs,
-                                       false_trip_totals)
 from drake_lvdt.sensor.lightning import BiasParams, InjectionParams
 from drake_lvdt.sensor.lvdt import LvdtParams
 from drake_lvdt.sensor.noise import NoiseParams
 from drake_lvdt.sensor.range_converter import RangeConverterParams, transfer_coefficients
 from drake_lvdt.sensor.transient_filter import TransientFilterParams
+from drake_lvdt.studies.fault_catalogue import (catalogue, false_trip_rows, false_trip_runs,
+                                                false_trip_totals)
 
 FRAME = 2e-3
 

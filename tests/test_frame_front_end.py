@@ -50,17 +50,18 @@ from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_lvdt.acquisition import make_acquisition_chain
-from drake_lvdt.config import AcquisitionConfig
-from drake_lvdt.frontends import FRONT_ENDS
-from drake_lvdt.adc.controller import AdcSchedule
+from drake_lvdt.adc.adc_controller import AdcSchedule
 from drake_lvdt.adc.converter import AdcParams, crosstalk_matrix
 from drake_lvdt.adc.sampler import AdcPairSampler
-from drake_lvdt.frontends.frame import FrameCircuit, FrameFrontEnd, FrameFrontEndParams
+from drake_lvdt.config import AcquisitionConfig
+from drake_lvdt.frontends import FRONT_ENDS
+from drake_lvdt.frontends.frame_front_end import FrameCircuit, FrameFrontEnd, FrameFrontEndParams
 from drake_lvdt.numerics import lti
 from drake_lvdt.sensor.lvdt import LvdtParams
 from drake_lvdt.sensor.noise import NoiseParams
 from drake_lvdt.sensor.phasor import solve_steady_state
 from drake_lvdt.sensor.range_converter import RangeConverterParams, transfer_coefficients
+from drake_lvdt.sensor.transient_filter import TransientFilterParams
 
 FRAME_S = 2e-3
 N = 2000                    # samples per frame
@@ -266,10 +267,11 @@ def test_moving_rod_frozen_x_error_bound_and_convergence():
     finest = _standalone_frame_front_end(100, **kw)
     # Bound: slope of the held amplitude (phasor, per inch) x the x change over a block.
     x_end = RAMP_START_IN + RAMP_RATE_IN_S * frames * FRAME_S
+    flt = TransientFilterParams()
     slope = max(
-        np.max(np.abs(solve_steady_state((x + 1e-3) / 5.0, "converter").converter_output_v
-                      - solve_steady_state(x / 5.0, "converter").converter_output_v)) / 1e-3
-        for x in (RAMP_START_IN, x_end))
+        np.max(np.abs(solve_steady_state((x + 1e-3) / 5.0, "converter", flt=flt).converter_output_v
+                      - solve_steady_state(x / 5.0, "converter", flt=flt).converter_output_v))
+        / 1e-3 for x in (RAMP_START_IN, x_end))
     assert 0.25 < slope < 0.35                                     # ~0.30 V/in
     bound = slope * RAMP_RATE_IN_S * FRAME_S / 10                  # 10 blocks of 200 us
     err = np.abs(default - finest)[1:].max()
@@ -317,7 +319,7 @@ def test_steady_state_matches_phasor_solution(x):
     basis = np.column_stack([np.ones_like(t), np.sin(w * t), np.cos(w * t)])
     fit = np.linalg.lstsq(basis, held.T / w0, rcond=None)[0]      # (3, 2)
     phasor_fit = fit[1] + 1j * fit[2]            # |P| sin(wt + angle P)
-    ss = solve_steady_state(x, "converter")
+    ss = solve_steady_state(x, "converter", flt=TransientFilterParams())
     m, _, _, _ = transfer_coefficients()
     np.testing.assert_allclose(ss.converter_output_v, m * ss.filter_output_v)
     np.testing.assert_allclose(np.abs(phasor_fit), np.abs(ss.converter_output_v), rtol=2e-3)
@@ -378,7 +380,8 @@ def test_node_noise_gain_is_the_spectral_integral(channels, hold_s):
     # A second formulation: the pin's variance as the integral of |H(f)|^2 times the spectrum
     # of a unit-variance sequence held for tau, tau sinc^2(f tau), over all frequencies
     # (two-sided), H the pin's response to the node current(s) of the continuous circuit.
-    from drake_lvdt.frontends.frame import circuit_matrices, node_noise_gain, state_layout
+    from drake_lvdt.frontends.frame_front_end import (circuit_matrices, node_noise_gain,
+                                                      state_layout)
     from drake_lvdt.sensor.lvdt import LvdtParams
     from drake_lvdt.sensor.transient_filter import TransientFilterParams
 
@@ -451,7 +454,7 @@ def _augmented_matrices(x, xdot, lvdt, flt, load, shorted=()):
 
 @pytest.mark.parametrize("shorted", [(), (0,), (1,)])
 def test_circuit_matrices_match_the_hand_written_simplified_circuit(shorted):
-    from drake_lvdt.frontends.frame import circuit_matrices
+    from drake_lvdt.frontends.frame_front_end import circuit_matrices
     from drake_lvdt.sensor.range_converter import RangeConverterParams, transfer_coefficients
     from drake_lvdt.sensor.transient_filter import TransientFilterParams
 
@@ -474,7 +477,7 @@ def _plain_frames(fe, frames, x0, xdot):
     sub-interval stepped one by one (20 000 matrix-vector products per frame)."""
     from scipy.linalg import expm
 
-    from drake_lvdt.frontends.frame import circuit_matrices
+    from drake_lvdt.frontends.frame_front_end import circuit_matrices
     from drake_lvdt.sensor.noise import noise_frame
 
     seed, fe = fe.seed, fe.circuit
@@ -600,10 +603,10 @@ def test_scan_rounds_each_product_as_sequential_fused_multiply_adds():
 
 @pytest.mark.parametrize("blocks, m, sub", [(10, 200, 10), (3, 7, 1), (1, 5, 4)])
 def test_noise_forcing_is_the_noise_map_times_the_reordered_frame(blocks, m, sub):
-    """``frontends.frame._forcing`` (compiled, reading the frame's noise in place) against
+    """``frontends.frame_front_end._forcing`` (compiled, reading the frame's noise in place) against
     numpy's formulation: G_b times the frame's noise reordered to rows 2 q + c (sub-interval
     q, channel c) and columns j (the block's samples)."""
-    from drake_lvdt.frontends.frame import _forcing
+    from drake_lvdt.frontends.frame_front_end import _forcing
 
     rng = np.random.default_rng(9)
     noise_map = rng.normal(size=(blocks, 5, 2 * sub))
@@ -615,10 +618,10 @@ def test_noise_forcing_is_the_noise_map_times_the_reordered_frame(blocks, m, sub
 
 
 def test_held_voltages_clip_at_each_channels_rails():
-    """``frontends.frame._held`` (compiled) against numpy's formulation of the range converter
+    """``frontends.frame_front_end._held`` (compiled) against numpy's formulation of the range converter
     and mux, bit for bit, on voltages that drive both channels beyond both rails."""
     from drake_lvdt.adc.sampler import mux_weights
-    from drake_lvdt.frontends.frame import _held
+    from drake_lvdt.frontends.frame_front_end import _held
     from drake_lvdt.sensor.range_converter import channel_rails, converter_lines
 
     base = RangeConverterParams()
@@ -665,7 +668,7 @@ def test_a_shared_block_table_gives_the_bits_of_a_fresh_one():
     """``block_table`` shares one table per circuit in a process. A run whose table was
     filled by another run's nodes (another trajectory, with noise) computes the same bits as
     the same run on an empty table, and the two front ends share the table object."""
-    from drake_lvdt.frontends.frame import block_table
+    from drake_lvdt.frontends.frame_front_end import block_table
     from drake_lvdt.sensor.faults import OK_WIRING
 
     def run(x0, xdot, frames=6):

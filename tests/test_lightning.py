@@ -14,15 +14,15 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import fsolve
 
-from drake_lvdt.frontends.frame import FrameCircuit, FrameFrontEnd
+from drake_lvdt.frontends.frame_front_end import FrameCircuit, FrameFrontEnd
 from drake_lvdt.sensor.complete_filter import CompleteFilterParams, matched_range_converter
-from drake_lvdt.studies.faults import RATINGS
 from drake_lvdt.sensor.lightning import (
     PIN_LEVELS, WAVEFORMS, BiasParams, InjectionParams, InjectionWindow,
     simulate_filter_injection, wf4_constants)
 from drake_lvdt.sensor.lvdt import LvdtParams
 from drake_lvdt.sensor.noise import NoiseParams
 from drake_lvdt.sensor.range_converter import transfer_coefficients
+from drake_lvdt.studies.fault_catalogue import RATINGS
 
 CONV = matched_range_converter()
 LOAD = transfer_coefficients(CONV)[2:]

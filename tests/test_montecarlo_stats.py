@@ -142,7 +142,7 @@ def test_workers_do_not_change_a_random_task(tmp_path):
     """Real samples with noise (their parts, temperature and noise drawn from their seeds):
     the rows computed on two Dask workers, in whatever order they take them, are those
     computed one after the other in this process, and differ from sample to sample."""
-    from drake_lvdt.studies.dask_runner import run_samples
+    from drake_lvdt.dask_runner import run_samples
 
     study = make_study(seed=3, algorithms=["synchronous"], samples=4)
     nominal = nominal_config(study.base, study.rows)

@@ -18,7 +18,7 @@ from drake_lvdt.cli import main
 from drake_lvdt.config_io import configure
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.frame import Demodulator, FrameSpec, demodulate
-from drake_lvdt.demod.study import synthetic_frames
+from drake_lvdt.studies.synthetic_frames import synthetic_frames
 from drake_lvdt.validation import ParameterError
 
 
@@ -63,7 +63,7 @@ def test_step_with_the_new_demodulator(toy, capsys):
 
 
 def test_run_has_a_loop_with_the_new_demodulator_and_its_parameter(toy):
-    from drake_lvdt.cli import run_configs
+    from drake_lvdt.studies.steps import run_configs
 
     base = configure(acquisition__demod="toy", acquisition__demod__read_at_s=0.9e-3)
     configs, _ = run_configs(base)
@@ -77,7 +77,7 @@ def test_a_parameter_of_the_new_demodulator_reaches_the_small_signal_model(toy):
     (``sensor_model``) reads the rod at the toy's ``read_at_s``: for the plant x' = u (a ZOH
     input u over the period), the reading of sample k is x_k + read_at_s u_k, so the model's
     (C_m, D_m) is (1, read_at_s) by hand."""
-    from drake_lvdt.analysis.report import linear_models
+    from drake_lvdt.studies.frequency_analysis import linear_models
     from drake_lvdt.analysis.sampled_data import acquisition_sensor
     from drake_lvdt.studies.envelope import sensor_model
 
@@ -119,7 +119,7 @@ def test_chapter_4_tables_gain_the_new_demodulator_under_spawn(toy, spawn):
 def test_the_new_demodulator_on_a_dask_worker(toy, tmp_path):
     from distributed import Client, LocalCluster
 
-    from drake_lvdt.studies.dask_runner import run_samples
+    from drake_lvdt.dask_runner import run_samples
 
     base = configure(simulation__duration_s=0.6)
     tasks = [{"sample": k, "config": update_demod(base, demod)}

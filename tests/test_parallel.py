@@ -1,8 +1,8 @@
 """Parallel runs: per-run seeds are fixed by the study, so results do not depend on jobs."""
 
 from drake_lvdt.demod import DEMODULATORS
+from drake_lvdt.runner import run_all, spawn_seeds
 from drake_lvdt.studies.chapter4 import planned_runs, run_chapter4, table_ids
-from drake_lvdt.studies.runner import run_all, spawn_seeds
 
 
 def test_results_independent_of_jobs():

@@ -62,7 +62,7 @@ def test_sampled_data_model_with_the_filter_matches_the_hybrid_loop():
     # against the closed loop of the sampled-data model with the same filter.
     from drake_lvdt.analysis.linearize import linearize_actuator
     from drake_lvdt.analysis.sampled_data import acquisition_sensor, build_sampled_loop
-    from drake_lvdt.analysis.validation import measure_point, sine_config
+    from drake_lvdt.studies.hybrid_frequency_response import measure_point, sine_config
 
     base = configure(acquisition__post_filter="butterworth",
                      acquisition__post_filter__cutoff_hz=50.0)

@@ -18,9 +18,9 @@ from drake_lvdt.config_io import configure, dump_toml, load_toml
 from drake_lvdt.demod.monitors import HOLD, PASSIVATED, STATUS_FIELDS, \
     initial_status
 from drake_lvdt.loop import build_loop, simulate
-from drake_lvdt.redundancy import monitor as m
-from drake_lvdt.redundancy.config import channel_seed, rigged, rigging_of
+from drake_lvdt.redundancy import cross_channel_monitor as m
 from drake_lvdt.redundancy.consolidation import Consolidator, healthy_statuses, no_verdict
+from drake_lvdt.redundancy.redundancy_config import channel_seed, rigged, rigging_of
 from drake_lvdt.sensor.faults import FaultParams, ground_shift_gains
 from drake_lvdt.validation import ParameterError
 
@@ -185,7 +185,7 @@ def test_ground_shift_gain_is_the_dc_divider():
     """DC in series with a secondary: the capacitor is open, so the filter output is the
     shift divided between the coil and filter resistance and the converter's input
     resistance (1 / g), times the converter's gain m; negative: the source is in series at
-    the coil's terminal (``frontends.frame.circuit_matrices``)."""
+    the coil's terminal (``frontends.frame_front_end.circuit_matrices``)."""
     from drake_lvdt.config import AcquisitionConfig
     from drake_lvdt.sensor.range_converter import transfer_coefficients
 

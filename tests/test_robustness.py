@@ -368,7 +368,7 @@ def test_hybrid_loop_follows_the_sampled_data_model(freq_hz):
     loop against the sampled-data model with the same LoopIo: closed-loop gain and phase of
     a 0.1 deg sine (small enough for the integrator's gate, |e| <= 0.02 in, to stay open;
     Coulomb friction removed, as in the linear model). Measured: within 0.03 dB, 0.2 deg."""
-    from drake_lvdt.analysis.validation import fit_sine, run_length_s
+    from drake_lvdt.studies.hybrid_frequency_response import fit_sine, run_length_s
     from drake_lvdt.config_io import configure
     from drake_lvdt.loop import simulate
 

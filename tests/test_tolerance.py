@@ -9,9 +9,9 @@ import pytest
 
 from drake_lvdt.config import LoopConfig
 from drake_lvdt.config_io import get_path, replace_path
+from drake_lvdt.dask_runner import TABLE, run_samples
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.sensor.range_converter import transfer_coefficients
-from drake_lvdt.studies.dask_runner import TABLE, run_samples
 from drake_lvdt.studies.montecarlo import (evaluate, make_study, regression_shares, rss_of,
                                            within_probability)
 from drake_lvdt.tolerance.model import Tolerance, load_tolerances, nominal_config
@@ -323,7 +323,7 @@ def test_sigterm_writes_the_finished_rows_first(tmp_path):
     script.write_text(
         "import sys, time\n"
         "from pathlib import Path\n"
-        "from drake_lvdt.studies.dask_runner import run_samples\n"
+        "from drake_lvdt.dask_runner import run_samples\n"
         "def slow(task):\n"
         "    time.sleep(0.3)\n"
         "    Path(task['dir'], f\"done{task['sample']}\").write_text('x')\n"
@@ -338,7 +338,7 @@ def test_sigterm_writes_the_finished_rows_first(tmp_path):
         time.sleep(0.1)
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=60) != 0
-    from drake_lvdt.studies.dask_runner import finished_rows
+    from drake_lvdt.dask_runner import finished_rows
 
     # a finished task's row reaches the client a moment after its marker: at least one row
     # was back before the signal, and only finished ones are kept

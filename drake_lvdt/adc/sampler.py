@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from drake_lvdt.adc.controller import AdcSchedule
+from drake_lvdt.adc.adc_controller import AdcSchedule
 from drake_lvdt.adc.converter import AdcParams, convert, crosstalk_matrix
 from drake_lvdt.numerics.streams import frame_normals
 from drake_lvdt.validation import check_int_at_least

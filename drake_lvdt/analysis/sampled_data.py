@@ -53,7 +53,7 @@ import numpy as np
 from pydrake.systems.analysis import DiscreteTimeApproximation
 from pydrake.systems.primitives import LinearSystem
 
-from drake_lvdt.adc.controller import DEFAULT_WINDOWS
+from drake_lvdt.adc.adc_controller import DEFAULT_WINDOWS
 from drake_lvdt.analysis.linearize import LinearPlant, surface_deg_per_rod_in
 from drake_lvdt.control.controller import Controller
 from drake_lvdt.control.discrete_law import W, Y, check_law

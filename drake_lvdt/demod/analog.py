@@ -3,7 +3,7 @@ or a +-1 synchronous switch per secondary, a low-pass filter and an output ampli
 DC outputs the range converter and the two ADCs digitise as they do the carrier.
 
 Three subclasses of :class:`AnalogDemodulator`, each with an ``analog_stage`` that the frame
-front end applies to the filter-output voltages on the ADC's 1 us grid (``frontends.frame``),
+front end applies to the filter-output voltages on the ADC's 1 us grid (``frontends.frame_front_end``),
 and a digital readout (``amplitudes``: the mean code of each channel's window minus the code
 of 0 V, i.e. the DC level, whose ratio gives eqs. 4.1 and 4.9 as the carrier amplitudes do):
 

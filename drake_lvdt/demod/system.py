@@ -31,7 +31,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 from scipy.signal import lfilter_zi
 
-from drake_lvdt.adc.controller import AdcSchedule
+from drake_lvdt.adc.adc_controller import AdcSchedule
 from drake_lvdt.demod.frame import FrameSpec, demodulate, track_frame, tracks
 from drake_lvdt.demod.monitors import (PASSIVATED, MonitorParams, frame_monitors,
                                        initial_status, passivation_step)

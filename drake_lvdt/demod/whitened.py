@@ -10,7 +10,7 @@ the two channels share and weighs the rest by its spectrum: to first order it me
 
 The covariance is the model's, not an estimate: the noise path is linear, so
 ``ChainNoise.covariance`` follows from the noise's spectrum (a zero-order-held white sequence)
-through the circuit with the core at the rod position (``frontends.frame.adc_noise_covariance``:
+through the circuit with the core at the rod position (``frontends.frame_front_end.adc_noise_covariance``:
 a discrete Lyapunov equation), plus the converters' own white noise (quantisation, 1/12 LSB^2,
 and internal noise). The chain hands it to the estimator in its ``FrameSpec``
 (``FrameSpec.noise_model``, None without injected noise: the noise is then white and
@@ -72,7 +72,7 @@ class WhitenedLeastSquares(Demodulator, name="whitened", label="Whitened least s
 
     def check(self, acq) -> None:
         """The chain's noise model needs the injected noise stationary at the sample instants:
-        a hold of at most one ADC sample period (``frontends.frame.adc_noise_state_space``)."""
+        a hold of at most one ADC sample period (``frontends.frame_front_end.adc_noise_state_space``)."""
         period = 1.0 / acq.adc[0].sample_rate_hz
         if acq.noise.rms_v > 0.0 and acq.noise.update_period_s > period * (1 + 1e-9):
             raise ParameterError("noise.update_period_s", acq.noise.update_period_s,
@@ -123,7 +123,7 @@ class ChainNoise:
         """r[p][q][k] = E[e_p(i + k) e_q(i)] [codes^2], k = 0 .. lags - 1 at the ADC's sample
         rate, with the rod at ``position_in``: the injected noise through the circuit plus
         each converter's quantisation and internal noise (white)."""
-        from drake_lvdt.frontends.frame import adc_noise_covariance
+        from drake_lvdt.frontends.frame_front_end import adc_noise_covariance
 
         acq = self.acq
         r = adc_noise_covariance(acq, position_in / acq.lvdt.stroke_in, lags)
@@ -134,7 +134,7 @@ class ChainNoise:
     def markov(self, position_in: float, n: int, decimation: int = 1) -> MarkovNoise:
         """The same noise in its state-space form over ``n`` samples kept 1 in
         ``decimation`` (``numerics.gls.MarkovNoise``)."""
-        from drake_lvdt.frontends.frame import adc_noise_state_space
+        from drake_lvdt.frontends.frame_front_end import adc_noise_state_space
 
         acq = self.acq
         phi, p, c = adc_noise_state_space(acq, position_in / acq.lvdt.stroke_in)

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 from drake_lvdt.registry import Registry, Variant
 
-FRONT_ENDS = Registry("front end", modules=("drake_lvdt.frontends.frame",
-                                            "drake_lvdt.frontends.continuous"))
+FRONT_ENDS = Registry("front end", modules=("drake_lvdt.frontends.frame_front_end",
+                                            "drake_lvdt.frontends.continuous_front_end"))
 
 
 @dataclass(frozen=True)

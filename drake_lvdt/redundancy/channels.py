@@ -30,10 +30,10 @@ from drake_lvdt.analysis.sampled_data import acquisition_sensor
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.monitors import STATUS_SIZE
 from drake_lvdt.redundancy.arbiter import ModelArbiter
-from drake_lvdt.redundancy.config import (SENSOR_ARRANGEMENTS, channel_acquisitions,
-                                          channel_seed, flight_phase)
 from drake_lvdt.redundancy.consolidation import Consolidator, healthy_statuses, no_verdict
-from drake_lvdt.redundancy.monitor import FLIGHT, GROUND, MonitorStep
+from drake_lvdt.redundancy.cross_channel_monitor import FLIGHT, GROUND, MonitorStep
+from drake_lvdt.redundancy.redundancy_config import (SENSOR_ARRANGEMENTS, channel_acquisitions,
+                                                     channel_seed, flight_phase)
 from drake_lvdt.sensor.faults import blind_shift_v
 
 #: Name prefix of the redundant sensing's blocks (the drawings group them by it).
@@ -129,7 +129,7 @@ def rig_channels(cfg, acqs=None, frames: int = 4) -> tuple:
     demodulator (``studies.open_loop.estimates_at_rest``, the mean of ``frames`` frames).
     ``acqs``: the channels' configurations at room temperature (default: ``cfg``'s)."""
     from drake_lvdt.actuator.kinematics import rod_in_from_surface_deg
-    from drake_lvdt.redundancy.config import rigging_of
+    from drake_lvdt.redundancy.redundancy_config import rigging_of
     from drake_lvdt.studies.open_loop import estimates_at_rest
 
     acqs = channel_acquisitions(cfg) if acqs is None else acqs

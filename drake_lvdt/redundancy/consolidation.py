@@ -1,6 +1,6 @@
 """Consolidation of redundant channels as a Drake system at the control rate.
 
-:class:`Consolidator` holds the state of ``redundancy.monitor`` (the cross-channel monitor
+:class:`Consolidator` holds the state of ``redundancy.cross_channel_monitor`` (the cross-channel monitor
 and the reconfiguration) and, once per control frame, advances it with the channels' values
 and their own monitors' status. Its outputs feed through from the inputs: the controller,
 which reads the consolidated value at the frame instant t_k, sees the frame its channels
@@ -24,7 +24,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from drake_lvdt.demod.monitors import STATUS_SIZE, initial_status
-from drake_lvdt.redundancy.monitor import MonitorStep, initial_state, state_size
+from drake_lvdt.redundancy.cross_channel_monitor import MonitorStep, initial_state, state_size
 
 #: The verdict the loop feeds while no arbiter is connected: not valid.
 NO_VERDICT = 0.0

@@ -1,6 +1,6 @@
 """Faults at the LVDT interface (Appendix A and Section 5.1): what they are and when.
 
-Wiring faults (``FaultParams``): the frame front end (``frontends.frame``) applies them to the
+Wiring faults (``FaultParams``): the frame front end (``frontends.frame_front_end``) applies them to the
 circuit per 200 us block: a short grounds the wire, an open forces the coil's current to zero
 and removes it from the coupled coils, an intermittent contact opens and closes on a schedule.
 
@@ -157,7 +157,7 @@ def ground_shift_gains(acq) -> np.ndarray:
     """[A, B]: the shift at each ADC input [V] per volt of DC in series with the secondaries,
     from the circuit's DC solution (LVDT coils, filter ladder, range converter load: the
     capacitors open, the coils' resistance in series) times each range converter's gain."""
-    from drake_lvdt.frontends.frame import circuit_matrices, state_layout
+    from drake_lvdt.frontends.frame_front_end import circuit_matrices, state_layout
     from drake_lvdt.sensor.range_converter import converter_lines
 
     (m, _), load = converter_lines(acq.range_converters)

@@ -14,7 +14,7 @@ Two readings of the text, both available (``NoiseParams``):
   SNOA474, "A Comprehensive Study of the Howland Current Pump") would shunt the ~1 kOhm
   channel by < 0.1 %. Its size is the RMS of the noise at that node, where Fig. 4.13 shows
   the "noise on signal from channels A and B": the source current is scaled so that the
-  node's noise has ``rms_v`` (``frontends.frame.node_noise_gain``, from the circuit at
+  node's noise has ``rms_v`` (``frontends.frame_front_end.node_noise_gain``, from the circuit at
   mid-stroke).
 
 ``channels``: ``"independent"`` sources, or ``"common"``: "the same white noise signal is

@@ -7,11 +7,11 @@ voltage source) or at the channel node (the node-current source, ``sensor.noise`
 noise read elsewhere has another rms, because the LVDT secondary and the filter shape it:
 
 * ``"source"``: ``NoiseParams``' own definition (gain 1);
-* ``"pin"``: the pin node between the LVDT and the filter, u of ``frontends.frame``'s nodal
+* ``"pin"``: the pin node between the LVDT and the filter, u of ``frontends.frame_front_end``'s nodal
   formulation (for the node current, the definition point: gain 1);
 * ``"filter_output"``: the filter's output node, the range converter's input.
 
-Each is computed like ``frontends.frame.node_noise_gain``: the circuit at mid-stroke, its
+Each is computed like ``frontends.frame_front_end.node_noise_gain``: the circuit at mid-stroke, its
 state's stationary covariance on the hold grid (P = Phi P Phi' + Gamma Q Gamma', scipy's
 discrete Lyapunov solver) and the point's variance averaged over 32 midpoints of the hold (a
 scope's time average). ``tests/test_chapter4_identification.py`` checks it against the
@@ -63,7 +63,7 @@ def _rms_per_source(lvdt, flt, converters, injection, channels, hold_s, point) -
     """RMS at ``point`` per unit rms of the source (V or A)."""
     from scipy.linalg import solve_discrete_lyapunov
 
-    from drake_lvdt.frontends.frame import circuit_matrices, state_layout
+    from drake_lvdt.frontends.frame_front_end import circuit_matrices, state_layout
     from drake_lvdt.numerics import lti
     from drake_lvdt.sensor.range_converter import converter_lines
 

@@ -14,7 +14,6 @@ import numpy as np
 
 from drake_lvdt.sensor.lvdt import LvdtParams, check_core_position, inductance_matrix
 from drake_lvdt.sensor.range_converter import RangeConverterParams, transfer_coefficients
-from drake_lvdt.sensor.transient_filter import TransientFilterParams
 from drake_lvdt.validation import ParameterError
 
 METER_RESISTANCE_OHM = 10e6  # the SPICE "R_METER" of Section 2.1.2 (Fluke input resistance)
@@ -41,14 +40,15 @@ class SteadyState:
 
 
 def solve_steady_state(x: float, load: str = "meter", lvdt: LvdtParams = LvdtParams(),
-                       flt: TransientFilterParams = TransientFilterParams(),
+                       flt=None,
                        converter: RangeConverterParams = RangeConverterParams(),
                        meter_ohm: float = METER_RESISTANCE_OHM) -> SteadyState:
     """Steady state at fixed core position x for load in {"meter", "filter", "converter"}.
 
     "meter": secondaries into ``meter_ohm`` (Tables 2.4, 2.6); "filter": the RC filter with
     ``meter_ohm`` across each capacitor (Tables 2.9, 2.10); "converter": the filter loaded by
-    the range converter's input (Table 3.5).
+    the range converter's input (Table 3.5). ``flt``, the simplified filter's parameters
+    (``transient_filter.TransientFilterParams``), is needed by the last two.
     """
     check_core_position(x)
     w = lvdt.omega_rad_s
@@ -68,6 +68,9 @@ def solve_steady_state(x: float, load: str = "meter", lvdt: LvdtParams = LvdtPar
         _, _, g_load, i0 = transfer_coefficients(converter)
     else:
         raise ParameterError("load", load, "is unknown: choose 'meter', 'filter' or 'converter'")
+    if flt is None:
+        raise ParameterError("flt", None, f"is missing: load {load!r} needs the "
+                             "simplified filter, e.g. flt=TransientFilterParams()", None)
     rf, yc = flt.resistance_ohm, 1j * w * flt.capacitance_f
     # unknowns [i_p, i_a, i_b, vc_a, vc_b]
     a = np.zeros((5, 5), dtype=complex)

@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from drake_lvdt.sensor.phasor import solve_steady_state
+from drake_lvdt.sensor.transient_filter import TransientFilterParams
 from drake_lvdt.studies import common
 from drake_lvdt.studies.common import CARRIER_HZ, EXCITATION_RMS_V, FIT_PERIODS, simulate_bench
 from drake_lvdt.studies.reference import COMPLETE_FILTER_2_9, COMPLETE_FILTER_2_10, DISSERTATION
@@ -181,7 +182,8 @@ def table_2_9(duration_s: float = 0.03, accuracy: float = 1e-6, figures_dir=None
     model = dict(unfiltered_mag_db=20 * np.log10(ua[0] / exc), unfiltered_phase_deg=ua[1],
                  simple_filter_mag_db=20 * np.log10(fa[0] / exc_f),
                  simple_filter_phase_deg=fa[1])
-    su, sf = solve_steady_state(1.0, "meter"), solve_steady_state(1.0, "filter")
+    su = solve_steady_state(1.0, "meter")
+    sf = solve_steady_state(1.0, "filter", flt=TransientFilterParams())
     vexc = np.sqrt(2.0) * EXCITATION_RMS_V
     phasor = dict(unfiltered_mag_db=20 * np.log10(abs(su.secondary_voltages_v[0]) / vexc),
                   unfiltered_phase_deg=su.phase_deg(su.secondary_voltages_v[0]),
@@ -255,7 +257,7 @@ def table_2_10(duration_s: float = 0.03, accuracy: float = 1e-6, figures_dir=Non
     rec, wall, _ = simulate_bench("filter", 1.0, duration_s, accuracy)
     fa, fb = common.fit(rec, rec.filter_output_v[0]), common.fit(rec, rec.filter_output_v[1])
     model = dict(va_rms_v=fa[0], vb_rms_v=fb[0])
-    ss = solve_steady_state(1.0, "filter")
+    ss = solve_steady_state(1.0, "filter", flt=TransientFilterParams())
     phasor = dict(va_rms_v=ss.rms(ss.filter_output_v[0]), vb_rms_v=ss.rms(ss.filter_output_v[1]))
     diss = DISSERTATION["2.10"]
     ta, tb = common.fit(rec, rec.lvdt_terminal_v[0]), common.fit(rec, rec.lvdt_terminal_v[1])
@@ -296,7 +298,3 @@ def _fig_filter_waveforms(rec_u, rec_f, model, diss, figures_dir, saved):
     ax[0, 0].set_title("Counterpart of Fig. 2.26 / Table 2.10: unfiltered LVDT vs simplified "
                        "filter output (fully extended), Drake", fontsize=10)
     common.save(fig, figures_dir, "fig_2_26_filter_waveforms_extended.png", saved)
-
-
-
-TABLES = {"2.4": table_2_4, "2.6": table_2_6, "2.9": table_2_9, "2.10": table_2_10}

@@ -15,7 +15,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_lvdt.adc.bench import run_adc_test, simulate_adc_controller
+from drake_lvdt.adc.adc_bench import run_adc_test, simulate_adc_controller
 from drake_lvdt.adc.converter import TEST_FREQUENCY_HZ, AdcParams, generate_inl_dnl
 from drake_lvdt.adc.dynamic_test import DATASHEET_TABLE_3_8, adc_dynamic_test, spectral_metrics
 from drake_lvdt.sensor.phasor import solve_steady_state
@@ -23,6 +23,7 @@ from drake_lvdt.sensor.range_converter import (RangeConverterParams, design_resi
                                                ideal_opamp_line, make_range_converter,
                                                output_voltage, required_slew_v_per_us,
                                                resistors_for, transfer_coefficients)
+from drake_lvdt.sensor.transient_filter import TransientFilterParams
 from drake_lvdt.studies import common
 from drake_lvdt.studies.common import CARRIER_HZ, simulate_bench
 from drake_lvdt.studies.reference import DISSERTATION, EQ_4_7, VIN_RANGE_V
@@ -161,7 +162,7 @@ def table_3_5(hold_s: float = 0.01, ramp_s: float = 0.06, skip_s: float = 0.01,
     after = rec.t >= skip_s - 1e-12
     lo, hi = float(y[0][after].min()), float(y[0][after].max())
     model = dict(min_output_v=lo, max_output_v=hi, adc_range_utilization_pct=(hi - lo) / 10 * 100)
-    ss = solve_steady_state(1.0, "converter")
+    ss = solve_steady_state(1.0, "converter", flt=TransientFilterParams())
     amp, dc = abs(ss.converter_output_v[0]), float(ss.converter_output_dc_v[0])
     phasor = dict(min_output_v=dc - amp, max_output_v=dc + amp,
                   adc_range_utilization_pct=2 * amp / 10 * 100)
@@ -488,6 +489,3 @@ def _fig_adc_controller(figures_dir, saved, mst_s: float = 1e-7):
     for a in ax[:, 0]:
         a.grid(alpha=0.3)
     common.save(fig, figures_dir, "fig_3_33_adc_controller_output.png", saved)
-
-
-TABLES = {"3.4": table_3_4, "3.5": table_3_5, "3.8": table_3_8}

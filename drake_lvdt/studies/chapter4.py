@@ -28,15 +28,15 @@ from drake_lvdt.config import LoopConfig
 from drake_lvdt.config_io import configure
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.peak_detector import PEAK_RULES
-from drake_lvdt.metrics import FINAL_VALUES
 from drake_lvdt.loop import simulate
+from drake_lvdt.metrics import FINAL_VALUES
+from drake_lvdt.runner import run_all
 from drake_lvdt.sensor.faults import FaultParams
 from drake_lvdt.sensor.lvdt import LvdtParams
 from drake_lvdt.sensor.noise import CHANNELS
 from drake_lvdt.sensor.noise_points import NOISE_POINTS, noise_level_gain
 from drake_lvdt.studies.reference import (DECIMATIONS, DISSERTATION, NOISE_LEVELS,
                                           WORST_ADC_ERRORS_LSB)
-from drake_lvdt.studies.runner import run_all
 from drake_lvdt.validation import check_bool, check_choice, check_positive
 
 #: The dissertation's own demodulators: their tables keep its numbers.

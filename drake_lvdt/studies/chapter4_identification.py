@@ -47,9 +47,11 @@ from pathlib import Path
 import numpy as np
 
 from drake_lvdt.actuator.kinematics import surface_deg_from_rod_in
+from drake_lvdt.runner import run_all
 from drake_lvdt.studies.chapter4 import DEFAULT_SEEDS, READINGS, Reading, run_readings
+from drake_lvdt.studies.options import writable_dir
 from drake_lvdt.studies.reference import DECIMATIONS, DISSERTATION, NOISE_LEVELS
-from drake_lvdt.studies.runner import run_all
+from drake_lvdt.studies.study import Study
 from drake_lvdt.validation import ParameterError, check_int_at_least
 
 ALGORITHMS = ("peak_detector", "oversampling_averaging")
@@ -675,3 +677,37 @@ def identification_markdown(doc: dict) -> str:
                            "oversampling_averaging")]
         lines.append(f"| {row['case']} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+# --- the command --------------------------------------------------------------------------
+
+class Identify(Study, name="identify",
+               help="chapter 4's open choices identified from its own tables: open-loop "
+                    "proxies, then closed loop"):
+    """Chapter 4's open choices identified from its own tables (proxies, then closed loop)."""
+
+    def add_arguments(self, p) -> None:
+        p.add_argument("--out", default="results/identify", help="output folder")
+        p.add_argument("--jobs", type=int, default=2, help="parallel processes")
+        p.add_argument("--seeds", type=int, default=None,
+                       help="closed-loop seeds 0 .. N-1 per entry (default: 5; --quick: 1)")
+        p.add_argument("--quick", action="store_true",
+                       help="smoke run: 4-frame proxies, one chain refined, one candidate, one "
+                            "seed")
+
+    def run(self, args) -> int:
+        from dataclasses import replace
+
+        from drake_lvdt.validation import check_int_at_least
+
+        check_int_at_least("--jobs", args.jobs, 1)
+        if args.seeds is not None:
+            check_int_at_least("--seeds", args.seeds, 1)
+        plan = QUICK_PLAN if args.quick else SearchPlan()
+        if args.seeds is not None:
+            plan = replace(plan, seeds=tuple(range(args.seeds)))
+        out = writable_dir("--out", args.out)
+        res = run_identification(out, plan, args.jobs, progress=True)
+        print(res["markdown"])
+        print(f"wrote {out / 'identification.json'} and {out / 'identification.md'}")
+        return 0

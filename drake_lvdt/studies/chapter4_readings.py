@@ -35,11 +35,14 @@ from drake_lvdt.config import LoopConfig
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.frame import demodulate
 from drake_lvdt.numerics.sampling import mean_interval, std_interval
+from drake_lvdt.runner import run_all
 from drake_lvdt.studies.chapter4 import (DISSERTATION_TABLES, READINGS, Reading, aggregate,
                                          run_readings as run_chapter4_readings)
+from drake_lvdt.studies.options import add_config_options, print_config, study_base, writable_dir
 from drake_lvdt.studies.reference import DISSERTATION, NOISE_LEVELS
-from drake_lvdt.studies.runner import run_all
+from drake_lvdt.studies.study import Study
 from drake_lvdt.studies.study_base import check_base
+from drake_lvdt.validation import ParameterError
 
 #: The tables of the sensitivity study (the dissertation's own).
 SENSITIVITY_TABLES = ("4.5", "4.7", "4.8", "4.9", "4.10", "4.11")
@@ -231,3 +234,42 @@ def run_readings(out: Path, tables=SENSITIVITY_TABLES, seeds=DEFAULT_SEEDS, jobs
     md = sensitivity_markdown(sens) + "\n" + open_loop_markdown(open_loop)
     (out / "readings.md").write_text(md)
     return {"sensitivity": sens, "open_loop": open_loop, "markdown": md}
+
+
+# --- the command --------------------------------------------------------------------------
+
+class Readings(Study, name="readings",
+               help="chapter 4 under each reading of the text (sensitivity table) and the "
+                    "detectors' open-loop bias"):
+    """Chapter 4 under each reading of the text, and the open-loop mechanisms."""
+
+    def add_arguments(self, p) -> None:
+        p.add_argument("--out", default="results/readings", help="output folder")
+        p.add_argument("--jobs", type=int, default=2, help="parallel processes")
+        p.add_argument("--seeds", type=int, default=8, help="seeds 0 .. N-1 per figure (>= 2)")
+        p.add_argument("--frames", type=int, default=50, help="open-loop frames per point")
+        p.add_argument("--only", default=None, help="comma-separated tables (default: 4.5 to "
+                       "4.11)")
+        add_config_options(p)
+
+    def run(self, args) -> int:
+        from drake_lvdt.config import LoopConfig
+        from drake_lvdt.validation import check_int_at_least
+
+        base = study_base(args, LoopConfig(), check_study_base)
+        if args.dump_config:
+            return print_config(base)
+        check_int_at_least("--seeds", args.seeds, 2)
+        check_int_at_least("--frames", args.frames, 2)
+        check_int_at_least("--jobs", args.jobs, 1)
+        tables = (tuple(t.strip() for t in args.only.split(",")) if args.only is not None
+                  else SENSITIVITY_TABLES)
+        for t in tables:
+            if t not in SENSITIVITY_TABLES:
+                raise ParameterError("--only", t, "is not a table of the study: choose from "
+                                     + ", ".join(SENSITIVITY_TABLES))
+        out = writable_dir("--out", args.out)
+        res = run_readings(out, tables, range(args.seeds), args.jobs, args.frames, base=base)
+        print(res["markdown"])
+        print(f"wrote {out / 'readings.json'} and {out / 'readings.md'}")
+        return 0

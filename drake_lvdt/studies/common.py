@@ -33,6 +33,7 @@ import drake_lvdt.studies.benches as bench
 from drake_lvdt.numerics.carrier import fit_rms_phase as fit_carrier
 from drake_lvdt.sensor.lvdt import LvdtParams, check_core_position
 from drake_lvdt.sensor.phasor import solve_steady_state
+from drake_lvdt.sensor.transient_filter import TransientFilterParams
 from drake_lvdt.studies.benches import BenchRecord
 from drake_lvdt.validation import ParameterError, check_positive, check_range
 
@@ -174,7 +175,8 @@ def phasor_sweep(freqs_hz, x: float, load: str):
     """Channel A (and B) voltage / excitation vs frequency from the phasor solution."""
     out_a, out_b = [], []
     for f in freqs_hz:
-        ss = solve_steady_state(x, load, lvdt=LvdtParams(excitation_hz=float(f)))
+        ss = solve_steady_state(x, load, lvdt=LvdtParams(excitation_hz=float(f)),
+                                flt=TransientFilterParams())
         v = ss.secondary_voltages_v if load == "meter" else ss.filter_output_v
         out_a.append(v[0])
         out_b.append(v[1])

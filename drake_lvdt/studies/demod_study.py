@@ -63,12 +63,14 @@ from drake_lvdt.demod.whitened import ChainNoise
 from drake_lvdt.numerics import gls
 from drake_lvdt.numerics.carrier import fit_operator
 from drake_lvdt.numerics.sampling import disjoint, mean_interval, std_interval
+from drake_lvdt.runner import run_all
 from drake_lvdt.sensor.lvdt import LvdtParams
 from drake_lvdt.studies.chapter4 import READINGS
 from drake_lvdt.studies.open_loop import (chain_codes, estimator_chains, static_codes,
                                           window_times)
+from drake_lvdt.studies.options import add_config_options, seeded_study_start
 from drake_lvdt.studies.reference import WORST_ADC_ERRORS_LSB
-from drake_lvdt.studies.runner import run_all
+from drake_lvdt.studies.study import Study
 from drake_lvdt.studies.study_base import check_base
 from drake_lvdt.validation import check_int_at_least
 
@@ -719,3 +721,30 @@ def figure(r: dict, path: Path):
     eff_ax.legend(fontsize=7)
     gain_ax.legend(fontsize=7)
     return save(fig, path)
+
+
+# --- the command --------------------------------------------------------------------------
+
+class DemodStudy(Study, name="demod-study",
+                 help="every demodulator in open loop through the real chain: bias, linearity, "
+                      "noise beside the Cramer-Rao bound, dynamics, sensitivities, cost"):
+    """Every demodulator in open loop through the real chain."""
+
+    def add_arguments(self, p) -> None:
+        p.add_argument("--out", default="results/demod_study", help="output folder")
+        p.add_argument("--jobs", type=int, default=2, help="parallel processes")
+        p.add_argument("--quick", action="store_true",
+                       help="5 positions, 3 noise levels, 10 and 70 Hz")
+        p.add_argument("--seeds", type=int, default=8,
+                       help="independent seeds per noise level (>= 2)")
+        add_config_options(p, condition=False)
+
+    def run(self, args) -> int:
+        base, out = seeded_study_start(args, default_base(), check_study_base)
+        if out is None:
+            return 0                                  # --dump-config
+        _, md = run_demod_study(out, args.jobs, quick=args.quick, base=base, seeds=args.seeds)
+        print(md)
+        print(f"wrote {out / 'demod_study.json'}, {out / 'demod_study.md'} and "
+              f"{out / 'demod_study.png'}")
+        return 0

@@ -47,7 +47,6 @@ from drake_lvdt.analysis import stiffness
 from drake_lvdt.analysis.linearize import linearize_actuator
 from drake_lvdt.analysis.sampled_data import (SensorModel, acquisition_sensor,
                                               build_sampled_loop, frequency_grid, loop_metrics)
-from drake_lvdt.analysis.validation import fit_sine, run_length_s
 from drake_lvdt.config import LoopConfig
 from drake_lvdt.config_io import update
 from drake_lvdt.control import CONTROLLERS
@@ -55,7 +54,11 @@ from drake_lvdt.control.command import SineCommand, StepCommand, TrimStepCommand
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.metrics import step_metrics, tail_peak_to_peak
 from drake_lvdt.numerics.sampling import mean_interval, proportion_interval
-from drake_lvdt.studies.runner import run_all, spawn_seed_sets
+from drake_lvdt.runner import run_all, spawn_seed_sets
+from drake_lvdt.studies.hybrid_frequency_response import fit_sine, run_length_s
+from drake_lvdt.studies.options import (add_grid_study_options, base_config, finish_config,
+                                        refuse_grid_paths, writable_dir)
+from drake_lvdt.studies.study import Study
 from drake_lvdt.validation import check_int_at_least
 
 #: The keys of each row of ``envelope.json``.
@@ -63,8 +66,6 @@ ROW_KEYS = ("condition", "dynamic_pressure_pa", "trim_deg", "sensor", "controlle
             "gain_margin_db", "phase_margin_deg", "disk_margin", "crossover_hz", "bandwidth_hz",
             "sensitivity_peak_db", "stable")
 TRIMS_DEG = (-30.0, -15.0, 0.0, 15.0, 30.0)
-REQUIRED_GAIN_MARGIN_DB = 6.0       # MIL-F-9490D / SAE AS94900
-REQUIRED_PHASE_MARGIN_DEG = 45.0
 CORNER_CONDITIONS = ("ground", "sizing")
 CORNER_TRIMS_DEG = (-30.0, 0.0, 30.0)
 CORNER_SENSORS = ("ideal", "acquisition:oversampling_averaging")
@@ -164,12 +165,6 @@ def linear_grid(base: LoopConfig, grid: EnvelopeGrid, jobs: int = 1, progress: b
     items = [(base, grid, c, t) for c in grid.conditions for t in grid.trims_deg]
     return [r for rows in run_all(linear_point, items, jobs, progress, desc="linear grid")
             for r in rows]
-
-
-def meets_requirement(row: dict) -> bool:
-    gm, pm = row["gain_margin_db"], row["phase_margin_deg"]
-    return (row["stable"] and (gm is None or gm >= REQUIRED_GAIN_MARGIN_DB)
-            and (pm is None or pm >= REQUIRED_PHASE_MARGIN_DEG))
 
 
 # --- the hybrid corners -------------------------------------------------------------------------
@@ -362,13 +357,65 @@ def run_envelope(out: Path, base: LoopConfig | None = None, grid: EnvelopeGrid =
     envelope_report.write_traces(out / "traces", runs)
     (out / "envelope_hybrid.json").write_text(json.dumps(
         {"runs": [{k: v for k, v in r.items() if k != "traces"} for r in runs]}, indent=1) + "\n")
-    figures = envelope_report.figures(out, rows, runs, grid)
+    figures = envelope_report.figures(out, rows, runs, grid, TAIL_S)
     curves = stiffness.curves(base.actuator, grid.controllers, grid.conditions)
     (out / "envelope_stiffness.json").write_text(json.dumps(
         {"curves": curves, "ratios": stiffness.ratios(curves)}, indent=1) + "\n")
     figures.append(str(stiffness.figure(curves, out / "envelope_stiffness.png")))
-    md = envelope_report.markdown(rows, runs, grid) + "\n" + stiffness.markdown(
+    md = envelope_report.markdown(rows, runs, grid, TAIL_S) + "\n" + stiffness.markdown(
         curves, "Dynamic stiffness, 0 deg, ideal sensor") + "\nFigure: envelope_stiffness.png.\n"
     (out / "envelope.md").write_text(md)
     return {"rows": rows, "runs": runs, "figures": figures, "markdown": md,
             "stiffness": curves}
+
+
+# --- the command --------------------------------------------------------------------------
+
+#: What the envelope's grid sets at each of its points (a ``--set`` there has no effect).
+ENVELOPE_GRID_PATHS = ("actuator.condition", "controller", "command", "acquisition.demod",
+                       "simulation.duration_s", "simulation.log_period_s")
+
+
+def _envelope_seeds(args) -> int:
+    """``envelope --seeds``: the noise realisations per noisy hybrid run (2 or more)."""
+    from drake_lvdt.validation import check_int_at_least
+
+    if args.seeds is None:
+        return QUICK_SEEDS if args.quick else SEEDS
+    return check_int_at_least("--seeds", args.seeds, 2)
+
+
+class Envelope(Study, name="envelope",
+               help="margins over flight condition, trim, sensor and controller; hybrid checks "
+                    "at the corners"):
+    """Margins over the flight envelope and the hybrid corners."""
+
+    def add_arguments(self, p) -> None:
+        add_grid_study_options(p, "results/envelope",
+                               "ground and sizing, trims 0 and 30 deg, two sensors, one sine",
+                               "the grid sets condition, controller, sensor and command")
+        p.add_argument("--seeds", type=int, default=None,
+                       help="independent noise seeds per hybrid run through the acquisition chain "
+                            "(at least 2; default 8, 2 with --quick), spawned from "
+                            "simulation.seed")
+
+    def run(self, args) -> int:
+        from drake_lvdt.studies.envelope_report import summary
+        from drake_lvdt.validation import check_int_at_least
+
+        refuse_grid_paths(args, "envelope", ENVELOPE_GRID_PATHS)
+        base = finish_config(base_config(args), args, [])
+        check_int_at_least("--jobs", args.jobs, 1)
+        seeds = _envelope_seeds(args)
+        out = writable_dir("--out", args.out)
+        grid = EnvelopeGrid.quick(seeds) if args.quick else EnvelopeGrid(seeds=seeds)
+        res = run_envelope(out, base, grid, args.jobs, progress=True)
+        for s in summary(res["rows"], grid):
+            gm = "-" if s["min_gain_margin_db"] is None else f"{s['min_gain_margin_db']:+.2f}"
+            pm = "-" if s["min_phase_margin_deg"] is None else f"{s['min_phase_margin_deg']:+.1f}"
+            print(f"{s['controller']:>10s} {s['sensor']:>36s}: stable {s['stable_points']:>2d}/"
+                  f"{s['points']}, min GM {gm} dB ({s['at_gain']}), min PM {pm} deg "
+                  f"({s['at_phase']}), meets 6 dB / 45 deg: {'yes' if s['meets'] else 'no'}")
+        print(f"wrote {out / 'envelope.json'}, {out / 'envelope_hybrid.json'}, "
+              f"{out / 'envelope.md'}, {len(res['figures'])} figures and traces/ in {out}")
+        return 0

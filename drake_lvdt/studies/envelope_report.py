@@ -10,8 +10,16 @@ from matplotlib.colors import TwoSlopeNorm
 from drake_lvdt.actuator.aero import CONDITIONS
 from drake_lvdt.control import CONTROLLERS
 from drake_lvdt.plots import save, subplots
-from drake_lvdt.studies.envelope import (REQUIRED_GAIN_MARGIN_DB, REQUIRED_PHASE_MARGIN_DEG,
-                                         TAIL_S, meets_requirement)
+
+REQUIRED_GAIN_MARGIN_DB = 6.0       # MIL-F-9490D / SAE AS94900
+REQUIRED_PHASE_MARGIN_DEG = 45.0
+
+
+def meets_requirement(row: dict) -> bool:
+    """Whether a grid point is stable with the required gain and phase margins."""
+    gm, pm = row["gain_margin_db"], row["phase_margin_deg"]
+    return (row["stable"] and (gm is None or gm >= REQUIRED_GAIN_MARGIN_DB)
+            and (pm is None or pm >= REQUIRED_PHASE_MARGIN_DEG))
 
 
 def _fmt(v, spec=".2f", none="-"):
@@ -103,8 +111,9 @@ def heat_map(rows, grid, key: str, required: float, path: Path, title: str, unit
     return save(fig, path)
 
 
-def step_figure(runs, path: Path):
-    """The 0.5 deg steps at 0 deg trim, ideal sensor, each controller, ground and sizing."""
+def step_figure(runs, path: Path, tail_s: float):
+    """The 0.5 deg steps at 0 deg trim, ideal sensor, each controller, ground and sizing
+    (``tail_s``: the window of the residual oscillation [s])."""
     steps = [r for r in runs if r["kind"] == "step" and r["trim_deg"] == 0.0
              and abs(r["amplitude_deg"]) < 5.0 and "traces" in r]
     conditions = sorted({r["condition"] for r in steps}, key=list(CONDITIONS).index)
@@ -119,7 +128,7 @@ def step_figure(runs, path: Path):
                     continue
                 entry = CONTROLLERS[r["controller"]]
                 ax.plot(r["traces"]["t_s"], r["traces"]["surface_deg"], color=entry.color,
-                        label=f"{entry.label} (p-p last {TAIL_S:g} s "
+                        label=f"{entry.label} (p-p last {tail_s:g} s "
                               f"{r['tail_peak_to_peak_deg']:.3f} deg"
                               + (f", mean of {r['seeds']} seeds; the first seed's trace"
                                  if r.get("seeds", 1) > 1 else "") + ")", lw=1)
@@ -132,12 +141,12 @@ def step_figure(runs, path: Path):
     return save(fig, path)
 
 
-def figures(out: Path, rows, runs, grid) -> list[str]:
+def figures(out: Path, rows, runs, grid, tail_s: float) -> list[str]:
     paths = [heat_map(rows, grid, "gain_margin_db", REQUIRED_GAIN_MARGIN_DB,
                       out / "envelope_gain_margin.png", "gain margin", "dB"),
              heat_map(rows, grid, "phase_margin_deg", REQUIRED_PHASE_MARGIN_DEG,
                       out / "envelope_phase_margin.png", "phase margin", "deg"),
-             step_figure(runs, out / "envelope_small_steps.png")]
+             step_figure(runs, out / "envelope_small_steps.png", tail_s)]
     return [str(p) for p in paths]
 
 
@@ -166,7 +175,7 @@ def summary(rows, grid) -> list[dict]:
     return out
 
 
-def markdown(rows, runs, grid) -> str:
+def markdown(rows, runs, grid, tail_s: float) -> str:
     q = {r["condition"]: r["dynamic_pressure_pa"] for r in rows}
     lines = ["# Flight-envelope margins", "",
              f"Linear sampled-data loop broken at the plant input (servo current), "
@@ -198,7 +207,7 @@ def markdown(rows, runs, grid) -> str:
         lines.append(f"| {controller} | " + " | ".join(cells) + " |")
     lines += ["", "## Hybrid simulation at the corners", "",
               "Steps: overshoot, 1 % settling, peak to peak over the last "
-              f"{TAIL_S:g} s (and its dominant frequency), the linear model's overshoot and "
+              f"{tail_s:g} s (and its dominant frequency), the linear model's overshoot and "
               "settling beside. A run through the acquisition chain draws noise: its figures "
               "are the mean over its seeds [95 % t interval], over the seeds where the "
               "figure is defined (settling: those that settled; frequency: those that "

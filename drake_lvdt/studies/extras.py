@@ -19,8 +19,8 @@ NOISE_CODES = (0.0, 20.0, 50.0, 100.0, 150.0)
 
 
 def demodulator_noise_study(figures_dir: Path | None = None, n_frames: int = 300) -> dict:
-    from drake_lvdt.demod.figures import cramer_rao_position_std_in, plot_noise_sweep
-    from drake_lvdt.demod.study import noise_sweep
+    from drake_lvdt.studies.demod_figures import cramer_rao_position_std_in, plot_noise_sweep
+    from drake_lvdt.studies.synthetic_frames import noise_sweep
 
     result = noise_sweep(NOISE_CODES, position_in=2.5, n_frames=n_frames, seed=0)
     crb = cramer_rao_position_std_in(result)

@@ -52,15 +52,17 @@ from drake_lvdt.config import LoopConfig
 from drake_lvdt.config_io import configure, update
 from drake_lvdt.control.command import DoubletCommand, SineCommand, StepCommand
 from drake_lvdt.control.turbulence import TurbulenceCommand
+from drake_lvdt.dask_runner import dask_client, run_samples
+from drake_lvdt.monitoring.actuator_model import ModelParams
 from drake_lvdt.monitoring.decision import (DecisionParams, Thresholds, excess, fired_tests,
                                             gain_error, ofc_critical, persistence_critical,
                                             position_statistic)
-from drake_lvdt.monitoring.actuator_model import ModelParams
 from drake_lvdt.monitoring.monitor import FdiParams
 from drake_lvdt.monitoring.splice import FdiSetup
 from drake_lvdt.monitoring.surrogate import chain_characteristics
-from drake_lvdt.studies.dask_runner import dask_client, run_samples
 from drake_lvdt.studies.montecarlo import _check_resume as check_resume
+from drake_lvdt.studies.options import add_dask_options, check_dask_options, writable_dir
+from drake_lvdt.studies.study import Study
 from drake_lvdt.tolerance.model import (TEMPERATURE_RANGE_C, apply, draw_sample,
                                         load_tolerances, nominal_config)
 from drake_lvdt.validation import ParameterError, check_choice, check_int_at_least
@@ -604,3 +606,44 @@ def validation_summary(rows: list[dict], kappa: float = 0.0) -> dict:
         out[f"ks_{name}"] = {"statistic": float(res.statistic), "p_value": float(res.pvalue),
                              "frames": [int(ca.sum()), int(cb.sum())]}
     return out
+
+
+# --- the command --------------------------------------------------------------------------
+
+class Fdi(Study, name="fdi",
+          help="model-based monitoring: healthy (false alarms) and failure (detection) "
+               "campaigns on Dask"):
+    """The model-based monitor's campaigns (healthy, detection) on Dask."""
+
+    def add_arguments(self, p) -> None:
+        p.add_argument("--out", default="results/fdi",
+                       help="output folder (a run into the same folder resumes)")
+        add_dask_options(p)
+        p.add_argument("--runs", type=int, default=None,
+                       help="healthy runs of 10 s (default 2000; --quick 6); may grow on resume")
+        p.add_argument("--sensor", choices=("surrogate", "chain"), default="surrogate",
+                       help="the healthy and calibration runs' sensor: the chain's surrogate "
+                            "(its timing, static error and noise) or the chain itself")
+        p.add_argument("--seed", type=int, default=0, help="seed of every draw")
+        p.add_argument("--quick", action="store_true",
+                       help="smoke run: 12 calibration, 6 healthy runs, one validation pair, one "
+                            "condition, one OFC frequency, two amplitudes")
+
+    def run(self, args) -> int:
+        check_dask_options(args)
+        options = {"seed": args.seed, "sensor": args.sensor}
+        if args.runs is not None:
+            options["runs"] = args.runs
+        campaign = Campaign.quick(**options) if args.quick else Campaign(**options)
+        out = writable_dir("--out", args.out)
+        print(f"fdi campaign into {out}: {campaign.calibration_runs} calibration, "
+              f"{campaign.runs} healthy ({campaign.sensor}), {campaign.validation_runs} paired "
+              f"validation runs, the failure cases at {', '.join(campaign.detection_conditions)}")
+        result = run_campaign(campaign, out, scheduler=args.scheduler, workers=args.workers)
+        h = result["healthy"]
+        print(f"healthy: {h['runs']} runs, {h['flight_hours']:.3f} flight hours, "
+              f"{h['false_alarms']} false alarms, 95 % upper bound "
+              f"{h['false_alarm_rate_upper95_per_fh']:.3g} per flight hour")
+        print(f"wrote {out / 'fdi.json'}, {out / 'fdi.md'}, {out / 'thresholds.json'} and "
+              f"{out / 'figures'}")
+        return 0

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,9 +50,13 @@ from scipy.stats import binomtest, norm
 
 from drake_lvdt.config import LoopConfig
 from drake_lvdt.config_io import dump_toml, update
+from drake_lvdt.dask_runner import check_scheduler, dask_client, run_samples
 from drake_lvdt.demod import DEMODULATORS
-from drake_lvdt.studies.dask_runner import check_scheduler, dask_client, run_samples
-from drake_lvdt.studies.open_loop import estimates_at_rest
+from drake_lvdt.studies.open_loop import estimates_at_rest, saturation_warning
+from drake_lvdt.studies.options import (add_config_options, add_dask_options, base_config,
+                                        check_dask_options, finish_config, number_list,
+                                        refuse_with_dump_config)
+from drake_lvdt.studies.study import Study as StudyCommand
 from drake_lvdt.tolerance.ageing import aged_rows, end_of_life_summary, load_ageing
 from drake_lvdt.tolerance.model import (ROOM_C, TEMPERATURE_RANGE_C, apply,
                                         demodulator_parts, draw_sample, load_tolerances,
@@ -596,3 +601,109 @@ def make_study(method="mc", samples=100, seed=0, loop="open", algorithms=None,
                   new_part_rows=new if age_hours else ())
     nominal_config(base, rows)
     return study
+
+
+# --- the command --------------------------------------------------------------------------
+
+def _temperature_range(text):
+    values = number_list("--temperature-range", text, "degC", "-55,125")
+    if len(values) != 2 or values[0] > values[1]:
+        raise ParameterError("--temperature-range", text, "is invalid: give LO,HI in degC "
+                             "with LO <= HI, e.g. -55,125", None)
+    return values
+
+
+#: The largest Monte Carlo: its table (some 100 columns a sample) stays within a few GB.
+MAX_SAMPLES = 1_000_000
+
+
+class Montecarlo(StudyCommand, name="montecarlo",
+                 help="tolerance and temperature stack-up: Monte Carlo, RSS or worst case, on "
+                      "Dask"):
+    """Tolerance and temperature stack-up (Monte Carlo, RSS or worst case) on Dask."""
+
+    def add_arguments(self, p) -> None:
+        p.add_argument("--samples", type=int, default=None,
+                       help=f"Monte Carlo samples, 1 to {MAX_SAMPLES:,} (--method mc only; "
+                            "default 100)")
+        p.add_argument("--method", choices=("mc", "rss", "wc"), default="mc",
+                       help="Monte Carlo, root-sum-square of sensitivities, or worst case")
+        p.add_argument("--out", default="results/montecarlo",
+                       help="output folder (a run into the same folder resumes)")
+        add_dask_options(p)
+        p.add_argument("--seed", type=int, default=0, help="seed of the samples")
+        p.add_argument("--temperature-c", type=float, default=None,
+                       help="one temperature for every sample [degC]")
+        p.add_argument("--temperature-range", default=None, metavar="LO,HI",
+                       help="temperatures drawn uniformly (mc) or their ends and 25 degC (rss, "
+                            "wc) [degC] (default -55,125)")
+        p.add_argument("--loop", choices=("open", "closed"), default="open",
+                       help="open: the chain with the rod held over the stroke; closed: the "
+                            "2 s, 30 deg step")
+        p.add_argument("--algorithm", action="append", choices=DEMODULATORS.names(),
+                       default=None, help="demodulator (repeatable; default: all)")
+        p.add_argument("--tolerances", default=None, metavar="FILE",
+                       help="tolerance table (CSV; default drake_lvdt/tolerance/tolerances.csv)")
+        p.add_argument("--noise-vrms", type=float, default=None,
+                       help="noise of the chain [Vrms] (default: 0.238, Tables 4.10-4.11's second "
+                            "level, unless --config or --set gives it)")
+        p.add_argument("--age-hours", type=float, default=0.0, metavar="H",
+                       help="end of life: the parts aged H operating hours (0: new parts)")
+        p.add_argument("--ageing", default=None, metavar="FILE",
+                       help="ageing table (CSV; default drake_lvdt/tolerance/ageing.csv; needs "
+                            "--age-hours)")
+        add_config_options(p, temperature=False)
+
+    def run(self, args) -> int:
+        from drake_lvdt.studies.montecarlo_report import report_markdown
+        from drake_lvdt.validation import check_int_at_least
+
+        if args.temperature_c is not None and args.temperature_range is not None:
+            raise ParameterError("--temperature-c", args.temperature_c, "is invalid together "
+                                 "with --temperature-range: give one", None)
+        refuse_with_dump_config(args, ("out", "scheduler", "workers", "samples", "method", "seed",
+                                       "temperature_c", "temperature_range", "loop", "algorithm",
+                                       "tolerances", "age_hours", "ageing"))
+        if args.ageing is not None and not args.age_hours:
+            raise ParameterError("--ageing", args.ageing, "has no effect without --age-hours "
+                                 "(new parts)", None)
+        if args.samples is not None and args.method != "mc":
+            raise ParameterError("--samples", args.samples, f"has no effect with --method "
+                                 f"{args.method}: its evaluations follow from the tolerance rows "
+                                 "and temperatures", None)
+        samples = 100 if args.samples is None else args.samples
+        check_int_at_least("--samples", samples, 1)
+        if samples > MAX_SAMPLES:
+            raise ParameterError("--samples", samples, f"is invalid: at most {MAX_SAMPLES:,} "
+                                 "(split a larger study into runs with other --seed)", None)
+        check_dask_options(args)
+        noise = ([("acquisition.noise.rms_v", args.noise_vrms, "--noise-vrms")]
+                 if args.noise_vrms is not None else [])
+        base = finish_config(base_config(args, default_base()), args, noise)
+        if args.dump_config:
+            from drake_lvdt.config_io import dump_toml
+            print(dump_toml(base), end="")
+            return 0
+        study = make_study(method=args.method, samples=samples, seed=args.seed,
+                           loop=args.loop, algorithms=args.algorithm,
+                           temperature_c=args.temperature_c,
+                           temperature_range_c=_temperature_range(args.temperature_range)
+                           if args.temperature_range is not None else None,
+                           tolerances=args.tolerances, base=base, age_hours=args.age_hours,
+                           ageing=args.ageing)
+        out = Path(args.out)
+        if out.exists() and not out.is_dir():
+            raise ParameterError("--out", args.out, "is a file: give a folder", None)
+        saturation_warning(base)
+        where = (f"the scheduler {args.scheduler}" if args.scheduler else
+                 f"a LocalCluster of {args.workers or os.cpu_count() or 1} workers")
+        print(f"montecarlo: {study.method}, {evaluations(study):,} evaluations of "
+              f"{len(study.algorithms)} demodulator(s), {study.loop} loop, "
+              f"{base.acquisition.noise.rms_v:g} Vrms noise"
+              + (f", parts aged {args.age_hours:g} h" if args.age_hours else "")
+              + f", on {where} (Ctrl-C stops; the same command resumes)", flush=True)
+        summary = run_study(study, out, scheduler=args.scheduler, workers=args.workers)
+        print(report_markdown(study, summary))
+        print(f"wrote {out / 'samples.parquet'}, {out / 'summary.json'}, {out / 'report.md'} and "
+              "the figures")
+        return 0

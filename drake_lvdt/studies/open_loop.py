@@ -11,12 +11,15 @@ every estimator offline (``frame.demodulate``).
 ``static_codes`` is the batch entry point of the Monte Carlo and the demodulator studies:
 the same codes as ``chain_codes`` for a rod at rest, for many positions (each with its
 seed) at once, from the frame front end's computation without a Drake simulation
-(``frontends.frame.FrameCircuit`` and ``adc.sampler.frame_codes``; one circuit, so the
+(``frontends.frame_front_end.FrameCircuit`` and ``adc.sampler.frame_codes``; one circuit, so the
 transitions each position needs are computed once). ``tests/test_demod_study.py`` checks
-that the two agree bit for bit.
+that the two agree bit for bit. ``saturation_warning`` uses it to warn when the configured
+noise makes the converters clip.
 """
 
 from __future__ import annotations
+
+import sys
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
@@ -67,7 +70,7 @@ def static_codes(acq, positions_in, frames: int, seeds) -> np.ndarray:
     t = (k + 1) T."""
     from drake_lvdt.adc.sampler import frame_codes
     from drake_lvdt.frontends import FRONT_ENDS
-    from drake_lvdt.frontends.frame import FrameCircuit
+    from drake_lvdt.frontends.frame_front_end import FrameCircuit
 
     check_int_at_least("frames", frames, 1)
     if FRONT_ENDS.name_of(acq.front_end) != "frame":
@@ -122,3 +125,21 @@ def window_times(acq, read_time_s: float) -> np.ndarray:
     window = acq.schedule.window_slice(0)
     start = read_time_s - acq.frame_period_s
     return start + np.arange(window.start, window.stop) / acq.adc[0].sample_rate_hz
+
+
+def saturation_warning(cfg, frames: int = 3) -> float:
+    """Warn (stderr) when the configured noise makes the converters clip: the fraction of
+    samples at code 0 or full scale over ``frames`` open-loop frames at full stroke (the
+    frame front end's chain; 0 below the dissertation's largest noise, 1.12 Vrms, which
+    clips none). Returns the fraction."""
+    acq = cfg.acquisition
+    if acq is None or acq.noise.rms_v <= 1.12 or acq.front_end.name != "frame":
+        return 0.0
+    codes = static_codes(acq, [cfg.actuator.kinematics.stroke_in], frames, [cfg.simulation.seed])
+    clipped = float(np.mean((codes <= 0) | (codes >= acq.adc[0].max_code)))
+    if clipped > 0.0:
+        print(f"warning: acquisition.noise.rms_v = {acq.noise.rms_v:g} Vrms clips "
+              f"{100 * clipped:.3g} % of the converters' samples (open loop, rod at its "
+              f"stroke end, {frames} frames): the demodulators see a saturated signal",
+              file=sys.stderr)
+    return clipped

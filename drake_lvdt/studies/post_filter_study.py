@@ -32,7 +32,9 @@ from drake_lvdt.control import CONTROLLERS
 from drake_lvdt.demod.post_filter import (BesselPostFilter, ButterworthPostFilter, NoPostFilter,
                                           POST_FILTERS, low_frequency_delay_s)
 from drake_lvdt.numerics.sampling import disjoint, mean_interval, seed_std_interval
-from drake_lvdt.studies.runner import run_all
+from drake_lvdt.runner import run_all
+from drake_lvdt.studies.options import add_config_options, seeded_study_start
+from drake_lvdt.studies.study import Study
 from drake_lvdt.studies.study_base import check_base
 from drake_lvdt.validation import check_int_at_least
 
@@ -184,3 +186,27 @@ def markdown(rows: list[dict], base: LoopConfig, seeds: int) -> str:
                      f"{_ci(r['surface_std_deg'], r['surface_std_deg_ci95'], '.4f')} |")
     lines += ["", "What the intervals support:", ""] + [f"- {s}" for s in findings(rows)]
     return "\n".join(lines) + "\n"
+
+
+# --- the command --------------------------------------------------------------------------
+
+class PostFilter(Study, name="post-filter",
+                 help="the post-demodulation filter: delay, margins and residual noise per "
+                      "filter and cutoff"):
+    """The post-demodulation filter's delay, margins and residual noise."""
+
+    def add_arguments(self, p) -> None:
+        p.add_argument("--out", default="results/post_filter", help="output folder")
+        p.add_argument("--jobs", type=int, default=2, help="parallel processes")
+        p.add_argument("--seeds", type=int, default=8,
+                       help="independent hybrid runs per filter (>= 2)")
+        add_config_options(p)
+
+    def run(self, args) -> int:
+        base, out = seeded_study_start(args, default_base(), check_study_base)
+        if out is None:
+            return 0                                  # --dump-config
+        res = run_post_filter_study(out, args.jobs, base=base, seeds=args.seeds)
+        print(res["markdown"])
+        print(f"wrote {out / 'post_filter.json'} and {out / 'post_filter.md'}")
+        return 0

@@ -24,6 +24,8 @@ import numpy as np
 
 from drake_lvdt.config import LoopConfig
 from drake_lvdt.sensor.datasheet_fit import DatasheetFigures, fit_lvdt, model_figures
+from drake_lvdt.studies.options import writable_dir
+from drake_lvdt.studies.study import Study
 
 CARD = Path(__file__).resolve().parents[1] / "sensor" / "cards" / "schaevitz_e100.toml"
 SENSOR = "Schaevitz (Measurement Specialties / TE Connectivity) E100 AC LVDT, +-0.100 in"
@@ -157,3 +159,25 @@ def real_lvdt_markdown(doc: dict) -> str:
                      + " / ".join(f"{e:+.3f}" for e in c["error_pct_fs"])
                      + f" | {c['linearity_pct_fs']:.3f} |")
     return "\n".join(lines) + "\n"
+
+
+# --- the command --------------------------------------------------------------------------
+
+class RealLvdt(Study, name="real-lvdt",
+               help="a real LVDT's model card against its datasheet's figures, and every "
+                    "demodulator on it"):
+    """A real LVDT (its model card) against its datasheet's figures, through the chain."""
+
+    def add_arguments(self, p) -> None:
+        p.add_argument("--out", default="results/real_lvdt", help="output folder")
+        p.add_argument("--card", default=None, metavar="FILE",
+                       help="model card (TOML; default "
+                            "drake_lvdt/sensor/cards/schaevitz_e100.toml)")
+
+    def run(self, args) -> int:
+        card = load_card(args.card)
+        out = writable_dir("--out", args.out)
+        res = run_real_lvdt(out, card)
+        print(res["markdown"])
+        print(f"wrote {out / 'real_lvdt.json'} and {out / 'real_lvdt.md'}")
+        return 0

@@ -1,7 +1,7 @@
 """The fault catalogue on the redundant architectures (part of ``drake-lvdt faults``).
 
 Architectures (:data:`ARCHITECTURES`, the demodulator of each channel): simplex (the
-catalogue's own monitored runs, ``studies.faults``), duplex with the same demodulator,
+catalogue's own monitored runs, ``studies.fault_catalogue``), duplex with the same demodulator,
 duplex with dissimilar demodulators, the duplex with the model-based arbiter of a
 disagreement (:data:`ARBITERS`, ``redundancy.arbiter``), triplex. Every channel is the catalogue's protected
 interface (complete filter, matched converter, bias network, monitors) with its own parts
@@ -43,16 +43,17 @@ from drake_lvdt.config import LoopConfig
 from drake_lvdt.config_io import update
 from drake_lvdt.control.command import DoubletCommand, SineCommand, StepCommand
 from drake_lvdt.demod import DEMODULATORS
-from drake_lvdt.redundancy.channels import rig_channels
-from drake_lvdt.redundancy.config import (EXCITATIONS, SENSOR_ARRANGEMENTS, DualWindingLvdt,
-                                          LaneConfig, SeparateExcitation, SeparateSensors,
-                                          SharedExcitation)
 from drake_lvdt.redundancy.arbiter import ArbiterParams
-from drake_lvdt.redundancy.monitor import (CAUSE_NAMES, MODE_NAMES, PASSIVATED_MODE,
-                                           STATE_FIELDS, channel_field)
+from drake_lvdt.redundancy.channels import rig_channels
+from drake_lvdt.redundancy.cross_channel_monitor import (CAUSE_NAMES, MODE_NAMES, PASSIVATED_MODE,
+                                                         STATE_FIELDS, channel_field)
+from drake_lvdt.redundancy.redundancy_config import (EXCITATIONS, SENSOR_ARRANGEMENTS,
+                                                     DualWindingLvdt, LaneConfig,
+                                                     SeparateExcitation, SeparateSensors,
+                                                     SharedExcitation)
 from drake_lvdt.sensor.faults import CoreFaultParams, FaultParams, GroundShiftParams
 from drake_lvdt.sensor.lightning import InjectionParams
-from drake_lvdt.studies.faults import _fmt as _f
+from drake_lvdt.studies.fault_catalogue import _fmt as _f
 from drake_lvdt.tolerance.model import ROOM_C, TEMPERATURE_RANGE_C, apply, draw_sample, \
     nominal_config
 
@@ -311,7 +312,7 @@ def row(run: dict, reference: dict | None) -> dict:
                noise_vrms=cfg.acquisition.noise.rms_v, wall_s=run["wall_s"])
     final = run.get("final")
     if final is None:
-        return out                   # simplex rows come from the catalogue (studies.faults)
+        return out           # simplex rows come from the catalogue (studies.fault_catalogue)
     excluded = channel_field(final, "excluded_s")
     isolated = channel_field(final, "isolated_s")
     causes = channel_field(final, "isolation_cause")
@@ -449,7 +450,7 @@ def _max(rows, key):
 
 
 def simplex_rows(catalogue_rows: list) -> list:
-    """The catalogue's monitored single-fault runs (``studies.faults``) as rows of this
+    """The catalogue's monitored single-fault runs (``studies.fault_catalogue``) as rows of this
     table (architecture simplex)."""
     out = []
     for r in catalogue_rows:

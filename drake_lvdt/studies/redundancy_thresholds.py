@@ -4,7 +4,7 @@ Two healthy channels on one rod disagree by d = x_a - x_b. The threshold of a pa
 demodulators (i on channel a, j on channel b) is the sum of four bounds, each from the model
 (the real chain in open loop, ``open_loop``, with the rod held or driven):
 
-Every channel is rigged (``redundancy.config.rigging_of``): at installation, at room
+Every channel is rigged (``redundancy.redundancy_config.rigging_of``): at installation, at room
 temperature, without injected noise, its reading at the two ends of the +-30 deg command
 travel calibrates its offset and gain; what is left is the nonlinearity, the temperature
 drift and the noise.
@@ -49,10 +49,12 @@ from scipy.stats import chi2, norm
 from drake_lvdt.config import LoopConfig
 from drake_lvdt.config_io import configure
 from drake_lvdt.demod import DEMODULATORS
-from drake_lvdt.redundancy.config import channel_seed, own_adcs, rigged, rigging_of
+from drake_lvdt.redundancy.redundancy_config import channel_seed, own_adcs, rigged, rigging_of
 from drake_lvdt.redundancy.thresholds import TABLE, pair_key
+from drake_lvdt.runner import run_all
 from drake_lvdt.sensor import TRANSIENT_FILTERS
-from drake_lvdt.studies.runner import run_all
+from drake_lvdt.studies.options import writable_dir
+from drake_lvdt.studies.study import Study
 from drake_lvdt.tolerance.model import (ROOM_C, TEMPERATURE_RANGE_C, apply, check_rows,
                                         draw_sample, load_tolerances, nominal_config)
 from drake_lvdt.validation import (ParameterError, check_int_at_least, check_open_range,
@@ -65,8 +67,8 @@ ALGORITHMS = ("oversampling_averaging", "synchronous", "tracking_loop", "peak_de
 def hardware() -> dict:
     """{filter name: base LoopConfig}: the default chain (simplified filter) and the
     protected interface of the fault catalogue (complete filter, matched converter, bias
-    network, ``studies.faults.protected_config``)."""
-    from drake_lvdt.studies.faults import protected_config
+    network, ``studies.fault_catalogue.protected_config``)."""
+    from drake_lvdt.studies.fault_catalogue import protected_config
 
     return {"simplified": configure(), "complete": protected_config(True, noise_vrms=0.0)}
 
@@ -333,3 +335,32 @@ def format_table(table: dict) -> str:
                      f"{t['noise_bias_in']:.4f} | {t['noise_sd_in']:.4f} | "
                      f"{t['noise_lag1']:+.2f} | {t['z_noise']:.2f} | {t['threshold_in']:.4f} |")
     return "\n".join(lines)
+
+
+# --- the command --------------------------------------------------------------------------
+
+class Thresholds(Study, name="thresholds",
+                 help="cross-channel thresholds of the redundant sensing from the healthy "
+                      "spread (tolerances, noise, rate)"):
+    """The cross-channel thresholds of the redundant sensing, from the healthy spread."""
+
+    def add_arguments(self, p) -> None:
+        p.add_argument("--out", default="results/thresholds",
+                       help="output folder (drake_lvdt/redundancy: the table the loop reads)")
+        p.add_argument("--samples", type=int, default=200, help="tolerance pairs per filter")
+        p.add_argument("--noise-frames", type=int, default=200,
+                       help="frames per position and noise level")
+        p.add_argument("--seed", type=int, default=0, help="seed of the tolerance draws")
+        p.add_argument("--jobs", type=int, default=2, help="parallel processes")
+
+    def run(self, args) -> int:
+        from drake_lvdt.validation import check_int_at_least
+
+        study = Derivation(samples=args.samples, seed=args.seed, noise_frames=args.noise_frames)
+        check_int_at_least("--jobs", args.jobs, 1)
+        out = writable_dir("--out", args.out)
+        table = derive(study, jobs=args.jobs, progress=True)
+        path, md = write_table(table, out)
+        print(format_table(table))
+        print(f"wrote {path} and {md} (the loop reads drake_lvdt/redundancy/thresholds.json)")
+        return 0

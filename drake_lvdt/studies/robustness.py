@@ -48,9 +48,12 @@ from drake_lvdt.config import LoopConfig
 from drake_lvdt.config_io import update
 from drake_lvdt.control import CONTROLLERS
 from drake_lvdt.demod import DEMODULATORS
+from drake_lvdt.runner import run_all
 from drake_lvdt.studies import uncertainty
-from drake_lvdt.studies.envelope import sensor_model
-from drake_lvdt.studies.runner import run_all
+from drake_lvdt.studies.envelope import ENVELOPE_GRID_PATHS, sensor_model
+from drake_lvdt.studies.options import (add_grid_study_options, base_config, finish_config,
+                                        refuse_grid_paths, writable_dir)
+from drake_lvdt.studies.study import Study
 from drake_lvdt.validation import ParameterError, check_int_at_least
 
 #: The keys every row of ``robustness.json`` has (first the headline ones).
@@ -466,3 +469,80 @@ def run_robustness(out: Path, base: LoopConfig | None = None,
         json.dumps(robustness_report.summary(result), indent=1) + "\n")
     result["markdown"] = md
     return result
+
+
+# --- the command --------------------------------------------------------------------------
+
+#: What the robustness study's grid and uncertainty set set at each of its points.
+ROBUSTNESS_GRID_PATHS = ENVELOPE_GRID_PATHS + (
+    "first_stage", "actuator.bulk_modulus_psi", "actuator.rated_flow_gpm",
+    "actuator.null_pressure_gain_ratio", "actuator.supply_pressure_psi",
+    "actuator.coulomb_friction_lbf")
+
+
+def _controller_list(text: str) -> tuple:
+    """``--controllers``' comma-separated names, each a registered controller, once."""
+    from drake_lvdt.control import CONTROLLERS
+
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise ParameterError("--controllers", text, "is invalid: name one or more controllers")
+    for n in names:
+        if n not in CONTROLLERS:
+            raise ParameterError("--controllers", text, f"is invalid: {n!r} is not a "
+                                 "controller: choose from " + ", ".join(CONTROLLERS.names()))
+    if len(set(names)) < len(names):
+        raise ParameterError("--controllers", text, "is invalid: names a controller twice")
+    return names
+
+
+def _signed(v, spec: str) -> str:
+    return "-" if v is None else format(v, "+" + spec)
+
+
+class Robustness(Study, name="robustness",
+                 help="worst-case margins over flight condition x trim x sensor x uncertainty "
+                      "set per controller; hybrid loop at the worst points; dynamic stiffness"):
+    """Worst-case margins over envelope x uncertainty set, the hybrid loop at the worst
+    points, dynamic stiffness."""
+
+    def add_arguments(self, p) -> None:
+        add_grid_study_options(p, "results/robustness",
+                               "ground and sizing, trims 0 and 33.2 deg, two sensors, three "
+                               "controllers, a short search, one hybrid point each",
+                               "the study sets condition, controller, sensor, command and the "
+                               "set's parameters")
+        p.add_argument("--uncertainty", metavar="FILE", default=None,
+                       help="uncertainty set (CSV; default drake_lvdt/studies/uncertainty.csv)")
+        p.add_argument("--controllers", metavar="NAMES", default=None,
+                       help="comma-separated controllers to study (default: the study's "
+                            "list, or the quick grid's with --quick)")
+
+    def run(self, args) -> int:
+        from dataclasses import replace
+
+        from drake_lvdt.studies import uncertainty
+        from drake_lvdt.studies.robustness_report import per_controller
+        from drake_lvdt.validation import check_int_at_least
+
+        refuse_grid_paths(args, "robustness study", ROBUSTNESS_GRID_PATHS)
+        base = finish_config(base_config(args), args, [])
+        check_int_at_least("--jobs", args.jobs, 1)
+        uncertainty.load(args.uncertainty)                 # refused before any work
+        grid = RobustnessGrid.quick() if args.quick else RobustnessGrid()
+        if args.controllers is not None:
+            grid = replace(grid, controllers=_controller_list(args.controllers))
+        out = writable_dir("--out", args.out)
+        res = run_robustness(out, base, grid, args.jobs, progress=True,
+                             uncertainty_file=args.uncertainty)
+        for e in per_controller(res["rows"]):
+            print(f"{e['controller']:>16s}: rows meeting the {e['requirement']} requirement "
+                  f"{e['rows_meeting']}/{e['rows']}, min GM {_signed(e['gain_margin_db'], '.2f')} "
+                  f"dB, min PM {_signed(e['phase_margin_deg'], '.1f')} deg, min disk margin "
+                  f"{_signed(e['disk_margin'], '.3f')}")
+        cycles = sum(r["limit_cycle"] for r in res["hybrid"] if r["kind"] != "step_30deg")
+        print(f"hybrid runs {len(res['hybrid'])}, limit cycles {cycles}")
+        print(f"wrote {out / 'robustness.json'}, {out / 'robustness.md'}, "
+              f"{out / 'robustness_summary.json'}, {len(res['figures'])} figures and traces/ in "
+              f"{out}")
+        return 0

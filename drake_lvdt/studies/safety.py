@@ -49,6 +49,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from drake_lvdt.studies.options import writable_dir
+from drake_lvdt.studies.study import Study
 from drake_lvdt.validation import ParameterError, check_positive, check_range
 
 RATES_FILE = Path(__file__).with_name("failure_rates.csv")
@@ -374,3 +376,43 @@ def load_coverage(path=None) -> dict:
     if "detection" in data:
         return coverage_from_fdi(data)
     return {k: tuple(v) for k, v in data["coverage"].items()}
+
+
+# --- the command --------------------------------------------------------------------------
+
+class Safety(Study, name="safety",
+             help="probability per flight hour of losing the surface and of uncommanded motion, "
+                  "per architecture"):
+    """Probability per flight hour of losing the surface and of uncommanded motion."""
+
+    def add_arguments(self, p) -> None:
+        p.add_argument("--out", default="results/safety", help="output folder")
+        p.add_argument("--fdi", default=None, metavar="FILE",
+                       help="the coverage: a drake-lvdt fdi fdi.json (default: the packaged "
+                            "drake_lvdt/studies/fdi_coverage.json)")
+        p.add_argument("--rates", default=None, metavar="FILE",
+                       help="failure-rate table (CSV; default "
+                            "drake_lvdt/studies/failure_rates.csv)")
+        p.add_argument("--flight-hours", type=float, default=3.0,
+                       help="exposure time per flight [h]")
+
+    def run(self, args) -> int:
+        import json
+
+        from drake_lvdt.validation import check_positive
+
+        check_positive("--flight-hours", args.flight_hours, "h")
+        rates = load_rates(args.rates)
+        coverage = load_coverage(args.fdi)
+        out = writable_dir("--out", args.out)
+        result = assess(rates, coverage, args.flight_hours)
+        (out / "safety.json").write_text(json.dumps(result, indent=1))
+        from drake_lvdt.studies.safety_report import write_report
+        write_report(result, out)
+        for r in result["rows"]:
+            print(f"{r['architecture']:>8s}: loss {r['p_loss_per_fh']:.3g} /FH (dominant "
+                  f"{r['dominant']['loss'][0][0]}), uncommanded > {result['uncommanded_deg']:g} "
+                  f"deg {r['p_uncommanded_per_fh']:.3g} /FH (dominant "
+                  f"{r['dominant']['uncommanded'][0][0]})")
+        print(f"wrote {out / 'safety.json'} and {out / 'safety.md'}")
+        return 0

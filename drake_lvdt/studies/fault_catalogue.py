@@ -48,18 +48,20 @@ import numpy as np
 
 from drake_lvdt.config import LoopConfig
 from drake_lvdt.config_io import configure
-from drake_lvdt.demod import carrier_estimators
+from drake_lvdt.demod import DEMODULATORS, carrier_estimators
 from drake_lvdt.demod.monitors import MODE_NAMES, STATUS_FIELDS, MonitorParams, bit_names
 from drake_lvdt.loop import build_loop, make_simulator
+from drake_lvdt.numerics.sampling import mean_interval, proportion_interval
 from drake_lvdt.plots import save as save_figure
 from drake_lvdt.plots import subplots
+from drake_lvdt.runner import run_all, spawn_seed_sets
 from drake_lvdt.sensor.complete_filter import CompleteFilterParams, matched_range_converter
 from drake_lvdt.sensor.faults import FAULT_CHANNELS, FAULT_KINDS, FaultParams
 from drake_lvdt.sensor.lightning import WAVEFORMS, BiasParams, InjectionParams, \
     simulate_filter_injection
-from drake_lvdt.numerics.sampling import mean_interval, proportion_interval
+from drake_lvdt.studies.options import given, number_list, option_flag, writable_dir
 from drake_lvdt.studies.reference import WORST_ADC_ERRORS_LSB
-from drake_lvdt.studies.runner import run_all, spawn_seed_sets
+from drake_lvdt.studies.study import Study
 from drake_lvdt.validation import ParameterError, check_int_at_least, check_nonnegative, \
     check_positive
 
@@ -702,3 +704,155 @@ def write_figures(runs, rows, bench, fig_dir: Path) -> list[str]:
             ax[0, j].legend(fontsize=7)
         save(fig, "lightning_closed_loop.png")
     return saved
+
+
+# --- the command --------------------------------------------------------------------------
+
+def _false_trip_seeds(args, false_trip_s: float) -> int:
+    """``faults --seeds``: independent seeds per false-trip configuration (2 or more;
+    refused without false-trip runs)."""
+    from drake_lvdt.validation import check_int_at_least
+
+    if args.seeds is None:
+        return QUICK_FALSE_TRIP_SEEDS if args.quick else FALSE_TRIP_SEEDS
+    check_int_at_least("--seeds", args.seeds, 2)
+    if false_trip_s == 0:
+        raise ParameterError("--seeds", args.seeds, "has no effect with --false-trip-s 0 (no "
+                             "false-trip runs)", None)
+    return args.seeds
+
+
+def _faults_healthy(args, out, architectures) -> int:
+    """``faults --healthy-only``: the false-isolation campaign."""
+
+    names = architectures or ("duplex",)
+    print(f"healthy runs: {args.healthy_runs} of {args.healthy_s:g} s per architecture "
+          f"({', '.join(names)}), {args.jobs} parallel jobs")
+    res = run_faults(out, jobs=args.jobs, seed=args.seed, architectures=names,
+                     healthy=args.healthy_runs, healthy_s=args.healthy_s, healthy_only=True,
+                     noise_vrms=args.noise_vrms, healthy_start=args.healthy_start)
+    print(res["redundancy_table"])
+    print(f"data: {out / 'faults.json'}, table: {out / 'redundancy_table.md'}")
+    return 0 if res["redundancy_summary"]["false_isolations"] == 0 else 1
+
+
+class Faults(Study, name="faults",
+             help="wiring faults and DO-160 lightning, with and without monitors"):
+    """Wiring faults and DO-160 lightning: the catalogue with and without monitors."""
+
+    def add_arguments(self, p) -> None:
+        p.add_argument("--out", default="results/faults", help="output folder")
+        p.add_argument("--jobs", type=int, default=2, help="parallel processes")
+        p.add_argument("--times", default=None,
+                       help="comma-separated fault times [s] (default 0.1003,0.3507,1.2015)")
+        p.add_argument("--duration", type=float, default=None,
+                       help="simulated seconds per run, after the last fault time (default 2)")
+        p.add_argument("--noise-vrms", type=float, default=0.12,
+                       help="series noise in the catalogue runs [Vrms]")
+        p.add_argument("--false-trip-s", type=float, default=None,
+                       help="simulated seconds of each 1.12 Vrms false-trip run (0: skip; "
+                            "default 10)")
+        p.add_argument("--algorithm", choices=DEMODULATORS.names(),
+                       default="oversampling_averaging", help="demodulator of the catalogue")
+        p.add_argument("--seed", type=int, default=0, help="seed of every random stream")
+        p.add_argument("--seeds", type=int, default=None,
+                       help="independent seeds per false-trip configuration, spawned from --seed "
+                            "(at least 2; default 8, 2 with --quick)")
+        p.add_argument("--quick", action="store_true",
+                       help="smoke run: the first fault time, 1 s runs, two waveforms, 1 s "
+                            "false-trip runs over 2 seeds, the duplex with one 1 s healthy run")
+        p.add_argument("--architecture", action="append", default=None,
+                       choices=("simplex", "duplex", "duplex_dissimilar", "duplex_arbiter",
+                                "triplex"),
+                       help="redundant architecture of the catalogue (repeatable; default all; "
+                            "with --quick or --healthy-only: duplex)")
+        p.add_argument("--healthy-runs", type=int, default=4,
+                       help="healthy runs per redundant architecture (installations, "
+                            "temperatures, noise up to 0.238 Vrms, flight conditions, commands)")
+        p.add_argument("--healthy-s", type=float, default=10.0,
+                       help="simulated seconds of each healthy run")
+        p.add_argument("--healthy-only", action="store_true",
+                       help="the healthy runs alone: the false-isolation campaign")
+        p.add_argument("--healthy-start", type=int, default=0,
+                       help="with --healthy-only: the index of the first healthy run (a campaign "
+                            "in parts: each run is defined by --seed and its index)")
+
+    def run(self, args) -> int:
+        from drake_lvdt.validation import (check_int_at_least, check_nonnegative, check_open_range,
+                                           check_positive, check_range)
+
+        if args.healthy_only:
+            for name in ("times", "duration", "false_trip_s", "algorithm", "quick", "seeds"):
+                if given(args, name):
+                    raise ParameterError(option_flag(name), getattr(args, name),
+                                         "has no effect with --healthy-only (the healthy runs "
+                                         "alone: --healthy-runs, --healthy-s, --healthy-start, "
+                                         "--architecture, --noise-vrms, --seed)", None)
+        if args.quick:
+            for name in ("times", "duration", "false_trip_s", "healthy_runs", "healthy_s"):
+                if given(args, name):
+                    raise ParameterError(option_flag(name), getattr(args, name),
+                                         "has no effect with --quick (it sets the first fault "
+                                         "time, 1 s runs, 1 s false-trip runs and one 1 s "
+                                         "healthy run): give one", None)
+        times = (number_list("--times", args.times, "s", "0.1003,1.2015")
+                 if args.times is not None else DEFAULT_TIMES)
+        duration = 2.0 if args.duration is None else args.duration
+        false_trip_s = 10.0 if args.false_trip_s is None else args.false_trip_s
+        check_range("--duration", duration, 0.01, 3600.0, "s")
+        for t in times:
+            check_open_range("--times", t, 0.0, duration, "s")
+        check_nonnegative("--noise-vrms", args.noise_vrms, "Vrms")
+        check_range("--false-trip-s", false_trip_s, 0.0, 3600.0, "s")
+        check_int_at_least("--seed", args.seed, 0)
+        trip_seeds = _false_trip_seeds(args, false_trip_s)
+        check_int_at_least("--jobs", args.jobs, 1)
+        check_int_at_least("--healthy-runs", args.healthy_runs, 0)
+        check_positive("--healthy-s", args.healthy_s, "s")
+        check_int_at_least("--healthy-start", args.healthy_start, 0)
+        if args.healthy_start and not args.healthy_only:
+            raise ParameterError("--healthy-start", args.healthy_start,
+                                 "has no effect without --healthy-only")
+        if args.healthy_only and not args.healthy_runs:
+            raise ParameterError("--healthy-runs", args.healthy_runs,
+                                 "is invalid with --healthy-only: give at least one run")
+        out = writable_dir("--out", args.out)
+        architectures = tuple(args.architecture) if args.architecture else None
+        if args.healthy_only:
+            return _faults_healthy(args, out, architectures)
+        if args.quick:
+            times, duration = times[:1], min(duration, max(1.0, times[0] + 0.5))
+            false_trip_s = min(false_trip_s, 1.0)
+        print(f"fault catalogue{' (--quick)' if args.quick else ''}: times "
+              f"{', '.join(f'{t:g}' for t in times)} s, {duration:g} s runs, {args.noise_vrms:g} "
+              f"Vrms, {false_trip_s:g} s false-trip runs x {trip_seeds} seeds ({args.jobs} "
+              "parallel jobs)")
+        res = run_faults(out, jobs=args.jobs, times=times, duration_s=duration,
+                         noise_vrms=args.noise_vrms, false_trip_s=false_trip_s,
+                         algorithm=args.algorithm, seed=args.seed, quick=args.quick,
+                         architectures=architectures, healthy=args.healthy_runs,
+                         healthy_s=args.healthy_s, false_trip_seeds=trip_seeds)
+        print(res["table"])
+        print()
+        print(format_false_trips(res["false_trips"], 1.12))
+        print()
+        print(format_bench(res["bench"]))
+        print()
+        print(format_summary(res["summary"]))
+        if res["redundancy_table"]:
+            print()
+            print(res["redundancy_table"])
+        print(f"table: {out / 'faults_table.md'}, data: {out / 'faults.json'}, figures: "
+              f"{', '.join(res['figures'])} in {out / 'figures'}"
+              + (f", redundant architectures: {out / 'redundancy_table.md'}"
+                 if res["redundancy_table"] else ""))
+        s = res["summary"]
+        ok = (s["excursion_ok"] and s["shorts_opens_detected_within_6ms"]
+              and s["appendix_a_hardover_without_monitors"] and s["false_trip_runs_ok"]
+              and s["lightning_within_ratings"])
+        red = res["redundancy_summary"]
+        if red is not None:
+            ok = ok and red["false_isolations"] == 0 and (
+                red["architectures"]["duplex"]["single_faults"] == 0
+                or red["duplex_single_faults_ok"])
+        return 0 if ok else 1

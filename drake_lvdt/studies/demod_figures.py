@@ -11,7 +11,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from drake_lvdt.demod import DEMODULATORS
-from drake_lvdt.demod.study import NoiseSweepResult, amplitudes_for_position
+from drake_lvdt.studies.synthetic_frames import NoiseSweepResult, amplitudes_for_position
 
 MIL = 1e3  # 1 mil = 1e-3 in
 

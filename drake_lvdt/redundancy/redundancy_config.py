@@ -55,8 +55,9 @@ GROUND_AIRSPEED_M_S = 40.0
 #: (20: series noise, 10 + k: converter k).
 CHANNEL_STREAM = 30
 
-SENSOR_ARRANGEMENTS = Registry("sensor arrangement", modules=("drake_lvdt.redundancy.config",))
-EXCITATIONS = Registry("excitation", modules=("drake_lvdt.redundancy.config",))
+SENSOR_ARRANGEMENTS = Registry("sensor arrangement",
+                               modules=("drake_lvdt.redundancy.redundancy_config",))
+EXCITATIONS = Registry("excitation", modules=("drake_lvdt.redundancy.redundancy_config",))
 #: Tolerance rows common to the channels (``tolerance/tolerances.csv`` paths).
 EXCITATION_ROWS = ("acquisition.lvdt.excitation_rms_v", "acquisition.lvdt.excitation_hz")
 CORE_ROWS = ("acquisition.lvdt.coupling_min", "acquisition.lvdt.coupling_max")
@@ -148,7 +149,7 @@ class LaneConfig:
 
 @dataclass(frozen=True)
 class CrossChannelParams:
-    """The cross-channel monitor and the reconfiguration (``redundancy.monitor``).
+    """The cross-channel monitor and the reconfiguration (``redundancy.cross_channel_monitor``).
 
     ``threshold_in``: the largest healthy disagreement between two channels [in]; None: the
     derived table for the channels' demodulators (``redundancy.thresholds``, written by

@@ -22,21 +22,28 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_lvdt.actuator.kinematics import moment_arm_in
 from drake_lvdt.actuator.aero import name_of
-from drake_lvdt.analysis import figures, stiffness
+from drake_lvdt.actuator.kinematics import moment_arm_in
+from drake_lvdt.analysis import stiffness
 from drake_lvdt.analysis.linearize import (
     TRIM_POINTS_DEG, friction_comparison, linearize_actuator, trim_table)
 from drake_lvdt.analysis.sampled_data import (
     SensorModel, acquisition_sensor, build_sampled_loop, frequency_grid, loop_metrics)
-from drake_lvdt.analysis.validation import (
-    DEFAULT_AMPLITUDE_DEG, DEFAULT_FREQUENCIES_HZ, VALIDATION_SENSORS, run_validation,
-    validation_configs)
 from drake_lvdt.config import LoopConfig
 from drake_lvdt.control import CONTROLLERS
 from drake_lvdt.control.command import StepCommand
 from drake_lvdt.loop import simulate
 from drake_lvdt.metrics import step_metrics
+from drake_lvdt.studies import frequency_analysis_figures as figures
+from drake_lvdt.studies.hybrid_frequency_response import (DEFAULT_AMPLITUDE_DEG,
+                                                          DEFAULT_FREQUENCIES_HZ,
+                                                          VALIDATION_SENSORS, run_validation,
+                                                          validation_configs)
+from drake_lvdt.studies.options import (add_config_options, base_config, finish_config,
+                                        number_list, option_flag, refuse_with_dump_config,
+                                        writable_dir)
+from drake_lvdt.studies.study import Study
+from drake_lvdt.validation import ParameterError
 
 SUMMARY_KEYS = ("gain_margin_db", "phase_margin_deg", "crossover_hz", "bandwidth_hz",
                 "sensitivity_peak_db", "hydraulic_natural_hz", "hydraulic_damping")
@@ -276,3 +283,74 @@ def markdown_report(summary: dict, details: dict) -> str:
                  f"{_fmt(s['sim_settling_s'], '.3f')} s, peak-to-peak over the last 0.3 s "
                  f"{s['sim_peak_to_peak_late_deg']:.4f} deg."), ""]
     return "\n".join(lines) + "\n"
+
+
+# --- the command --------------------------------------------------------------------------
+
+def _parse_freqs(text: str, period_s: float) -> tuple:
+    freqs = number_list("--freqs", text, "Hz", "0.2,1,5")
+    nyquist = 0.5 / period_s
+    for f in freqs:
+        if not 0.0 < f < nyquist:
+            raise ParameterError("--freqs", f, f"is outside the valid range (0, {nyquist:g}) Hz "
+                                 "(below the Nyquist frequency of the control period)", "Hz")
+    return freqs
+
+
+class Analyze(Study, name="analyze",
+              help="linearisation, margins and frequency-response validation of the loop"):
+    """Linearisation, sampled-data loop, margins and the hybrid validation."""
+
+    def add_arguments(self, p) -> None:
+        p.add_argument("--out", default="results/analysis", help="output folder")
+        p.add_argument("--freqs", default=None,
+                       help="validation frequencies [Hz], comma-separated "
+                            "(default 0.2,0.5,1,2,4,7,10,15,25)")
+        p.add_argument("--amplitude", type=float, default=None,
+                       help="validation sine amplitude [deg], (0, 5] (halved above 10 Hz; "
+                            "default 0.5)")
+        p.add_argument("--rod-damping", type=float, default=None,
+                       help="override the actuator's viscous rod damping [lbf s/in] (model: 1)")
+        p.add_argument("--jobs", type=int, default=2, help="parallel processes")
+        p.add_argument("--no-validation", action="store_true",
+                       help="linear analysis only (no hybrid simulations)")
+        add_config_options(p)
+
+    def run(self, args) -> int:
+        from drake_lvdt.studies.hybrid_frequency_response import DEFAULT_FREQUENCIES_HZ
+        from drake_lvdt.config_io import dump_toml
+        from drake_lvdt.validation import check_int_at_least, check_range
+
+        refuse_with_dump_config(args, ("out", "jobs", "freqs", "amplitude", "no_validation"))
+        paths = []
+        if args.rod_damping is not None:
+            check_range("--rod-damping", args.rod_damping, 0.0, 1e4, "lbf s/in")
+            paths.append(("actuator.rod_damping_lbf_s_per_in", args.rod_damping, "--rod-damping"))
+        base = finish_config(base_config(args), args, paths)
+        if args.no_validation:
+            for name in ("freqs", "amplitude"):
+                if getattr(args, name) is not None:
+                    raise ParameterError(option_flag(name), getattr(args, name),
+                                         "has no effect with --no-validation (it sets the "
+                                         "hybrid validation's sines)", None)
+        freqs = (_parse_freqs(args.freqs, base.control_period_s) if args.freqs is not None
+                 else DEFAULT_FREQUENCIES_HZ)
+        amplitude = 0.5 if args.amplitude is None else args.amplitude
+        if not 0.0 < amplitude <= 5.0:
+            raise ParameterError("--amplitude", amplitude, "is outside the valid range "
+                                 "(0, 5] deg (small-signal sine amplitude)", "deg")
+        check_int_at_least("--jobs", args.jobs, 1)
+        if args.dump_config:
+            print(dump_toml(base), end="")
+            return 0
+        out = writable_dir("--out", args.out)
+
+        summary = run_analysis(base, out, freqs, amplitude, args.jobs,
+                               validate=not args.no_validation, progress=True)
+        for key in ("gain_margin_db", "phase_margin_deg", "crossover_hz", "bandwidth_hz",
+                    "sensitivity_peak_db", "hydraulic_natural_hz", "hydraulic_damping"):
+            v = summary[key]
+            print(f"{key:>22s}: {'-' if v is None else f'{v:.4g}'}")
+        print(f"wrote {out / 'analysis.json'}, {out / 'analysis_details.json'}, "
+              f"{out / 'analysis.md'} and the figures in {out}")
+        return 0

@@ -12,7 +12,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput, Sine
 
-from drake_lvdt.adc.controller import AdcController, AdcSchedule
+from drake_lvdt.adc.adc_controller import AdcController, AdcSchedule
 from drake_lvdt.adc.converter import TEST_AMPLITUDE_V, TEST_FREQUENCY_HZ, TEST_OFFSET_V, AdcParams
 from drake_lvdt.adc.sampler import AdcFrameConverter, AdcPairSampler
 from drake_lvdt.validation import ParameterError, check_positive

@@ -33,7 +33,7 @@ from drake_lvdt.config_io import update
 from drake_lvdt.control.command import SineCommand
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.loop import simulate
-from drake_lvdt.studies.runner import run_all
+from drake_lvdt.runner import run_all
 from drake_lvdt.validation import check_positive
 
 DEFAULT_FREQUENCIES_HZ = (0.2, 0.5, 1.0, 2.0, 4.0, 7.0, 10.0, 15.0, 25.0)

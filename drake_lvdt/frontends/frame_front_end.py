@@ -51,7 +51,7 @@ import numba
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from drake_lvdt.adc.controller import AdcSchedule
+from drake_lvdt.adc.adc_controller import AdcSchedule
 from drake_lvdt.adc.converter import AdcParams
 from drake_lvdt.adc.sampler import mux_weights
 from drake_lvdt.frontends.block_table import BlockTable

@@ -4,7 +4,7 @@ the ADCs' sample-and-hold as discrete updates every microsecond.
     core position -> LVDT <-> [series noise] <-> filter <-> range converter -> sample-and-hold
 
 A million integrator steps per simulated second: the slow, plain formulation the frame front
-end (``frontends.frame``) is tested against. It models the dissertation's circuit with any
+end (``frontends.frame_front_end``) is tested against. It models the dissertation's circuit with any
 filter of ``TRANSIENT_FILTERS`` but none of the fault, bias-network or injection options.
 """
 
@@ -16,9 +16,9 @@ import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.primitives import Adder, Sine
 
-from drake_lvdt.adc.controller import AdcSchedule
+from drake_lvdt.adc.adc_controller import AdcSchedule
 from drake_lvdt.adc.sampler import AdcPairSampler
-from drake_lvdt.frontends.frame import node_noise_gain
+from drake_lvdt.frontends.frame_front_end import node_noise_gain
 from drake_lvdt.frontends.front_end import FrontEnd
 from drake_lvdt.sensor.lvdt import make_lvdt
 from drake_lvdt.sensor.noise import NoiseSource
