@@ -85,7 +85,7 @@ def test_architecture_tree_lists_each_registry():
     from drake_lvdt.demod import DEMODULATORS
     from drake_lvdt.demod.post_filter import POST_FILTERS
     from drake_lvdt.frontends import FRONT_ENDS
-    from drake_lvdt.redundancy.config import EXCITATIONS, SENSOR_ARRANGEMENTS
+    from drake_lvdt.redundancy.redundancy_config import EXCITATIONS, SENSOR_ARRANGEMENTS
     from drake_lvdt.sensor import TRANSIENT_FILTERS
 
     registries = {"DEMODULATORS": DEMODULATORS, "COMMANDS": COMMANDS,
@@ -134,7 +134,8 @@ def test_every_invocation_uses_options_its_command_has(doc):
 def test_every_set_example_is_a_valid_assignment(doc):
     """Each concrete ``--set PATH=VALUE`` a document gives is accepted by the configuration
     tree (placeholders in capitals are skipped)."""
-    from drake_lvdt.config import LoopConfig, update
+    from drake_lvdt.config import LoopConfig
+    from drake_lvdt.config_io import update
 
     for path, value in re.findall(r"--set ([a-z_.0-9]+)=([^\s`)|]+)", doc.read_text()):
         if value.isupper():

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.stats import chi2, truncnorm
 
-from drake_lvdt.config import update
+from drake_lvdt.config_io import update
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.demod.frame import demodulate_frames
 from drake_lvdt.studies.montecarlo import (OPEN_LOOP_FRAMES, OPEN_LOOP_POSITIONS_IN, corner_tasks,
@@ -142,7 +142,7 @@ def test_workers_do_not_change_a_random_task(tmp_path):
     """Real samples with noise (their parts, temperature and noise drawn from their seeds):
     the rows computed on two Dask workers, in whatever order they take them, are those
     computed one after the other in this process, and differ from sample to sample."""
-    from drake_lvdt.studies.dask_runner import run_samples
+    from drake_lvdt.dask_runner import run_samples
 
     study = make_study(seed=3, algorithms=["synchronous"], samples=4)
     nominal = nominal_config(study.base, study.rows)

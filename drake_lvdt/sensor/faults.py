@@ -1,6 +1,6 @@
 """Faults at the LVDT interface (Appendix A and Section 5.1): what they are and when.
 
-Wiring faults (``FaultParams``): the frame front end (``frontends.frame``) applies them to the
+Wiring faults (``FaultParams``): the frame front end (``frontends.frame_front_end``) applies them to the
 circuit per 200 us block: a short grounds the wire, an open forces the coil's current to zero
 and removes it from the coupled coils, an intermittent contact opens and closes on a schedule.
 
@@ -216,7 +216,7 @@ def ground_shift_gains(acq) -> np.ndarray:
     acq : AcquisitionConfig
         The chain (its LVDT, filter and range converters).
     """
-    from drake_lvdt.frontends.frame import circuit_matrices, state_layout
+    from drake_lvdt.frontends.frame_front_end import circuit_matrices, state_layout
     from drake_lvdt.sensor.range_converter import converter_lines
 
     (m, _), load = converter_lines(acq.range_converters)

@@ -14,7 +14,6 @@ import numpy as np
 
 from drake_lvdt.sensor.lvdt import LvdtParams, check_core_position, inductance_matrix
 from drake_lvdt.sensor.range_converter import RangeConverterParams, transfer_coefficients
-from drake_lvdt.sensor.transient_filter import TransientFilterParams
 from drake_lvdt.validation import ParameterError
 
 METER_RESISTANCE_OHM = 10e6  # the SPICE "R_METER" of Section 2.1.2 (Fluke input resistance)
@@ -74,7 +73,7 @@ class SteadyState:
 
 
 def solve_steady_state(x: float, load: str = "meter", lvdt: LvdtParams = LvdtParams(),
-                       flt: TransientFilterParams = TransientFilterParams(),
+                       flt=None,
                        converter: RangeConverterParams = RangeConverterParams(),
                        meter_ohm: float = METER_RESISTANCE_OHM) -> SteadyState:
     """Steady state at fixed core position x for load in {"meter", "filter", "converter"}.
@@ -93,8 +92,9 @@ def solve_steady_state(x: float, load: str = "meter", lvdt: LvdtParams = LvdtPar
         range converter's input).
     lvdt : LvdtParams
         The LVDT.
-    flt : TransientFilterParams
-        The simplified RC filter.
+    flt : TransientFilterParams or None
+        The simplified RC filter (``transient_filter.TransientFilterParams``), needed by the
+        "filter" and "converter" loads (None refused there).
     converter : RangeConverterParams
         The range converter (used for the "converter" load).
     meter_ohm : float
@@ -118,6 +118,9 @@ def solve_steady_state(x: float, load: str = "meter", lvdt: LvdtParams = LvdtPar
         _, _, g_load, i0 = transfer_coefficients(converter)
     else:
         raise ParameterError("load", load, "is unknown: choose 'meter', 'filter' or 'converter'")
+    if flt is None:
+        raise ParameterError("flt", None, f"is missing: load {load!r} needs the "
+                             "simplified filter, e.g. flt=TransientFilterParams()", None)
     rf, yc = flt.resistance_ohm, 1j * w * flt.capacitance_f
     # unknowns [i_p, i_a, i_b, vc_a, vc_b]
     a = np.zeros((5, 5), dtype=complex)
