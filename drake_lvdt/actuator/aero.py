@@ -42,12 +42,25 @@ N_M_TO_IN_LBF = 8.850745793490557   # 1 N m = 8.8507 in lbf
 
 
 def isa_temperature_k(altitude_m: float) -> float:
+    """Temperature of the ISA [K]: the troposphere's lapse rate to 11 km, then isothermal.
+
+    Parameters
+    ----------
+    altitude_m : float
+        Geopotential altitude, 0..20,000 m (``MAX_ALTITUDE_M``).
+    """
     check_range("altitude_m", altitude_m, 0.0, MAX_ALTITUDE_M, "m")
     return ISA_T0_K - ISA_LAPSE_K_PER_M * min(altitude_m, ISA_TROPOPAUSE_M)
 
 
 def isa_pressure_pa(altitude_m: float) -> float:
-    """Static pressure of the ISA: the troposphere's power law, then isothermal to 20 km."""
+    """Static pressure of the ISA: the troposphere's power law, then isothermal to 20 km.
+
+    Parameters
+    ----------
+    altitude_m : float
+        Geopotential altitude, 0..20,000 m (``MAX_ALTITUDE_M``).
+    """
     t = isa_temperature_k(altitude_m)
     exponent = ISA_G0_M_PER_S2 / (ISA_R_J_PER_KG_K * ISA_LAPSE_K_PER_M)
     if altitude_m <= ISA_TROPOPAUSE_M:
@@ -58,7 +71,13 @@ def isa_pressure_pa(altitude_m: float) -> float:
 
 
 def isa_density_kg_m3(altitude_m: float) -> float:
-    """rho = p / (R T): 1.225 at sea level, 0.3639 at 11 km, 0.0880 at 20 km (geopotential)."""
+    """rho = p / (R T): 1.225 at sea level, 0.3639 at 11 km, 0.0880 at 20 km (geopotential).
+
+    Parameters
+    ----------
+    altitude_m : float
+        Geopotential altitude, 0..20,000 m (``MAX_ALTITUDE_M``).
+    """
     return isa_pressure_pa(altitude_m) / (ISA_R_J_PER_KG_K * isa_temperature_k(altitude_m))
 
 
@@ -66,7 +85,18 @@ def isa_density_kg_m3(altitude_m: float) -> float:
 class FlightCondition:
     """Where the surface flies: true airspeed and ISA (geopotential) altitude, or the airspeed
     and the dynamic pressure given directly (then the density is 2 q / V^2 and ``altitude_m``
-    must be left at 0)."""
+    must be left at 0).
+
+    Parameters
+    ----------
+    airspeed_m_s : float
+        True airspeed, 0..400 m/s (``MAX_AIRSPEED_M_PER_S``).
+    altitude_m : float
+        ISA geopotential altitude, 0..20,000 m; must be 0 when ``dynamic_pressure_pa`` is given.
+    dynamic_pressure_pa : float | None
+        Dynamic pressure q, Pa, >= 0 (0 at zero airspeed); None: from the ISA density at
+        ``altitude_m``.
+    """
 
     airspeed_m_s: float = 250.0
     altitude_m: float = 0.0
@@ -119,6 +149,13 @@ CONDITIONS = {
 
 
 def condition_named(name: str) -> FlightCondition:
+    """The preset flight condition called ``name`` (``CONDITIONS``).
+
+    Parameters
+    ----------
+    name : str
+        One of the names of ``CONDITIONS`` (another is refused).
+    """
     try:
         return CONDITIONS[name]
     except KeyError:
@@ -127,7 +164,13 @@ def condition_named(name: str) -> FlightCondition:
 
 
 def name_of(condition: FlightCondition) -> str | None:
-    """The name of a preset condition, or None."""
+    """The name of a preset condition, or None.
+
+    Parameters
+    ----------
+    condition : FlightCondition
+        The flight condition.
+    """
     return next((k for k, v in CONDITIONS.items() if v == condition), None)
 
 
@@ -139,7 +182,19 @@ _HINGE_DAMPING_INLB_S = 10_000.0                  # the calibration's aerodynami
 
 @dataclass(frozen=True)
 class SurfaceAero:
-    """Area, chord and hinge-moment derivatives of the surface (module docstring)."""
+    """Area, chord and hinge-moment derivatives of the surface (module docstring).
+
+    Parameters
+    ----------
+    area_m2 : float
+        Surface area S, > 0.
+    chord_m : float
+        Surface chord c, > 0.
+    ch_delta_per_rad : float
+        Hinge-moment derivative C_h,delta, -5..0 (restoring).
+    ch_delta_dot_per_rad : float
+        Hinge-moment derivative C_h,delta_dot (with the rate normalised by c / 2V), -5..0.
+    """
 
     area_m2: float = 6.0
     chord_m: float = 1.2
@@ -159,12 +214,28 @@ class SurfaceAero:
 
 
 def hinge_stiffness_inlb_per_rad(surface: SurfaceAero, condition: FlightCondition) -> float:
-    """K_h = -q S c C_h,delta [in lbf/rad]."""
+    """K_h = -q S c C_h,delta [in lbf/rad].
+
+    Parameters
+    ----------
+    surface : SurfaceAero
+        The surface's area, chord and hinge-moment derivatives.
+    condition : FlightCondition
+        The flight condition (its dynamic pressure).
+    """
     return (-condition.q_pa * surface.area_m2 * surface.chord_m * surface.ch_delta_per_rad
             * N_M_TO_IN_LBF)
 
 
 def hinge_damping_inlb_s_per_rad(surface: SurfaceAero, condition: FlightCondition) -> float:
-    """B_h = -rho V S c^2 C_h,delta_dot / 4 [in lbf s/rad]."""
+    """B_h = -rho V S c^2 C_h,delta_dot / 4 [in lbf s/rad].
+
+    Parameters
+    ----------
+    surface : SurfaceAero
+        The surface's area, chord and hinge-moment derivatives.
+    condition : FlightCondition
+        The flight condition (its rho V).
+    """
     return (-0.25 * condition.rho_v * surface.area_m2 * surface.chord_m ** 2
             * surface.ch_delta_dot_per_rad * N_M_TO_IN_LBF)

@@ -23,17 +23,45 @@ from drake_lvdt.actuator.params import ActuatorParams
 
 
 def clamp(x, lo, hi):
-    """min(max(x, lo), hi) for floats, AutoDiffXd and symbolic expressions."""
+    """min(max(x, lo), hi) for floats, AutoDiffXd and symbolic expressions.
+
+    Parameters
+    ----------
+    x : float, AutoDiffXd or Expression
+        The value.
+    lo : float
+        Lower bound.
+    hi : float
+        Upper bound (>= ``lo``).
+    """
     return dm.min(dm.max(x, lo), hi)
 
 
 def limited_current(current_ma, p: ActuatorParams):
-    """The servo amplifier's saturation at the rated current."""
+    """The servo amplifier's saturation at the rated current.
+
+    Parameters
+    ----------
+    current_ma : float, AutoDiffXd or Expression
+        The commanded servo current, mA.
+    p : ActuatorParams
+        The actuator (its ``current_limit_ma``).
+    """
     return clamp(current_ma, -p.current_limit_ma, p.current_limit_ma)
 
 
 def motor_torque(current_ma, spool, p: ActuatorParams):
-    """Torque motor minus the feedback wire [in lb] for an already limited current."""
+    """Torque motor minus the feedback wire [in lb] for an already limited current.
+
+    Parameters
+    ----------
+    current_ma : float, AutoDiffXd or Expression
+        The servo current, already limited, mA.
+    spool : float, AutoDiffXd or Expression
+        Spool position x_s, in.
+    p : ActuatorParams
+        The actuator (torque-motor gain, feedback-wire stiffness).
+    """
     return (p.torque_motor_gain_inlb_per_ma * current_ma
             - p.feedback_wire_stiffness_inlb_per_in * spool)
 
@@ -41,7 +69,21 @@ def motor_torque(current_ma, spool, p: ActuatorParams):
 def first_stage_derivatives(flapper, flapper_rate, spool, current_ma, p: ActuatorParams):
     """[x_f', x_f'', x_s'] of the first stage with the amplifier saturation. Generic
     arithmetic (floats, AutoDiffXd, symbolic). Linear in the state: with the current limited
-    the spool stays within its rated travel (``ActuatorParams.rated_spool_travel_in``)."""
+    the spool stays within its rated travel (``ActuatorParams.rated_spool_travel_in``).
+
+    Parameters
+    ----------
+    flapper : float, AutoDiffXd or Expression
+        Flapper displacement x_f, in.
+    flapper_rate : float, AutoDiffXd or Expression
+        Flapper velocity x_f', in/s.
+    spool : float, AutoDiffXd or Expression
+        Spool position x_s, in.
+    current_ma : float, AutoDiffXd or Expression
+        The commanded servo current (limited here), mA.
+    p : ActuatorParams
+        The actuator's first-stage parameters.
+    """
     return _linear_derivatives(flapper, flapper_rate, spool, limited_current(current_ma, p), p)
 
 
@@ -55,7 +97,13 @@ def _linear_derivatives(flapper, flapper_rate, spool, current_ma, p: ActuatorPar
 
 def first_stage_matrices(p: ActuatorParams = ActuatorParams()):
     """(A, b) of z' = A z + b i (i within the limits), z = [flapper in, flapper rate in/s,
-    spool in], i in mA: the columns of :func:`first_stage_derivatives` (it is linear)."""
+    spool in], i in mA: the columns of :func:`first_stage_derivatives` (it is linear).
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator's first-stage parameters.
+    """
     a = np.column_stack([_linear_derivatives(*np.eye(3)[k], 0.0, p) for k in range(3)])
     b = np.array(_linear_derivatives(0.0, 0.0, 0.0, 1.0, p), dtype=float)
     return a.astype(float), b
@@ -63,7 +111,17 @@ def first_stage_matrices(p: ActuatorParams = ActuatorParams()):
 
 @dataclass(frozen=True)
 class TransferFunction:
-    """num / den in s (``dt`` None) or z, highest power first; den[0] = 1 when discrete."""
+    """num / den in s (``dt`` None) or z, highest power first; den[0] = 1 when discrete.
+
+    Parameters
+    ----------
+    num : np.ndarray
+        Numerator coefficients, highest power first.
+    den : np.ndarray
+        Denominator coefficients, highest power first (den[0] = 1 when discrete).
+    dt : float | None
+        Sample period, s; None: continuous (a polynomial in s).
+    """
 
     num: np.ndarray
     den: np.ndarray
@@ -77,7 +135,13 @@ class TransferFunction:
 
 def armature_flapper_tf(p: ActuatorParams = ActuatorParams()) -> TransferFunction:
     """Eq. 3.40: flapper displacement [in] per net torque [in lb],
-    (1/K) / (J/K s^2 + B/K s + 1)."""
+    (1/K) / (J/K s^2 + B/K s + 1).
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator (armature stiffness, damping and inertia).
+    """
     k = p.armature_stiffness_inlb_per_in
     return TransferFunction(
         np.array([1.0 / k]),
@@ -86,5 +150,11 @@ def armature_flapper_tf(p: ActuatorParams = ActuatorParams()) -> TransferFunctio
 
 
 def spool_tf(p: ActuatorParams = ActuatorParams()) -> TransferFunction:
-    """Eq. 3.42: spool position [in] per first-stage flow [in^3/s], 1 / (A_s s)."""
+    """Eq. 3.42: spool position [in] per first-stage flow [in^3/s], 1 / (A_s s).
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator (its spool end area).
+    """
     return TransferFunction(np.array([1.0]), np.array([p.spool_end_area_in2, 0.0]))

@@ -74,7 +74,17 @@ class AffineFailure(Failure):
     @abc.abstractmethod
     def coefficients(self, t: float, held: float, limit_ma: float) -> tuple[float, float]:
         """(gain, offset) at the control instant ``t`` once active; ``held`` is the signal's
-        value at the onset, ``limit_ma`` the servo amplifier's limit."""
+        value at the onset, ``limit_ma`` the servo amplifier's limit.
+
+        Parameters
+        ----------
+        t : float
+            The control instant, s.
+        held : float
+            The signal's value at the onset (in or mA, the signal's unit).
+        limit_ma : float
+            The servo amplifier's current limit, mA.
+        """
 
 
 @dataclass(frozen=True)
@@ -86,7 +96,22 @@ class ActuatorFailure(Failure):
     @abc.abstractmethod
     def add_actuator(self, builder, p: ActuatorParams, first_stage, hold_period_s: float,
                      prefix: str = "") -> dict:
-        """``servo_actuator.add_servo_actuator`` with the failure; the same ports."""
+        """``servo_actuator.add_servo_actuator`` with the failure; the same ports.
+
+        Parameters
+        ----------
+        builder : DiagramBuilder
+            The builder the blocks are added to.
+        p : ActuatorParams
+            The actuator's parameters.
+        first_stage : FirstStage or str
+            The first-stage formulation (a ``FIRST_STAGES`` variant or its name); the failed
+            actuator needs ``exact``.
+        hold_period_s : float
+            How long the servo current is held between changes (the controller's period), s.
+        prefix : str
+            Prefix of the blocks' names.
+        """
 
 
 def _check_onset(p) -> None:
@@ -96,7 +121,15 @@ def _check_onset(p) -> None:
 @dataclass(frozen=True)
 class Oscillation(AffineFailure):
     """An OFC from ``onset_s`` at ``frequency_hz``; its amplitude is its subclass's (in the
-    signal's unit)."""
+    signal's unit).
+
+    Parameters
+    ----------
+    onset_s : float
+        Onset time, s, >= 0.
+    frequency_hz : float
+        Oscillation frequency f, 1e-3..100 Hz.
+    """
 
     onset_s: float = 1.0
     frequency_hz: float = 2.0
@@ -108,7 +141,13 @@ class Oscillation(AffineFailure):
 
 @dataclass(frozen=True)
 class PositionOscillation(Oscillation):
-    """An OFC on the measured rod position: ``amplitude_in`` [in]."""
+    """An OFC on the measured rod position: ``amplitude_in`` [in].
+
+    Parameters
+    ----------
+    amplitude_in : float
+        Oscillation amplitude A, >= 0.
+    """
 
     location = "measured"
 
@@ -125,7 +164,13 @@ class PositionOscillation(Oscillation):
 
 @dataclass(frozen=True)
 class CurrentOscillation(Oscillation):
-    """An OFC in the servo driver: ``amplitude_ma`` [mA]."""
+    """An OFC in the servo driver: ``amplitude_ma`` [mA].
+
+    Parameters
+    ----------
+    amplitude_ma : float
+        Oscillation amplitude A, >= 0.
+    """
 
     location = "current"
 
@@ -179,7 +224,16 @@ class SolidCurrentOscillation(CurrentOscillation,
 @dataclass(frozen=True)
 class DriverStuck(AffineFailure, name="driver_stuck", label="driver stuck"):
     """The servo driver's output stuck at ``current_ma`` [mA] (None: at its value at the
-    onset), within the amplifier's limit."""
+    onset), within the amplifier's limit.
+
+    Parameters
+    ----------
+    onset_s : float
+        Onset time, s, >= 0.
+    current_ma : float | None
+        The stuck output (finite; the amplifier limits it), mA; None: the output's value at the
+        onset.
+    """
 
     onset_s: float = 1.0
     current_ma: float | None = None
@@ -197,7 +251,15 @@ class DriverStuck(AffineFailure, name="driver_stuck", label="driver stuck"):
 
 @dataclass(frozen=True)
 class DriverHardover(AffineFailure, name="driver_hardover", label="driver hardover (runaway)"):
-    """The servo driver's output at its limit, of sign ``direction`` (+1 or -1): a runaway."""
+    """The servo driver's output at its limit, of sign ``direction`` (+1 or -1): a runaway.
+
+    Parameters
+    ----------
+    onset_s : float
+        Onset time, s, >= 0.
+    direction : int
+        Sign of the runaway, +1 or -1.
+    """
 
     onset_s: float = 1.0
     direction: int = 1
@@ -214,7 +276,13 @@ class DriverHardover(AffineFailure, name="driver_hardover", label="driver hardov
 
 @dataclass(frozen=True)
 class TorqueMotorOpen(AffineFailure, name="torque_motor_open", label="torque motor open"):
-    """The torque motor's coil open: no current flows from the onset."""
+    """The torque motor's coil open: no current flows from the onset.
+
+    Parameters
+    ----------
+    onset_s : float
+        Onset time, s, >= 0.
+    """
 
     onset_s: float = 1.0
 
@@ -230,7 +298,13 @@ class TorqueMotorOpen(AffineFailure, name="torque_motor_open", label="torque mot
 @dataclass(frozen=True)
 class CoreDisconnect(AffineFailure, name="lvdt_core_disconnect", label="LVDT core disconnect"):
     """The LVDT's core mechanically disconnected from the rod: the measured position stays at
-    its value at the onset."""
+    its value at the onset.
+
+    Parameters
+    ----------
+    onset_s : float
+        Onset time, s, >= 0.
+    """
 
     onset_s: float = 1.0
 
@@ -245,7 +319,15 @@ class CoreDisconnect(AffineFailure, name="lvdt_core_disconnect", label="LVDT cor
 
 @dataclass(frozen=True)
 class GainDrift(AffineFailure, name="lvdt_gain_drift", label="LVDT gain drift"):
-    """The LVDT's gain drifting at ``rate_per_s`` [1/s] from the onset: y (1 + rate t')."""
+    """The LVDT's gain drifting at ``rate_per_s`` [1/s] from the onset: y (1 + rate t').
+
+    Parameters
+    ----------
+    onset_s : float
+        Onset time, s, >= 0.
+    rate_per_s : float
+        Relative gain change per second, -1..1 1/s.
+    """
 
     onset_s: float = 1.0
     rate_per_s: float = 1e-3
@@ -266,7 +348,15 @@ class RodJam(ActuatorFailure, name="rod_jam", label="rod jam"):
     actuator attachment's stiffness (``ActuatorParams.stop_stiffness_lbf_per_in``, B15
     2.05e5 lbf/in) with a damper of ``damping_ratio`` on the reflected mass (assumed: the
     jammed linkage's damping is not published; the rod stops within a few ms whatever it
-    is)."""
+    is).
+
+    Parameters
+    ----------
+    onset_s : float
+        Onset time, s, >= 0.
+    damping_ratio : float
+        Damping ratio zeta of the jam's damper on the reflected mass, > 0.
+    """
 
     onset_s: float = 1.0
     damping_ratio: float = 1.0
@@ -283,7 +373,15 @@ class RodJam(ActuatorFailure, name="rod_jam", label="rod jam"):
 class SpoolJam(ActuatorFailure, name="spool_jam", label="servovalve spool jam"):
     """The servovalve's spool seized at ``opening_fraction`` of its rated travel (signed):
     the valve passes that share of its flow whatever the current (contamination; Moog's
-    servovalve failure modes). A runaway at a fraction of the rod's no-load speed."""
+    servovalve failure modes). A runaway at a fraction of the rod's no-load speed.
+
+    Parameters
+    ----------
+    onset_s : float
+        Onset time, s, >= 0.
+    opening_fraction : float
+        The seized spool's opening, a signed fraction of the rated spool travel, -1..1.
+    """
 
     onset_s: float = 1.0
     opening_fraction: float = 0.2
@@ -304,21 +402,47 @@ def _oscillation(p, t: float) -> float:
 
 def active(p, t: float) -> bool:
     """Whether failure ``p`` acts at a control instant ``t`` (the first at or after its
-    onset on)."""
+    onset on).
+
+    Parameters
+    ----------
+    p : Failure
+        The failure (its onset).
+    t : float
+        The control instant, s.
+    """
     return t >= p.onset_s - 1e-12
 
 
 def coefficients(p, t: float, held: float, limit_ma: float) -> tuple[float, float]:
     """(gain, offset) of the affine map the signal failure ``p`` applies at the control
     instant ``t``; ``held`` is the signal's value at the onset (latched by the block),
-    ``limit_ma`` the servo amplifier's limit."""
+    ``limit_ma`` the servo amplifier's limit.
+
+    Parameters
+    ----------
+    p : AffineFailure or None
+        The signal failure; None: none (the identity, 1 and 0).
+    t : float
+        The control instant, s.
+    held : float
+        The signal's value at the onset (in or mA, the signal's unit).
+    limit_ma : float
+        The servo amplifier's current limit, mA.
+    """
     if p is None or not active(p, t):
         return 1.0, 0.0
     return p.coefficients(t, held, limit_ma)
 
 
 def location_of(p) -> str:
-    """``measured``, ``current`` or ``actuator``."""
+    """``measured``, ``current`` or ``actuator``.
+
+    Parameters
+    ----------
+    p : Failure
+        The failure.
+    """
     return FAILURES.of(p).location
 
 
@@ -359,7 +483,15 @@ class _AffineFailure(LeafSystem):
 
 class SignalFailure(_AffineFailure):
     """Input ``measured_rod_position`` [in]; output ``failed_rod_position`` [in] =
-    gain y + offset of the failure (``coefficients``; the identity before the onset)."""
+    gain y + offset of the failure (``coefficients``; the identity before the onset).
+
+    Parameters
+    ----------
+    failure : AffineFailure or None
+        The failure of the measured position (an actuator failure is refused); None: the identity.
+    period_s : float
+        The control period (update period of the coefficients), s, > 0.
+    """
 
     def __init__(self, failure, period_s: float):
         super().__init__(failure, period_s, limit_ma=0.0)
@@ -379,7 +511,15 @@ class SignalFailure(_AffineFailure):
 @dataclass(frozen=True)
 class DriverParams:
     """The servo driver's (current amplifier's) static errors: i = (1 + gain_error) i_cmd +
-    offset_ma. Defaults zero; the healthy campaign draws them (``studies.fdi``)."""
+    offset_ma. Defaults zero; the healthy campaign draws them (``studies.fdi``).
+
+    Parameters
+    ----------
+    gain_error : float
+        Relative gain error of the driver, -0.5..0.5.
+    offset_ma : float
+        Offset of the driver's output, -5..5 mA.
+    """
 
     gain_error: float = 0.0
     offset_ma: float = 0.0
@@ -399,7 +539,19 @@ class ServoDriver(_AffineFailure):
 
     with (gain, offset) of the current failure (``coefficients``; 1, 0 without one) and the
     servo amplifier's limit (``ActuatorParams.current_limit_ma``). It changes only when its
-    inputs or its coefficients do, at control instants (prerequisites: no time)."""
+    inputs or its coefficients do, at control instants (prerequisites: no time).
+
+    Parameters
+    ----------
+    failure : AffineFailure or None
+        The failure of the servo current (an actuator failure is refused); None: a healthy driver.
+    period_s : float
+        The control period (update period of the coefficients), s, > 0.
+    limit_ma : float
+        The servo amplifier's current limit, mA.
+    driver : DriverParams
+        The driver's static errors.
+    """
 
     def __init__(self, failure, period_s: float, limit_ma: float,
                  driver: DriverParams = DriverParams()):
@@ -428,7 +580,15 @@ class ServoDriver(_AffineFailure):
 
 class JamLatch(LeafSystem):
     """Input ``rod_position`` [in]; output [anchor in, engaged 0/1] (state only): from the
-    first control instant at or after the jam's onset, the rod position then and 1."""
+    first control instant at or after the jam's onset, the rod position then and 1.
+
+    Parameters
+    ----------
+    jam : RodJam
+        The jam (its onset).
+    period_s : float
+        The control period (the latch's update period), s.
+    """
 
     def __init__(self, jam: RodJam, period_s: float):
         super().__init__()
@@ -447,7 +607,15 @@ class JamLatch(LeafSystem):
 
 
 def jam_damping_lbf_s_per_in(p: ActuatorParams, jam: RodJam) -> float:
-    """2 zeta sqrt(k M) at mid stroke (M the reflected mass, ``reflected_inertia``)."""
+    """2 zeta sqrt(k M) at mid stroke (M the reflected mass, ``reflected_inertia``).
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator (stop stiffness, reflected mass).
+    jam : RodJam
+        The jam (its damping ratio).
+    """
     mass, _ = reflected_inertia(0.0, p)
     return 2.0 * jam.damping_ratio * math.sqrt(p.stop_stiffness_lbf_per_in * mass)
 
@@ -455,7 +623,15 @@ def jam_damping_lbf_s_per_in(p: ActuatorParams, jam: RodJam) -> float:
 def make_jammed_hydraulics(p: ActuatorParams, jam: RodJam) -> SymbolicVectorSystem:
     """``hydraulics.make_hydraulics`` with two more inputs, [anchor in, engaged 0/1], and the
     force -engaged (k (x - anchor) + c v) on the rod (k the attachment stiffness, c
-    ``jam_damping_lbf_s_per_in``). Same state, output and units."""
+    ``jam_damping_lbf_s_per_in``). Same state, output and units.
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator's parameters.
+    jam : RodJam
+        The jam (its damping ratio).
+    """
     z = [Variable(n) for n in STATE_NAMES[FIRST_STAGE_STATES:]]
     x = physical_state(z, rest_state(p)[FIRST_STAGE_STATES:], HYDRAULIC_STATE_UNITS)
     spool, anchor, engaged = (Variable(n) for n in ("spool_position_in", "jam_anchor_in",
@@ -481,7 +657,24 @@ def _require_exact(first_stage, failure: str) -> None:
 def add_jammed_actuator(builder, p: ActuatorParams, jam: RodJam, first_stage,
                         hold_period_s: float, prefix: str = "") -> dict:
     """``servo_actuator.add_servo_actuator`` with the jammed hydraulics and its latch (the
-    exact first stage only); the same ports."""
+    exact first stage only); the same ports.
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The builder the blocks are added to.
+    p : ActuatorParams
+        The actuator's parameters.
+    jam : RodJam
+        The jam.
+    first_stage : FirstStage or str
+        The first-stage formulation (a ``FIRST_STAGES`` variant or its name); only ``exact`` is
+        accepted.
+    hold_period_s : float
+        How long the servo current is held between changes (the controller's period), s.
+    prefix : str
+        Prefix of the blocks' names.
+    """
     _require_exact(first_stage, "rod_jam")
     from pydrake.systems.primitives import Multiplexer
 
@@ -503,7 +696,17 @@ def add_jammed_actuator(builder, p: ActuatorParams, jam: RodJam, first_stage,
 
 class SpoolHold(LeafSystem):
     """Input ``spool_position`` [in]; output ``held_spool_position`` [in]: the input, and
-    from the first control instant at or after the jam's onset the jammed opening."""
+    from the first control instant at or after the jam's onset the jammed opening.
+
+    Parameters
+    ----------
+    jam : SpoolJam
+        The spool jam (its onset).
+    period_s : float
+        The control period (the block's update period), s.
+    opening_in : float
+        The seized spool's opening (signed), in.
+    """
 
     def __init__(self, jam: SpoolJam, period_s: float, opening_in: float):
         super().__init__()
@@ -528,7 +731,24 @@ class SpoolHold(LeafSystem):
 def add_spool_jam_actuator(builder, p: ActuatorParams, jam: SpoolJam, first_stage,
                            hold_period_s: float, prefix: str = "") -> dict:
     """The actuator with the exact first stage's spool through ``SpoolHold``; the same
-    ports."""
+    ports.
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The builder the blocks are added to.
+    p : ActuatorParams
+        The actuator's parameters.
+    jam : SpoolJam
+        The spool jam.
+    first_stage : FirstStage or str
+        The first-stage formulation (a ``FIRST_STAGES`` variant or its name); only ``exact`` is
+        accepted.
+    hold_period_s : float
+        How long the servo current is held between changes (the controller's period), s.
+    prefix : str
+        Prefix of the blocks' names.
+    """
     from drake_lvdt.actuator.hydraulics import add_hydraulics
 
     _require_exact(first_stage, "spool_jam")

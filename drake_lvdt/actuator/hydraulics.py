@@ -44,13 +44,29 @@ HYDRAULIC_STATE_UNITS = (1000.0, 1000.0, 1.0, 1.0)
 
 def orifice_flow_shape(dp, dp_t):
     """f(dp) = dp / (dp^2 + dp_t^2)^(1/4): sqrt(|dp|) sign(dp) when |dp| >> dp_t, laminar
-    (dp / sqrt(dp_t)) near zero."""
+    (dp / sqrt(dp_t)) near zero.
+
+    Parameters
+    ----------
+    dp : float, AutoDiffXd or Expression
+        Pressure drop across the orifice, psi.
+    dp_t : float
+        Laminar-turbulent transition pressure, psi.
+    """
     return dp / dm.sqrt(dm.sqrt(dp * dp + dp_t * dp_t))
 
 
 def supply_pressure(p: ActuatorParams, t=None):
     """Ps [psi] at time ``t``: the steady supply, plus the pump ripple if there is one
-    (``ActuatorParams.supply_ripple``; generic arithmetic, ``t`` may be a symbolic Variable)."""
+    (``ActuatorParams.supply_ripple``; generic arithmetic, ``t`` may be a symbolic Variable).
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator (its supply pressure and ripple).
+    t : float or Variable or None
+        Time, s; used only with a ripple (None: a steady supply).
+    """
     r = p.supply_ripple
     if r is None:
         return p.supply_pressure_psi
@@ -59,7 +75,25 @@ def supply_pressure(p: ActuatorParams, t=None):
 
 def hydraulic_derivatives(p1, p2, rod, rod_rate, spool, p: ActuatorParams, supply_psi=None):
     """Second stage, chambers, rod and reflected surface load, for spool position ``spool``
-    (``supply_psi``: the supply pressure, if not the steady ``p.supply_pressure_psi``)."""
+    (``supply_psi``: the supply pressure, if not the steady ``p.supply_pressure_psi``).
+
+    Parameters
+    ----------
+    p1 : float, AutoDiffXd or Expression
+        Chamber 1 pressure, psi.
+    p2 : float, AutoDiffXd or Expression
+        Chamber 2 pressure, psi.
+    rod : float, AutoDiffXd or Expression
+        Rod position from mid stroke, in.
+    rod_rate : float, AutoDiffXd or Expression
+        Rod velocity, in/s.
+    spool : float, AutoDiffXd or Expression
+        Spool position, in.
+    p : ActuatorParams
+        The actuator's parameters.
+    supply_psi : float, Expression or None
+        Supply pressure, psi; None: the steady ``p.supply_pressure_psi``.
+    """
     ps, pr, dpt = p.supply_pressure_psi, p.return_pressure_psi, p.laminar_transition_psi
     if supply_psi is not None:
         ps = supply_psi
@@ -109,7 +143,15 @@ def hydraulic_derivatives(p1, p2, rod, rod_rate, spool, p: ActuatorParams, suppl
 def reflected_inertia(rod, p: ActuatorParams):
     """(M, dM/dx) [lbf s^2/in, lbf s^2/in^2]: rod mass plus surface inertia reflected through
     the horn, M = m + J / r^2 = m + 4 J L^2 / q (``kinematics.triangle_terms``); with
-    dq/dx = 4 g L, M' = -8 J L (2 g L^2 - q) / q^2 (= -2 J r' / r^3). Generic arithmetic."""
+    dq/dx = 4 g L, M' = -8 J L (2 g L^2 - q) / q^2 (= -2 J r' / r^3). Generic arithmetic.
+
+    Parameters
+    ----------
+    rod : float, AutoDiffXd or Expression
+        Rod position from mid stroke, in.
+    p : ActuatorParams
+        The actuator (piston mass, surface inertia, kinematics).
+    """
     length, g, q = triangle_terms(rod, p.kinematics)
     j_s = p.surface_inertia_lbf_in_s2
     mass = p.piston_mass_lbf_s2_per_in + j_s * (4.0 * length * length / q)
@@ -121,7 +163,19 @@ def actuator_derivatives(state, current_ma, p: ActuatorParams = ActuatorParams()
                          supply_psi=None):
     """Time derivative of the 7-element state (layout ``STATE_NAMES``) for servo current
     ``current_ma`` (and supply pressure ``supply_psi``, default the steady one). Works on
-    floats, AutoDiffXd and symbolic.Expression."""
+    floats, AutoDiffXd and symbolic.Expression.
+
+    Parameters
+    ----------
+    state : sequence
+        The 7-element state, layout ``STATE_NAMES`` (in, in/s, in, psi, psi, in, in/s).
+    current_ma : float, AutoDiffXd or Expression
+        The commanded servo current (limited by the amplifier), mA.
+    p : ActuatorParams
+        The actuator's parameters.
+    supply_psi : float, Expression or None
+        Supply pressure, psi; None: the steady ``p.supply_pressure_psi``.
+    """
     fs = first_stage_derivatives(state[FLAPPER], state[FLAPPER_RATE], state[SPOOL], current_ma, p)
     hy = hydraulic_derivatives(state[P1], state[P2], state[ROD], state[ROD_RATE], state[SPOOL], p,
                                supply_psi)
@@ -129,7 +183,15 @@ def actuator_derivatives(state, current_ma, p: ActuatorParams = ActuatorParams()
 
 
 def initial_state(p: ActuatorParams = ActuatorParams(), rod_in: float = 0.0) -> np.ndarray:
-    """At rest, centred spool, both chambers at the null pressure (Ps + Pr)/2 plus the load."""
+    """At rest, centred spool, both chambers at the null pressure (Ps + Pr)/2 plus the load.
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator's parameters.
+    rod_in : float
+        Rod position from mid stroke at rest, in.
+    """
     k = p.kinematics
     theta = math.radians(surface_deg_from_rod_in(rod_in, k))
     dp_load = p.hinge_stiffness_inlb_per_rad * theta / moment_arm_in(rod_in, k) / p.piston_area_in2
@@ -141,7 +203,15 @@ def initial_state(p: ActuatorParams = ActuatorParams(), rod_in: float = 0.0) -> 
 
 def hydraulic_natural_frequency_hz(p: ActuatorParams = ActuatorParams(), rod_in: float = 0.0):
     """Load resonance sqrt(K_oil / M): K_oil = beta A^2 (1/V1 + 1/V2) (Merritt, "Hydraulic
-    Control Systems", Wiley 1967), M the rod mass plus reflected surface inertia."""
+    Control Systems", Wiley 1967), M the rod mass plus reflected surface inertia.
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator's parameters.
+    rod_in : float
+        Rod position from mid stroke where the resonance is evaluated, in.
+    """
     a, v0, beta = p.piston_area_in2, p.chamber_volume_in3, p.bulk_modulus_psi
     k_oil = beta * a * a * (1.0 / (v0 + a * rod_in) + 1.0 / (v0 - a * rod_in))
     arm = moment_arm_in(rod_in, p.kinematics)
@@ -158,13 +228,29 @@ MECHANICAL_LAYOUT = [("rod_position", 1), ("rod_velocity", 1), ("chamber_pressur
 
 
 def rest_state(p: ActuatorParams = ActuatorParams()) -> np.ndarray:
-    """The state the actuator's blocks are relative to: at rest at mid stroke."""
+    """The state the actuator's blocks are relative to: at rest at mid stroke.
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator's parameters.
+    """
     return initial_state(p, 0.0)
 
 
 def physical_state(z, reference, units):
     """x = reference + z * unit per element (generic arithmetic; zero offsets are skipped so
-    the symbolic expressions stay as small as without an offset)."""
+    the symbolic expressions stay as small as without an offset).
+
+    Parameters
+    ----------
+    z : sequence
+        The state, as deviations in the units ``units``.
+    reference : sequence
+        The reference (rest) state, physical units.
+    units : sequence of float
+        The unit of each element (``HYDRAULIC_STATE_UNITS``).
+    """
     return [zi * u + r if r != 0.0 else zi * u for zi, r, u in zip(z, reference, units)]
 
 
@@ -172,7 +258,13 @@ def make_hydraulics(p: ActuatorParams = ActuatorParams()) -> SymbolicVectorSyste
     """Continuous second stage + rod + surface. State: deviation from ``rest_state`` in
     ``HYDRAULIC_STATE_UNITS`` (kpsi, kpsi, in, in/s), so the default context is at rest.
     Input: the spool position [in]. Output [rod in, rod velocity in/s, P1 psi, P2 psi, surface
-    deg], state only."""
+    deg], state only.
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator's parameters.
+    """
     z = [Variable(n) for n in STATE_NAMES[FIRST_STAGE_STATES:]]
     x = physical_state(z, rest_state(p)[FIRST_STAGE_STATES:], HYDRAULIC_STATE_UNITS)
     spool = Variable("spool_position_in")
@@ -185,17 +277,41 @@ def make_hydraulics(p: ActuatorParams = ActuatorParams()) -> SymbolicVectorSyste
 
 def ripple_time(p: ActuatorParams):
     """The symbolic time of a system whose supply ripples, else None (a time-invariant
-    system)."""
+    system).
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator (its ``supply_ripple``).
+    """
     return None if p.supply_ripple is None else Variable("t")
 
 
 def time_argument(time) -> dict:
-    """``SymbolicVectorSystem``'s ``time`` keyword when the system depends on time."""
+    """``SymbolicVectorSystem``'s ``time`` keyword when the system depends on time.
+
+    Parameters
+    ----------
+    time : Variable or None
+        The system's symbolic time; None: time-invariant.
+    """
     return {} if time is None else {"time": time}
 
 
 def demux_outputs(builder, name, source_port, layout):
-    """Split ``source_port`` into named pieces; ``layout`` is [(name, size), ...]."""
+    """Split ``source_port`` into named pieces; ``layout`` is [(name, size), ...].
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The builder the block is added to.
+    name : str
+        Name of the Demultiplexer block.
+    source_port : OutputPort
+        The vector output to split.
+    layout : list of (str, int)
+        The pieces' names and sizes, in order.
+    """
     from pydrake.systems.primitives import Demultiplexer
 
     demux = builder.AddNamedSystem(name, Demultiplexer([n for _, n in layout]))
@@ -209,7 +325,20 @@ HYDRAULICS_BLOCK = "hydraulics"
 def add_hydraulics(builder, p: ActuatorParams, add_first_stage, prefix: str = ""):
     """The hydraulics driven by a first stage: ``add_first_stage(builder)`` adds it and returns
     its (spool position output, servo current input). Returns the actuator's ports by name
-    (see ``servo_actuator.add_servo_actuator``), ``state_system`` the hydraulics block."""
+    (see ``servo_actuator.add_servo_actuator``), ``state_system`` the hydraulics block.
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The builder the blocks are added to.
+    p : ActuatorParams
+        The actuator's parameters.
+    add_first_stage : callable
+        ``add_first_stage(builder)`` adds the first stage and returns (spool position output port,
+        servo current input port).
+    prefix : str
+        Prefix of the blocks' names.
+    """
     hyd = builder.AddNamedSystem(prefix + HYDRAULICS_BLOCK, make_hydraulics(p))
     spool_port, current_port = add_first_stage(builder)
     builder.Connect(spool_port, hyd.get_input_port(0))
@@ -222,7 +351,19 @@ def add_hydraulics(builder, p: ActuatorParams, add_first_stage, prefix: str = ""
 def set_hydraulic_state(context, x0, p: ActuatorParams, formulation: str) -> None:
     """Put the mechanical part of the 7-element state ``x0`` into the hydraulics' context.
     Formulations with a sampled first stage start it from rest (zero state and current
-    before t = 0), so its part of ``x0`` must be zero."""
+    before t = 0), so its part of ``x0`` must be zero.
+
+    Parameters
+    ----------
+    context : Context
+        The hydraulics block's context.
+    x0 : array_like
+        The 7-element physical state (layout ``STATE_NAMES``), its first-stage part zero.
+    p : ActuatorParams
+        The actuator's parameters.
+    formulation : str
+        The first stage's name, for the message.
+    """
     from drake_lvdt.validation import ParameterError
 
     x0 = np.asarray(x0, dtype=float)

@@ -22,7 +22,19 @@ from drake_lvdt.validation import ParameterError, check_positive
 
 @dataclass(frozen=True)
 class KinematicsParams:
-    """Installation geometry, Table 4.2 (from Ballesteros 2015)."""
+    """Installation geometry, Table 4.2 (from Ballesteros 2015).
+
+    Parameters
+    ----------
+    horn_radius_in : float
+        Horn radius R, > 0.
+    neutral_length_in : float
+        Pin-to-pin length L0 at rod displacement 0, > 0.
+    anchor_distance_in : float
+        Anchor distance C, > 0.
+    stroke_in : float
+        Mechanical rod travel each way, > 0; |R - C| < L0 +- stroke < R + C (the triangle closes).
+    """
 
     horn_radius_in: float = 6.81          # R
     neutral_length_in: float = 19.88      # L0, pin-to-pin at x_p = 0
@@ -62,13 +74,27 @@ _sqrt = _elementwise(dm.sqrt, np.sqrt)
 
 
 def beta0_deg(p: KinematicsParams = KinematicsParams()) -> float:
-    """Neutral horn angle, eq. 4.4 (72.40 deg for Table 4.2)."""
+    """Neutral horn angle, eq. 4.4 (72.40 deg for Table 4.2).
+
+    Parameters
+    ----------
+    p : KinematicsParams
+        The installation geometry.
+    """
     r, l0, c = p.horn_radius_in, p.neutral_length_in, p.anchor_distance_in
     return math.degrees(math.acos((r * r + c * c - l0 * l0) / (2.0 * r * c)))
 
 
 def surface_deg_from_rod_in(x_in, p: KinematicsParams = KinematicsParams()):
-    """Surface deflection [deg] for rod displacement ``x_in`` [in], eq. 4.6."""
+    """Surface deflection [deg] for rod displacement ``x_in`` [in], eq. 4.6.
+
+    Parameters
+    ----------
+    x_in : float, numpy.ndarray, AutoDiffXd or Expression
+        Rod displacement from neutral, in.
+    p : KinematicsParams
+        The installation geometry.
+    """
     r, l0, c = p.horn_radius_in, p.neutral_length_in, p.anchor_distance_in
     length = l0 + x_in
     beta = _acos((r * r + c * c - length * length) / (2.0 * r * c))   # eq. 4.5
@@ -81,14 +107,30 @@ def surface_angle_rad(rod, k: KinematicsParams = KinematicsParams()):
     so that it is exactly 0.0 at x = 0 in floating point: the rest state is then an exact
     equilibrium and the integrator takes its longest steps until the command moves (with
     acos(g / 2RC) - radians(beta0) it is 5.9e-13 in/s^2 off, enough to excite the friction's
-    stiff mode; the symbolic actuator uses it). Generic arithmetic."""
+    stiff mode; the symbolic actuator uses it). Generic arithmetic.
+
+    Parameters
+    ----------
+    rod : float, AutoDiffXd or Expression
+        Rod displacement from neutral, in.
+    k : KinematicsParams
+        The installation geometry.
+    """
     rc2 = 2.0 * k.horn_radius_in * k.anchor_distance_in
     c0 = (k.horn_radius_in ** 2 + k.anchor_distance_in ** 2 - k.neutral_length_in ** 2) / rc2
     return dm.acos(c0 - rod * (2.0 * k.neutral_length_in + rod) / rc2) - math.acos(c0)
 
 
 def rod_in_from_surface_deg(theta_deg, p: KinematicsParams = KinematicsParams()):
-    """Rod displacement [in] giving surface deflection ``theta_deg``: eq. 4.5 solved for x_p."""
+    """Rod displacement [in] giving surface deflection ``theta_deg``: eq. 4.5 solved for x_p.
+
+    Parameters
+    ----------
+    theta_deg : float, numpy.ndarray, AutoDiffXd or Expression
+        Surface deflection, deg.
+    p : KinematicsParams
+        The installation geometry.
+    """
     r, l0, c = p.horn_radius_in, p.neutral_length_in, p.anchor_distance_in
     beta = (beta0_deg(p) + theta_deg) * (math.pi / 180.0)
     if isinstance(beta, float):     # the 500 Hz command path: plain math
@@ -101,6 +143,13 @@ def moment_arm_in(x_in, p: KinematicsParams = KinematicsParams()):
 
     Differentiating eq. 4.3, 2 L dL = 2 R C sin(beta) dbeta, so dx/dtheta = R C sin(beta) / L.
     It is also the lever that turns rod force into hinge moment (virtual work).
+
+    Parameters
+    ----------
+    x_in : float, numpy.ndarray, AutoDiffXd or Expression
+        Rod displacement from neutral, in.
+    p : KinematicsParams
+        The installation geometry.
     """
     length, cos_beta = _length_and_cos_beta(x_in, p)
     return p.horn_radius_in * p.anchor_distance_in * _sqrt(1.0 - cos_beta * cos_beta) / length
@@ -110,7 +159,15 @@ def triangle_terms(x_in, p: KinematicsParams = KinematicsParams()):
     """(L, g, q) at rod displacement ``x_in``: pin-to-pin length L = L0 + x, g = R^2 + C^2 - L^2
     = 2 R C cos(beta) (eq. 4.3) and q = (2 R C)^2 - g^2 = (2 R C sin(beta))^2, so that the
     moment arm is sqrt(q) / (2 L). Polynomials only: the symbolic actuator builds its reflected
-    load from these few small pieces (Drake evaluates a repeated subexpression every time)."""
+    load from these few small pieces (Drake evaluates a repeated subexpression every time).
+
+    Parameters
+    ----------
+    x_in : float, numpy.ndarray, AutoDiffXd or Expression
+        Rod displacement from neutral, in.
+    p : KinematicsParams
+        The installation geometry.
+    """
     r, l0, c = p.horn_radius_in, p.neutral_length_in, p.anchor_distance_in
     length = l0 + x_in
     g = r * r + c * c - length * length

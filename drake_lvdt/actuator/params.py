@@ -25,7 +25,17 @@ class SupplyRipple:
     """The pump's pressure ripple at the actuator, Ps(t) = Ps + A sin(2 pi f t), f the
     piston frequency (pistons x shaft speed; its harmonics are left out). Defaults: a
     9-piston engine-driven pump at 3750 rpm, 562.5 Hz; the amplitude, 50 psi (1.7 % of the
-    supply), is assumed (no pump or system specification checked)."""
+    supply), is assumed (no pump or system specification checked).
+
+    Parameters
+    ----------
+    amplitude_psi : float
+        Ripple amplitude A, >= 0 (and < supply - return pressure, checked by ``ActuatorParams``).
+    pistons : int
+        Number of pump pistons, >= 1.
+    shaft_speed_rpm : float
+        Pump shaft speed, rpm, > 0.
+    """
 
     amplitude_psi: float = 50.0
     pistons: int = 9
@@ -47,6 +57,71 @@ class ActuatorParams:
 
     "B15" marks values from Ballesteros (2015)'s parameter script (the rudder channel of his
     MATLAB model, built on Constantino 2010); eq. numbers refer to the dissertation.
+
+    Parameters
+    ----------
+    supply_pressure_psi : float
+        Supply pressure Ps (its steady part), > 0.
+    return_pressure_psi : float
+        Return pressure Pr, >= 0 and < ``supply_pressure_psi``.
+    rating_supply_pressure_psi : float
+        Supply pressure at which the valve's catalogue figures (rated flow, null pressure gain)
+        hold, > 0.
+    rating_return_pressure_psi : float
+        Return pressure of that rating, >= 0 and < ``rating_supply_pressure_psi``.
+    current_limit_ma : float
+        Rated current, the servo amplifier's saturation, > 0.
+    torque_motor_gain_inlb_per_ma : float
+        Torque-motor gain Kt, > 0.
+    armature_stiffness_inlb_per_in : float
+        Armature-flapper stiffness K (eq. 3.40), > 0.
+    armature_damping_inlb_s_per_in : float
+        Armature-flapper damping B (eq. 3.40), > 0.
+    armature_inertia_inlb_s2_per_in : float
+        Armature-flapper inertia J (eq. 3.40), > 0.
+    feedback_wire_stiffness_inlb_per_in : float
+        Feedback-wire stiffness K_fw, > 0.
+    first_stage_flow_gain_in3_per_s_per_in : float
+        First-stage flow per flapper displacement K_f (eq. 3.42), > 0.
+    spool_end_area_in2 : float
+        Spool end area A_s (eq. 3.42), > 0.
+    rated_flow_gpm : float
+        No-load flow at rated current at the rating pressures, US gal/min, > 0.
+    null_pressure_gain_ratio : float
+        Blocked-port load pressure per 1 % of rated current at the rating pressures, as a fraction
+        of the supply pressure, > 0 (it sets the null clearance).
+    laminar_transition_psi : float
+        Pressure drop dp_t of the orifice law's laminar-turbulent transition, > 0.
+    piston_area_in2 : float
+        Piston annulus area A (equal-area actuator), > 0.
+    chamber_volume_in3 : float
+        Volume V0 of each chamber at mid stroke, > ``piston_area_in2`` * ``kinematics.stroke_in``.
+    bulk_modulus_psi : float
+        Effective bulk modulus beta (oil with hose and entrained air), > 0.
+    piston_mass_lb : float
+        Piston and rod mass, lb (mass), > 0.
+    rod_damping_lbf_s_per_in : float
+        Viscous seal damping b, >= 0.
+    coulomb_friction_lbf : float
+        Seal Coulomb friction F_c, >= 0.
+    friction_velocity_in_per_s : float
+        Velocity v_s of the Coulomb friction's tanh smoothing, > 0.
+    leakage_in3_per_s_per_psi : float
+        Laminar cross-piston leakage coefficient C_l, >= 0.
+    surface_inertia_lbf_in_s2 : float
+        Surface inertia about the hinge J_s, >= 0.
+    surface : SurfaceAero
+        The surface's area, chord and hinge-moment derivatives (the aerodynamic hinge load).
+    condition : FlightCondition
+        The flight condition of the hinge load (default ``aero.CONDITIONS["sizing"]``).
+    stop_stiffness_lbf_per_in : float
+        Stiffness k of the end stops (the actuator attachment), > 0.
+    stop_damping_s_per_in : float
+        Hunt-Crossley damping c of the stops (force k d (1 + c v)), s/in, >= 0.
+    kinematics : KinematicsParams
+        The installation geometry (RLC triangle and stroke).
+    supply_ripple : SupplyRipple | None
+        The pump's pressure ripple on the supply (amplitude < Ps - Pr); None: a steady supply.
     """
 
     # Hydraulic supply (B15). The valve's catalogue figures below (rated flow, null pressure

@@ -46,6 +46,19 @@ def add_servo_actuator(builder, p: ActuatorParams, first_stage,
     rod velocity, P1, P2, surface angle (, spool position)], which a logger can read without
     the split; and ``state_system``, the block holding the mechanical state (its default
     context is the actuator at rest, see ``set_initial_state`` for another state).
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The builder the blocks are added to.
+    p : ActuatorParams
+        The actuator's parameters.
+    first_stage : FirstStage or str
+        The first-stage formulation (a ``FIRST_STAGES`` variant or its name).
+    current_hold_period_s : float
+        How long the servo current is held between changes, s (used by the exact first stage).
+    prefix : str
+        Prefix of the blocks' names.
     """
     variant = FIRST_STAGES.resolve(first_stage)
     return variant.add(builder, p, current_hold_period_s, prefix)
@@ -57,7 +70,17 @@ def make_servo_actuator(p: ActuatorParams = ActuatorParams(),
     """``add_servo_actuator`` as a Diagram with those ports, named
     ``servo_actuator_{first stage name}``. The standalone actuator defaults to the continuous
     first stage, the reference formulation, which takes any current and linearises as one
-    continuous system (the loop's ``exact`` needs a current held per controller period)."""
+    continuous system (the loop's ``exact`` needs a current held per controller period).
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator's parameters.
+    first_stage : FirstStage or str
+        The first-stage formulation (a ``FIRST_STAGES`` variant or its name).
+    current_hold_period_s : float
+        How long the servo current is held between changes, s (used by the exact first stage).
+    """
     variant = FIRST_STAGES.resolve(first_stage)
     builder = DiagramBuilder()
     ports = add_servo_actuator(builder, p, variant, current_hold_period_s)
@@ -74,7 +97,24 @@ def set_initial_state(root_context, state_system, p: ActuatorParams, first_stage
     """Put the actuator at rest at ``rod_in`` (``initial_state``), or in ``x0`` (7 elements,
     physical units, layout ``hydraulics.STATE_NAMES``), in the context of ``state_system``
     (``add_servo_actuator(...)["state_system"]``) inside ``root_context``. Not needed for the
-    rest state at mid stroke: that is the default context."""
+    rest state at mid stroke: that is the default context.
+
+    Parameters
+    ----------
+    root_context : Context
+        The root context of the diagram that holds the actuator.
+    state_system : System
+        The block holding the mechanical state (``add_servo_actuator(...)["state_system"]``).
+    p : ActuatorParams
+        The actuator's parameters.
+    first_stage : FirstStage or str
+        The first-stage formulation (a ``FIRST_STAGES`` variant or its name).
+    rod_in : float
+        Rod position from mid stroke at rest, in (used when ``x0`` is None).
+    x0 : array_like or None
+        The 7-element physical state (layout ``hydraulics.STATE_NAMES``); None: at rest at
+        ``rod_in``.
+    """
     variant = FIRST_STAGES.resolve(first_stage)
     x0 = initial_state(p, rod_in) if x0 is None else x0
     variant.set_state(state_system, state_system.GetMyMutableContextFromRoot(root_context),

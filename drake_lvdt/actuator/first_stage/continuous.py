@@ -46,7 +46,13 @@ class ContinuousFirstStage(FirstStage, name="continuous", label="continuous (7 s
 def make_dynamics(p) -> SymbolicVectorSystem:
     """The 7-state actuator: input servo current [mA]; state the deviation from
     ``rest_state``; output [rod in, rod velocity in/s, P1 psi, P2 psi, surface deg, spool in],
-    state only."""
+    state only.
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator's parameters.
+    """
     z = [Variable(n) for n in STATE_NAMES]
     x = physical_state(z, rest_state(p), UNITS)
     i = Variable("servo_current")

@@ -61,7 +61,27 @@ class ExactFirstStage(FirstStage, name="exact", label="exact (closed form)", col
 
 @dataclass(frozen=True)
 class HeldCurrentSolution:
-    """Everything the closed form needs, computed once from the parameters."""
+    """Everything the closed form needs, computed once from the parameters.
+
+    Parameters
+    ----------
+    period_s : float
+        The hold period T, s.
+    phi : np.ndarray
+        e^{A T}, 3 x 3.
+    gamma : np.ndarray
+        A^-1 (e^{A T} - I) b, 3.
+    z_per_ma : np.ndarray
+        z_inf per mA of current, -A^-1 b ([in, in/s, in] per mA; spool entry Kt / K_fw).
+    sigma : float
+        Real part of the armature pair sigma +- j omega, 1/s.
+    omega : float
+        Imaginary part of the armature pair, rad/s.
+    spool_pole : float
+        The real pole lambda, 1/s.
+    modal : np.ndarray
+        M, 3 x 3: [alpha, beta, gamma] = M (z_k - z_inf).
+    """
 
     period_s: float
     phi: np.ndarray            # e^{A T}
@@ -74,6 +94,16 @@ class HeldCurrentSolution:
 
 
 def held_current_solution(p: ActuatorParams, period_s: float) -> HeldCurrentSolution:
+    """The closed form's matrices and modes for the actuator ``p`` and the hold period
+    ``period_s``.
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator's first-stage parameters (an underdamped armature is required).
+    period_s : float
+        The hold period T (the controller's period), s, > 0.
+    """
     check_positive("period_s", period_s, "s")
     a, b = first_stage_matrices(p)
     lam, vec = np.linalg.eig(a)
@@ -100,20 +130,48 @@ def held_current_solution(p: ActuatorParams, period_s: float) -> HeldCurrentSolu
 def spool_between_updates(tau, z_k, current_ma, s: HeldCurrentSolution):
     """Spool position [in] at ``tau`` s after an update, from the state ``z_k`` at the update
     and the (amplifier-limited) current held since. Generic arithmetic: floats, AutoDiffXd,
-    symbolic.Expression."""
+    symbolic.Expression.
+
+    Parameters
+    ----------
+    tau : float, AutoDiffXd or Expression
+        Time since the update, s.
+    z_k : sequence
+        First-stage state [x_f in, x_f' in/s, x_s in] at the update.
+    current_ma : float, AutoDiffXd or Expression
+        The amplifier-limited current held since the update, mA.
+    s : HeldCurrentSolution
+        The closed form.
+    """
     return spool_from_modal(tau, modal_coefficients(z_k, current_ma, s), s)
 
 
 def modal_coefficients(z_k, current_ma, s: HeldCurrentSolution):
     """[alpha, beta, gamma, x_s,inf]: linear in (z_k, i), so a C++ block computes them once per
-    update (``modal_output_matrices``)."""
+    update (``modal_output_matrices``).
+
+    Parameters
+    ----------
+    z_k : sequence
+        First-stage state [x_f in, x_f' in/s, x_s in] at the update.
+    current_ma : float, AutoDiffXd or Expression
+        The amplifier-limited current held since the update, mA.
+    s : HeldCurrentSolution
+        The closed form.
+    """
     w = [z_k[n] - s.z_per_ma[n] * current_ma for n in range(3)]
     return [sum(s.modal[r, n] * w[n] for n in range(3)) for r in range(3)] + [
         s.z_per_ma[2] * current_ma]
 
 
 def modal_output_matrices(s: HeldCurrentSolution):
-    """(C, D) with [alpha, beta, gamma, x_s,inf, t_k + T] = C [z_k, t_k + T] + D i."""
+    """(C, D) with [alpha, beta, gamma, x_s,inf, t_k + T] = C [z_k, t_k + T] + D i.
+
+    Parameters
+    ----------
+    s : HeldCurrentSolution
+        The closed form.
+    """
     c = np.zeros((5, 4))
     d = np.zeros((5, 1))
     c[:3, :3] = s.modal
@@ -125,7 +183,17 @@ def modal_output_matrices(s: HeldCurrentSolution):
 
 def spool_from_modal(tau, coefficients, s: HeldCurrentSolution):
     """x_s = x_s,inf + e^{sigma tau} (alpha cos(omega tau) + beta sin(omega tau))
-    + gamma e^{lambda tau}."""
+    + gamma e^{lambda tau}.
+
+    Parameters
+    ----------
+    tau : float, AutoDiffXd or Expression
+        Time since the update, s.
+    coefficients : sequence
+        [alpha, beta, gamma, x_s,inf] (``modal_coefficients``), in.
+    s : HeldCurrentSolution
+        The closed form.
+    """
     alpha, beta, gamma, x_inf = coefficients
     return (x_inf + dm.exp(s.sigma * tau) * (alpha * dm.cos(s.omega * tau)
                                              + beta * dm.sin(s.omega * tau))
@@ -153,6 +221,17 @@ def add_exact_first_stage(builder, p: ActuatorParams, s: HeldCurrentSolution, pr
 
     Block names are prefixed by ``prefix``. Returns ``(spool_position_output_port,
     servo_current_input_port)``.
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The builder the blocks are added to.
+    p : ActuatorParams
+        The actuator (its current limit).
+    s : HeldCurrentSolution
+        The closed form (``held_current_solution``).
+    prefix : str
+        Prefix of the blocks' names.
     """
     lim = p.current_limit_ma
     amp = builder.AddNamedSystem(prefix + "servo_amplifier", Saturation([-lim], [lim]))

@@ -27,8 +27,33 @@ class FirstStage(Variant, registry=FIRST_STAGES, requires=("held_current",)):
 
     @abc.abstractmethod
     def add(self, builder, p, hold_period_s: float, prefix: str = "") -> dict:
-        """The actuator with this first stage, for the actuator parameters ``p``."""
+        """The actuator with this first stage, for the actuator parameters ``p``.
+
+        Parameters
+        ----------
+        builder : DiagramBuilder
+            The builder the blocks are added to.
+        p : ActuatorParams
+            The actuator's parameters.
+        hold_period_s : float
+            How long the servo current is held between changes (the controller's period), s; used
+            by a formulation with ``held_current``.
+        prefix : str
+            Prefix of the blocks' names.
+        """
 
     @abc.abstractmethod
     def set_state(self, system, context, x0, p) -> None:
-        """Put the physical state ``x0`` into ``system``'s context."""
+        """Put the physical state ``x0`` into ``system``'s context.
+
+        Parameters
+        ----------
+        system : System
+            The block holding the mechanical state (``add(...)["state_system"]``).
+        context : Context
+            That block's context.
+        x0 : array_like
+            The 7-element physical state (layout ``hydraulics.STATE_NAMES``).
+        p : ActuatorParams
+            The actuator's parameters.
+        """

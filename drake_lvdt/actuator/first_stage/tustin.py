@@ -44,7 +44,13 @@ FIRST_STAGE_PERIOD_S = 1e-5   # Ballesteros' fixed step, Section 3.5.1
 class TustinFirstStage(FirstStage, name="tustin", label="Tustin 1e-5 s (dissertation)",
                        color="tab:orange",
                        doc="the dissertation's Tustin-discretised first stage (eqs. 3.41, 3.43)"):
-    """``period_s``: the discrete first stage's update period (the dissertation's 1e-5 s)."""
+    """``period_s``: the discrete first stage's update period (the dissertation's 1e-5 s).
+
+    Parameters
+    ----------
+    period_s : float
+        Update period of the discrete first stage, s, > 0.
+    """
 
     period_s: float = FIRST_STAGE_PERIOD_S
 
@@ -62,7 +68,15 @@ class TustinFirstStage(FirstStage, name="tustin", label="Tustin 1e-5 s (disserta
 
 
 def tustin(tf: TransferFunction, dt: float = FIRST_STAGE_PERIOD_S) -> TransferFunction:
-    """Bilinear (Tustin) discretisation, eq. 3.39, as MATLAB's c2d(sys, dt, 'tustin')."""
+    """Bilinear (Tustin) discretisation, eq. 3.39, as MATLAB's c2d(sys, dt, 'tustin').
+
+    Parameters
+    ----------
+    tf : TransferFunction
+        The continuous transfer function.
+    dt : float
+        Sample period, s.
+    """
     return TransferFunction(*lti.tustin(tf.num, tf.den, dt), dt)
 
 
@@ -71,6 +85,13 @@ def discrete_first_stage(p: ActuatorParams = ActuatorParams(),
     """Eqs. 3.41 and 3.43 computed from the continuous parameters.
 
     Returns ``(armature_flapper_d, spool_d)`` as TransferFunctions in z.
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator's first-stage parameters.
+    dt : float
+        Sample period, s.
     """
     return tustin(armature_flapper_tf(p), dt), tustin(spool_tf(p), dt)
 
@@ -81,6 +102,17 @@ def first_stage_update(state, current_ma, p: ActuatorParams = ActuatorParams(),
 
     ``state`` = [w1, w2 (armature-flapper, direct form II transposed), Q[k-1] in^3/s,
     x_s[k-1] in].
+
+    Parameters
+    ----------
+    state : sequence
+        [w1, w2 (armature-flapper, direct form II transposed), Q[k-1] in^3/s, x_s[k-1] in].
+    current_ma : float, AutoDiffXd or Expression
+        The commanded servo current (limited here), mA.
+    p : ActuatorParams
+        The actuator's first-stage parameters.
+    dt : float
+        Sample period, s.
     """
     af, sp = discrete_first_stage(p, dt)
     b0, b1, b2 = af.num
@@ -105,6 +137,13 @@ def first_stage_linear_part(p: ActuatorParams = ActuatorParams(),
 
     State [w1, w2, Q[k-1]], input [sat(i[k]) mA, x_s[k-1] in], output the unsaturated spool
     sample x_s[k-1] + g (Q[k] + Q[k-1]).
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator's first-stage parameters.
+    dt : float
+        Sample period, s.
     """
     af, sp = discrete_first_stage(p, dt)
     b0, b1, b2 = af.num
@@ -141,6 +180,17 @@ def add_tustin_first_stage(builder, p: ActuatorParams = ActuatorParams(),
     state: its DoCalcTimeDerivatives asserts time_period == 0.)
 
     Returns ``(spool_position_output_port, servo_current_input_port)``.
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The builder the blocks are added to.
+    p : ActuatorParams
+        The actuator's first-stage parameters.
+    dt : float
+        Update period of the blocks, s, > 0.
+    prefix : str
+        Prefix of the blocks' names.
     """
     check_positive("dt", dt, "s")
     lim_i, lim = p.current_limit_ma, p.rated_spool_travel_in
