@@ -78,7 +78,20 @@ _ROD, _FLOW, _VEL, _PREV, _PREV2, _BIAS = 3, 4, 5, 6, 7, 8
 @dataclass(frozen=True)
 class ModelParams:
     """The monitor's model: the nominal actuator it believes (its flight condition is
-    replaced by the inputs') and the slow correction's corner ``correction_hz``."""
+    replaced by the inputs') and the slow correction's corner ``correction_hz``.
+
+    Parameters
+    ----------
+    actuator : ActuatorParams
+        The nominal actuator the model believes (its flight condition is replaced by the monitor's
+        inputs).
+    correction_hz : float
+        Corner f_c of the slow type-2 correction once armed, Hz, >= 0.
+    alignment_s : float
+        Duration of the alignment after power-up (the decisions disarmed), s, >= 0.
+    alignment_hz : float
+        Corner of the correction during the alignment, Hz, >= 0.
+    """
 
     actuator: ActuatorParams = ActuatorParams()
     correction_hz: float = 0.1
@@ -96,7 +109,18 @@ class ReducedActuatorModel:
 
     ``step(state, current_ma, params_at_condition)`` advances it one period with the current
     held over it; ``predicted(state)`` is what the sensor should read; ``correct(state,
-    residual)`` applies the slow correction. Plain floats, a numpy state of ``MODEL_SIZE``."""
+    residual)`` applies the slow correction. Plain floats, a numpy state of ``MODEL_SIZE``.
+
+    Parameters
+    ----------
+    params : ModelParams
+        The model's parameters.
+    period_s : float
+        The control period, s, > 0.
+    sensor : SensorModel
+        The small-signal model of the position sensor the prediction is compared with (its delay
+        must stay within two periods).
+    """
 
     def __init__(self, params: ModelParams, period_s: float,
                  sensor: SensorModel = SensorModel()):
@@ -117,7 +141,15 @@ class ReducedActuatorModel:
         self._conditions: dict = {}
 
     def at_condition(self, dynamic_pressure_pa: float, airspeed_m_s: float) -> ActuatorParams:
-        """The nominal actuator at the flight condition (q, V) (cached)."""
+        """The nominal actuator at the flight condition (q, V) (cached).
+
+        Parameters
+        ----------
+        dynamic_pressure_pa : float
+            Dynamic pressure q (taken as 0 when the airspeed is 0), Pa.
+        airspeed_m_s : float
+            True airspeed, m/s.
+        """
         key = (float(dynamic_pressure_pa), float(airspeed_m_s))
         if key not in self._conditions:
             q = key[0] if key[1] > 0.0 else 0.0
@@ -128,7 +160,17 @@ class ReducedActuatorModel:
     def load_pressure_psi(self, rod_in: float, velocity_in_per_s: float,
                           p: ActuatorParams) -> float:
         """P_L holding the hinge load, its damping, the seal damping and the Coulomb friction
-        at (x, v)."""
+        at (x, v).
+
+        Parameters
+        ----------
+        rod_in : float
+            Rod position from mid stroke, in.
+        velocity_in_per_s : float
+            Rod velocity, in/s.
+        p : ActuatorParams
+            The actuator at the flight condition (``at_condition``).
+        """
         arm = moment_arm_in(rod_in, p.kinematics)
         force = (p.hinge_stiffness_inlb_per_rad * surface_angle_rad(rod_in, p.kinematics) / arm
                  + (p.hinge_damping_inlb_s_per_rad / arm ** 2 + p.rod_damping_lbf_s_per_in)
@@ -138,7 +180,15 @@ class ReducedActuatorModel:
         return force / p.piston_area_in2
 
     def compliance_in_per_psi(self, rod_in: float, p: ActuatorParams) -> float:
-        """A / K_oil: how far the rod is behind the flow per psi of load pressure."""
+        """A / K_oil: how far the rod is behind the flow per psi of load pressure.
+
+        Parameters
+        ----------
+        rod_in : float
+            Rod position from mid stroke, in.
+        p : ActuatorParams
+            The actuator (piston area, chamber volume, bulk modulus).
+        """
         a = p.piston_area_in2
         return 1.0 / (p.bulk_modulus_psi * a * (1.0 / (p.chamber_volume_in3 + a * rod_in)
                                                 + 1.0 / (p.chamber_volume_in3 - a * rod_in)))
@@ -146,7 +196,19 @@ class ReducedActuatorModel:
     def rod_velocity_in_per_s(self, spool_in: float, load_psi: float, rod_in: float,
                               p: ActuatorParams) -> float:
         """(Q1 - C_l P_L) / A at the quasi-static pressures: the plant's chamber-1 equation
-        at v = 0 times V1 / (beta A)."""
+        at v = 0 times V1 / (beta A).
+
+        Parameters
+        ----------
+        spool_in : float
+            Spool position, in.
+        load_psi : float
+            Load pressure P_L = P1 - P2, psi.
+        rod_in : float
+            Rod position from mid stroke, in.
+        p : ActuatorParams
+            The actuator at the flight condition (``at_condition``).
+        """
         mid = 0.5 * (p.supply_pressure_psi + p.return_pressure_psi)
         rates = hydraulic_derivatives(mid + 0.5 * load_psi, mid - 0.5 * load_psi, rod_in, 0.0,
                                       spool_in, p)
@@ -154,7 +216,17 @@ class ReducedActuatorModel:
         return float(rates[0]) * v1 / (p.bulk_modulus_psi * p.piston_area_in2)
 
     def step(self, state: np.ndarray, current_ma: float, p: ActuatorParams) -> np.ndarray:
-        """The state one period later, the current ``current_ma`` held over it."""
+        """The state one period later, the current ``current_ma`` held over it.
+
+        Parameters
+        ----------
+        state : np.ndarray
+            The model's state (layout ``MODEL_STATE``).
+        current_ma : float
+            The commanded current held over the period (limited to the amplifier's), mA.
+        p : ActuatorParams
+            The actuator at the flight condition (``at_condition``).
+        """
         i = min(max(float(current_ma), -p.current_limit_ma), p.current_limit_ma)
         z, rod = state[:3], state[_ROD]
         spool_mean = float(self._c_mean @ z) + self._d_mean * i
@@ -174,23 +246,51 @@ class ReducedActuatorModel:
 
     def predicted(self, state: np.ndarray) -> float:
         """What the sensor reads now: the rod ``delay`` periods ago (linear between the
-        stored positions)."""
+        stored positions).
+
+        Parameters
+        ----------
+        state : np.ndarray
+            The model's state (layout ``MODEL_STATE``).
+        """
         history = (state[_ROD], state[_PREV], state[_PREV2])
         k = int(math.floor(self._delay))
         frac = self._delay - k
         return (1.0 - frac) * history[k] + frac * history[k + 1] if frac > 0 else history[k]
 
     def aligning(self, t: float) -> bool:
-        """Whether ``t`` [s] is within the alignment after power-up."""
+        """Whether ``t`` [s] is within the alignment after power-up.
+
+        Parameters
+        ----------
+        t : float
+            Time since power-up, s.
+        """
         return t < self.params.alignment_s - 1e-9
 
     def correction_gains(self, t: float) -> tuple[float, float]:
-        """(position gain, velocity-bias gain [1/s]) per step at time ``t``."""
+        """(position gain, velocity-bias gain [1/s]) per step at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time since power-up, s.
+        """
         return self._gains[0 if self.aligning(t) else 1]
 
     def correct(self, state: np.ndarray, residual_in: float, t: float) -> np.ndarray:
         """The rod's estimate (and its history) and the velocity bias moved by the
-        correction's gains at ``t`` times the residual."""
+        correction's gains at ``t`` times the residual.
+
+        Parameters
+        ----------
+        state : np.ndarray
+            The model's state (layout ``MODEL_STATE``).
+        residual_in : float
+            The residual r, measured minus predicted position, in.
+        t : float
+            Time since power-up, s.
+        """
         out = state.copy()
         g_position, g_bias = self.correction_gains(t)
         out[[_ROD, _FLOW, _PREV, _PREV2]] += g_position * residual_in

@@ -51,6 +51,13 @@ JAM_WINDOW_FRAMES = 10
 
 
 def fired_tests(bits: int) -> list[str]:
+    """The names (``TEST_NAMES``) of the tests whose bits are set in ``bits``.
+
+    Parameters
+    ----------
+    bits : int
+        The status's bit field (``OFC | RUNAWAY | JAM | CURRENT``).
+    """
     return [name for bit, name in TEST_NAMES.items() if int(bits) & bit]
 
 
@@ -58,7 +65,24 @@ def fired_tests(bits: int) -> list[str]:
 class DecisionParams:
     """The tests' structure (their thresholds come from the healthy campaign): the OFC
     test's band, confirmation count and time-out, the position test's mean and
-    persistence, the current test's persistence."""
+    persistence, the current test's persistence.
+
+    Parameters
+    ----------
+    band_hz : tuple
+        (low, high) of the OFC test's band-pass, Hz: low > 0, low <= high <= 250.
+    ofc_count : int
+        Alternating overshoots that confirm an OFC, >= 2.
+    ofc_timeout_frames : int
+        Frames without a counted overshoot after which the count restarts, >= 1.
+    position_average_frames : int
+        Length of the position test's mean of residuals, frames, >= 1 (at most
+        ``monitor.AVERAGE_HISTORY`` in the monitor).
+    position_frames : int
+        Consecutive frames the position statistic must exceed its threshold, >= 1.
+    current_frames : int
+        Consecutive frames the current statistic must exceed its threshold, >= 1.
+    """
 
     band_hz: tuple = (0.4, 12.0)
     ofc_count: int = 4
@@ -80,13 +104,31 @@ class DecisionParams:
 
 def bandpass(params: DecisionParams, period_s: float) -> np.ndarray:
     """The OFC band's Butterworth band-pass as second-order sections (bilinear, scipy's
-    ``butter(2, band, "bandpass", output="sos")``), shape (2, 6)."""
+    ``butter(2, band, "bandpass", output="sos")``), shape (2, 6).
+
+    Parameters
+    ----------
+    params : DecisionParams
+        The tests' structure (its ``band_hz``).
+    period_s : float
+        The frame (control) period, s.
+    """
     return butter(2, params.band_hz, btype="bandpass", fs=1.0 / period_s, output="sos")
 
 
 def sos_step(sos: np.ndarray, z, x: float) -> tuple[float, list]:
     """One sample through the sections ``sos`` in transposed direct form II (state ``z``,
-    two per section): what ``scipy.signal.sosfilt`` computes."""
+    two per section): what ``scipy.signal.sosfilt`` computes.
+
+    Parameters
+    ----------
+    sos : np.ndarray
+        Second-order sections, one row (b0, b1, b2, a0, a1, a2) per section.
+    z : sequence of float
+        The filter state, two per section.
+    x : float
+        This sample's input.
+    """
     out = []
     for k, (b0, b1, b2, _, a1, a2) in enumerate(sos):
         z0, z1 = z[2 * k], z[2 * k + 1]
@@ -103,6 +145,7 @@ OFC_STATE = 3
 
 
 def ofc_initial() -> np.ndarray:
+    """The OFC counter's state before the first frame: no count, no sign, no frames since."""
     return np.array([0.0, 0.0, 0.0])
 
 
@@ -110,7 +153,25 @@ def ofc_initial() -> np.ndarray:
 def ofc_update(count: float, sign: float, since: float, residual: float, threshold: float,
                ofc_count: int, timeout_frames: int) -> tuple[float, float, float]:
     """One frame of the counter on plain floats: (count, sign, frames since). Compiled
-    (numba): the Drake monitor calls it every frame, ``ofc_first`` over a record."""
+    (numba): the Drake monitor calls it every frame, ``ofc_first`` over a record.
+
+    Parameters
+    ----------
+    count : float
+        Overshoots counted so far.
+    sign : float
+        Sign of the last counted overshoot (0: none).
+    since : float
+        Frames since the last counted overshoot.
+    residual : float
+        This frame's band-passed excess residual, in.
+    threshold : float
+        The OFC threshold theta, in.
+    ofc_count : int
+        Overshoots that confirm an OFC (``DecisionParams.ofc_count``).
+    timeout_frames : int
+        Frames after which the count restarts (``DecisionParams.ofc_timeout_frames``).
+    """
     since += 1.0
     if since > timeout_frames:
         count, sign = 0.0, 0.0
@@ -122,7 +183,19 @@ def ofc_update(count: float, sign: float, since: float, residual: float, thresho
 
 def ofc_step(state: np.ndarray, residual: float, threshold: float,
              params: DecisionParams) -> tuple[np.ndarray, bool]:
-    """(new counter state, confirmed) after one frame of the band-passed residual."""
+    """(new counter state, confirmed) after one frame of the band-passed residual.
+
+    Parameters
+    ----------
+    state : np.ndarray
+        The counter's state [count, sign, frames since] (``OFC_STATE``).
+    residual : float
+        This frame's band-passed excess residual, in.
+    threshold : float
+        The OFC threshold theta, in.
+    params : DecisionParams
+        The tests' structure (confirmation count, time-out).
+    """
     count, sign, since = ofc_update(float(state[0]), float(state[1]), float(state[2]),
                                     residual, threshold, params.ofc_count,
                                     params.ofc_timeout_frames)
@@ -141,7 +214,17 @@ def _ofc_scan(residual, threshold, ofc_count, timeout_frames) -> int:
 
 
 def ofc_first(residual: np.ndarray, threshold: float, params: DecisionParams) -> int | None:
-    """The first frame at which the OFC test confirms at ``threshold`` (None: never)."""
+    """The first frame at which the OFC test confirms at ``threshold`` (None: never).
+
+    Parameters
+    ----------
+    residual : np.ndarray
+        The band-passed excess residual of a record, one per frame, in.
+    threshold : float
+        The OFC threshold theta, in.
+    params : DecisionParams
+        The tests' structure (confirmation count, time-out).
+    """
     k = _ofc_scan(np.ascontiguousarray(residual, dtype=float), float(threshold),
                   params.ofc_count, params.ofc_timeout_frames)
     return None if k < 0 else int(k)
@@ -152,7 +235,17 @@ def ofc_critical(residual: np.ndarray, params: DecisionParams, rel_tol: float = 
     bisection between 0 and max |residual| (0: never, even at threshold 0). The count at a
     threshold is not strictly monotone in it (a counted overshoot restarts the time-out), so
     the bisection finds one threshold of the boundary; ``tests/test_monitoring.py`` checks
-    it against the step function on either side."""
+    it against the step function on either side.
+
+    Parameters
+    ----------
+    residual : np.ndarray
+        The band-passed excess residual of a record, one per frame, in.
+    params : DecisionParams
+        The tests' structure (confirmation count, time-out).
+    rel_tol : float
+        Relative tolerance of the bisection.
+    """
     r = np.asarray(residual, dtype=float)
     hi = float(np.max(np.abs(r))) if r.size else 0.0
     if hi == 0.0 or ofc_first(r, 0.0, params) is None:
@@ -171,14 +264,34 @@ def ofc_critical(residual: np.ndarray, params: DecisionParams, rel_tol: float = 
 
 def persistence_step(run: float, statistic: float, threshold: float,
                      frames: int) -> tuple[float, bool]:
-    """(new run length, fired): ``statistic`` above ``threshold`` for ``frames`` frames."""
+    """(new run length, fired): ``statistic`` above ``threshold`` for ``frames`` frames.
+
+    Parameters
+    ----------
+    run : float
+        Consecutive frames above the threshold so far.
+    statistic : float
+        This frame's statistic (in or mA).
+    threshold : float
+        The threshold, in the statistic's unit.
+    frames : int
+        Consecutive frames above the threshold that fire the test.
+    """
     run = run + 1.0 if statistic > threshold else 0.0
     return run, run >= frames
 
 
 def persistence_critical(statistic: np.ndarray, frames: int) -> float:
     """The largest threshold at which ``statistic`` stays above it for ``frames`` consecutive
-    frames: max over k of the minimum over frames k - frames + 1 .. k (0 if too short)."""
+    frames: max over k of the minimum over frames k - frames + 1 .. k (0 if too short).
+
+    Parameters
+    ----------
+    statistic : np.ndarray
+        The statistic of a record, one per frame (in or mA).
+    frames : int
+        Consecutive frames above the threshold that fire the test.
+    """
     s = np.asarray(statistic, dtype=float)
     if s.size < frames:
         return 0.0
@@ -190,7 +303,19 @@ def position_statistic(residual: np.ndarray, average_frames: int,
                        motion: np.ndarray | None = None, motion_ratio: float = 0.0) -> np.ndarray:
     """|mean of the last ``average_frames`` residuals| - kappa |m| per frame (the first
     frames: the mean of those there are, as the monitor's zero-filled history gives at rest,
-    the record's start being its power-up)."""
+    the record's start being its power-up).
+
+    Parameters
+    ----------
+    residual : np.ndarray
+        The position residual of a record, one per frame, in.
+    average_frames : int
+        Length of the mean of residuals, frames.
+    motion : np.ndarray | None
+        The model's high-passed motion m, one per frame, in; None: no adaptive part.
+    motion_ratio : float
+        The adaptive part's kappa (used with ``motion``).
+    """
     r = np.asarray(residual, dtype=float)
     csum = np.concatenate([[0.0], np.cumsum(r)])
     k = np.arange(1, r.size + 1)
@@ -201,7 +326,17 @@ def position_statistic(residual: np.ndarray, average_frames: int,
 
 def excess(residual, motion, motion_ratio: float):
     """sign(r) max(|r| - kappa |m|, 0): the residual beyond what the model's motion explains
-    (floats or arrays)."""
+    (floats or arrays).
+
+    Parameters
+    ----------
+    residual : float or numpy.ndarray
+        The residual r, in.
+    motion : float or numpy.ndarray
+        The model's motion m through the same filter, in.
+    motion_ratio : float
+        The adaptive part's kappa.
+    """
     if isinstance(residual, float):
         e = max(abs(residual) - motion_ratio * abs(motion), 0.0)
         return math.copysign(e, residual) if e > 0.0 else 0.0
@@ -213,7 +348,15 @@ def excess(residual, motion, motion_ratio: float):
 
 def gain_error(residual, motion) -> float:
     """The least-squares ratio of the residual to the model's motion over a record (the
-    run's effective velocity-gain error): sum r m / sum m^2 (0 without motion)."""
+    run's effective velocity-gain error): sum r m / sum m^2 (0 without motion).
+
+    Parameters
+    ----------
+    residual : array_like
+        The residual of a record, in.
+    motion : array_like
+        The model's high-passed motion over the record, in.
+    """
     r, m = np.asarray(residual, float), np.asarray(motion, float)
     den = float(m @ m)
     return float(r @ m) / den if den > 0.0 else 0.0
@@ -226,7 +369,26 @@ class Thresholds:
     """Thresholds that follow the flight condition: ``ofc_in`` and ``position_in`` at each
     dynamic pressure of ``dynamic_pressure_pa`` (increasing; linear between, held beyond),
     ``current_ma`` everywhere, ``motion_ratio`` the kappa of the adaptive part. Generated by ``drake-lvdt fdi`` from the healthy campaign
-    (``studies.fdi.derive_thresholds``): a file, never typed in."""
+    (``studies.fdi.derive_thresholds``): a file, never typed in.
+
+    Parameters
+    ----------
+    dynamic_pressure_pa : tuple
+        The dynamic pressures the thresholds are given at, Pa, increasing.
+    ofc_in : tuple
+        The OFC threshold at each dynamic pressure, in.
+    position_in : tuple
+        The position threshold at each dynamic pressure, in.
+    current_ma : float
+        The current threshold, mA, at every condition.
+    motion_ratio : float
+        The adaptive part's kappa (the thresholds grow by kappa |m|).
+    budget_per_fh : float | None
+        The false-alarm budget per flight hour the thresholds were derived for (a record; not used
+        by the tests); None: not stated.
+    source : str
+        How the thresholds were derived (a record).
+    """
 
     dynamic_pressure_pa: tuple = (0.0,)
     ofc_in: tuple = (math.inf,)
@@ -249,12 +411,19 @@ class Thresholds:
                                  "is invalid: must increase")
 
     def at(self, dynamic_pressure_pa: float) -> tuple[float, float]:
-        """(OFC threshold [in], position threshold [in]) at the dynamic pressure."""
+        """(OFC threshold [in], position threshold [in]) at the dynamic pressure.
+
+        Parameters
+        ----------
+        dynamic_pressure_pa : float
+            Dynamic pressure, Pa (linear between the given ones, held beyond).
+        """
         q = self.dynamic_pressure_pa
         return (float(np.interp(dynamic_pressure_pa, q, self.ofc_in)),
                 float(np.interp(dynamic_pressure_pa, q, self.position_in)))
 
     def as_dict(self) -> dict:
+        """The fields as a JSON-ready dict (``from_dict``'s input)."""
         return {"dynamic_pressure_pa": list(self.dynamic_pressure_pa),
                 "ofc_in": list(self.ofc_in), "position_in": list(self.position_in),
                 "current_ma": self.current_ma, "motion_ratio": self.motion_ratio,
@@ -262,6 +431,14 @@ class Thresholds:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Thresholds":
+        """The thresholds of a dict written by ``as_dict`` (``motion_ratio``, ``budget_per_fh`` and
+        ``source`` optional).
+
+        Parameters
+        ----------
+        d : dict
+            The dict.
+        """
         return cls(tuple(d["dynamic_pressure_pa"]), tuple(d["ofc_in"]),
                    tuple(d["position_in"]), float(d["current_ma"]),
                    float(d.get("motion_ratio", 0.0)), d.get("budget_per_fh"),

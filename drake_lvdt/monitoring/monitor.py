@@ -51,7 +51,13 @@ RESIDUAL_FIELDS = ("residual_in", "filtered_residual_in", "predicted_rod_in",
 
 
 def load_thresholds(path=None) -> Thresholds:
-    """The thresholds of ``path`` (default the packaged file; none there: never fire)."""
+    """The thresholds of ``path`` (default the packaged file; none there: never fire).
+
+    Parameters
+    ----------
+    path : str or Path or None
+        The JSON file; None: ``THRESHOLDS_FILE``.
+    """
     path = THRESHOLDS_FILE if path is None else Path(path)
     if not path.is_file():
         return Thresholds()
@@ -61,7 +67,20 @@ def load_thresholds(path=None) -> Thresholds:
 @dataclass(frozen=True)
 class FdiParams:
     """The monitor: its model, its tests, their thresholds, and whether a detection
-    passivates."""
+    passivates.
+
+    Parameters
+    ----------
+    model : ModelParams
+        The monitor's actuator model.
+    decision : DecisionParams
+        The tests' structure.
+    thresholds : Thresholds
+        The tests' thresholds (default: the packaged file's, ``load_thresholds``).
+    passivate : bool
+        Whether a detection opens the servo driver's passivation switch (False: the campaigns'
+        observing runs).
+    """
 
     model: ModelParams = ModelParams()
     decision: DecisionParams = DecisionParams()
@@ -96,6 +115,7 @@ STATE_SIZE = _PREV_R + AVERAGE_HISTORY
 
 
 def initial_state() -> np.ndarray:
+    """The monitor's state at power-up: the model at rest, the tests reset, no detection."""
     s = np.zeros(STATE_SIZE)
     s[_M:_F] = model_state_at_rest()
     s[_O:_RUNS] = ofc_initial()
@@ -105,7 +125,17 @@ def initial_state() -> np.ndarray:
 
 class ActuatorMonitor(LeafSystem):
     """The monitor of the module docstring; ``sensor`` is the small-signal model of the
-    position sensor (``analysis.sampled_data.acquisition_sensor`` or the ideal one)."""
+    position sensor (``analysis.sampled_data.acquisition_sensor`` or the ideal one).
+
+    Parameters
+    ----------
+    params : FdiParams
+        The monitor's model, tests and thresholds.
+    period_s : float
+        The control period, s, > 0.
+    sensor : SensorModel
+        The small-signal model of the position sensor.
+    """
 
     def __init__(self, params: FdiParams, period_s: float, sensor: SensorModel):
         super().__init__()

@@ -42,7 +42,20 @@ LOG_FIELDS = (("commanded_current_ma", "coil_current_ma", "measured_rod_in")
 @dataclass(frozen=True)
 class FdiSetup:
     """What the splice adds: a failure case of ``FAILURES`` (or None), the monitor (or None),
-    the servo driver's errors, and the sensor surrogate (None: the loop's own sensor)."""
+    the servo driver's errors, and the sensor surrogate (None: the loop's own sensor).
+
+    Parameters
+    ----------
+    failure : Failure | None
+        The failure case (an instance of a ``FAILURES`` variant); None: none.
+    monitor : FdiParams | None
+        The monitor; None: none (the servo driver always enabled).
+    driver : DriverParams
+        The servo driver's static errors.
+    surrogate : SurrogateParams | None
+        The sensor surrogate in place of the ideal sensor (with ``acquisition = none`` only); None:
+        the loop's own sensor.
+    """
 
     failure: Failure | None = None
     monitor: FdiParams | None = field(default_factory=FdiParams)
@@ -57,7 +70,13 @@ class FdiSetup:
         check_instance("surrogate", self.surrogate, SurrogateParams, allow_none=True)
 
     def check(self, cfg) -> None:
-        """Refuse a loop the splice cannot model (before anything is built)."""
+        """Refuse a loop the splice cannot model (before anything is built).
+
+        Parameters
+        ----------
+        cfg : LoopConfig
+            The loop.
+        """
         acq = cfg.acquisition
         if self.surrogate is not None and acq is not None:
             raise ParameterError("surrogate", "SurrogateParams", "is invalid with an "
@@ -68,7 +87,13 @@ class FdiSetup:
                                  "is not in the monitor's sensor model: use 'none'")
 
     def sensor_model(self, cfg) -> SensorModel:
-        """What the monitor's model expects the controller to read."""
+        """What the monitor's model expects the controller to read.
+
+        Parameters
+        ----------
+        cfg : LoopConfig
+            The loop (its acquisition chain, if any).
+        """
         if cfg.acquisition is not None:
             return acquisition_sensor(cfg.acquisition)
         if self.surrogate is not None:
@@ -76,12 +101,19 @@ class FdiSetup:
         return SensorModel()
 
     def splice(self) -> "LoopSplice":
+        """The splice that ``build_loop`` calls, for this setup."""
         return LoopSplice(self)
 
 
 class LoopSplice:
     """The object ``build_loop`` calls (``add_actuator``, then ``connect``); afterwards
-    ``read(context)`` gives the log and ``monitor`` the monitor block."""
+    ``read(context)`` gives the log and ``monitor`` the monitor block.
+
+    Parameters
+    ----------
+    setup : FdiSetup
+        What the splice adds.
+    """
 
     def __init__(self, setup: FdiSetup):
         self.setup = setup
@@ -89,13 +121,43 @@ class LoopSplice:
         self._log = None
 
     def add_actuator(self, builder, p, first_stage, hold_period_s, prefix):
+        """The actuator's blocks: the failed actuator's for an actuator failure, else
+        ``servo_actuator.add_servo_actuator``'s; the same ports.
+
+        Parameters
+        ----------
+        builder : DiagramBuilder
+            The builder the blocks are added to.
+        p : ActuatorParams
+            The actuator's parameters.
+        first_stage : FirstStage or str
+            The first-stage formulation (a ``FIRST_STAGES`` variant or its name).
+        hold_period_s : float
+            How long the servo current is held between changes (the controller's period), s.
+        prefix : str
+            Prefix of the blocks' names.
+        """
         f = self.setup.failure
         if f is not None and location_of(f) == "actuator":
             return f.add_actuator(builder, p, first_stage, hold_period_s, prefix)
         return add_servo_actuator(builder, p, first_stage, hold_period_s, prefix)
 
     def connect(self, builder, cfg, current, measured, actuator):
-        """(current to the actuator, measured rod position to the controller)."""
+        """(current to the actuator, measured rod position to the controller).
+
+        Parameters
+        ----------
+        builder : DiagramBuilder
+            The loop's builder.
+        cfg : LoopConfig
+            The loop (its control period, actuator and acquisition).
+        current : OutputPort
+            The controller's servo current output, mA.
+        measured : OutputPort
+            The sensor's measured rod position output, in.
+        actuator : dict
+            The actuator's ports by name (``add_actuator``'s).
+        """
         setup, period = self.setup, cfg.control_period_s
         setup.check(cfg)
         failure = setup.failure
@@ -145,7 +207,13 @@ class LoopSplice:
         """{field: array} of ``LOG_FIELDS`` and ``t_s``, one per control update t_k: the
         currents held over [t_(k-1), t_k] and the position the monitor read at t_k, with the
         monitor's residuals and status computed at t_k. (The logger records at t_(k+1) the
-        values before that instant's updates.)"""
+        values before that instant's updates.)
+
+        Parameters
+        ----------
+        context : Context
+            The root context after the simulation.
+        """
         if self._log is None:
             return {}
         log = self._log.FindLog(context)

@@ -38,7 +38,21 @@ CHARACTERISATION_FRAMES = 60
 
 @dataclass(frozen=True)
 class SurrogateParams:
-    """A chain's static error and noise (``chain_characteristics``) and its window."""
+    """A chain's static error and noise (``chain_characteristics``) and its window.
+
+    Parameters
+    ----------
+    gain_error : float
+        The chain's relative gain error (finite).
+    offset_in : float
+        The chain's offset (finite).
+    noise_sd_in : float
+        Standard deviation of the per-frame noise, >= 0.
+    window_s : float
+        The window over which the reading averages the rod, s, > 0.
+    seed : int
+        Seed of the noise sequence, >= 0.
+    """
 
     gain_error: float = 0.0
     offset_in: float = 0.0
@@ -57,7 +71,17 @@ class SurrogateParams:
 def chain_characteristics(acq, seed: int = 0, window_s: float | None = None) -> SurrogateParams:
     """The chain ``acq``'s gain error and offset (a line through its mean estimates at
     ``CHARACTERISATION_POSITIONS_IN``) and its noise (the frames' standard deviation about
-    each position's mean, pooled), with its own demodulator and noise."""
+    each position's mean, pooled), with its own demodulator and noise.
+
+    Parameters
+    ----------
+    acq : AcquisitionConfig
+        The acquisition chain (its demodulator and noise).
+    seed : int
+        Seed of the first position's run (one more per position) and the surrogate's seed.
+    window_s : float | None
+        The surrogate's window, s; None: the chain's own (``acquisition_sensor``).
+    """
     from drake_lvdt.analysis.sampled_data import acquisition_sensor
     from drake_lvdt.demod import DEMODULATORS
     from drake_lvdt.studies.open_loop import estimates_at_rest
@@ -74,7 +98,15 @@ def chain_characteristics(acq, seed: int = 0, window_s: float | None = None) -> 
 
 class SensorSurrogate(LeafSystem):
     """Inputs ``rod_position`` [in], ``rod_velocity`` [in/s]; output
-    ``measured_rod_position`` [in] (state: the reading held since the last update)."""
+    ``measured_rod_position`` [in] (state: the reading held since the last update).
+
+    Parameters
+    ----------
+    params : SurrogateParams
+        The chain's static error, noise, window and seed.
+    period_s : float
+        The control period, s, > 0.
+    """
 
     def __init__(self, params: SurrogateParams, period_s: float):
         super().__init__()
