@@ -49,7 +49,20 @@ VALID = 1.0
 class ArbiterParams:
     """The model-based arbiter (``redundancy.arbiter``): the gate and the agreement band as
     fractions of the cross-channel threshold, and the model it runs (the nominal actuator,
-    its correction and alignment)."""
+    its correction and alignment).
+
+    Parameters
+    ----------
+    gate_fraction : float
+        The trust gate as a fraction of the cross-channel threshold, 1e-3..0.5.
+    agree_fraction : float
+        The band within which the channels agree (the model is corrected) as a fraction of the
+        cross-channel threshold, 1e-3..1.
+    average_frames : int
+        Frames over which each channel's residual is averaged, >= 1.
+    model : ModelParams
+        The model the arbiter runs (the nominal actuator, its correction and alignment).
+    """
 
     gate_fraction: float = 0.5
     agree_fraction: float = 0.5
@@ -66,7 +79,15 @@ class ArbiterParams:
 
 def verdict(residuals_in, gate_in: float) -> np.ndarray:
     """[valid, trust of each channel] from each channel's mean residual (value - predicted):
-    trust 1 within ``gate_in``, 0 otherwise."""
+    trust 1 within ``gate_in``, 0 otherwise.
+
+    Parameters
+    ----------
+    residuals_in : array_like
+        Each channel's mean residual (value - predicted), in.
+    gate_in : float
+        The gate, in.
+    """
     r = np.asarray(residuals_in, dtype=float)
     return np.concatenate([[VALID], (np.abs(r) <= gate_in).astype(float)])
 
@@ -75,7 +96,23 @@ class ModelArbiter(LeafSystem):
     """The arbiter of the module docstring for ``channels`` channels compared at
     ``threshold_in`` [in]; ``condition`` the flight condition (its dynamic pressure and
     airspeed set the model's hinge load), ``sensor`` the channels' small-signal sensor model
-    (``analysis.sampled_data.acquisition_sensor``: the reading's delay)."""
+    (``analysis.sampled_data.acquisition_sensor``: the reading's delay).
+
+    Parameters
+    ----------
+    params : ArbiterParams
+        The arbiter's gate, agreement band, averaging and model.
+    channels : int
+        Number of channels, N.
+    threshold_in : float
+        The cross-channel threshold T, > 0.
+    period_s : float
+        The control period, s.
+    condition : FlightCondition
+        The flight condition (its dynamic pressure and airspeed set the model's hinge load).
+    sensor : SensorModel
+        The channels' small-signal sensor model (the reading's delay).
+    """
 
     def __init__(self, params: ArbiterParams, channels: int, threshold_in: float,
                  period_s: float, condition, sensor: SensorModel):

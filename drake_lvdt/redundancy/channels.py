@@ -42,7 +42,28 @@ SENSING = "redundant_sensing/"
 
 @dataclass
 class RedundantSensing:
-    """The ports and handles :func:`add_redundant_sensing` returns."""
+    """The ports and handles :func:`add_redundant_sensing` returns.
+
+    Parameters
+    ----------
+    measured : OutputPort
+        The consolidated rod position, in (what the controller reads).
+    servo_enable : OutputPort
+        The consolidator's servo enable, 0/1.
+    channel_positions : OutputPort
+        The channels' rod positions, in, N.
+    channel_status : OutputPort
+        The channels' own status, N x ``STATUS_SIZE``.
+    redundancy_status : OutputPort
+        The consolidator's state (``monitor.STATE_FIELDS``, then ``monitor.CHANNEL_FIELDS`` per
+        channel).
+    fault_status : OutputPort
+        Channel 1's own status.
+    chains : list
+        The chain Diagrams, channel 1 first.
+    consolidator : Consolidator
+        The consolidator block.
+    """
 
     measured: object              # consolidated rod position [in]
     servo_enable: object          # 0/1
@@ -57,7 +78,21 @@ class RedundantSensing:
 def monitor_step(cfg, acqs, threshold=None, period_s=None) -> MonitorStep:
     """The ``MonitorStep`` of ``cfg.redundancy.monitor`` for channels with the acquisition
     configurations ``acqs`` (``threshold``: given, else the monitor's, else the derived
-    table's)."""
+    table's).
+
+    Parameters
+    ----------
+    cfg : LoopConfig
+        The loop (its ``redundancy.monitor`` and control period).
+    acqs : tuple of AcquisitionConfig or None
+        The channels' acquisition configurations (for the derived threshold; None with
+        ``threshold`` given).
+    threshold : float or None
+        The threshold, in the value's unit; None: ``redundancy.monitor.threshold_in``, else the
+        derived table's.
+    period_s : float or None
+        The frame period, s; None: ``cfg.control_period_s``.
+    """
     from drake_lvdt.redundancy.thresholds import threshold_in
 
     p = cfg.redundancy.monitor
@@ -86,7 +121,19 @@ def _chain_faults(cfg, channel: int):
 def add_redundant_sensing(builder, cfg, rod_position, rod_velocity) -> RedundantSensing:
     """The N chains and their consolidator (module docstring) in ``builder``, driven by the
     ``rod_position`` [in] and ``rod_velocity`` [in/s] ports. With ``redundancy.arbiter`` the
-    consolidator's ``arbiter_verdict`` is left for :func:`add_arbiter`."""
+    consolidator's ``arbiter_verdict`` is left for :func:`add_arbiter`.
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The loop's builder.
+    cfg : LoopConfig
+        The loop (its acquisition and redundancy trees and seed).
+    rod_position : OutputPort
+        The actuator's rod position, in.
+    rod_velocity : OutputPort
+        The actuator's rod velocity, in/s.
+    """
     acqs = channel_acquisitions(cfg)
     n = len(acqs)
     values = builder.AddNamedSystem(SENSING + "channel_positions", Multiplexer([1] * n))
@@ -127,7 +174,18 @@ def rig_channels(cfg, acqs=None, frames: int = 4) -> tuple:
     """The rigging of each channel of ``cfg`` (``config.rigging_of``): its chain at rest,
     without injected noise, at the ends of the +-30 deg command travel, read by its
     demodulator (``studies.open_loop.estimates_at_rest``, the mean of ``frames`` frames).
-    ``acqs``: the channels' configurations at room temperature (default: ``cfg``'s)."""
+    ``acqs``: the channels' configurations at room temperature (default: ``cfg``'s).
+
+    Parameters
+    ----------
+    cfg : LoopConfig
+        The loop.
+    acqs : tuple of AcquisitionConfig or None
+        The channels' configurations at room temperature; None: ``cfg``'s
+        (``config.channel_acquisitions``).
+    frames : int
+        Frames averaged per rigging point.
+    """
     from drake_lvdt.actuator.kinematics import rod_in_from_surface_deg
     from drake_lvdt.redundancy.config import rigging_of
     from drake_lvdt.studies.open_loop import estimates_at_rest
@@ -147,7 +205,19 @@ def rig_channels(cfg, acqs=None, frames: int = 4) -> tuple:
 def add_arbiter(builder, cfg, sensing: RedundantSensing, servo_current) -> ModelArbiter:
     """The model-based arbiter of ``redundancy.arbiter`` (``arbiter``) on the consolidator
     of ``sensing``, running on ``servo_current`` [mA] (the current that reaches the
-    actuator)."""
+    actuator).
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The loop's builder.
+    cfg : LoopConfig
+        The loop (its ``redundancy.arbiter``, actuator and acquisition).
+    sensing : RedundantSensing
+        The redundant sensing the arbiter serves (``add_redundant_sensing``'s).
+    servo_current : OutputPort
+        The current that reaches the actuator, mA.
+    """
     acqs = channel_acquisitions(cfg)
     block = builder.AddNamedSystem(SENSING + "arbiter", ModelArbiter(
         cfg.redundancy.arbiter, len(acqs), sensing.consolidator.step.threshold,
@@ -181,7 +251,18 @@ def add_redundant_pressure(builder, cfg, pressure_ports: list):
     channels have no own monitors here (constant healthy status): the cross-channel
     comparison at ``redundancy.monitor.pressure_threshold_psi`` (None: half a percent of the
     supply pressure per channel, 0.5 % FS being a usual aerospace transducer accuracy class
-    (assumed, no datasheet checked), so two channels may differ by twice that)."""
+    (assumed, no datasheet checked), so two channels may differ by twice that).
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The loop's builder.
+    cfg : LoopConfig
+        The loop (its ``redundancy.monitor.pressure_threshold_psi``, supply pressure and control
+        period).
+    pressure_ports : list
+        The output ports of the pressure channels, psi, one each.
+    """
     n = len(pressure_ports)
     mux = builder.AddNamedSystem(PRESSURE + "channel_pressures", Multiplexer([1] * n))
     for k, port in enumerate(pressure_ports):

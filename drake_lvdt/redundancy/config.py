@@ -106,7 +106,13 @@ class SharedExcitation(Excitation, name="shared", label="shared excitation",
                        doc="one oscillator for every channel"):
     """One oscillator and driver for every channel: its parts are common, and ``fault`` (a
     ``FaultParams`` on the ``"excitation"`` wire, upstream of the split) reaches every
-    channel."""
+    channel.
+
+    Parameters
+    ----------
+    fault : FaultParams | None
+        The shared source's fault (on the ``"excitation"`` wire); None: none.
+    """
 
     fault: FaultParams | None = None
 
@@ -127,7 +133,19 @@ class LaneConfig:
     INL tables). ``demod`` None: channel 1's demodulator; ``fault``, ``injection``: the
     channel's wiring fault and lightning injection; ``parts``: ((path, value), ...) of the
     channel's own parts, paths into the acquisition tree (``lvdt.secondary_a_inductance_h``):
-    a tolerance draw."""
+    a tolerance draw.
+
+    Parameters
+    ----------
+    demod : Demodulator | None
+        The channel's demodulator; None: channel 1's.
+    fault : FaultParams | None
+        The channel's wiring fault; None: none.
+    injection : InjectionParams | None
+        The channel's lightning injection; None: none.
+    parts : tuple
+        ((path, value), ...) of the channel's own parts, paths into the acquisition tree.
+    """
 
     demod: Demodulator | None = None
     fault: FaultParams | None = None
@@ -160,7 +178,26 @@ class CrossChannelParams:
     ``hold_frames``). ``equalization_s``: the time constant of the channels' equalization
     (``monitor``; 0: none): long beside the confirmation (a fault's change is not absorbed
     in it: 4 frames of 2 ms are 0.8 % of 1 s) and short beside a held trim.
-    ``pressure_threshold_psi``: the threshold of the duplicated load-pressure sensing."""
+    ``pressure_threshold_psi``: the threshold of the duplicated load-pressure sensing.
+
+    Parameters
+    ----------
+    threshold_in : float | None
+        The largest healthy disagreement between two channels, > 0; None: the derived table's
+        (``redundancy.thresholds``).
+    confirm_frames : int
+        Consecutive frames beyond the threshold that confirm a disagreement, >= 1.
+    fade_s : float
+        Fade-out time of a reconfiguration's step within the threshold, 0..10 s.
+    max_hold_frames : int
+        Frames the consolidated position may be held with no usable channel before passivation, >=
+        0.
+    equalization_s : float
+        Time constant of the channels' equalization, 0..1e4 s (0: none).
+    pressure_threshold_psi : float | None
+        The threshold of the duplicated load-pressure sensing, > 0; None: 1 % of the supply
+        pressure (``channels.add_redundant_pressure``).
+    """
 
     threshold_in: float | None = None
     confirm_frames: int = 4
@@ -183,7 +220,33 @@ class CrossChannelParams:
 @dataclass(frozen=True)
 class RedundancyConfig:
     """N acquisition channels on one rod (see the module docstring). The default is the
-    simplex loop: one channel, nothing added to the diagram."""
+    simplex loop: one channel, nothing added to the diagram.
+
+    Parameters
+    ----------
+    channels : int
+        Number of channels: 1, 2 or 3.
+    sensor : SensorArrangement
+        How the channels' LVDTs are built (a ``SENSOR_ARRANGEMENTS`` variant).
+    excitation : Excitation
+        How the channels are excited (an ``EXCITATIONS`` variant).
+    lane_2 : LaneConfig
+        What channel 2 has of its own.
+    lane_3 : LaneConfig
+        What channel 3 has of its own.
+    monitor : CrossChannelParams
+        The cross-channel monitor and the reconfiguration.
+    flight_phase : str
+        ``"auto"`` (by the airspeed, ``GROUND_AIRSPEED_M_S``), ``"ground"`` or ``"flight"``.
+    rigging : tuple
+        () or one (offset_in, gain) per channel, offset -1..1 in, gain 0.5..2 (``rigging_of``).
+    core_fault : CoreFaultParams | None
+        A core fault on a channel 1 .. ``channels``; None: none.
+    ground_shift : GroundShiftParams | None
+        A DC ground shift in series with every secondary; None: none.
+    arbiter : ArbiterParams | None
+        The model-based arbiter (two or more channels); None: no verdict.
+    """
 
     channels: int = 1
     sensor: SensorArrangement = SeparateSensors()
@@ -252,21 +315,45 @@ def rigging_of(measured_in, true_in) -> tuple:
     """(offset_in, gain) of a two-point rigging: a channel that reads ``measured_in`` [in]
     at the rod positions ``true_in`` (two of them, e.g. the ends of the command travel,
     measured at room temperature at installation) is corrected by
-    x -> (x - offset) / gain, which reads them right."""
+    x -> (x - offset) / gain, which reads them right.
+
+    Parameters
+    ----------
+    measured_in : sequence of float
+        The channel's two readings, in.
+    true_in : sequence of float
+        The two rod positions they were read at, in.
+    """
     (m_lo, m_hi), (t_lo, t_hi) = measured_in, true_in
     gain = (m_hi - m_lo) / (t_hi - t_lo)
     return float(m_lo - gain * t_lo), float(gain)
 
 
 def rigged(x, rigging: tuple):
-    """``x`` [in] corrected by a rigging (offset_in, gain)."""
+    """``x`` [in] corrected by a rigging (offset_in, gain).
+
+    Parameters
+    ----------
+    x : float or array_like
+        The channel's reading, in.
+    rigging : tuple
+        (offset_in, gain) of the channel.
+    """
     offset, gain = rigging
     return (np.asarray(x, dtype=float) - offset) / gain
 
 
 def channel_seed(seed: int, channel: int) -> int:
     """The seed of channel ``channel``'s random streams: the run's seed for channel 1 (the
-    simplex loop's numbers), else from ``SeedSequence([seed, CHANNEL_STREAM, channel])``."""
+    simplex loop's numbers), else from ``SeedSequence([seed, CHANNEL_STREAM, channel])``.
+
+    Parameters
+    ----------
+    seed : int
+        The run's seed.
+    channel : int
+        The channel, >= 1.
+    """
     check_int_at_least("channel", channel, 1)
     if channel == 1:
         return int(seed)
@@ -275,7 +362,15 @@ def channel_seed(seed: int, channel: int) -> int:
 
 
 def own_adcs(adc: tuple, channel: int) -> tuple:
-    """The ADC pair of channel ``channel``: channel 1's with its own INL tables."""
+    """The ADC pair of channel ``channel``: channel 1's with its own INL tables.
+
+    Parameters
+    ----------
+    adc : tuple
+        Channel 1's ADC pair (``AdcParams``).
+    channel : int
+        The channel (1: channel 1's tables).
+    """
     return tuple(dataclasses.replace(a, inl_seed=a.inl_seed + 2 * (channel - 1)) for a in adc)
 
 
@@ -296,7 +391,13 @@ def _lane_acquisition(acq, lane: LaneConfig, channel: int, prefix: str):
 
 def channel_acquisitions(cfg) -> tuple:
     """The AcquisitionConfig of each channel of ``cfg`` (a LoopConfig): channel 1's is
-    ``cfg.acquisition``; a shared excitation's fault is put on every channel."""
+    ``cfg.acquisition``; a shared excitation's fault is put on every channel.
+
+    Parameters
+    ----------
+    cfg : LoopConfig
+        The loop.
+    """
     red = cfg.redundancy
     acq = cfg.acquisition
     out = [acq] + [_lane_acquisition(acq, lane, k, f"redundancy.lane_{k}")
@@ -316,7 +417,13 @@ def channel_acquisitions(cfg) -> tuple:
 
 
 def flight_phase(cfg) -> str:
-    """``"ground"`` or ``"flight"`` (``redundancy.flight_phase``; auto: by the airspeed)."""
+    """``"ground"`` or ``"flight"`` (``redundancy.flight_phase``; auto: by the airspeed).
+
+    Parameters
+    ----------
+    cfg : LoopConfig
+        The loop (its ``redundancy.flight_phase`` and flight condition).
+    """
     phase = cfg.redundancy.flight_phase
     if phase != "auto":
         return phase
@@ -326,7 +433,13 @@ def flight_phase(cfg) -> str:
 def check_redundancy(cfg) -> None:
     """The rules between the redundancy tree and the rest of the loop (``config.check_loop``):
     a redundant loop needs the acquisition chain; every channel's chain must be valid; the
-    cross-channel threshold must be given or derived for the channels' demodulators."""
+    cross-channel threshold must be given or derived for the channels' demodulators.
+
+    Parameters
+    ----------
+    cfg : LoopConfig
+        The loop.
+    """
     red = cfg.redundancy
     if red.is_simplex_loop():
         return

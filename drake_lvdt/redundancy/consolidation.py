@@ -31,19 +31,43 @@ NO_VERDICT = 0.0
 
 
 def no_verdict(channels: int) -> np.ndarray:
-    """The ``arbiter_verdict`` of no arbiter: [valid = 0, trust 1 for every channel]."""
+    """The ``arbiter_verdict`` of no arbiter: [valid = 0, trust 1 for every channel].
+
+    Parameters
+    ----------
+    channels : int
+        Number of channels, N.
+    """
     return np.concatenate([[NO_VERDICT], np.ones(channels)])
 
 
 def healthy_statuses(channels: int) -> np.ndarray:
-    """The ``channel_status`` of channels without monitors: each the initial status."""
+    """The ``channel_status`` of channels without monitors: each the initial status.
+
+    Parameters
+    ----------
+    channels : int
+        Number of channels, N.
+    """
     return np.tile(initial_status(), channels)
 
 
 class Consolidator(LeafSystem):
     """The consolidation of ``channels`` values every ``period_s`` (module docstring) with the
     rules of ``monitor.monitor_step`` (``step``: a ``monitor.MonitorStep``);
-    ``initial_value``: the consolidated value before the first frame."""
+    ``initial_value``: the consolidated value before the first frame.
+
+    Parameters
+    ----------
+    channels : int
+        Number of channels, N (``monitor.consolidate`` takes 1 to 3).
+    step : MonitorStep
+        The rules' fixed arguments (threshold, confirmation, fade, hold, equalization).
+    period_s : float
+        The control (frame) period, s.
+    initial_value : float
+        The consolidated value before the first frame, in the value's unit.
+    """
 
     def __init__(self, channels: int, step: MonitorStep, period_s: float,
                  initial_value: float = 0.0):

@@ -73,11 +73,26 @@ _MODE, _BITS, _LATCHED = (STATUS_FIELDS.index(k) for k in ("mode", "bits", "latc
 
 
 def state_size(channels: int) -> int:
+    """The length of the state of ``channels`` channels.
+
+    Parameters
+    ----------
+    channels : int
+        Number of channels, N.
+    """
     return len(STATE_FIELDS) + len(CHANNEL_FIELDS) * channels
 
 
 def initial_state(channels: int, value: float = 0.0) -> np.ndarray:
-    """Every channel in use, nothing isolated, the consolidated value ``value``."""
+    """Every channel in use, nothing isolated, the consolidated value ``value``.
+
+    Parameters
+    ----------
+    channels : int
+        Number of channels, N.
+    value : float
+        The consolidated value, in the value's unit.
+    """
     s = np.zeros(state_size(channels))
     s[STATE_FIELDS.index("output")] = value
     s[STATE_FIELDS.index("passivation_s")] = -1.0
@@ -93,18 +108,41 @@ def _at(channel: int, field: str) -> int:
 
 
 def channel_field(state: np.ndarray, field: str) -> np.ndarray:
-    """One per-channel field of ``state`` for every channel."""
+    """One per-channel field of ``state`` for every channel.
+
+    Parameters
+    ----------
+    state : np.ndarray
+        The state (:data:`STATE_FIELDS`, then :data:`CHANNEL_FIELDS` per channel).
+    field : str
+        One of :data:`CHANNEL_FIELDS`.
+    """
     n = (len(state) - len(STATE_FIELDS)) // len(CHANNEL_FIELDS)
     return np.array([state[_at(c, field)] for c in range(n)])
 
 
 def field(state: np.ndarray, name: str) -> float:
+    """One global field of ``state``.
+
+    Parameters
+    ----------
+    state : np.ndarray
+        The state (:data:`STATE_FIELDS`, then :data:`CHANNEL_FIELDS` per channel).
+    name : str
+        One of :data:`STATE_FIELDS`.
+    """
     return float(state[STATE_FIELDS.index(name)])
 
 
 def consolidate(values) -> float:
     """The consolidated value of the channels in use: mid-value select of three, the mean of
-    two, one as it is."""
+    two, one as it is.
+
+    Parameters
+    ----------
+    values : array_like
+        The values of the channels in use, 1 to 3.
+    """
     v = np.asarray(values, dtype=float)
     if v.size == 3:
         return float(np.median(v))
@@ -116,7 +154,21 @@ def consolidate(values) -> float:
 class MonitorStep:
     """:func:`monitor_step`'s fixed arguments: ``threshold`` [the value's unit],
     ``confirm_frames``, ``fade_frames``, ``max_hold_frames`` and ``equalization_gain`` (the
-    frame period over the equalization's time constant; 0: none)."""
+    frame period over the equalization's time constant; 0: none).
+
+    Parameters
+    ----------
+    threshold : float
+        The cross-channel threshold, in the value's unit.
+    confirm_frames : int
+        Consecutive frames beyond the threshold that confirm a disagreement.
+    fade_frames : int
+        Frames over which a reconfiguration's step fades out (at least 1 is used).
+    max_hold_frames : int
+        Frames the value may be held with no usable channel before passivation.
+    equalization_gain : float
+        The frame period over the equalization's time constant; 0: no equalization.
+    """
 
     def __init__(self, threshold: float, confirm_frames: int, fade_frames: int,
                  max_hold_frames: int, equalization_gain: float = 0.0):
@@ -132,7 +184,25 @@ def monitor_step(state, values, statuses, t: float, phase: float, verdict, p: Mo
     """One frame at time ``t``: (new state, consolidated value, servo enable 0/1).
 
     ``values`` (N,), ``statuses`` (N, len(STATUS_FIELDS)) the channels' own status,
-    ``phase`` GROUND or FLIGHT, ``verdict`` None or [valid, trust_1 .. trust_N]."""
+    ``phase`` GROUND or FLIGHT, ``verdict`` None or [valid, trust_1 .. trust_N].
+
+    Parameters
+    ----------
+    state : array_like
+        The state (:data:`STATE_FIELDS`, then :data:`CHANNEL_FIELDS` per channel).
+    values : array_like
+        The channels' values, N.
+    statuses : array_like
+        The channels' own status, N x len(``STATUS_FIELDS``).
+    t : float
+        The frame's time, s.
+    phase : float
+        ``GROUND`` or ``FLIGHT``.
+    verdict : array_like or None
+        The arbiter's [valid, trust_1 .. trust_N] (trust 0: failed); None: no verdict.
+    p : MonitorStep
+        The rules' fixed arguments.
+    """
     s = np.array(state, dtype=float)
     x = np.asarray(values, dtype=float)
     st = np.asarray(statuses, dtype=float).reshape(x.size, -1)

@@ -28,19 +28,43 @@ def _read(path: str) -> dict:
 
 
 def load_table(path=None) -> dict:
-    """The derived table (empty if there is none)."""
+    """The derived table (empty if there is none).
+
+    Parameters
+    ----------
+    path : str or Path or None
+        The JSON file; None: ``TABLE`` (``thresholds.json`` beside the module).
+    """
     return _read(str(TABLE if path is None else Path(path)))
 
 
 def pair_key(filter_name: str, a: str, b: str) -> str:
-    """The table's key of a pair of demodulators behind one kind of transient filter."""
+    """The table's key of a pair of demodulators behind one kind of transient filter.
+
+    Parameters
+    ----------
+    filter_name : str
+        The transient filter's name (``TRANSIENT_FILTERS``).
+    a : str
+        One demodulator's name.
+    b : str
+        The other demodulator's name.
+    """
     return f"{filter_name}:" + "+".join(sorted((a, b)))
 
 
 def threshold_in(acqs, table=None) -> float:
     """The threshold [in] for channels with the acquisition configurations ``acqs``: the
     largest of their pairs' derived thresholds (a channel is compared with each other one);
-    0 for a single channel (nothing to compare: a step after a hold is not faded)."""
+    0 for a single channel (nothing to compare: a step after a hold is not faded).
+
+    Parameters
+    ----------
+    acqs : sequence of AcquisitionConfig
+        The channels' acquisition configurations.
+    table : dict or None
+        The derived table; None: ``load_table()``.
+    """
     table = load_table() if table is None else table
     values = [0.0]
     for a, b in itertools.combinations(acqs, 2):
