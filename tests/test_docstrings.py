@@ -39,7 +39,8 @@ import drake_lvdt
 # The packages and top-level modules whose API is checked. The study code (``studies/``,
 # ``analysis/``, ``demod/study.py``, ``demod/figures.py``) and ``cli.py`` are documented by
 # their commands' ``--help``.
-SCOPE = ("sensor", "adc", "demod", "control", "actuator", "monitoring", "redundancy")
+SCOPE = ("sensor", "adc", "demod", "control", "actuator", "monitoring", "redundancy",
+         "tolerance")
 OUT_OF_SCOPE = {"drake_lvdt.demod.study", "drake_lvdt.demod.figures"}
 
 # Objects that cannot reasonably follow the rule, by qualified name, each with its reason (none

@@ -56,7 +56,31 @@ MAX_HOURS = 876_600.0
 
 @dataclass(frozen=True)
 class Ageing:
-    """One row of the ageing table (see the module docstring)."""
+    """One row of the ageing table (see the module docstring).
+
+    Parameters
+    ----------
+    path : str
+        The tolerance rows' paths the law applies to, joined by ``+``.
+    drift : float
+        The drift bound after ``test_hours``, >= 0: a fraction of the nominal (``relative``) or in
+        the parameter's unit (``absolute``).
+    kind : str
+        ``relative`` or ``absolute``, as the tolerance rows' kind.
+    test_hours : float
+        The datasheet's test duration, h, > 0 (> ``t0_hours`` for the log law).
+    law : str
+        ``power`` or ``log`` (``LAWS``).
+    exponent : float
+        The power law's exponent, 0..1.
+    t0_hours : float
+        The log law's start, h, > 0 (no drift before it).
+    direction : str
+        ``both`` (the tolerance widens), ``decrease`` or ``increase`` (the nominal moves)
+        (``DIRECTIONS``).
+    source : str
+        Where the figures and the law come from.
+    """
 
     path: str
     drift: float
@@ -87,7 +111,13 @@ class Ageing:
         return frozenset(p.strip() for p in self.path.split("+"))
 
     def bound(self, hours: float) -> float:
-        """The drift bound after ``hours`` of operation (the row's unit)."""
+        """The drift bound after ``hours`` of operation (the row's unit).
+
+        Parameters
+        ----------
+        hours : float
+            Operating hours, 0..876,600 h (``MAX_HOURS``).
+        """
         check_range("hours", hours, 0.0, MAX_HOURS, "h")
         if hours == 0.0 or self.drift == 0.0:
             return 0.0
@@ -101,7 +131,15 @@ class Ageing:
 
 def fit_power_law(hours, drifts) -> tuple[float, float]:
     """(drift at the first duration, exponent) of drift = d0 (t / t_first)^n through
-    datasheet points (least squares in log-log; ``scipy.optimize.least_squares``)."""
+    datasheet points (least squares in log-log; ``scipy.optimize.least_squares``).
+
+    Parameters
+    ----------
+    hours : array_like
+        The datasheet's durations, h, > 0 (two or more).
+    drifts : array_like
+        The drift bounds after them, > 0.
+    """
     from scipy.optimize import least_squares
 
     t = np.asarray(hours, dtype=float)
@@ -115,7 +153,13 @@ def fit_power_law(hours, drifts) -> tuple[float, float]:
 
 
 def load_ageing(path=None) -> tuple[Ageing, ...]:
-    """The rows of an ageing table (CSV with ``COLUMNS``; default ``ageing.csv``)."""
+    """The rows of an ageing table (CSV with ``COLUMNS``; default ``ageing.csv``).
+
+    Parameters
+    ----------
+    path : str or Path or None
+        The CSV file; None: ``DEFAULT_FILE`` (``ageing.csv``).
+    """
     path = DEFAULT_FILE if path is None else Path(path)
     rows, seen = [], set()
     for where, rec in table_records(path, COLUMNS, "--ageing"):
@@ -136,7 +180,15 @@ def load_ageing(path=None) -> tuple[Ageing, ...]:
 
 
 def ageing_of(row: Tolerance, ageing) -> Ageing | None:
-    """The ageing row that names all of ``row``'s paths, or None."""
+    """The ageing row that names all of ``row``'s paths, or None.
+
+    Parameters
+    ----------
+    row : Tolerance
+        The tolerance row.
+    ageing : sequence of Ageing
+        The ageing table.
+    """
     for a in ageing:
         if set(row.paths) <= a.paths:
             return a
@@ -146,7 +198,17 @@ def ageing_of(row: Tolerance, ageing) -> Ageing | None:
 def aged_rows(rows, hours: float, ageing=None) -> tuple[Tolerance, ...]:
     """The tolerance rows at end of life after ``hours`` of operation (see the module
     docstring); ``ageing`` the ageing table (default ``ageing.csv``). An ageing row whose
-    kind is not its tolerance rows' is refused."""
+    kind is not its tolerance rows' is refused.
+
+    Parameters
+    ----------
+    rows : sequence of Tolerance
+        The tolerance rows (new parts).
+    hours : float
+        Operating hours, 0..876,600 h (``MAX_HOURS``).
+    ageing : sequence of Ageing or None
+        The ageing table; None: ``load_ageing()``.
+    """
     check_range("--age-hours", hours, 0.0, MAX_HOURS, "h")
     ageing = load_ageing() if ageing is None else ageing
     named = {p for a in ageing for p in a.paths}
@@ -184,7 +246,15 @@ def end_of_life_summary(study, rows) -> dict:
     (``rss``: |e0| + 3 sigma; ``wc``: the linear bound |e0| + sum |s|; each the worst over
     the temperatures and positions). A sensitivity is per unit of a row's tolerance, so the
     new part's is the aged one's times new tolerance / aged tolerance. A Monte Carlo draws
-    the aged parts only: its new-part figures are the same run without ``--age-hours``."""
+    the aged parts only: its new-part figures are the same run without ``--age-hours``.
+
+    Parameters
+    ----------
+    study : Study
+        The aged study (``studies.montecarlo.Study`` with ``age_hours`` > 0).
+    rows : list of dict
+        The study's result rows.
+    """
     from drake_lvdt.studies.montecarlo import metric_keys, rss_of, sensitivities
 
     widened = [{"path": a.path, "new_tolerance": n.tolerance, "end_of_life_tolerance":
@@ -216,7 +286,13 @@ def end_of_life_summary(study, rows) -> dict:
 
 
 def end_of_life_lines(summary: dict) -> list[str]:
-    """The report's end-of-life block (``montecarlo_report``)."""
+    """The report's end-of-life block (``montecarlo_report``).
+
+    Parameters
+    ----------
+    summary : dict
+        The montecarlo summary (its ``end_of_life`` entry).
+    """
     from drake_lvdt.demod import DEMODULATORS
 
     eol = summary["end_of_life"]

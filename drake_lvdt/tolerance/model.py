@@ -61,7 +61,33 @@ _SIGMA_U = {"uniform": 1.0 / math.sqrt(3.0), "normal": 1.0 / 3.0,
 
 @dataclass(frozen=True)
 class Tolerance:
-    """One row of the table (see the module docstring)."""
+    """One row of the table (see the module docstring).
+
+    Parameters
+    ----------
+    path : str
+        The configuration path the row varies (``config.get_path``), or several joined by ``+``
+        (one shared part).
+    nominal : float
+        The design value (finite), which must be the default configuration's.
+    tolerance : float
+        The initial tolerance, >= 0: a fraction of the nominal (``relative``, 0..0.5) or in the
+        parameter's unit (``absolute``).
+    kind : str
+        ``relative`` or ``absolute`` (``KINDS``).
+    distribution : str
+        ``uniform``, ``normal`` or ``truncated`` (``DISTRIBUTIONS``).
+    tc_per_k : float
+        The temperature coefficient (finite), 1/K for a relative row, unit/K for an absolute one.
+    tc_tolerance_per_k : float
+        The coefficient's tolerance, >= 0, in the coefficient's unit.
+    t_ref_c : float
+        The reference temperature of the coefficient, degC, -273.15..1000.
+    source : str
+        Where the figures come from.
+    where : str
+        ``file:line`` of the row, for messages ("" when not read from a file).
+    """
 
     path: str
     nominal: float
@@ -104,7 +130,19 @@ class Tolerance:
     def value(self, u: float = 0.0, w: float = 0.0, temperature_c: float = ROOM_C,
               nominal: float | None = None) -> float:
         """The parameter at deviation ``u``, coefficient deviation ``w`` and temperature,
-        about ``nominal`` (default: the row's own)."""
+        about ``nominal`` (default: the row's own).
+
+        Parameters
+        ----------
+        u : float
+            The initial deviation, in units of the tolerance.
+        w : float
+            The coefficient's deviation, in units of its tolerance (drawn within -1..1).
+        temperature_c : float
+            The temperature, degC.
+        nominal : float | None
+            The value to vary about; None: the row's ``nominal``.
+        """
         x0 = self.nominal if nominal is None else float(nominal)
         alpha = self.tc_per_k + w * self.tc_tolerance_per_k
         dt = temperature_c - self.t_ref_c
@@ -113,7 +151,13 @@ class Tolerance:
         return x0 + u * self.tolerance + alpha * dt
 
     def draw(self, rng: np.random.Generator) -> tuple[float, float]:
-        """(u, w) of one part."""
+        """(u, w) of one part.
+
+        Parameters
+        ----------
+        rng : np.random.Generator
+            The random generator.
+        """
         if self.distribution == "uniform":
             u = rng.uniform(-1.0, 1.0)
         elif self.distribution == "normal":
@@ -124,7 +168,17 @@ class Tolerance:
 
 
 def number(text, column: str, where: str) -> float:
-    """A table cell as a float, or a ``ParameterError`` naming the file, line and column."""
+    """A table cell as a float, or a ``ParameterError`` naming the file, line and column.
+
+    Parameters
+    ----------
+    text : str
+        The cell.
+    column : str
+        The column's name, for the message.
+    where : str
+        ``file:line`` of the row, for the message.
+    """
     try:
         value = float(text)
     except (TypeError, ValueError):
@@ -137,7 +191,17 @@ def table_records(path: Path, columns, option: str):
     exist and be UTF-8 (a byte-order mark is read), its header must name every column, and a
     row with fewer or more fields than the header is refused; every error is a
     ``ParameterError`` naming ``option`` or the file and line. Blank lines are skipped; the
-    cells come stripped."""
+    cells come stripped.
+
+    Parameters
+    ----------
+    path : Path
+        The CSV file.
+    columns : sequence of str
+        The columns the header must name.
+    option : str
+        The option that named the file, for the messages.
+    """
     if not path.is_file():
         raise ParameterError(option, str(path), "is invalid: no such file", None)
     reader = csv.reader(read_text(path, option).splitlines())
@@ -160,7 +224,13 @@ def table_records(path: Path, columns, option: str):
 def load_tolerances(path=None) -> tuple[Tolerance, ...]:
     """The rows of a tolerance table (CSV with ``COLUMNS``; default ``tolerances.csv``;
     ``table_records``). A field that is no number, an unknown word or a repeated path is
-    refused, naming the file and the line."""
+    refused, naming the file and the line.
+
+    Parameters
+    ----------
+    path : str or Path or None
+        The CSV file; None: ``DEFAULT_FILE`` (``tolerances.csv``).
+    """
     path = DEFAULT_FILE if path is None else Path(path)
     rows, seen = [], set()
     for where, rec in table_records(path, COLUMNS, "--tolerances"):
@@ -198,7 +268,15 @@ def _design_values(row) -> list:
 def check_rows(rows, cfg) -> None:
     """Every row's path is a number of ``cfg``, or a row into the demodulator a number of at
     least one registered demodulator, and its ``nominal`` is the default design's value
-    (refused before any simulation otherwise, naming the file and line)."""
+    (refused before any simulation otherwise, naming the file and line).
+
+    Parameters
+    ----------
+    rows : sequence of Tolerance
+        The tolerance rows.
+    cfg : LoopConfig
+        The configuration the rows' paths must exist in.
+    """
     from drake_lvdt.demod import DEMODULATORS
 
     for row in rows:
@@ -230,7 +308,15 @@ def check_rows(rows, cfg) -> None:
 
 def nominals(rows, cfg) -> tuple:
     """The value each row varies about: ``cfg``'s at the row's (first) path; a row into
-    the demodulator: ``cfg``'s demodulator's field if it has it, else the row's nominal."""
+    the demodulator: ``cfg``'s demodulator's field if it has it, else the row's nominal.
+
+    Parameters
+    ----------
+    rows : sequence of Tolerance
+        The tolerance rows.
+    cfg : LoopConfig
+        The configuration.
+    """
     demod = cfg.acquisition.demod if cfg.acquisition is not None else None
     return tuple(float(getattr(demod, row.demod_fields[0], row.nominal)) if row.demod_fields
                  else float(get_path(cfg, row.paths[0])) for row in rows)
@@ -238,7 +324,15 @@ def nominals(rows, cfg) -> tuple:
 
 def overridden(rows, cfg) -> dict:
     """{path: {"design", "configuration"}} of the rows whose configuration value is not the
-    table's design value (a ``--set`` or ``--config`` moved it)."""
+    table's design value (a ``--set`` or ``--config`` moved it).
+
+    Parameters
+    ----------
+    rows : sequence of Tolerance
+        The tolerance rows.
+    cfg : LoopConfig
+        The configuration.
+    """
     return {row.path: {"design": row.nominal, "configuration": x0}
             for row, x0 in zip(rows, nominals(rows, cfg))
             if not math.isclose(x0, row.nominal, rel_tol=1e-12, abs_tol=1e-300)}
@@ -246,14 +340,34 @@ def overridden(rows, cfg) -> dict:
 
 def demodulator_parts(rows, u, w, temperature_c: float) -> dict:
     """{field: (row, u, w, temperature)} of the rows into the demodulator, for
-    :func:`with_parts` (each demodulator varies its own value of the field)."""
+    :func:`with_parts` (each demodulator varies its own value of the field).
+
+    Parameters
+    ----------
+    rows : sequence of Tolerance
+        The tolerance rows.
+    u : sequence of float
+        Each row's initial deviation, in units of its tolerance.
+    w : sequence of float
+        Each row's coefficient deviation, in units of its tolerance.
+    temperature_c : float
+        The temperature, degC.
+    """
     return {f: (r, float(ui), float(wi), float(temperature_c))
             for r, ui, wi in zip(rows, u, w) for f in r.demod_fields}
 
 
 def with_parts(params, parts: dict):
     """The demodulator ``params`` with those of ``parts`` (``demodulator_parts``) it has,
-    each about ``params``' own value."""
+    each about ``params``' own value.
+
+    Parameters
+    ----------
+    params : Demodulator
+        The demodulator.
+    parts : dict
+        ``demodulator_parts``'s dict.
+    """
     from dataclasses import replace
 
     own = {f: r.value(u, w, t, nominal=getattr(params, f))
@@ -264,7 +378,15 @@ def with_parts(params, parts: dict):
 def nominal_config(base, rows):
     """``base`` with the demodulator's constants fixed at its design
     (``AcquisitionConfig.firmware_*``: the firmware does not know the parts), after checking
-    the rows against it (``check_rows``)."""
+    the rows against it (``check_rows``).
+
+    Parameters
+    ----------
+    base : LoopConfig
+        The configuration the study is given.
+    rows : sequence of Tolerance
+        The tolerance rows.
+    """
     check_rows(rows, base)
     spec = base.acquisition.frame_spec()
     return update(base, {"acquisition.firmware_carrier_hz": spec.carrier_hz,
@@ -275,7 +397,21 @@ def apply(nominal, rows, u, w, temperature_c: float):
     """The configuration of one part set: ``nominal`` (from ``nominal_config``) with each row
     at its (u, w) and the temperature, about ``nominal``'s own values (the rows into the
     demodulator: ``demodulator_parts``). Raises ``ParameterError`` for a physically invalid
-    combination."""
+    combination.
+
+    Parameters
+    ----------
+    nominal : LoopConfig
+        The nominal configuration (``nominal_config``).
+    rows : sequence of Tolerance
+        The tolerance rows.
+    u : sequence of float
+        Each row's initial deviation, in units of its tolerance.
+    w : sequence of float
+        Each row's coefficient deviation, in units of its tolerance.
+    temperature_c : float
+        The temperature, degC.
+    """
     return update(nominal, {p: r.value(float(ui), float(wi), temperature_c,
                                        nominal=get_path(nominal, p))
                             for r, ui, wi in zip(rows, u, w) if not r.demod_fields
@@ -283,7 +419,15 @@ def apply(nominal, rows, u, w, temperature_c: float):
 
 
 def draw_sample(rows, seed_sequence: np.random.SeedSequence):
-    """(u, w) arrays of one sample from its own seed sequence."""
+    """(u, w) arrays of one sample from its own seed sequence.
+
+    Parameters
+    ----------
+    rows : sequence of Tolerance
+        The tolerance rows.
+    seed_sequence : np.random.SeedSequence
+        The sample's seed sequence.
+    """
     rng = np.random.default_rng(seed_sequence)
     uw = np.array([r.draw(rng) for r in rows])
     return uw[:, 0], uw[:, 1]
@@ -293,7 +437,17 @@ def at_temperature(cfg, temperature_c: float, rows=None):
     """``cfg`` at ``temperature_c``: each row's temperature coefficient (its nominal
     coefficient, ``w = 0``) applied to the value ``cfg`` holds, the demodulator's constants
     kept at ``cfg``'s design (``--temperature-c`` of ``run``, ``step`` and ``analyze``). Rows
-    whose part is absent (the ideal sensor has no acquisition chain) are skipped."""
+    whose part is absent (the ideal sensor has no acquisition chain) are skipped.
+
+    Parameters
+    ----------
+    cfg : LoopConfig
+        The configuration.
+    temperature_c : float
+        The temperature, -273..300 degC.
+    rows : sequence of Tolerance or None
+        The tolerance rows; None: ``load_tolerances()``.
+    """
     check_range("temperature_c", temperature_c, -273.0, 300.0, "degC")
     rows = load_tolerances() if rows is None else rows
     if cfg.acquisition is None:
