@@ -84,8 +84,6 @@ def test_end_of_life_stack_up_rescales_the_same_sensitivities():
     # part's sensitivity is c_j times new / aged tolerance (a second formulation: by hand).
     from types import SimpleNamespace
 
-    from drake_lvdt.tolerance import ageing
-
     new = (Tolerance("a", 1.0, 0.001), Tolerance("b", 1.0, 0.002))
     aged = (Tolerance("a", 1.0, 0.003), Tolerance("b", 1.0, 0.002))
     study = SimpleNamespace(age_hours=1e4, method="rss", new_part_rows=new, rows=aged,
@@ -97,7 +95,7 @@ def test_end_of_life_stack_up_rescales_the_same_sensitivities():
     original = mc.sensitivities
     mc.sensitivities = lambda rows, st: sens
     try:
-        out = ageing.end_of_life_summary(study, [])
+        out = mc.end_of_life_summary(study, [])
     finally:
         mc.sensitivities = original
     sigma_u = 1.0 / math.sqrt(3.0)

@@ -11,7 +11,7 @@ from drake_lvdt.config_io import configure
 from drake_lvdt.demod import DEMODULATORS, is_analog
 from drake_lvdt.demod.analog import FullWave, HalfWaveRc, SynchronousAnalog, stage
 from drake_lvdt.demod.frame import demodulate_frames
-from drake_lvdt.studies.open_loop import chain_codes
+from drake_lvdt.open_loop import chain_codes
 from drake_lvdt.validation import ParameterError
 
 FC, H, A = 3000.0, 1e-6, 2.0

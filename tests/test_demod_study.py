@@ -13,7 +13,7 @@ from drake_lvdt.demod.synchronous import Synchronous
 from drake_lvdt.frontends.frame_front_end import adc_noise_covariance
 from drake_lvdt.studies.demod_study import (NOISE_POSITION_IN, base_acquisition,
                                             cramer_rao_std_in)
-from drake_lvdt.studies.open_loop import chain_codes
+from drake_lvdt.open_loop import chain_codes
 
 SPEC = FrameSpec(carrier_hz=3000.0, sample_rate_hz=1e6, offset_code=2012.0)
 N = 1200
@@ -156,7 +156,7 @@ def test_static_codes_are_the_drake_chains_codes(paths):
     ``Simulator`` (``chain_codes``), bit for bit, position by position with its seed: noise,
     an analog demodulator in the front end, a wiring fault part-way through."""
     from drake_lvdt.config_io import configure
-    from drake_lvdt.studies.open_loop import static_codes
+    from drake_lvdt.open_loop import static_codes
 
     acq = configure(**paths).acquisition
     positions, seeds = (-4.0, 0.0, 2.5), (3, 4, 11)

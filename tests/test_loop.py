@@ -251,7 +251,7 @@ def test_step_metrics_report_the_sensors_own_error():
     # ADC's internal noise: 4.3e-5 in rms per frame, so 50 frames against the loop's last
     # 150 (FINAL_WINDOW_S) give a standard error of 7e-6 in; the bound is 3e-5 in (0.6 % of
     # the error).
-    from drake_lvdt.studies.open_loop import estimates_at_rest
+    from drake_lvdt.open_loop import estimates_at_rest
 
     from drake_lvdt.metrics import FINAL_WINDOW_S
 

@@ -16,7 +16,7 @@ from drake_lvdt.studies.montecarlo import (OPEN_LOOP_FRAMES, OPEN_LOOP_POSITIONS
                                            evaluate, make_study, mc_tasks, noise_tasks,
                                            regression_shares, sensitivities, sensitivity_tasks,
                                            summarise)
-from drake_lvdt.studies.open_loop import chain_codes
+from drake_lvdt.open_loop import chain_codes
 from drake_lvdt.tolerance.model import DEFAULT_FILE, nominal_config
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from drake_lvdt.config_io import configure
 from drake_lvdt.frontends import FRONT_ENDS
-from drake_lvdt.studies.open_loop import chain_codes, static_codes
+from drake_lvdt.open_loop import chain_codes, static_codes
 from drake_lvdt.validation import ParameterError
 
 HOLD_S = 2e-6

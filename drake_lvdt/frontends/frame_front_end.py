@@ -415,7 +415,7 @@ class FrameCircuit:
     """The frame front end's computation, without Drake: :meth:`propagate` one frame of the
     circuit, :meth:`frame` the held voltages the ADCs see, :meth:`rest_frames` a run of them
     with the core at rest (``FrameFrontEnd`` runs it in a Drake system; the static studies
-    call it directly, ``studies.open_loop``). :meth:`from_config` builds it from an
+    call it directly, ``open_loop``). :meth:`from_config` builds it from an
     acquisition configuration; the fields are the configuration's, for the tests that vary
     one part alone. The seed is the caller's, per call: one circuit serves runs of many
     seeds.

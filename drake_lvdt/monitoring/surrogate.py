@@ -16,7 +16,7 @@ the rod's mean over the window that started a period earlier (x and v at t_k, ex
 back to the window's centre), n_k standard normal from the run's seed. The controller reads it
 at t_(k+1), as it reads the chain's demodulated position. ``chain_characteristics`` measures
 (b) and (c) on the real chain of a configuration, open loop at rest
-(``studies.open_loop.estimates_at_rest``), so each healthy run takes its own part set's.
+(``open_loop.estimates_at_rest``), so each healthy run takes its own part set's.
 ``studies.fdi`` checks the surrogate against the chain (paired runs, the residuals'
 distributions side by side) before the campaign relies on it.
 """
@@ -84,7 +84,7 @@ def chain_characteristics(acq, seed: int = 0, window_s: float | None = None) -> 
     """
     from drake_lvdt.analysis.sampled_data import acquisition_sensor
     from drake_lvdt.demod import DEMODULATORS
-    from drake_lvdt.studies.open_loop import estimates_at_rest
+    from drake_lvdt.open_loop import estimates_at_rest
 
     name = DEMODULATORS.name_of(acq.demod)
     x = np.array(CHARACTERISATION_POSITIONS_IN)

@@ -173,7 +173,7 @@ def add_redundant_sensing(builder, cfg, rod_position, rod_velocity) -> Redundant
 def rig_channels(cfg, acqs=None, frames: int = 4) -> tuple:
     """The rigging of each channel of ``cfg`` (``config.rigging_of``): its chain at rest,
     without injected noise, at the ends of the +-30 deg command travel, read by its
-    demodulator (``studies.open_loop.estimates_at_rest``, the mean of ``frames`` frames).
+    demodulator (``open_loop.estimates_at_rest``, the mean of ``frames`` frames).
     ``acqs``: the channels' configurations at room temperature (default: ``cfg``'s).
 
     Parameters
@@ -188,7 +188,7 @@ def rig_channels(cfg, acqs=None, frames: int = 4) -> tuple:
     """
     from drake_lvdt.actuator.kinematics import rod_in_from_surface_deg
     from drake_lvdt.redundancy.redundancy_config import rigging_of
-    from drake_lvdt.studies.open_loop import estimates_at_rest
+    from drake_lvdt.open_loop import estimates_at_rest
 
     acqs = channel_acquisitions(cfg) if acqs is None else acqs
     full = float(rod_in_from_surface_deg(30.0, cfg.actuator.kinematics))

@@ -181,7 +181,7 @@ def proxy_readings(item) -> dict:
     at each of ``PROXY_POSITIONS_IN`` (r_max 0.5), {variant: {(table, column): [m(x)]}},
     over ``frames`` frames per position (seeds 0 .. P-1 by position, common to every
     chain: common random numbers)."""
-    from drake_lvdt.studies.open_loop import static_codes
+    from drake_lvdt.open_loop import static_codes
 
     chain, variants, frames = item
     seeds = list(range(len(PROXY_POSITIONS_IN)))
@@ -468,7 +468,7 @@ def offset_sources(frames: int = 20) -> list[dict]:
     from drake_lvdt.config_io import configure
     from drake_lvdt.demod.frame import demodulate
     from drake_lvdt.sensor.lvdt import LvdtParams
-    from drake_lvdt.studies.open_loop import static_codes
+    from drake_lvdt.open_loop import static_codes
 
     x = command_rod_in()
     dlog = (surface_deg_from_rod_in(x * 1.001) / COMMAND_DEG - 1.0) / 0.001

@@ -66,7 +66,7 @@ from drake_lvdt.numerics.sampling import disjoint, mean_interval, std_interval
 from drake_lvdt.runner import run_all
 from drake_lvdt.sensor.lvdt import LvdtParams
 from drake_lvdt.studies.chapter4 import READINGS
-from drake_lvdt.studies.open_loop import (chain_codes, estimator_chains, static_codes,
+from drake_lvdt.open_loop import (chain_codes, estimator_chains, static_codes,
                                           window_times)
 from drake_lvdt.studies.options import add_config_options, seeded_study_start
 from drake_lvdt.studies.reference import WORST_ADC_ERRORS_LSB

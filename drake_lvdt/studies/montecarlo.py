@@ -52,12 +52,12 @@ from drake_lvdt.config import LoopConfig
 from drake_lvdt.config_io import dump_toml, update
 from drake_lvdt.dask_runner import check_scheduler, dask_client, run_samples
 from drake_lvdt.demod import DEMODULATORS
-from drake_lvdt.studies.open_loop import estimates_at_rest, saturation_warning
+from drake_lvdt.open_loop import estimates_at_rest, saturation_warning
 from drake_lvdt.studies.options import (add_config_options, add_dask_options, base_config,
                                         check_dask_options, finish_config, number_list,
                                         refuse_with_dump_config)
 from drake_lvdt.studies.study import Study as StudyCommand
-from drake_lvdt.tolerance.ageing import aged_rows, end_of_life_summary, load_ageing
+from drake_lvdt.tolerance.ageing import aged_rows, load_ageing
 from drake_lvdt.tolerance.model import (ROOM_C, TEMPERATURE_RANGE_C, apply,
                                         demodulator_parts, draw_sample, load_tolerances,
                                         nominal_config, nominals, overridden, with_parts)
@@ -707,3 +707,48 @@ class Montecarlo(StudyCommand, name="montecarlo",
         print(f"wrote {out / 'samples.parquet'}, {out / 'summary.json'}, {out / 'report.md'} and "
               "the figures")
         return 0
+
+
+# --- the stack-up at end of life beside the new parts ----------------------------------------
+
+def end_of_life_summary(study, rows) -> dict:
+    """The ``end_of_life`` entry of a montecarlo summary of an aged study: per demodulator,
+    the bound of the new parts beside that of the aged ones, from the same sensitivities
+    (``rss``: |e0| + 3 sigma; ``wc``: the linear bound |e0| + sum |s|; each the worst over
+    the temperatures and positions). A sensitivity is per unit of a row's tolerance, so the
+    new part's is the aged one's times new tolerance / aged tolerance. A Monte Carlo draws
+    the aged parts only: its new-part figures are the same run without ``--age-hours``.
+
+    Parameters
+    ----------
+    study : Study
+        The aged study (``studies.montecarlo.Study`` with ``age_hours`` > 0).
+    rows : list of dict
+        The study's result rows.
+    """
+    widened = [{"path": a.path, "new_tolerance": n.tolerance, "end_of_life_tolerance":
+                a.tolerance, "new_nominal": n.nominal, "end_of_life_nominal": a.nominal}
+               for n, a in zip(study.new_part_rows, study.rows)
+               if (n.tolerance, n.nominal) != (a.tolerance, a.nominal)]
+    out = {"age_hours": study.age_hours, "method": study.method, "aged_rows": widened,
+           "per_algorithm": {}}
+    if study.method == "mc":
+        return out
+    scale = [n.tolerance / a.tolerance if a.tolerance > 0 else 0.0
+             for n, a in zip(study.new_part_rows, study.rows)]
+    sens = sensitivities(rows, study)
+    for name in study.algorithms:
+        new = old = -math.inf
+        for t in study.temperatures_c:
+            for key, _ in metric_keys(study, name):
+                s = sens[(name, t, key)]
+                s_new = dict(s, su=[v * k for v, k in zip(s["su"], scale)])
+                if study.method == "rss":
+                    b_new = abs(s["e0"]) + 3.0 * rss_of(s_new, study.new_part_rows)
+                    b_old = abs(s["e0"]) + 3.0 * rss_of(s, study.rows)
+                else:
+                    b_new = abs(s["e0"]) + sum(map(abs, s_new["su"])) + sum(map(abs, s["sw"]))
+                    b_old = abs(s["e0"]) + sum(map(abs, s["su"])) + sum(map(abs, s["sw"]))
+                new, old = max(new, b_new), max(old, b_old)
+        out["per_algorithm"][name] = {"new_part_bound_pct": new, "end_of_life_bound_pct": old}
+    return out

@@ -81,7 +81,6 @@ def report_markdown(study, summary: dict) -> str:
                 lines.append(f"| {DEMODULATORS[name].label} | {rod} | "
                              f"{_f(e['error_pct_std'], '{:.3f}')} |")
     if "end_of_life" in summary:
-        from drake_lvdt.tolerance.ageing import end_of_life_lines
         lines += end_of_life_lines(summary)
     lines += ["", "## Largest contributors (share of the spread, mean over the demodulators)", ""]
     need, valid = summary["contributor_min_samples"], summary["samples"] - summary["failed_samples"]
@@ -164,3 +163,27 @@ def write_report(study, rows, summary, out: Path) -> list[str]:
         save(fig, out / "error_vs_temperature.png")
         saved.append("error_vs_temperature.png")
     return saved
+
+
+def end_of_life_lines(summary: dict) -> list[str]:
+    """The report's end-of-life block (``montecarlo_report``).
+
+    Parameters
+    ----------
+    summary : dict
+        The montecarlo summary (its ``end_of_life`` entry).
+    """
+    eol = summary["end_of_life"]
+    kind = {"rss": "|e0| + 3 sigma", "wc": "linear bound |e0| + sum |s|"}.get(eol["method"])
+    lines = ["", f"## End of life after {eol['age_hours']:g} h", "",
+             f"{len(eol['aged_rows'])} rows aged (`tolerance/ageing.csv`: each tolerance "
+             "widened by its ageing bound). "]
+    if kind is None:
+        lines[-1] += ("The table above is end of life; the new-part figures are the same "
+                      "command without `--age-hours`.")
+        return lines
+    lines[-1] += f"Bound ({kind}, worst temperature and position), same sensitivities:"
+    lines += ["", "| demodulator | new part | end of life |", "|---|---|---|"]
+    lines += [f"| {DEMODULATORS[n].label} | {e['new_part_bound_pct']:.3f} | "
+              f"{e['end_of_life_bound_pct']:.3f} |" for n, e in eol["per_algorithm"].items()]
+    return lines

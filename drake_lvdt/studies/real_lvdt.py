@@ -8,7 +8,7 @@ dissertation's values), and the card's model is compared with every figure the s
 within); a figure the sources do not give is listed with the model's value and ``within``
 null. Then the acquisition chain runs with the card at the sensor's own 2.5 kHz: every
 demodulator reads the real chain's codes with the rod held at five positions over the
-sensor's +-0.1 in (``studies.open_loop.estimates_at_rest``), no injected noise, the ADCs'
+sensor's +-0.1 in (``open_loop.estimates_at_rest``), no injected noise, the ADCs'
 gain and offset errors zero; the chain's range converter and filter are kept (the E100's
 secondaries peak at 2.4 V, inside the converter's +-4.5 V input range), and eq. 4.9's r_max
 is the sensor's own 0.2667 (the card's ``acquisition.full_scale_ratio``). The actuator's
@@ -97,7 +97,7 @@ def chain_errors(cfg) -> dict:
     its best-straight-line nonlinearity (the largest deviation from the least-squares line
     through the readings, % of the stroke)."""
     from drake_lvdt.demod import DEMODULATORS
-    from drake_lvdt.studies.open_loop import estimates_at_rest
+    from drake_lvdt.open_loop import estimates_at_rest
 
     acq = cfg.acquisition
     estimators = {n: DEMODULATORS.default(n) for n in DEMODULATORS.names()}

@@ -130,7 +130,7 @@ def _estimators(names) -> dict:
 
 def _errors(acq, positions, frames: int, seeds, names) -> dict:
     """{name: errors [in] (positions, frames)} of the chain ``acq`` at rest."""
-    from drake_lvdt.studies.open_loop import estimates_at_rest
+    from drake_lvdt.open_loop import estimates_at_rest
 
     est = estimates_at_rest(acq, positions, frames, seeds, _estimators(names))
     return {n: est[n] - np.asarray(positions)[:, None] for n in names}
@@ -194,7 +194,7 @@ def ramp_task(task: dict) -> dict:
     from pydrake.trajectories import PiecewisePolynomial
 
     from drake_lvdt.demod.frame import demodulate_frames
-    from drake_lvdt.studies.open_loop import chain_codes, window_times
+    from drake_lvdt.open_loop import chain_codes, window_times
 
     cfg = task["nominal"]
     acq = cfg.acquisition

@@ -15,7 +15,7 @@ from drake_lvdt.actuator.first_stage import FIRST_STAGES
 from drake_lvdt.control import COMMANDS, CONTROLLERS
 from drake_lvdt.demod import DEMODULATORS
 from drake_lvdt.frontends import FRONT_ENDS
-from drake_lvdt.studies.open_loop import saturation_warning
+from drake_lvdt.open_loop import saturation_warning
 from drake_lvdt.studies.options import (add_config_options, base_config, finish_config, given,
                                         option_flag, refuse_with_dump_config, writable_dir,
                                         writable_file)
