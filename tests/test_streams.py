@@ -36,11 +36,14 @@ def test_pcg64_state_is_numpys_for_random_entropy():
     assert not bad, f"{len(bad)} of {len(triples)} differ, e.g. {bad[:3]}"
 
 
-@pytest.mark.parametrize("key, n", [((0, 20, 5), 4), ((1, 20, 3), 1001), ((1, 20, 3), 1002),
-                                    ((1, 20, 3), 1003), ((2**63 + 1, 10, 4), 4096)])
+@pytest.mark.parametrize("key, n", [((0, 20, 5), 4), ((0, 20, 5), 15), ((0, 20, 5), 16),
+                                    ((0, 20, 5), 17), ((1, 20, 3), 1001), ((1, 20, 3), 1002),
+                                    ((1, 20, 3), 1003), ((1, 20, 3), 1007),
+                                    ((2**63 + 1, 10, 4), 4096)])
 def test_generated_words_are_pcg64s(key, n):
-    """The four lanes' words against numpy's ``random_raw`` of the same generator: lengths
-    with every remainder after the lanes' groups of four, and numpy's seeding above 2^63."""
+    """The sixteen lanes' words against numpy's ``random_raw`` of the same generator: shorter
+    than the lanes, one group and one more, long runs with remainders 9, 10, 11, 15 and 0
+    after the groups of sixteen, and numpy's seeding above 2^63."""
     words = np.empty(n, np.uint64)
     _pcg64_words(_stream_key(*key), words)
     np.testing.assert_array_equal(words, frame_rng(*key).bit_generator.random_raw(n))

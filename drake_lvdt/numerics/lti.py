@@ -183,26 +183,52 @@ def scan_blocks(squares, forced):
     return s
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, boundscheck=False)
 def fused_product(a, x, out, width):
     """out[:, :width] = a @ x[:, :width], each entry's sum over l in order: a[i, 0] x[0, j]
     rounded, then one fused multiply-add (one rounding) per further l. That is what numpy's
     matmul got from OpenBLAS's dgemm for the products of 5 and 20 terms the compiled kernels
     replace (``docs/performance.md``), so they kept its numbers, and it no longer
-    depends on which BLAS kernel a machine picks; each row is vectorised over j."""
+    depends on which BLAS kernel a machine picks. Each row is a few vectorised passes over
+    j, each taking four terms of the sum (the same operations in the same order as one term
+    per pass, with a quarter of the loads and stores of the partial sums)."""
+    terms = a.shape[1]
     for i in range(a.shape[0]):
-        _scaled(out[i], a[i, 0], x[0], width)
-        for l in range(1, a.shape[1]):
-            _fused(out[i], a[i, l], x[l], width)
+        o = out[i]
+        if terms >= 4:
+            _first4(o, a[i, 0], x[0], a[i, 1], x[1], a[i, 2], x[2], a[i, 3], x[3], width)
+            l = 4
+        else:
+            _scaled(o, a[i, 0], x[0], width)
+            l = 1
+        while l + 4 <= terms:
+            _fused4(o, a[i, l], x[l], a[i, l + 1], x[l + 1], a[i, l + 2], x[l + 2],
+                    a[i, l + 3], x[l + 3], width)
+            l += 4
+        while l < terms:
+            _fused(o, a[i, l], x[l], width)
+            l += 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, boundscheck=False)
+def _first4(out, a0, x0, a1, x1, a2, x2, a3, x3, width):
+    for j in range(width):
+        out[j] = _fma(a3, x3[j], _fma(a2, x2[j], _fma(a1, x1[j], a0 * x0[j])))
+
+
+@numba.njit(cache=True, boundscheck=False)
+def _fused4(out, a0, x0, a1, x1, a2, x2, a3, x3, width):
+    for j in range(width):
+        out[j] = _fma(a3, x3[j], _fma(a2, x2[j], _fma(a1, x1[j], _fma(a0, x0[j], out[j]))))
+
+
+@numba.njit(cache=True, boundscheck=False)
 def _scaled(out, a, x, width):
     for j in range(width):
         out[j] = a * x[j]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, boundscheck=False)
 def _fused(out, a, x, width):
     for j in range(width):
         out[j] = _fma(a, x[j], out[j])

@@ -15,7 +15,7 @@ and the loop draws two to three times a frame. Instead:
   :func:`_seed_words` (numpy's hash, written out, compiled), and PCG64's seeding from them is
   three lines of 128-bit integer arithmetic (:func:`_key_of_words`, read by
   :func:`pcg64_state`);
-* PCG64's words are generated four states at a time (:func:`_pcg64_words`), and numpy's
+* PCG64's words are generated sixteen states at a time (:func:`_pcg64_words`), and numpy's
   ziggurat turns them into normals (:func:`_ziggurat`), at a third of numpy's time per draw.
 
 ``tests/test_streams.py`` checks the state against numpy on thousands of entropy triples and
@@ -108,15 +108,18 @@ def _mix(x, y):
     return result ^ (result >> 16)
 
 
-#: PCG64 and its jump by the lanes' stride: s_(n+4) = A s_n + C, C = K inc (mod 2^128).
-_LANES = 4
+#: PCG64 and its jump by the lanes' stride: s_(n+16) = A s_n + C, C = K inc (mod 2^128).
+_LANES = 16
 _JUMP_A = pow(_PCG_MULT, _LANES, 1 << 128)
 _JUMP_K = sum(pow(_PCG_MULT, k, 1 << 128) for k in range(_LANES)) & _M128
 _M64 = (1 << 64) - 1
 _MULT_HI, _MULT_LO = np.uint64(_PCG_MULT >> 64), np.uint64(_PCG_MULT & _M64)
 _JUMP_A_HI, _JUMP_A_LO = np.uint64(_JUMP_A >> 64), np.uint64(_JUMP_A & _M64)
+#: A's low word in 32-bit halves, for the high word of the lanes' 64 x 64-bit products
+_JUMP_A_LO0, _JUMP_A_LO1 = np.uint64(_JUMP_A & 0xFFFFFFFF), np.uint64((_JUMP_A >> 32) & 0xFFFFFFFF)
 _JUMP_K_HI, _JUMP_K_LO = np.uint64(_JUMP_K >> 64), np.uint64(_JUMP_K & _M64)
 _U0, _U1, _U32 = np.uint64(0), np.uint64(1), np.uint64(32)
+_M32 = np.uint64(0xFFFFFFFF)
 
 
 def frame_normals(seed: int, stream: int, frame_index: int, shape,
@@ -217,33 +220,41 @@ def _xsl_rr(hi, lo):
 @numba.njit(cache=True, boundscheck=False)
 def _pcg64_words(key, out):
     """``PCG64.random_raw(len(out))`` from the state s and increment inc of ``key`` (numpy
-    steps, then outputs: word i is the output of s_(i+1)). Four lanes take every fourth
-    state (the jump s -> A s + C), so four independent 128-bit multiplies are in flight
-    instead of one chain: ~1.7 against ~4 ns a word for numpy's."""
+    steps, then outputs: word i is the output of s_(i+1)). Sixteen lanes take every
+    sixteenth state (the jump s -> A s + C), stepped together in a loop over the lanes
+    that the compiler vectorises: the 128-bit product in 64-bit words, its high word of
+    the low words' product from 32-bit halves (:func:`_mul_hi`), since vector units have
+    no 64 x 64 -> 128-bit multiply. ~0.7 ns a word against ~4 ns for numpy's."""
     inc_hi, inc_lo, c_hi, c_lo = key[2], key[3], key[4], key[5]
-    m_hi, m_lo, a_hi, a_lo = _MULT_HI, _MULT_LO, _JUMP_A_HI, _JUMP_A_LO
-    h0, l0 = _lcg(key[0], key[1], m_hi, m_lo, inc_hi, inc_lo)
-    h1, l1 = _lcg(h0, l0, m_hi, m_lo, inc_hi, inc_lo)
-    h2, l2 = _lcg(h1, l1, m_hi, m_lo, inc_hi, inc_lo)
-    h3, l3 = _lcg(h2, l2, m_hi, m_lo, inc_hi, inc_lo)
+    a_hi, a_lo = _JUMP_A_HI, _JUMP_A_LO
+    hs = np.empty(_LANES, np.uint64)
+    ls = np.empty(_LANES, np.uint64)
+    h, lo = key[0], key[1]
+    for i in range(_LANES):         # s_1 .. s_16, one step at a time
+        h, lo = _lcg(h, lo, _MULT_HI, _MULT_LO, inc_hi, inc_lo)
+        hs[i], ls[i] = h, lo
     m = out.shape[0]
-    k = 0
-    while k + 4 <= m:
-        out[k] = _xsl_rr(h0, l0)
-        out[k + 1] = _xsl_rr(h1, l1)
-        out[k + 2] = _xsl_rr(h2, l2)
-        out[k + 3] = _xsl_rr(h3, l3)
-        h0, l0 = _lcg(h0, l0, a_hi, a_lo, c_hi, c_lo)
-        h1, l1 = _lcg(h1, l1, a_hi, a_lo, c_hi, c_lo)
-        h2, l2 = _lcg(h2, l2, a_hi, a_lo, c_hi, c_lo)
-        h3, l3 = _lcg(h3, l3, a_hi, a_lo, c_hi, c_lo)
-        k += 4
-    if k < m:
-        out[k] = _xsl_rr(h0, l0)
-    if k + 1 < m:
-        out[k + 1] = _xsl_rr(h1, l1)
-    if k + 2 < m:
-        out[k + 2] = _xsl_rr(h2, l2)
+    full = m // _LANES
+    for t in range(full):
+        base = t * _LANES
+        for i in range(_LANES):
+            h, lo = hs[i], ls[i]
+            out[base + i] = _xsl_rr(h, lo)
+            low = lo * a_lo + c_lo      # (s A + C) mod 2^128, in 64-bit words
+            hs[i] = (_mul_hi(lo, _JUMP_A_LO0, _JUMP_A_LO1) + h * a_lo + lo * a_hi + c_hi
+                     + np.uint64(low < c_lo))
+            ls[i] = low
+    for i in range(m - full * _LANES):
+        out[full * _LANES + i] = _xsl_rr(hs[i], ls[i])
+
+
+@numba.njit(inline="always")
+def _mul_hi(x, y0, y1):
+    """The high 64 bits of the 128-bit product x y, y given as its 32-bit halves y0, y1."""
+    x0, x1 = x & _M32, x >> _U32
+    p00, p01, p10, p11 = x0 * y0, x0 * y1, x1 * y0, x1 * y1
+    mid = (p00 >> _U32) + (p01 & _M32) + (p10 & _M32)
+    return p11 + (p01 >> _U32) + (p10 >> _U32) + (mid >> _U32)
 
 
 _KI = ki_double.astype(np.int64)     # the layers' thresholds, compared as int64 like rabs
