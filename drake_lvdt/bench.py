@@ -15,7 +15,7 @@ machine is shared and absolute timings drift:
   1 MSPS sample-and-hold), i.e. the cost before the frame-exact front end;
 * Monte Carlo throughput: open-loop tolerance samples per second of one process, and
   closed-loop 2 s runs (full chain, 0.238 Vrms) per minute through the parallel runner with 2
-  jobs;
+  jobs, and the CPU time of one such run in a worker;
 * the wall time of ``drake-lvdt reproduce`` for the chapter-4 tables with ``--jobs 2``;
 * with ``--scaling``: wall time against simulated duration, ADC rate and parallel jobs.
 
@@ -105,14 +105,18 @@ def _closed_loop_run(seed: int, **paths) -> float:
 
 
 def _closed_loop_row(task: dict) -> dict:
-    return {"sample": task["sample"], "wall_s": _closed_loop_run(task["sample"])}
+    start = time.process_time()
+    wall = _closed_loop_run(task["sample"])
+    return {"sample": task["sample"], "wall_s": wall, "cpu_s": time.process_time() - start}
 
 
-def montecarlo_closed_loop_runs_per_min(jobs: int = 2, runs: int = 4) -> float:
-    """Closed-loop runs per minute through the Monte Carlo's engine
-    (``studies.dask_runner.run_samples``, as ``drake-lvdt montecarlo`` runs them) on a
-    LocalCluster of ``jobs`` workers that has started and run a short loop on each worker:
-    a study pays the start-up (some seconds) once, not per run."""
+def montecarlo_closed_loop(jobs: int = 2, runs: int = 4) -> dict:
+    """Closed-loop runs through the Monte Carlo's engine (``studies.dask_runner.run_samples``
+    with the study's client, as ``drake-lvdt montecarlo`` runs them) on a LocalCluster of
+    ``jobs`` workers that has started and run a short loop on each worker (a study pays the
+    start-up, some seconds, once, not per run): ``runs_per_min`` (wall time of the client)
+    and the median over the runs of the worker's CPU time per run, ``cpu_s_per_run``
+    (``process_time``: steadier than wall time on a shared machine)."""
     from drake_lvdt.studies.dask_runner import client_for, run_samples
 
     client = client_for(None, jobs)
@@ -121,12 +125,14 @@ def montecarlo_closed_loop_runs_per_min(jobs: int = 2, runs: int = 4) -> float:
                    command__start_s=0.01)                           # code, on each worker
         with tempfile.TemporaryDirectory() as out:
             start = time.perf_counter()
-            run_samples(_closed_loop_row, [{"sample": i} for i in range(runs)], out,
-                        scheduler=client.scheduler.address, progress=False)
-            return 60.0 * runs / (time.perf_counter() - start)
+            rows, _ = run_samples(_closed_loop_row, [{"sample": i} for i in range(runs)], out,
+                                  client=client, progress=False)
+            wall = time.perf_counter() - start
     finally:
         client.close()
         client.cluster.close()
+    return {"runs_per_min": 60.0 * runs / wall,
+            "cpu_s_per_run": statistics.median(r["cpu_s"] for r in rows)}
 
 
 def montecarlo_open_loop_samples_per_s(samples: int = 3) -> float:
@@ -185,7 +191,9 @@ def run_bench(repeats: int = 5, with_reproduce: bool = True, scaling: bool = Fal
         out["scaling"] = cost_scaling()
     progress("bench: Monte Carlo samples (open loop, one process; closed loop, 2 jobs)")
     out["montecarlo_open_loop_samples_per_s"] = montecarlo_open_loop_samples_per_s()
-    out["montecarlo_closed_loop_runs_per_min"] = montecarlo_closed_loop_runs_per_min()
+    closed = montecarlo_closed_loop()
+    out["montecarlo_closed_loop_runs_per_min"] = closed["runs_per_min"]
+    out["montecarlo_closed_loop_cpu_s_per_run"] = closed["cpu_s_per_run"]
     if with_reproduce:
         progress("bench: drake-lvdt reproduce (chapter 4) --jobs 2")
         out["reproduce_chapter4_jobs2_wall_s"] = reproduce_wall_s(2)
@@ -224,7 +232,7 @@ def format_table(r: dict) -> str:
     lines.append(f"Monte Carlo: {r['montecarlo_open_loop_samples_per_s']:.2f} open-loop "
                  f"samples/s (one process, every demodulator), "
                  f"{r['montecarlo_closed_loop_runs_per_min']:.1f} closed-loop 2 s runs/min "
-                 "(2 jobs)")
+                 f"(2 jobs; {r['montecarlo_closed_loop_cpu_s_per_run']:.2f} CPU s per run)")
     if "reproduce_chapter4_jobs2_wall_s" in r:
         lines.append(f"drake-lvdt reproduce (chapter 4, --jobs 2): "
                      f"{r['reproduce_chapter4_jobs2_wall_s']:.0f} s")
