@@ -482,17 +482,26 @@ def _counts(v, start, per_width, before, padded):
     return out
 
 
+@numba.njit(inline="always")
+def lut_code(v, noisy, z, constants, before, padded):
+    """The code of one sample ``v`` [V] with the draw ``z`` of its internal noise (used only
+    if ``noisy``), for a transition-level table (:func:`lut_plan`): eq. 3.32, gain and
+    offset, noise, the level count (:func:`_count`)."""
+    c = constants
+    y = _gain_offset(_distorted(v, c[0], c[1], c[2]), c[3], c[4], c[5])
+    if noisy:
+        y = y + c[6] * z
+    return _count(y, c[7], c[8], before, padded)
+
+
 @numba.njit(cache=True)
-def _convert_lut(v, z, g2, g3, g4, vmin, slope, offset_v, sigma_v, start, per_width,
-                 before, padded):
+def _convert_lut(v, z, constants, before, padded):
     """``convert`` with a transition-level table, per sample in one loop (``z``: the
-    standard normal draws, or empty without internal noise; the rest: ``_lut_plan``)."""
+    standard normal draws, or empty without internal noise; the rest: :func:`lut_plan`)."""
     out = np.empty(v.size, np.int64)
+    noisy = z.size > 0
     for i in range(v.size):
-        y = _gain_offset(_distorted(v[i], g2, g3, g4), vmin, slope, offset_v)
-        if z.size:
-            y = y + sigma_v * z[i]
-        out[i] = _count(y, start, per_width, before, padded)
+        out[i] = lut_code(v[i], noisy, z[i] if noisy else 0.0, constants, before, padded)
     return out
 
 
@@ -510,11 +519,16 @@ def _index_cached(key):
 
 
 @functools.lru_cache(maxsize=64)
-def _lut_plan(params: AdcParams) -> tuple:
-    """The constants ``_convert_lut`` reads for ``params``, gathered once per parameter set
-    (a frame's conversion would otherwise recompute them)."""
-    return (*params.harmonic_gains, *_gain_offset_args(params),
-            params.internal_noise_lsb_rms * params.lsb_v, *level_index(params).tables())
+def lut_plan(params: AdcParams) -> tuple:
+    """What :func:`lut_code` reads for ``params`` (a transition-level quantizer), gathered
+    once per parameter set (a frame's conversion would otherwise recompute them): the
+    constants [g2, g3, g4 (eq. 3.32), input_min_v, gain slope, offset [V], internal noise
+    [V rms], the level grid's start and 1 / width], the counts per cell and the padded levels
+    (:meth:`LevelIndex.tables`)."""
+    start, per_width, before, padded = level_index(params).tables()
+    constants = np.array([*params.harmonic_gains, *_gain_offset_args(params),
+                          params.internal_noise_lsb_rms * params.lsb_v, start, per_width])
+    return constants, before, padded
 
 
 def convert(volts, params: AdcParams = AdcParams(), rng=None, transition_levels=None,
@@ -532,7 +546,7 @@ def convert(volts, params: AdcParams = AdcParams(), rng=None, transition_levels=
         v = v + internal_noise_v(v.shape, params, rng, standard_normal)
         return quantize(v, params, transition_levels)
     z = _standard_draws(v.shape, params, rng, standard_normal)
-    codes = _convert_lut(v.ravel(), _NO_DRAWS if z is None else z.ravel(), *_lut_plan(params))
+    codes = _convert_lut(v.ravel(), _NO_DRAWS if z is None else z.ravel(), *lut_plan(params))
     return codes.reshape(v.shape)
 
 

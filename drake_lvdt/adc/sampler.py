@@ -8,8 +8,8 @@ Sampling and conversion are split the way the physics allows:
   channels (eqs. 3.29-3.31), into a frame buffer (discrete state).
 * ``AdcFrameConverter`` turns a complete frame of held voltages into output codes: harmonic
   distortion, gain/offset error, internal noise and the quantizer are memoryless per sample
-  (Sections 3.3.3-3.3.5), so they are applied to the whole frame at once, with numpy, when
-  the demodulator reads the frame. The internal noise of frame k comes from a generator
+  (Sections 3.3.3-3.3.5), so they are applied to the whole frame at once, in one compiled
+  call for both converters, when the demodulator reads the frame. The internal noise of frame k comes from a generator
   seeded by (seed, converter, k): same seed, same codes.
 
 Channel 0 of each converter is the range-converter output of its LVDT channel; channels 1-7
@@ -18,12 +18,15 @@ are the schedule's dummy tasks, tied to ``dummy_channel_v`` (0 V: grounded input
 
 from __future__ import annotations
 
+import functools
+
+import numba
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_lvdt.adc.controller import AdcSchedule
-from drake_lvdt.adc.converter import AdcParams, convert, crosstalk_matrix
-from drake_lvdt.numerics.streams import frame_normals
+from drake_lvdt.adc.converter import AdcParams, convert, crosstalk_matrix, lut_code, lut_plan
+from drake_lvdt.numerics.streams import frame_key, frame_normals, key_normals, seed_keys
 from drake_lvdt.validation import check_int_at_least
 
 
@@ -93,23 +96,62 @@ class AdcPairSampler(LeafSystem):
         output.SetFromVector(value[base:base + 2 * self._n])
 
 
+#: Converter k's internal noise is the random stream 10 + k (``numerics.streams``).
+NOISE_STREAMS = (10, 11)
+
+
 def frame_codes(frame_voltages: np.ndarray, adc, seed: int, frame_index: int,
-                stop: int | None = None) -> np.ndarray:
-    """Codes (2 stop) of samples 0 .. stop - 1 of one frame of held voltages (ADC A then B,
-    2 N; all N by default): converter k's internal noise is the generator (seed, 10 + k,
-    frame)'s first draws, which numpy takes one after the other, so a frame's first samples
-    get the same codes whether or not the rest are converted. Two converters with the same
-    parameters are converted as one array."""
-    v = np.asarray(frame_voltages).reshape(2, -1)
-    n = v.shape[1] if stop is None else stop
-    v = v[:, :n]
-    draws = [frame_normals(seed, 10 + k, frame_index, (n,))
+                stop: int | None = None, start: int = 0) -> np.ndarray:
+    """Codes (2 (stop - start)) of samples start .. stop - 1 of one frame of held voltages
+    (ADC A then B, 2 N; all N by default): converter k's internal noise is the generator
+    (seed, 10 + k, frame)'s first draws, which numpy takes one after the other, so a frame's
+    first samples get the same codes whether or not the rest are converted. With
+    transition-level quantizers the pair is one compiled call (:func:`_pair_codes`)."""
+    return _codes(frame_voltages, adc, pair_plan(tuple(adc)), seed, frame_index, stop, start)
+
+
+def _codes(frame_voltages, adc, plan, seed, frame_index, stop, start):
+    """:func:`frame_codes` with the converters' :func:`pair_plan`."""
+    v = np.asarray(frame_voltages, dtype=float).reshape(2, -1)
+    stop = v.shape[1] if stop is None else stop
+    if plan is not None:
+        return _pair_codes(v, start, stop, seed if seed < 2**63 else 0, frame_index,
+                           seed_keys(seed, NOISE_STREAMS, frame_index), *plan).reshape(-1)
+    draws = [frame_normals(seed, NOISE_STREAMS[k], frame_index, (stop,))
              if adc[k].internal_noise_lsb_rms > 0.0 else None for k in range(2)]
-    if adc[0] == adc[1]:
-        both = None if draws[0] is None else np.stack(draws)
-        return convert(v, adc[0], standard_normal=both).astype(float).reshape(-1)
-    return np.concatenate([convert(v[k], adc[k], standard_normal=draws[k])
+    return np.concatenate([convert(v[k, :stop], adc[k], standard_normal=draws[k])[start:]
                            for k in range(2)]).astype(float)
+
+
+@functools.lru_cache(maxsize=64)
+def pair_plan(adc: tuple):
+    """What :func:`_pair_codes` reads for the converters ``adc`` (both with a
+    transition-level quantizer; None otherwise, for ``convert``'s rounding): which have
+    internal noise, and each one's :func:`~drake_lvdt.adc.converter.lut_plan`."""
+    if any(p.quantizer == "round" for p in adc):
+        return None
+    (c0, b0, p0), (c1, b1, p1) = (lut_plan(p) for p in adc)
+    noisy = np.array([p.internal_noise_lsb_rms > 0.0 for p in adc])
+    return noisy, c0, b0, p0, c1, b1, p1
+
+
+_NO_DRAWS = np.empty(0)
+
+
+@numba.njit(cache=True)
+def _pair_codes(v, start, stop, seed, frame_index, keys, noisy, c0, b0, p0, c1, b1, p1):
+    """Codes (2, stop - start) as floats of both converters (``lut_code``): each one's draws
+    of samples 0 .. stop - 1 from its stream (``streams.frame_key``), its samples from
+    ``start`` converted. One call per frame instead of some thirty numpy and Python ones."""
+    out = np.empty((2, stop - start))
+    for k in range(2):
+        constants, before, padded = (c0, b0, p0) if k == 0 else (c1, b1, p1)
+        z = key_normals(frame_key(keys, k, seed, NOISE_STREAMS[k], frame_index), stop,
+                        1.0) if noisy[k] else _NO_DRAWS
+        for i in range(start, stop):
+            out[k, i - start] = lut_code(v[k, i], noisy[k], z[i] if noisy[k] else 0.0,
+                                         constants, before, padded)
+    return out
 
 
 class AdcFrameConverter(LeafSystem):
@@ -129,6 +171,7 @@ class AdcFrameConverter(LeafSystem):
         super().__init__()
         check_int_at_least("seed", seed, 0)
         self.schedule, self.adc, self.seed = schedule, adc, seed
+        self._plan = pair_plan(tuple(adc))
         n = schedule.samples_per_frame
         self._window = schedule.window_slice(0)
         self._input = self.DeclareVectorInputPort("frame_voltages", 2 * n)
@@ -139,9 +182,10 @@ class AdcFrameConverter(LeafSystem):
             self._convert_window, depends)
 
     def frame_codes(self, frame_voltages: np.ndarray, frame_index: int,
-                    stop: int | None = None) -> np.ndarray:
+                    stop: int | None = None, start: int = 0) -> np.ndarray:
         """:func:`frame_codes` of this system's converters and seed."""
-        return frame_codes(frame_voltages, self.adc, self.seed, frame_index, stop)
+        return _codes(frame_voltages, self.adc, self._plan, self.seed, frame_index, stop,
+                      start)
 
     def _frame_index(self, context) -> int:
         return int(round(context.get_time() / self.schedule.frame_period_s)) - 1
@@ -151,6 +195,6 @@ class AdcFrameConverter(LeafSystem):
                                               self._frame_index(context)))
 
     def _convert_window(self, context, output: BasicVector):
-        codes = self.frame_codes(self._input.Eval(context), self._frame_index(context),
-                                 self._window.stop)
-        output.SetFromVector(codes.reshape(2, -1)[:, self._window].reshape(-1))
+        output.SetFromVector(self.frame_codes(self._input.Eval(context),
+                                              self._frame_index(context), self._window.stop,
+                                              self._window.start))

@@ -127,10 +127,40 @@ def frame_normals(seed: int, stream: int, frame_index: int, shape,
     """``scale * frame_rng(seed, stream, frame_index).standard_normal(shape)``, bit for bit
     (``tests/test_streams.py``), without a generator: PCG64's words from its seeded state
     (:func:`_key`), then numpy's ziggurat over them, scaled in the same pass
-    (:func:`_normals`). Each call owns its buffers, so threads never share a state."""
-    n = math.prod(shape)
-    return _normals(_stream_key(seed, stream, frame_index), n, float(scale),
-                    n + n // 16 + 64).reshape(shape)
+    (:func:`key_normals`). Each call owns its buffers, so threads never share a state."""
+    return key_normals(_stream_key(seed, stream, frame_index), math.prod(shape),
+                       float(scale)).reshape(shape)
+
+
+def seed_keys(seed: int, streams, frame_index: int) -> np.ndarray:
+    """What a compiled kernel passes to :func:`frame_key` for ``seed``: no rows (the kernel
+    seeds each stream itself) while the seed is within the compiled seeding's int64, else the
+    keys of ``streams`` for this frame (numpy's ``SeedSequence``)."""
+    if 0 <= seed < _FAST_LIMIT:
+        return NO_KEYS
+    return np.stack([_stream_key(seed, s, frame_index) for s in streams])
+
+
+#: :func:`seed_keys` when the kernels seed the streams themselves.
+NO_KEYS = np.empty((0, 6), np.uint64)
+
+
+@numba.njit(cache=True)
+def frame_key(keys, row, seed, stream, frame_index):
+    """For compiled callers: the key of ``frame_rng(seed, stream, frame_index)``, i.e.
+    ``keys[row]`` if ``keys`` (:func:`seed_keys`) has rows, else seeded here (``seed``
+    below 2^63)."""
+    if keys.shape[0]:
+        return keys[row]
+    return _key_of_entropy((seed, stream, max(frame_index, 0)))
+
+
+@numba.njit(cache=True)
+def key_normals(key, n, scale):
+    """``n`` standard normal draws times ``scale`` of the generator in the state of ``key``
+    (:func:`_normals`, with words for the draws and a margin for the ziggurat's
+    rejections)."""
+    return _normals(key, n, scale, n + n // 16 + 64)
 
 
 def pcg64_state(entropy) -> tuple[int, int]:
