@@ -450,8 +450,11 @@ class LevelIndex:
         self.start = levels[0] - 2.0 * self.width
         cells = int(np.ceil((levels[-1] - self.start) / self.width)) + 4
         edges = self.start + (np.arange(cells) - 1.0) * self.width   # start of the cell before
-        self.before = np.searchsorted(levels, edges, side="right")
-        self.before[0] = 0
+        before = np.searchsorted(levels, edges, side="right")
+        before[0] = 0
+        # the narrowest type that holds the counts: a frame's samples hit cells all over
+        # the table, which stays in cache beside the front end's arrays when it is small
+        self.before = before.astype(np.min_scalar_type(levels.size))
         self.per_width = 1.0 / self.width
         self.padded = np.concatenate([levels, np.full(2, np.inf)])
 
@@ -470,7 +473,7 @@ def _count(v, start, per_width, before, padded):
     if not np.isfinite(v):
         return np.searchsorted(padded[:-2], v, side="right")
     cell = min(max((v - start) * per_width, 0.0), before.size - 1.0)
-    base = before[int(cell)]
+    base = np.int64(before[int(cell)])
     return base + (v >= padded[base]) + (v >= padded[base + 1])
 
 
