@@ -16,7 +16,7 @@ propagates the circuit exactly:
   quadratic in xdot; ~1e-9 V on the outputs, bound and test in that module). The noise's
   response of the ten blocks is a parallel scan over their stack, a product per power of
   two (``numerics.lti``); the hand-over from block to block and the samples of each block,
-  by doubling (Phi^j z0), are one compiled call (``_blocks``);
+  by doubling (Phi^j z0), are one compiled call (``_frame_blocks``);
 * the range converter (static, ``range_converter.transfer_coefficients`` + rails) and the mux
   with crosstalk give, per sample, what ``AdcPairSampler`` would hold.
 
@@ -333,22 +333,32 @@ class BlockCircuit:
 
 
 @numba.njit(cache=True)
-def _blocks(packed, levels, z, opens, response, rows, m):
+def _frame_blocks(packed, squares, noise_map, levels, z, opens, raw, rows, m, sub):
     """A frame's filter-output voltages (2, blocks m) and the circuit state at its end, from
-    the blocks' packed rows (``BlockCircuit.transitions``), the augmented state ``z`` at the
-    frame's start, the coils open in each block (``opens``, (blocks, states)) and the
-    noise's zero-state response (``lti.scan_blocks``, or None): block by block the state is
-    handed over by Phi^m (plus the noise's response at the block's end), and the block's
-    samples are Phi^j times its initial state (``lti.doubling``) plus the noise's response.
-    One compiled call per frame instead of some forty numpy calls."""
+    the blocks' packed rows (``BlockCircuit.transitions``; ``squares`` and ``noise_map``
+    their squarings and G as views), the augmented state ``z`` at the frame's start, the
+    coils open in each block (``opens``, (blocks, states)) and the frame's noise ``raw``
+    (2, blocks m sub; (2, 0) without noise). Block by block: the noise's forcing
+    (:func:`_block_forcing`) and zero-state response (``lti.scan_block``), the block's
+    samples Phi^j times its initial state (``lti.doubling``) plus that response, and the
+    hand-over by Phi^m (plus the response at the block's end). One compiled call per frame
+    instead of some forty numpy calls."""
     blocks, nz = packed.shape[0], z.size
     nc = nz - 3
+    noisy = raw.shape[1] > 0
     out = np.empty((2, blocks * m))
     cols = np.empty((nz, m))
     tmp = np.empty(m)
+    forced = np.empty((nc, m))
+    x = np.empty((noise_map.shape[2], m))
+    response = np.zeros((nc, m + 1))
+    scratch = np.empty((nc, m + 1))
     z = z.copy()
     phi_m = levels * nz * nz
     for b in range(blocks):
+        if noisy:
+            _block_forcing(noise_map[b], raw, b, m, sub, x, forced)
+            lti.scan_block(squares[b], forced, response, scratch)
         for i in range(nz):
             if opens[b, i]:
                 z[i] = 0.0          # an ideal open: the coil's current stops
@@ -356,36 +366,43 @@ def _blocks(packed, levels, z, opens, response, rows, m):
         for r in range(2):
             for j in range(m):
                 out[r, b * m + j] = cols[rows[r], j]
-                if response is not None:
-                    out[r, b * m + j] += response[b, rows[r], j]
+                if noisy:
+                    out[r, b * m + j] += response[rows[r], j]
         handed = np.zeros(nz)
         for i in range(nz):
             for l in range(nz):
                 handed[i] += packed[b, phi_m + i * nz + l] * z[l]
-        if response is not None:
+        if noisy:
             for i in range(nc):
-                handed[i] += response[b, i, m]
+                handed[i] += response[i, m]
         z = handed
     return out, z[:nc]
 
 
 @numba.njit(cache=True)
 def _forcing(noise_map, raw, m, sub):
-    """The noise's forcing of each block's samples, (blocks, nc, m): block b's noise map G_b
-    (nc, 2 sub) times its sub-intervals, column j holding raw[c, (b m + j) sub + q] at row
-    2 q + c (``lti.fused_product``: numpy's ``G @`` of that reordering, compiled, without
-    the reordered copy of the whole frame)."""
+    """The noise's forcing of each block's samples, (blocks, nc, m) (:func:`_block_forcing`
+    of each block)."""
     blocks, nc, width = noise_map.shape
     out = np.empty((blocks, nc, m))
     x = np.empty((width, m))
     for b in range(blocks):
-        for q in range(sub):
-            for c in range(2):
-                row = x[2 * q + c]
-                for j in range(m):
-                    row[j] = raw[c, (b * m + j) * sub + q]
-        lti.fused_product(noise_map[b], x, out[b], m)
+        _block_forcing(noise_map[b], raw, b, m, sub, x, out[b])
     return out
+
+
+@numba.njit(cache=True)
+def _block_forcing(noise_map, raw, b, m, sub, x, out):
+    """Block b's noise forcing into ``out`` (nc, m): its noise map G_b (nc, 2 sub) times its
+    sub-intervals, column j holding raw[c, (b m + j) sub + q] at row 2 q + c of the scratch
+    ``x`` (2 sub, m) (``lti.fused_product``: numpy's ``G @`` of that reordering, compiled,
+    without the reordered copy of the whole frame)."""
+    for q in range(sub):
+        for c in range(2):
+            row = x[2 * q + c]
+            for j in range(m):
+                row[j] = raw[c, (b * m + j) * sub + q]
+    lti.fused_product(noise_map, x, out, m)
 
 
 @numba.njit(cache=True)
@@ -399,6 +416,10 @@ def _held(sensed, m, b, low, high, w0, dummy):
             v = min(max(m[c] * sensed[c, j] + b[c], low[c]), high[c])
             out[c, j] = w0[c, j] * v + dummy[c, j]
     return out
+
+
+#: :func:`_frame_blocks`' noise without injected noise.
+_QUIET = np.empty((2, 0))
 
 
 @functools.lru_cache(maxsize=16)
@@ -469,6 +490,7 @@ class FrameCircuit:
         self._tables = {}                   # wiring -> weak reference to its BlockTable
         self._halves = np.arange(self._blocks) + 0.5        # block midpoints, in blocks
         self._no_opens = np.zeros((self._blocks, self._nc + 3), dtype=np.bool_)
+        self._no_noise_map = np.empty((self._blocks, self._nc, 0))
         self._window = None
         if injection is not None:
             self._window = InjectionWindow(injection, lvdt, flt, self._load, bias, self._h)
@@ -556,9 +578,9 @@ class FrameCircuit:
         """Filter-output voltages (2, N) at the frame's samples and the state at its end.
 
         All blocks at once: their transitions (``BlockCircuit.transitions``, tabulated over
-        x and xdot by ``BlockTable``) and noise responses are stacks; the hand-over of the
+        x and xdot by ``BlockTable``) are a stack; the noise's response, the hand-over of the
         state from block to block and the samples by doubling are one compiled call
-        (``_blocks``)."""
+        (``_frame_blocks``)."""
         w = self.lvdt.omega_rad_s
         nc, n, blocks, sub = self._nc, self._n, self._blocks, self._noise_sub
         m = n // blocks
@@ -574,7 +596,7 @@ class FrameCircuit:
             for blk, wiring in enumerate(wirings):
                 opens[blk, :3] = [state == "open" for state in wiring]
             packed = self._transitions(xs, xdot, wirings)
-        raw = forced = None
+        raw, noise_map = _QUIET, self._no_noise_map
         if self.noise.rms_v > 0.0:
             # raw[:, j*sub + q] is held over the q-th sub-interval of sample interval j
             raw = noise_frame(self.noise, seed, frame_index, n * sub // self._noise_rep)
@@ -582,18 +604,20 @@ class FrameCircuit:
                 raw = np.repeat(raw, self._noise_rep, axis=1)
             if self._noise_scale != 1.0:
                 raw = self._noise_scale * raw
-            forced = _forcing(self._noise_map(packed), raw, m, sub)      # (blocks, nc, m)
-        g_frame = int(round(t0 / self._h))  # global index of the frame's first sample
-        if self._window is not None and any(
-                nonlinear for blk in range(blocks)
-                for _, _, nonlinear in self._segments(g_frame + blk * m, m)):
-            return self._propagate_blocks(t0, z, xs, xdot, self._squares(packed)[:, 0],
-                                          forced, opens, raw, g_frame)
+            noise_map = self._noise_map(packed)
+        if self._window is not None:
+            g_frame = int(round(t0 / self._h))  # global index of the frame's first sample
+            if any(nonlinear for blk in range(blocks)
+                   for _, _, nonlinear in self._segments(g_frame + blk * m, m)):
+                forced = None if raw is _QUIET else _forcing(noise_map, raw, m, sub)
+                return self._propagate_blocks(t0, z, xs, xdot, self._squares(packed)[:, 0],
+                                              forced, opens, None if raw is _QUIET else raw,
+                                              g_frame)
         # The noise's response lives in the circuit's states alone: Phi is block upper
         # triangular (the carrier does not depend on the circuit), so its circuit block (the
         # squarings' top-left nc x nc) propagates it.
-        response = None if forced is None else lti.scan_blocks(self._squares(packed), forced)
-        return _blocks(packed, self._levels, z, opens, response, self._out_rows, m)
+        return _frame_blocks(packed, self._squares(packed), noise_map, self._levels, z, opens,
+                             raw, self._out_rows, m, sub)
 
     def _propagate_blocks(self, t0, z, xs, xdot, phi, forced, opens, raw, g_frame):
         """:meth:`propagate` block by block, for a frame holding the injection window."""

@@ -161,26 +161,33 @@ def _fma(typingctx, a, b, c):
 def scan_blocks(squares, forced):
     """:func:`scan_forced` of blocks: ``squares`` (blocks, levels, >= n, >= n), Phi^(2^k) of
     each block (the top-left n x n is used, so a block's squarings of a larger state can be
-    passed as they are), ``forced`` (blocks, n, m). The products are :func:`fused_product`'s,
-    so the numbers are those of the numpy scan this replaces (``docs/performance.md``).
-    """
+    passed as they are), ``forced`` (blocks, n, m), one :func:`scan_block` each."""
     blocks, n, m = forced.shape
-    levels = squares.shape[1]
-    s = np.zeros((blocks, n, m + 1))
-    s[:, :, 1:] = forced
+    s = np.empty((blocks, n, m + 1))
     tmp = np.empty((n, m + 1))
     for b in range(blocks):
-        sb = s[b]
-        shift, k = 1, 0
-        while k < levels and shift <= m:
-            width = m + 1 - shift
-            # tmp = Phi^shift s[:, :width], every row before any sum
-            fused_product(squares[b, k, :n, :n], sb, tmp, width)
-            for i in range(n):
-                _add(sb[i, shift:], tmp[i], width)
-            shift *= 2
-            k += 1
+        scan_block(squares[b], forced[b], s[b], tmp)
     return s
+
+
+@numba.njit(cache=True)
+def scan_block(squares, forced, s, tmp):
+    """One block of :func:`scan_blocks` into ``s`` (n, m + 1), ``squares`` (levels, >= n,
+    >= n), ``tmp`` scratch (n, >= m + 1). The products are :func:`fused_product`'s, so the
+    numbers are those of the numpy scan this replaces (``docs/performance.md``)."""
+    n, m = forced.shape
+    levels = squares.shape[0]
+    s[:, 0] = 0.0
+    s[:, 1:] = forced
+    shift, k = 1, 0
+    while k < levels and shift <= m:
+        width = m + 1 - shift
+        # tmp = Phi^shift s[:, :width], every row before any sum
+        fused_product(squares[k, :n, :n], s, tmp, width)
+        for i in range(n):
+            _add(s[i, shift:], tmp[i], width)
+        shift *= 2
+        k += 1
 
 
 @numba.njit(cache=True, boundscheck=False)
