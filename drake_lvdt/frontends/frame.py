@@ -13,10 +13,10 @@ propagates the circuit exactly:
   [Phi Gamma] from one matrix exponential: exact at every sample instant. These
   transitions depend only on the block's x and xdot, so ``block_table.BlockTable``
   computes them exactly at grid nodes (once each) and interpolates them (cubic in x,
-  quadratic in xdot; ~1e-9 V on the outputs, bound and test in that module). The noise's
-  response of the ten blocks is a parallel scan over their stack, a product per power of
-  two (``numerics.lti``); the hand-over from block to block and the samples of each block,
-  by doubling (Phi^j z0), are one compiled call (``_frame_blocks``);
+  quadratic in xdot; ~1e-9 V on the outputs, bound and test in that module). Each block's
+  noise response is a parallel scan, a product per power of two (``numerics.lti``); with
+  the hand-over from block to block and the samples of each block by doubling (Phi^j z0)
+  it is one compiled call per frame (``_frame_blocks``);
 * the range converter (static, ``range_converter.transfer_coefficients`` + rails) and the mux
   with crosstalk give, per sample, what ``AdcPairSampler`` would hold.
 
