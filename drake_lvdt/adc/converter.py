@@ -594,8 +594,11 @@ class LevelIndex:
         self.start = levels[0] - 2.0 * self.width
         cells = int(np.ceil((levels[-1] - self.start) / self.width)) + 4
         edges = self.start + (np.arange(cells) - 1.0) * self.width   # start of the cell before
-        self.before = np.searchsorted(levels, edges, side="right")
-        self.before[0] = 0
+        before = np.searchsorted(levels, edges, side="right")
+        before[0] = 0
+        # the narrowest type that holds the counts: a frame's samples hit cells all over
+        # the table, which stays in cache beside the front end's arrays when it is small
+        self.before = before.astype(np.min_scalar_type(levels.size))
         self.per_width = 1.0 / self.width
         self.padded = np.concatenate([levels, np.full(2, np.inf)])
 
@@ -621,7 +624,7 @@ def _count(v, start, per_width, before, padded):
     if not np.isfinite(v):
         return np.searchsorted(padded[:-2], v, side="right")
     cell = min(max((v - start) * per_width, 0.0), before.size - 1.0)
-    base = before[int(cell)]
+    base = np.int64(before[int(cell)])
     return base + (v >= padded[base]) + (v >= padded[base + 1])
 
 
@@ -633,17 +636,26 @@ def _counts(v, start, per_width, before, padded):
     return out
 
 
+@numba.njit(inline="always")
+def lut_code(v, noisy, z, constants, before, padded):
+    """The code of one sample ``v`` [V] with the draw ``z`` of its internal noise (used only
+    if ``noisy``), for a transition-level table (:func:`lut_plan`): eq. 3.32, gain and
+    offset, noise, the level count (:func:`_count`)."""
+    c = constants
+    y = _gain_offset(_distorted(v, c[0], c[1], c[2]), c[3], c[4], c[5])
+    if noisy:
+        y = y + c[6] * z
+    return _count(y, c[7], c[8], before, padded)
+
+
 @numba.njit(cache=True)
-def _convert_lut(v, z, g2, g3, g4, vmin, slope, offset_v, sigma_v, start, per_width,
-                 before, padded):
+def _convert_lut(v, z, constants, before, padded):
     """``convert`` with a transition-level table, per sample in one loop (``z``: the
-    standard normal draws, or empty without internal noise; the rest: ``_lut_plan``)."""
+    standard normal draws, or empty without internal noise; the rest: :func:`lut_plan`)."""
     out = np.empty(v.size, np.int64)
+    noisy = z.size > 0
     for i in range(v.size):
-        y = _gain_offset(_distorted(v[i], g2, g3, g4), vmin, slope, offset_v)
-        if z.size:
-            y = y + sigma_v * z[i]
-        out[i] = _count(y, start, per_width, before, padded)
+        out[i] = lut_code(v[i], noisy, z[i] if noisy else 0.0, constants, before, padded)
     return out
 
 
@@ -667,11 +679,16 @@ def _index_cached(key):
 
 
 @functools.lru_cache(maxsize=64)
-def _lut_plan(params: AdcParams) -> tuple:
-    """The constants ``_convert_lut`` reads for ``params``, gathered once per parameter set
-    (a frame's conversion would otherwise recompute them)."""
-    return (*params.harmonic_gains, *_gain_offset_args(params),
-            params.internal_noise_lsb_rms * params.lsb_v, *level_index(params).tables())
+def lut_plan(params: AdcParams) -> tuple:
+    """What :func:`lut_code` reads for ``params`` (a transition-level quantizer), gathered
+    once per parameter set (a frame's conversion would otherwise recompute them): the
+    constants [g2, g3, g4 (eq. 3.32), input_min_v, gain slope, offset [V], internal noise
+    [V rms], the level grid's start and 1 / width], the counts per cell and the padded levels
+    (:meth:`LevelIndex.tables`)."""
+    start, per_width, before, padded = level_index(params).tables()
+    constants = np.array([*params.harmonic_gains, *_gain_offset_args(params),
+                          params.internal_noise_lsb_rms * params.lsb_v, start, per_width])
+    return constants, before, padded
 
 
 def convert(volts, params: AdcParams = AdcParams(), rng=None, transition_levels=None,
@@ -702,7 +719,7 @@ def convert(volts, params: AdcParams = AdcParams(), rng=None, transition_levels=
         v = v + internal_noise_v(v.shape, params, rng, standard_normal)
         return quantize(v, params, transition_levels)
     z = _standard_draws(v.shape, params, rng, standard_normal)
-    codes = _convert_lut(v.ravel(), _NO_DRAWS if z is None else z.ravel(), *_lut_plan(params))
+    codes = _convert_lut(v.ravel(), _NO_DRAWS if z is None else z.ravel(), *lut_plan(params))
     return codes.reshape(v.shape)
 
 

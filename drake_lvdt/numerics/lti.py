@@ -161,48 +161,81 @@ def _fma(typingctx, a, b, c):
 def scan_blocks(squares, forced):
     """:func:`scan_forced` of blocks: ``squares`` (blocks, levels, >= n, >= n), Phi^(2^k) of
     each block (the top-left n x n is used, so a block's squarings of a larger state can be
-    passed as they are), ``forced`` (blocks, n, m). The products are :func:`fused_product`'s,
-    so the numbers are those of the numpy scan this replaces (``docs/performance.md``).
-    """
+    passed as they are), ``forced`` (blocks, n, m), one :func:`scan_block` each."""
     blocks, n, m = forced.shape
-    levels = squares.shape[1]
-    s = np.zeros((blocks, n, m + 1))
-    s[:, :, 1:] = forced
+    s = np.empty((blocks, n, m + 1))
     tmp = np.empty((n, m + 1))
     for b in range(blocks):
-        sb = s[b]
-        shift, k = 1, 0
-        while k < levels and shift <= m:
-            width = m + 1 - shift
-            # tmp = Phi^shift s[:, :width], every row before any sum
-            fused_product(squares[b, k, :n, :n], sb, tmp, width)
-            for i in range(n):
-                _add(sb[i, shift:], tmp[i], width)
-            shift *= 2
-            k += 1
+        scan_block(squares[b], forced[b], s[b], tmp)
     return s
 
 
 @numba.njit(cache=True)
+def scan_block(squares, forced, s, tmp):
+    """One block of :func:`scan_blocks` into ``s`` (n, m + 1), ``squares`` (levels, >= n,
+    >= n), ``tmp`` scratch (n, >= m + 1). The products are :func:`fused_product`'s, so the
+    numbers are those of the numpy scan this replaces (``docs/performance.md``)."""
+    n, m = forced.shape
+    levels = squares.shape[0]
+    s[:, 0] = 0.0
+    s[:, 1:] = forced
+    shift, k = 1, 0
+    while k < levels and shift <= m:
+        width = m + 1 - shift
+        # tmp = Phi^shift s[:, :width], every row before any sum
+        fused_product(squares[k, :n, :n], s, tmp, width)
+        for i in range(n):
+            _add(s[i, shift:], tmp[i], width)
+        shift *= 2
+        k += 1
+
+
+@numba.njit(cache=True, boundscheck=False)
 def fused_product(a, x, out, width):
     """out[:, :width] = a @ x[:, :width], each entry's sum over l in order: a[i, 0] x[0, j]
     rounded, then one fused multiply-add (one rounding) per further l. That is what numpy's
     matmul got from OpenBLAS's dgemm for the products of 5 and 20 terms the compiled kernels
     replace (``docs/performance.md``), so they kept its numbers, and it no longer
-    depends on which BLAS kernel a machine picks; each row is vectorised over j."""
+    depends on which BLAS kernel a machine picks. Each row is a few vectorised passes over
+    j, each taking four terms of the sum (the same operations in the same order as one term
+    per pass, with a quarter of the loads and stores of the partial sums)."""
+    terms = a.shape[1]
     for i in range(a.shape[0]):
-        _scaled(out[i], a[i, 0], x[0], width)
-        for l in range(1, a.shape[1]):
-            _fused(out[i], a[i, l], x[l], width)
+        o = out[i]
+        if terms >= 4:
+            _first4(o, a[i, 0], x[0], a[i, 1], x[1], a[i, 2], x[2], a[i, 3], x[3], width)
+            l = 4
+        else:
+            _scaled(o, a[i, 0], x[0], width)
+            l = 1
+        while l + 4 <= terms:
+            _fused4(o, a[i, l], x[l], a[i, l + 1], x[l + 1], a[i, l + 2], x[l + 2],
+                    a[i, l + 3], x[l + 3], width)
+            l += 4
+        while l < terms:
+            _fused(o, a[i, l], x[l], width)
+            l += 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, boundscheck=False)
+def _first4(out, a0, x0, a1, x1, a2, x2, a3, x3, width):
+    for j in range(width):
+        out[j] = _fma(a3, x3[j], _fma(a2, x2[j], _fma(a1, x1[j], a0 * x0[j])))
+
+
+@numba.njit(cache=True, boundscheck=False)
+def _fused4(out, a0, x0, a1, x1, a2, x2, a3, x3, width):
+    for j in range(width):
+        out[j] = _fma(a3, x3[j], _fma(a2, x2[j], _fma(a1, x1[j], _fma(a0, x0[j], out[j]))))
+
+
+@numba.njit(cache=True, boundscheck=False)
 def _scaled(out, a, x, width):
     for j in range(width):
         out[j] = a * x[j]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, boundscheck=False)
 def _fused(out, a, x, width):
     for j in range(width):
         out[j] = _fma(a, x[j], out[j])
