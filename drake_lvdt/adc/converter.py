@@ -640,7 +640,24 @@ def _counts(v, start, per_width, before, padded):
 def lut_code(v, noisy, z, constants, before, padded):
     """The code of one sample ``v`` [V] with the draw ``z`` of its internal noise (used only
     if ``noisy``), for a transition-level table (:func:`lut_plan`): eq. 3.32, gain and
-    offset, noise, the level count (:func:`_count`)."""
+    offset, noise, the level count (:func:`_count`).
+
+    Parameters
+    ----------
+    v : float
+        The sample, V.
+    noisy : bool
+        Whether the converter has internal noise (``z`` is read only then).
+    z : float
+        The standard normal draw of the sample's internal noise.
+    constants : np.ndarray
+        :func:`lut_plan`'s constants (eq. 3.32's gains, gain and offset, noise rms, the
+        level grid's start and 1 / width).
+    before : np.ndarray
+        :func:`lut_plan`'s counts of levels per cell of the grid.
+    padded : np.ndarray
+        :func:`lut_plan`'s transition levels, V, padded at both ends.
+    """
     c = constants
     y = _gain_offset(_distorted(v, c[0], c[1], c[2]), c[3], c[4], c[5])
     if noisy:

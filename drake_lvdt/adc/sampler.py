@@ -234,7 +234,19 @@ class AdcFrameConverter(LeafSystem):
 
     def frame_codes(self, frame_voltages: np.ndarray, frame_index: int,
                     stop: int | None = None, start: int = 0) -> np.ndarray:
-        """:func:`frame_codes` of this system's converters and seed."""
+        """:func:`frame_codes` of this system's converters and seed.
+
+        Parameters
+        ----------
+        frame_voltages : np.ndarray
+            One frame of held voltages, V, ADC A then B (2 N).
+        frame_index : int
+            Index of the frame (of the noise's generator).
+        stop : int | None
+            One past the last sample converted; None: all N.
+        start : int
+            The first sample converted.
+        """
         return _codes(frame_voltages, self.adc, self._plan, self.seed, frame_index, stop,
                       start)
 
