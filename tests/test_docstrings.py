@@ -36,11 +36,13 @@ import pytest
 
 import drake_lvdt
 
-# The packages and top-level modules whose API is checked. The study code (``studies/``,
-# ``analysis/``, ``demod/study.py``, ``demod/figures.py``) and ``cli.py`` are documented by
-# their commands' ``--help``.
+# The packages (``SCOPE``, every module under them) and the single modules (``SCOPE_MODULES``,
+# dotted names: a top-level module, or one module of a package not wholly in scope) whose API is
+# checked. The study code (``studies/``, ``analysis/``, ``demod/study.py``, ``demod/figures.py``)
+# and ``cli.py`` are documented by their commands' ``--help``.
 SCOPE = ("sensor", "adc", "demod", "control", "actuator", "monitoring", "redundancy",
          "tolerance")
+SCOPE_MODULES = ("frontends.block_table", "frontends.continuous_front_end", "frontends.front_end")
 OUT_OF_SCOPE = {"drake_lvdt.demod.study", "drake_lvdt.demod.figures"}
 
 # Objects that cannot reasonably follow the rule, by qualified name, each with its reason (none
@@ -48,22 +50,24 @@ OUT_OF_SCOPE = {"drake_lvdt.demod.study", "drake_lvdt.demod.figures"}
 EXCLUDED: dict[str, str] = {}
 
 
-def _modules(prefixes=None):
-    """The names of the package's public modules whose first part is in ``prefixes`` (every
-    module when None)."""
+def _modules(prefixes=None, singles=()):
+    """The names of the package's public modules whose first part is in ``prefixes``, or whose
+    dotted name (without ``drake_lvdt.``) is in ``singles`` (every module when ``prefixes`` is
+    None)."""
     found = []
     for info in pkgutil.walk_packages(drake_lvdt.__path__, "drake_lvdt."):
         parts = info.name.split(".")[1:]
         if any(p.startswith("_") for p in parts):
             continue
-        if prefixes is not None and (parts[0] not in prefixes or info.name in OUT_OF_SCOPE):
+        if prefixes is not None and (info.name in OUT_OF_SCOPE or not (
+                parts[0] in prefixes or ".".join(parts) in singles)):
             continue
         found.append(info.name)
     return found
 
 
 ALL_MODULES = _modules()
-MODULES = _modules(SCOPE)
+MODULES = _modules(SCOPE, SCOPE_MODULES)
 
 
 @pytest.mark.parametrize("name", ALL_MODULES)
@@ -218,9 +222,11 @@ def test_parameters_documented(name):
 
 
 def test_scope_is_not_empty():
-    """The walk finds every package in scope and the callables they define (a walk that
-    found nothing would pass the test above vacuously)."""
-    assert {m.split(".")[1] for m in MODULES} == set(SCOPE)
+    """The walk finds every package and every single module in scope, and the callables they
+    define (a walk that found nothing would pass the test above vacuously)."""
+    singles = {f"drake_lvdt.{m}" for m in SCOPE_MODULES}
+    assert {m.split(".")[1] for m in MODULES if m not in singles} == set(SCOPE)
+    assert singles <= set(MODULES), sorted(singles - set(MODULES))
     assert sum(_check_module(m)[1] for m in MODULES) >= 300
 
 

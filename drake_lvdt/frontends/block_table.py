@@ -32,7 +32,14 @@ XDOT_NODES = (-1.0, 0.0, 1.0)
 
 @numba.njit(cache=True)
 def cubic_weights(t: np.ndarray) -> np.ndarray:
-    """Lagrange weights (len(t), 4) of nodes 0, 1, 2, 3 at t."""
+    """Lagrange weights (len(t), 4) of nodes 0, 1, 2, 3 at t.
+
+    Parameters
+    ----------
+    t : np.ndarray
+        Each point's coordinate in node spacings from the first of its four nodes: 1..2 on an
+        inner interval, 0..1 or 2..3 at the stroke's ends.
+    """
     w = np.empty((t.size, 4))
     for r in range(t.size):
         u = t[r]
@@ -45,7 +52,13 @@ def cubic_weights(t: np.ndarray) -> np.ndarray:
 
 @numba.njit(cache=True)
 def quadratic_weights(v: float) -> np.ndarray:
-    """Lagrange weights of nodes -1, 0, 1 at v."""
+    """Lagrange weights of nodes -1, 0, 1 at v.
+
+    Parameters
+    ----------
+    v : float
+        The point between the nodes -1, 0, 1 (here the normalised core velocity xdot, 1/s).
+    """
     return np.array([v * (v - 1) / 2, 1 - v * v, v * (v + 1) / 2])
 
 
@@ -85,7 +98,16 @@ def _interpolate(patch, lo, u, start, xdot):
 class BlockTable:
     """``lookup(xs, xdot)``: ``compute(xs, xdots)`` (one row of packed quantities per pair)
     interpolated from the grid around each (x, xdot), the nodes computed on first use and
-    kept (only the rows of x a run visits are ever computed)."""
+    kept (only the rows of x a run visits are ever computed).
+
+    Parameters
+    ----------
+    compute : callable
+        ``compute(xs, xdots) -> (len(xs), L)``: the exact packed rows at normalised positions xs
+        (-1..1) and velocities xdots (1/s).
+    x_step : float
+        Grid step in normalised position (the stroke is -1..1): nodes 0 .. 2 / x_step.
+    """
 
     def __init__(self, compute, x_step: float = X_STEP):
         self._compute = compute
@@ -114,6 +136,17 @@ class BlockTable:
         return patch
 
     def lookup(self, xs: np.ndarray, xdot: float) -> np.ndarray:
+        """The interpolated rows (len(xs), L) of ``compute`` at the positions ``xs`` and the
+        velocity ``xdot``, the nodes around them computed on first use.
+
+        Parameters
+        ----------
+        xs : np.ndarray
+            Normalised core positions, -1..1 (the stroke's ends).
+        xdot : float
+            Normalised core velocity (stroke fractions per second), 1/s; the quadratic is exact to
+            ~1e-12 beyond +-1 too.
+        """
         u, start, lo, hi = _stencils(np.asarray(xs, dtype=float), self._x_step,
                                      self._last_row)
         return _interpolate(self._patch(lo, hi), lo, u, start, float(xdot))

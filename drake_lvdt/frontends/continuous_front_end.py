@@ -31,7 +31,13 @@ class ContinuousFrontEndParams(FrontEnd, name="continuous", label="continuous (r
                                color="tab:gray",
                                doc="LVDT and filter integrated by Drake, 1 MSPS sample-and-hold"):
     """``step_s``: the fixed Runge-Kutta 2 step. Every 1 us sample stops the integrator anyway;
-    1 us is converged for the 3 kHz circuit (``tests/test_frame_front_end.py``)."""
+    1 us is converged for the 3 kHz circuit (``tests/test_frame_front_end.py``).
+
+    Parameters
+    ----------
+    step_s : float
+        The integrator's fixed Runge-Kutta 2 step, s, > 0.
+    """
 
     step_s: float = 1e-6
 
@@ -51,7 +57,24 @@ class ContinuousFrontEndParams(FrontEnd, name="continuous", label="continuous (r
 
 
 def build(builder, acq, schedule: AdcSchedule, seed: int, core_position, core_velocity):
-    """The blocks of :meth:`ContinuousFrontEndParams.build`."""
+    """The blocks of :meth:`ContinuousFrontEndParams.build`.
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The builder the blocks are added to.
+    acq : AcquisitionConfig
+        The acquisition chain (LVDT, transient filter, noise, range converters, ADCs, dummy
+        channel).
+    schedule : AdcSchedule
+        The ADC schedule (samples per frame, frame and sample periods).
+    seed : int
+        The run's seed (the series or node noise), >= 0.
+    core_position : OutputPort
+        The normalised core position (-1..1 over the stroke).
+    core_velocity : OutputPort
+        The normalised core velocity, 1/s.
+    """
     lvdt = builder.AddSystem(make_lvdt(acq.lvdt))
     exc = builder.AddNamedSystem("excitation", Sine(
         np.sqrt(2) * acq.lvdt.excitation_rms_v, acq.lvdt.omega_rad_s, 0.0, 1))

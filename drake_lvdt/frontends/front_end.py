@@ -29,11 +29,39 @@ class FrontEnd(Variant, registry=FRONT_ENDS, requires=("options",)):
     @abc.abstractmethod
     def build(self, builder, acq, schedule, seed: int, core_position, core_velocity):
         """Add the front end of the acquisition configuration ``acq``; returns
-        (``frame_voltages`` port, {exported name: port})."""
+        (``frame_voltages`` port, {exported name: port}).
+
+        Parameters
+        ----------
+        builder : DiagramBuilder
+            The builder the blocks are added to.
+        acq : AcquisitionConfig
+            The acquisition chain.
+        schedule : AdcSchedule
+            The ADC schedule (samples per frame, frame and sample periods).
+        seed : int
+            The run's seed (every random stream of the front end), >= 0.
+        core_position : OutputPort
+            The normalised core position (-1..1 over the stroke).
+        core_velocity : OutputPort
+            The normalised core velocity, 1/s.
+        """
 
     @abc.abstractmethod
     def integrator(self, control_period_s: float):
-        """The ``SimulatorConfig`` this front end needs, or None for the loop's default."""
+        """The ``SimulatorConfig`` this front end needs, or None for the loop's default.
+
+        Parameters
+        ----------
+        control_period_s : float
+            The loop's control period (its events stop the integrator), s.
+        """
 
     def check(self, acq) -> None:
-        """A rule of its own on the acquisition chain ``acq``: raise ``ParameterError``."""
+        """A rule of its own on the acquisition chain ``acq``: raise ``ParameterError``.
+
+        Parameters
+        ----------
+        acq : AcquisitionConfig
+            The acquisition chain the front end serves.
+        """
