@@ -7,7 +7,8 @@ What is checked, in each module in scope (walked with ``pkgutil.walk_packages``)
 
 - the functions and classes the module defines (an object imported into it is checked where it
   is defined; a name with a leading underscore is private and left out), a numba-compiled
-  function through the Python function it compiles;
+  function through the Python function it compiles, a cached one (``functools.lru_cache``)
+  through the function it wraps;
 - a class's constructor parameters in the class docstring (numpydoc's convention): a dataclass's
   ``init`` fields (or a named tuple's), else its ``__init__``'s parameters. A field may be
   listed under ``Parameters`` or ``Attributes``, and a field a dataclass inherits may be
@@ -200,8 +201,10 @@ def _check_module(name):
             continue
         if inspect.isclass(obj):
             found, n_callables, n_params = _check_class(name, obj)
-        elif inspect.isfunction(getattr(obj, "py_func", obj)):
-            obj = getattr(obj, "py_func", obj)      # a numba dispatcher: its Python function
+        elif inspect.isfunction(inspect.unwrap(getattr(obj, "py_func", obj))):
+            # a numba dispatcher: its Python function; a cached one (``functools.lru_cache``):
+            # the function it wraps
+            obj = inspect.unwrap(getattr(obj, "py_func", obj))
             label = f"{name}.{attr}"
             if label in EXCLUDED:
                 continue

@@ -70,7 +70,15 @@ _trapezoid = getattr(np, "trapezoid", None) or np.trapz  # numpy < 2 has only tr
 
 @lru_cache(maxsize=8)
 def wf4_constants(t1_s: float = WF4_T1_S, t2_s: float = WF4_T2_S) -> tuple[float, float, float]:
-    """(a, b, k) of ``k (e^-at - e^-bt)``: peak 1 at t1, 0.5 at t2 on the tail."""
+    """(a, b, k) of ``k (e^-at - e^-bt)``: peak 1 at t1, 0.5 at t2 on the tail.
+
+    Parameters
+    ----------
+    t1_s : float
+        Time of the peak, s (DO-160 waveform 4: 6.4 us).
+    t2_s : float
+        Time the tail falls to half the peak, s (DO-160 waveform 4: 69 us), > ``t1_s``.
+    """
     from scipy.optimize import brentq
 
     def peak_time(a, b):
