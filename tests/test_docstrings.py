@@ -43,7 +43,8 @@ import drake_lvdt
 # and ``cli.py`` are documented by their commands' ``--help``.
 SCOPE = ("sensor", "adc", "demod", "control", "actuator", "monitoring", "redundancy",
          "tolerance")
-SCOPE_MODULES = ("frontends.block_table", "frontends.continuous_front_end", "frontends.front_end")
+SCOPE_MODULES = ("frontends.block_table", "frontends.continuous_front_end", "frontends.front_end",
+                 "numerics.carrier", "numerics.gls", "numerics.sampling")
 OUT_OF_SCOPE = {"drake_lvdt.demod.study", "drake_lvdt.demod.figures"}
 
 # Objects that cannot reasonably follow the rule, by qualified name, each with its reason (none

@@ -41,7 +41,14 @@ IQ_ROWS = (1, 2, 4, 5)
 
 
 def block_toeplitz(r: np.ndarray) -> np.ndarray:
-    """The (2n, 2n) covariance of a window from the lag covariances ``r`` (2, 2, n)."""
+    """The (2n, 2n) covariance of a window from the lag covariances ``r`` (2, 2, n).
+
+    Parameters
+    ----------
+    r : np.ndarray
+        Lag covariances (2, 2, n), ``r[p][q][k] = E[e_p(i + k) e_q(i)]``, in the samples' unit
+        squared (another shape is refused).
+    """
     r = np.asarray(r, dtype=float)
     if r.ndim != 3 or r.shape[:2] != (2, 2):
         raise ParameterError("covariance", f"shape {r.shape}", "is invalid: must be "
@@ -50,7 +57,15 @@ def block_toeplitz(r: np.ndarray) -> np.ndarray:
 
 
 def carrier_basis(n: int, cycles_per_sample: float) -> np.ndarray:
-    """[1, cos wk, sin wk], k = 0 .. n - 1, w = 2 pi ``cycles_per_sample`` (n, 3)."""
+    """[1, cos wk, sin wk], k = 0 .. n - 1, w = 2 pi ``cycles_per_sample`` (n, 3).
+
+    Parameters
+    ----------
+    n : int
+        Samples in the window.
+    cycles_per_sample : float
+        The carrier's frequency over the sample rate (cycles per sample).
+    """
     phase = 2.0 * math.pi * cycles_per_sample * np.arange(n)
     return np.column_stack([np.ones(n), np.cos(phase), np.sin(phase)])
 
@@ -58,7 +73,14 @@ def carrier_basis(n: int, cycles_per_sample: float) -> np.ndarray:
 class DenseNoise:
     """The noise of lag covariances ``r`` (2, 2, n): ``solve`` by a Cholesky factor of its
     block-Toeplitz covariance (a whisker of ridge, 1e-12 of the mean variance, keeps it
-    positive definite where the two channels' noise is all but identical)."""
+    positive definite where the two channels' noise is all but identical).
+
+    Parameters
+    ----------
+    r : np.ndarray
+        Lag covariances (2, 2, n) of the two channels' noise (``block_toeplitz``), in the samples'
+        unit squared.
+    """
 
     def __init__(self, r: np.ndarray):
         sigma = block_toeplitz(r)
@@ -67,7 +89,13 @@ class DenseNoise:
         self._factor = cho_factor(sigma + ridge * np.eye(sigma.shape[0]))
 
     def solve(self, v: np.ndarray) -> np.ndarray:
-        """Sigma^-1 v for v (2n, m) stacked [channel A; channel B]."""
+        """Sigma^-1 v for v (2n, m) stacked [channel A; channel B].
+
+        Parameters
+        ----------
+        v : np.ndarray
+            Vectors (2n, m) stacked [channel A; channel B].
+        """
         return cho_solve(self._factor, v)
 
 
@@ -75,7 +103,21 @@ class MarkovNoise:
     """The noise e_k = C z_k + v_k of a stationary state z_{k+1} = A z_k + w_k (Cov z = P,
     Cov w = P - A P A') with white v_k (variances ``white``, one per channel), over a window
     of ``n`` samples: ``solve`` by the Kalman filter's innovations and their adjoint (module
-    docstring). The gains are computed once (the Riccati recursion from z_0 ~ N(0, P))."""
+    docstring). The gains are computed once (the Riccati recursion from z_0 ~ N(0, P)).
+
+    Parameters
+    ----------
+    a : np.ndarray
+        State transition A (nz, nz) from one sample to the next.
+    p : np.ndarray
+        The state's stationary covariance P (nz, nz).
+    c : np.ndarray
+        Output matrix C (2, nz): each channel's noise from the state.
+    white : array_like
+        Variances of the white noise v_k added to each channel (2), in the samples' unit squared.
+    n : int
+        Samples in the window.
+    """
 
     def __init__(self, a: np.ndarray, p: np.ndarray, c: np.ndarray, white, n: int):
         self.n = int(n)
@@ -88,7 +130,13 @@ class MarkovNoise:
         self._c_t = np.ascontiguousarray(self._c.T)
 
     def solve(self, v: np.ndarray) -> np.ndarray:
-        """Sigma^-1 v for v (2n, m) stacked [channel A; channel B]."""
+        """Sigma^-1 v for v (2n, m) stacked [channel A; channel B].
+
+        Parameters
+        ----------
+        v : np.ndarray
+            Vectors (2n, m) stacked [channel A; channel B].
+        """
         shape = np.shape(v)
         steps = np.ascontiguousarray(np.asarray(v, dtype=float).reshape(
             2, self.n, -1).transpose(1, 0, 2))
@@ -144,7 +192,15 @@ def gls_operator(noise, cycles_per_sample: float) -> np.ndarray:
     """The rows ``IQ_ROWS`` of (X' Sigma^-1 X)^-1 X' Sigma^-1 for ``noise`` (a
     ``DenseNoise`` or ``MarkovNoise``): one (4, 2n) product with [y_a; y_b] gives (i_a, q_a,
     i_b, q_b), the carrier of each channel as i cos wk + q sin wk, with both offsets
-    estimated jointly. Read-only."""
+    estimated jointly. Read-only.
+
+    Parameters
+    ----------
+    noise : DenseNoise or MarkovNoise
+        The window's noise (its ``n`` and ``solve``).
+    cycles_per_sample : float
+        The carrier's frequency over the sample rate (cycles per sample).
+    """
     n = noise.n
     basis = carrier_basis(n, cycles_per_sample)
     x = np.zeros((2 * n, 6))
@@ -157,7 +213,19 @@ def gls_operator(noise, cycles_per_sample: float) -> np.ndarray:
 
 def position_gradient(va: float, vb: float, r_max: float, stroke_in: float):
     """(d x / d Va, d x / d Vb) [in per code] of x = (Va - Vb) / (Va + Vb) / r_max S_max
-    (eqs. 4.1, 4.9)."""
+    (eqs. 4.1, 4.9).
+
+    Parameters
+    ----------
+    va : float
+        Channel A's carrier amplitude Va, codes.
+    vb : float
+        Channel B's carrier amplitude Vb, codes; Va + Vb > 0.
+    r_max : float
+        The ratio at full stroke of eq. 4.9 (the dissertation's 0.5).
+    stroke_in : float
+        S_max, the LVDT's half stroke (eq. 4.9).
+    """
     scale = stroke_in / r_max
     s = va + vb
     return scale * 2.0 * vb / s ** 2, -scale * 2.0 * va / s ** 2
@@ -165,7 +233,15 @@ def position_gradient(va: float, vb: float, r_max: float, stroke_in: float):
 
 def carrier_of(mean_frame: np.ndarray, cycles_per_sample: float):
     """(amplitudes (Va, Vb), common phase [rad]) of a noise-free frame (2, n) by least squares:
-    the signal c + V sin(wk + phase) of each channel, the phase their mean."""
+    the signal c + V sin(wk + phase) of each channel, the phase their mean.
+
+    Parameters
+    ----------
+    mean_frame : np.ndarray
+        The noise-free window (2, n) of both channels, codes.
+    cycles_per_sample : float
+        The carrier's frequency over the sample rate (cycles per sample).
+    """
     basis = carrier_basis(mean_frame.shape[1], cycles_per_sample)
     amps, phases = [], []
     for c in range(2):
@@ -179,7 +255,22 @@ def position_bound_in(mean_frame: np.ndarray, noise, cycles_per_sample: float,
                       r_max: float, stroke_in: float) -> float:
     """The Cramer-Rao bound on the position's standard deviation [in] (module docstring) for
     a window whose noise-free part is ``mean_frame`` (2, n) [codes] and whose noise is
-    ``noise`` (a ``DenseNoise`` or ``MarkovNoise``, or lag covariances (2, 2, n) [codes^2])."""
+    ``noise`` (a ``DenseNoise`` or ``MarkovNoise``, or lag covariances (2, 2, n) [codes^2]).
+
+    Parameters
+    ----------
+    mean_frame : np.ndarray
+        The noise-free window (2, n) of both channels, codes.
+    noise : DenseNoise, MarkovNoise or np.ndarray
+        The window's noise: a ``DenseNoise`` or ``MarkovNoise``, or lag covariances (2, 2, n),
+        codes^2.
+    cycles_per_sample : float
+        The carrier's frequency over the sample rate (cycles per sample).
+    r_max : float
+        The ratio at full stroke of eq. 4.9 (the dissertation's 0.5).
+    stroke_in : float
+        S_max, the LVDT's half stroke (eq. 4.9).
+    """
     if not hasattr(noise, "solve"):
         noise = DenseNoise(noise)
     n = mean_frame.shape[1]
@@ -201,7 +292,15 @@ def linear_std_in(weights: np.ndarray, r: np.ndarray) -> float:
     """Standard deviation sqrt(h' Sigma h) of a linear estimate h' [e_a; e_b] of the noise
     with lag covariances ``r`` (2, 2, n), ``weights`` h (2n) [in per code]: an estimator's
     exact spread, to first order, under a given covariance. Summed over lags, sum_pq sum_k
-    R_pq(k) sum_j h_p(j + k) h_q(j), without forming Sigma."""
+    R_pq(k) sum_j h_p(j + k) h_q(j), without forming Sigma.
+
+    Parameters
+    ----------
+    weights : np.ndarray
+        The estimate's weights h (2n) on [e_a; e_b], in per code.
+    r : np.ndarray
+        Lag covariances (2, 2, n) of the two channels' noise, codes^2.
+    """
     r = np.asarray(r, dtype=float)
     n = r.shape[2]
     h = np.asarray(weights, dtype=float).reshape(2, n)

@@ -41,7 +41,15 @@ def _by_seed(x) -> np.ndarray:
 
 
 def lag_autocorrelation(x, max_lag: int = MAX_LAG) -> np.ndarray:
-    """rho_1 .. rho_max_lag of the frames (seeds, frames), about each seed's mean, pooled."""
+    """rho_1 .. rho_max_lag of the frames (seeds, frames), about each seed's mean, pooled.
+
+    Parameters
+    ----------
+    x : array_like
+        Samples (seeds, frames), or one seed's frames (frames); finite, at least 2 frames.
+    max_lag : int
+        The largest lag, frames (at most frames - 1 are returned).
+    """
     a = _by_seed(x)
     d = a - a.mean(axis=1, keepdims=True)
     var = np.mean(d * d)
@@ -53,7 +61,15 @@ def lag_autocorrelation(x, max_lag: int = MAX_LAG) -> np.ndarray:
 
 def effective_size(x, max_lag: int = MAX_LAG) -> float:
     """N / (1 + 2 sum rho_k^2): the independent samples a variance of ``x`` (seeds, frames)
-    is worth (module docstring)."""
+    is worth (module docstring).
+
+    Parameters
+    ----------
+    x : array_like
+        Samples (seeds, frames), or one seed's frames (frames); finite, at least 2 frames.
+    max_lag : int
+        The largest lag of the autocorrelation summed, frames.
+    """
     a = _by_seed(x)
     rho = lag_autocorrelation(a, max_lag)
     return a.size / (1.0 + 2.0 * float(np.sum(rho ** 2)))
@@ -62,7 +78,17 @@ def effective_size(x, max_lag: int = MAX_LAG) -> float:
 def std_interval(x, confidence: float = CONFIDENCE, max_lag: int = MAX_LAG) -> dict:
     """The standard deviation of ``x`` (seeds, frames) about its mean, pooled, with its
     chi-square interval on ``effective_size - 1`` degrees of freedom: {"std", "ci",
-    "samples", "effective_samples"}."""
+    "samples", "effective_samples"}.
+
+    Parameters
+    ----------
+    x : array_like
+        Samples (seeds, frames), or one seed's frames (frames); finite, at least 2 frames.
+    confidence : float
+        The interval's confidence level, between 0 and 1 (0.95: 95 %).
+    max_lag : int
+        The largest lag of the autocorrelation summed, frames.
+    """
     a = _by_seed(x)
     s = float(np.std(a, ddof=1))
     n_eff = effective_size(a, max_lag)
@@ -75,7 +101,15 @@ def std_interval(x, confidence: float = CONFIDENCE, max_lag: int = MAX_LAG) -> d
 
 def mean_interval(values, confidence: float = CONFIDENCE) -> dict:
     """Mean of independent ``values`` (one per seed) with Student's t interval: {"mean",
-    "ci", "seeds"} (ci None for a single value)."""
+    "ci", "seeds"} (ci None for a single value).
+
+    Parameters
+    ----------
+    values : array_like
+        One value per independent seed; finite, at least one.
+    confidence : float
+        The interval's confidence level, between 0 and 1 (0.95: 95 %).
+    """
     v = np.asarray(values, dtype=float).ravel()
     if v.size < 1 or not np.isfinite(v).all():
         raise ParameterError("values", f"{v.size} values", "is invalid: must be finite and "
@@ -89,7 +123,15 @@ def mean_interval(values, confidence: float = CONFIDENCE) -> dict:
 
 def seed_std_interval(variances, confidence: float = CONFIDENCE) -> dict:
     """A standard deviation from one variance per seed: the square root of their mean, with
-    the t interval of that mean (its lower end clipped at 0): {"std", "ci", "seeds"}."""
+    the t interval of that mean (its lower end clipped at 0): {"std", "ci", "seeds"}.
+
+    Parameters
+    ----------
+    variances : array_like
+        One variance per independent seed (in the unit squared); finite, at least one.
+    confidence : float
+        The interval's confidence level, between 0 and 1 (0.95: 95 %).
+    """
     m = mean_interval(variances, confidence)
     std = math.sqrt(max(m["mean"], 0.0))
     ci = None if m["ci"] is None else [math.sqrt(max(m["ci"][0], 0.0)),
@@ -99,7 +141,17 @@ def seed_std_interval(variances, confidence: float = CONFIDENCE) -> dict:
 
 def proportion_interval(count: int, trials: int, confidence: float = CONFIDENCE) -> dict:
     """``count`` events in ``trials`` independent trials: the fraction with its exact
-    (Clopper-Pearson) two-sided interval, {"fraction", "ci", "count", "trials"}."""
+    (Clopper-Pearson) two-sided interval, {"fraction", "ci", "count", "trials"}.
+
+    Parameters
+    ----------
+    count : int
+        Events observed, 0 .. ``trials``.
+    trials : int
+        Independent trials, >= 1.
+    confidence : float
+        The interval's confidence level, between 0 and 1 (0.95: 95 %).
+    """
     if not (0 <= int(count) <= int(trials)) or int(trials) < 1:
         raise ParameterError("count", f"{count} of {trials}", "is invalid: must be 0 .. "
                              "trials, with at least one trial")
@@ -109,6 +161,12 @@ def proportion_interval(count: int, trials: int, confidence: float = CONFIDENCE)
 
 
 def disjoint(intervals) -> bool:
-    """Whether two intervals [lo, hi] do not overlap: the comparison a report may state."""
+    """Whether two intervals [lo, hi] do not overlap: the comparison a report may state.
+
+    Parameters
+    ----------
+    intervals : sequence
+        Two intervals ``[lo, hi]``.
+    """
     (a0, a1), (b0, b1) = intervals
     return a1 < b0 or b1 < a0
