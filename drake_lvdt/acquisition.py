@@ -42,7 +42,19 @@ def make_acquisition_chain(acq=None, seed: int = 0, core_fault=None, ground_shif
     end's own (``filter_output_frame`` of the frame front end, ``filter_output_voltages`` of
     the continuous one). ``seed`` drives every random stream (series noise, ADC noise).
     ``core_fault``: a ``sensor.faults.CoreFaultParams`` (its channel is the caller's
-    business); ``ground_shift``: a ``GroundShiftParams`` with its ``shift_v`` given."""
+    business); ``ground_shift``: a ``GroundShiftParams`` with its ``shift_v`` given.
+
+    Parameters
+    ----------
+    acq : AcquisitionConfig or None
+        The acquisition chain; None: ``AcquisitionConfig()``.
+    seed : int
+        The seed of every random stream (series noise, ADC noise), >= 0.
+    core_fault : CoreFaultParams or None
+        A fault of the link between the rod and the LVDT's core (a ``CoreLink``); None: none.
+    ground_shift : GroundShiftParams or None
+        A ground shift between the front end and the ADCs, its ``shift_v`` given; None: none.
+    """
     from drake_lvdt.config import AcquisitionConfig
 
     acq = AcquisitionConfig() if acq is None else acq

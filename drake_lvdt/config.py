@@ -73,7 +73,13 @@ LOOP_ADCS = (AdcParams(gain_error_lsb=0.0, offset_error_lsb=0.0, inl_seed=2017),
 # --- cross-field rules ------------------------------------------------------------------------
 
 def check_acquisition(acq: AcquisitionConfig) -> None:
-    """The rules between the acquisition chain's parts (raises ``ParameterError``)."""
+    """The rules between the acquisition chain's parts (raises ``ParameterError``).
+
+    Parameters
+    ----------
+    acq : AcquisitionConfig
+        The acquisition chain whose parts are checked together.
+    """
     a, b = acq.adc
     for name in ("sample_rate_hz", "channels", "bits", "input_min_v", "input_max_v"):
         if getattr(a, name) != getattr(b, name):
@@ -160,7 +166,13 @@ def check_acquisition(acq: AcquisitionConfig) -> None:
 
 
 def check_loop(cfg: LoopConfig) -> None:
-    """The rules between the loop's parts (raises ``ParameterError``)."""
+    """The rules between the loop's parts (raises ``ParameterError``).
+
+    Parameters
+    ----------
+    cfg : LoopConfig
+        The loop configuration whose parts are checked together.
+    """
     period = cfg.controller.period_s
     if abs(period / TIME_BASE_S - round(period / TIME_BASE_S)) > 1e-6:
         raise ParameterError("controller.period_s", period,
@@ -210,6 +222,49 @@ class AcquisitionConfig:
     built with, None for this configuration's own (the excitation frequency and eq. 4.8's
     offset of this converter); the tolerance study fixes them at the nominal design's while
     the parts vary.
+
+    Parameters
+    ----------
+    lvdt : LvdtParams
+        The LVDT: its excitation (the carrier) and its half stroke (eq. 4.9's S_max).
+    transient_filter : TransientFilter
+        The lightning transient filter, a variant of ``TRANSIENT_FILTERS``.
+    converter : RangeConverterParams | None
+        Channel A's range converter; None: the one designed for the filter's output.
+    converter_b : RangeConverterParams | None
+        Channel B's range converter; None: channel A's.
+    adc : tuple of AdcParams
+        The two converters (A, B), which share one clock, mux, resolution and input range.
+    frame_windows : tuple of (int, float)
+        The ADC schedule, ((channel, duration_s), ...): each channel one of the converters', each
+        duration > 0 s, their sum the frame period; channel 0's window holds at least
+        ``MIN_WINDOW_SAMPLES`` (3) samples.
+    front_end : FrontEnd
+        The analog front end's formulation, a variant of ``FRONT_ENDS`` that models every option
+        set here.
+    demod : Demodulator
+        The demodulator, a variant of ``DEMODULATORS``.
+    post_filter : PostFilter
+        The filter after the demodulator, a variant of ``POST_FILTERS`` (``NoPostFilter``: none).
+    full_scale_ratio : float
+        Eq. 4.9's r_max, > 0.
+    noise : NoiseParams
+        The noise injected into the chain; its ``rms_v`` at most ``lvdt.excitation_rms_v``.
+    monitors : MonitorParams | None
+        The channel monitors' thresholds and policy; None: no monitors.
+    fault : FaultParams | None
+        A wiring fault; None: none.
+    bias_network : BiasParams | None
+        The open-wire bias network at each pin; None: none.
+    injection : InjectionParams | None
+        A lightning pin injection (needs a filter with clamps, and no ``fault``); None: none.
+    dummy_channel_v : float
+        The level of the schedule's dummy channels, V, -1000..1000.
+    firmware_carrier_hz : float | None
+        The carrier the demodulator was built for, > 0; None: ``lvdt.excitation_hz``.
+    firmware_offset_code : float | None
+        Eq. 4.8's offset the demodulator was built with, codes, 0 .. the ADC's largest code; None:
+        this converter's own.
     """
 
     lvdt: LvdtParams = LvdtParams()
@@ -294,7 +349,13 @@ class AcquisitionConfig:
                          noise_model=ChainNoise.of(self))
 
     def resolved(self, name: str):
-        """A field's value with None resolved to what it stands for (for paths into it)."""
+        """A field's value with None resolved to what it stands for (for paths into it).
+
+        Parameters
+        ----------
+        name : str
+            A field's name.
+        """
         if name == "converter":
             return self.range_converter
         if name == "converter_b":
@@ -321,7 +382,21 @@ class SimulationConfig:
     """``duration_s`` simulated seconds from rest; ``seed`` of every random stream (series
     noise, ADC internal noise); ``log_period_s`` of the logged signals; ``accuracy``: the
     error-controlled integrator's target (absolute, on the states in their units; converged,
-    see ``loop``)."""
+    see ``loop``).
+
+    Parameters
+    ----------
+    duration_s : float
+        Simulated time from rest, 1e-6 .. 3600 s (``MAX_DURATION_S``), with at most
+        ``MAX_LOG_SAMPLES`` logged samples per signal.
+    seed : int
+        The seed of every random stream (series noise, ADC internal noise), >= 0.
+    log_period_s : float
+        The period of the logged signals, 1e-6 .. 1 s.
+    accuracy : float
+        The error-controlled integrator's target (absolute, on the states in their units),
+        1e-12..0.1.
+    """
 
     duration_s: float = 2.0
     seed: int = 0
@@ -347,7 +422,28 @@ class SimulationConfig:
 @dataclass(frozen=True)
 class LoopConfig:
     """Everything one closed-loop run needs. Defaults: the dissertation's 30 deg step through
-    the acquisition chain with Oversampling/Averaging, no injected noise (Table 4.5)."""
+    the acquisition chain with Oversampling/Averaging, no injected noise (Table 4.5).
+
+    Parameters
+    ----------
+    acquisition : AcquisitionConfig | None
+        The sensor's acquisition chain; None: the ideal sensor (the true rod position).
+    actuator : ActuatorParams
+        The servo-actuator, with its kinematics and flight condition; ``current_limit_ma`` > 0.
+    first_stage : FirstStage
+        The EHSV first stage's formulation, a variant of ``FIRST_STAGES``.
+    controller : Controller
+        The position controller, a variant of ``CONTROLLERS``; its period a whole number of
+        microseconds, equal to the ADC frame's.
+    command : Command
+        The surface command profile, a variant of ``COMMANDS``: it starts before
+        ``simulation.duration_s``, and a frequency is below the controller's Nyquist frequency.
+    simulation : SimulationConfig
+        Duration, seed, log period and integrator accuracy.
+    redundancy : RedundancyConfig
+        The acquisition channels on the rod and their consolidation (the default: one channel, the
+        simplex loop).
+    """
 
     acquisition: AcquisitionConfig | None = AcquisitionConfig()
     actuator: ActuatorParams = ActuatorParams()
@@ -390,18 +486,38 @@ class LoopConfig:
                 f"{acq.noise.rms_v:.3g} Vrms, {ctl}, {seed}")
 
     def resolved(self, name: str):
+        """A field's value, the ideal sensor's None ``acquisition`` read as the default chain (for
+        paths into it).
+
+        Parameters
+        ----------
+        name : str
+            A field's name.
+        """
         if name == "acquisition" and self.acquisition is None:
             return AcquisitionConfig()
         return getattr(self, name)
 
 
 def ideal_sensor(cfg: LoopConfig | None = None) -> LoopConfig:
-    """``cfg`` (default LoopConfig()) with the ideal sensor."""
+    """``cfg`` (default LoopConfig()) with the ideal sensor.
+
+    Parameters
+    ----------
+    cfg : LoopConfig | None
+        The configuration; None: ``LoopConfig()``.
+    """
     return dataclasses.replace(LoopConfig() if cfg is None else cfg, acquisition=None)
 
 
 def changed_fields(params) -> dict:
-    """{field: value} of a variant's parameters that differ from its own defaults."""
+    """{field: value} of a variant's parameters that differ from its own defaults.
+
+    Parameters
+    ----------
+    params : dataclass
+        A variant's parameters (its class builds its defaults without arguments).
+    """
     default = type(params)()
     return {f.name: getattr(params, f.name) for f in dataclasses.fields(params)
             if getattr(params, f.name) != getattr(default, f.name)}
@@ -411,7 +527,15 @@ def each_demodulator(acq: AcquisitionConfig, names=None) -> list:
     """The demodulators of a study that compares them (``names``, default every registered
     one), each started from the configuration: the configured demodulator as it is, every
     other with the fields the configuration changed from its demodulator's defaults, where
-    it has them (``--set acquisition.demod.decimation=4`` decimates every digital one)."""
+    it has them (``--set acquisition.demod.decimation=4`` decimates every digital one).
+
+    Parameters
+    ----------
+    acq : AcquisitionConfig
+        The configuration whose demodulator, and the fields it changed, start the others.
+    names : sequence of str or None
+        Registered names of the demodulators, in order; None: every registered one.
+    """
     demod = acq.demod
     changed = changed_fields(demod)
     out = []

@@ -99,7 +99,13 @@ def _default(cls, name):
 
 
 def to_dict(obj) -> dict:
-    """The tree as plain data: a variant's table starts with ``name``; None is ``"none"``."""
+    """The tree as plain data: a variant's table starts with ``name``; None is ``"none"``.
+
+    Parameters
+    ----------
+    obj : dataclass
+        A configuration, or any dataclass of its tree.
+    """
     out = {}
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
@@ -125,7 +131,16 @@ def _as_lists(value):
 
 def get_path(cfg, path: str):
     """The value at ``path`` (dotted; an index selects one of the two ADCs; a part that is
-    None for a derived design, such as ``acquisition.converter``, reads as that design)."""
+    None for a derived design, such as ``acquisition.converter``, reads as that design).
+
+    Parameters
+    ----------
+    cfg : LoopConfig
+        The configuration (or any dataclass of the tree the path starts from).
+    path : str
+        The dotted path, e.g. ``acquisition.lvdt.excitation_hz`` (``acquisition.adc.0.bits``: an
+        index selects one ADC).
+    """
     obj = cfg
     parts = path.split(".")
     for i, part in enumerate(parts):
@@ -150,7 +165,16 @@ def update(cfg, assignments):
     """A copy of ``cfg`` with each (path, value) of ``assignments`` (a mapping or pairs)
     applied in order, then built and checked once (so parameters that must agree can be
     changed together). Values may be Python values or command-line text. Raises
-    ``ParameterError`` naming the path."""
+    ``ParameterError`` naming the path.
+
+    Parameters
+    ----------
+    cfg : LoopConfig
+        The configuration (or another dataclass of the tree; the copy has its type).
+    assignments : mapping or iterable of (str, object)
+        {path: value} or (path, value) pairs, applied in order; a value is a Python value or
+        command-line text.
+    """
     items = list(assignments.items() if hasattr(assignments, "items") else assignments)
     data = to_dict(cfg)
     for path, value in items:
@@ -164,13 +188,32 @@ def update(cfg, assignments):
 
 def configure(base=None, **paths):
     """``base`` (default ``LoopConfig()``) with parameters given as keyword arguments, ``__``
-    standing for the dots of a path: ``configure(acquisition__noise__rms_v=0.238)``."""
+    standing for the dots of a path: ``configure(acquisition__noise__rms_v=0.238)``.
+
+    Parameters
+    ----------
+    base : LoopConfig or None
+        The configuration the parameters change; None: ``LoopConfig()``.
+    paths : object
+        The values by path, ``__`` for each dot.
+    """
     return update(LoopConfig() if base is None else base,
                   {k.replace("__", "."): v for k, v in paths.items()})
 
 
 def replace_path(cfg, path: str, value):
-    """``update`` with one assignment."""
+    """``update`` with one assignment.
+
+    Parameters
+    ----------
+    cfg : LoopConfig
+        The configuration (or another dataclass of the tree).
+    path : str
+        The dotted path.
+    value : object
+        The new value: a Python value or command-line text, a variant's name, or ``"none"`` /
+        ``"off"`` for an optional part.
+    """
     return update(cfg, [(path, value)])
 
 
@@ -252,7 +295,17 @@ def _variant(registry: Registry, value, here):
 
 def build(cls, data: dict, prefix: str = ""):
     """The dataclass ``cls`` from plain data (the layout of :func:`to_dict`; fields left out
-    take their defaults), each part validated as it is built."""
+    take their defaults), each part validated as it is built.
+
+    Parameters
+    ----------
+    cls : type
+        The dataclass to build.
+    data : dict
+        Its plain data, in the layout of :func:`to_dict` (fields left out take their defaults).
+    prefix : str
+        The path of ``cls`` in the tree, named in errors ("" for the root).
+    """
     if not isinstance(data, dict):
         raise ParameterError(prefix or cls.__name__, data, "is invalid: must be a table")
     unknown = [k for k in data if k not in cls.__dataclass_fields__ and k != "name"]
@@ -323,7 +376,13 @@ def _as_tuple(value):
 
 def parse_literal(text: str):
     """A command-line value: a TOML literal (number, boolean, quoted string, array), else the
-    text itself."""
+    text itself.
+
+    Parameters
+    ----------
+    text : str
+        A value as given on the command line.
+    """
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
@@ -332,7 +391,15 @@ def parse_literal(text: str):
 
 def from_dict(data: dict, base=None):
     """A LoopConfig from plain data in the layout of :func:`to_dict` (any part of it: what is
-    left out keeps ``base``'s value, default ``LoopConfig()``)."""
+    left out keeps ``base``'s value, default ``LoopConfig()``).
+
+    Parameters
+    ----------
+    data : dict
+        Plain data in the layout of :func:`to_dict` (any part of the tree).
+    base : LoopConfig or None
+        The configuration whose values fill what is left out; None: ``LoopConfig()``.
+    """
     base = LoopConfig() if base is None else base
     return update(base, _flatten(data, ""))
 
@@ -358,7 +425,17 @@ def _flatten(data, prefix):
 def load_toml(text: str, base=None, source: str | None = None):
     """A LoopConfig from TOML text (what :func:`dump_toml` writes, or any part of it);
     ``source``, the file it came from, is named in every error (with the line of the key
-    where it can be found)."""
+    where it can be found).
+
+    Parameters
+    ----------
+    text : str
+        The TOML text (a leading byte-order mark is dropped).
+    base : LoopConfig or None
+        The configuration whose values fill what is left out; None: ``LoopConfig()``.
+    source : str | None
+        The file the text came from, named in every error; None: not from a file.
+    """
     option = "--config" if source else "config"
     if text.startswith("\ufeff"):
         text = text[1:]                   # a byte-order mark, as Windows editors write
@@ -400,7 +477,13 @@ def _toml_line(text: str, path: str) -> int | None:
 
 
 def dump_toml(cfg) -> str:
-    """The whole tree as TOML (read back by :func:`load_toml` to an equal configuration)."""
+    """The whole tree as TOML (read back by :func:`load_toml` to an equal configuration).
+
+    Parameters
+    ----------
+    cfg : LoopConfig
+        The configuration.
+    """
     lines = []
     _emit(to_dict(cfg), [], lines)
     return "\n".join(lines).strip() + "\n"

@@ -57,7 +57,13 @@ def _read(paths) -> list[dict]:
 
 
 def finished_rows(out_dir) -> list[dict]:
-    """The rows already in ``out_dir`` (the table and any parts), one per sample."""
+    """The rows already in ``out_dir`` (the table and any parts), one per sample.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        The run's folder.
+    """
     out = Path(out_dir)
     paths = sorted((out / PARTS).glob("*.parquet"))
     if (out / TABLE).is_file():
@@ -116,7 +122,14 @@ if "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED" not in os.environ:
 
 def check_scheduler(address: str | None) -> str | None:
     """``address`` if it reads as a Dask scheduler's (``[SCHEME://]HOST:PORT``), else a
-    ParameterError; None is the LocalCluster."""
+    ParameterError; None is the LocalCluster.
+
+    Parameters
+    ----------
+    address : str | None
+        A scheduler's address, ``[SCHEME://]HOST:PORT`` with a port 1..65535; None: the
+        LocalCluster.
+    """
     if address is None:
         return None
     match = SCHEDULER_ADDRESS.fullmatch(str(address).strip())
@@ -138,7 +151,13 @@ def dask_setup(worker) -> None:
     module): the LocalCluster's workers ignore Ctrl-C, which reaches every process of the
     terminal's group; the client decides what happens (it writes the finished rows and
     closes the cluster). A task the client cancels on its way out is expected: the worker's
-    own warning about it is not printed."""
+    own warning about it is not printed.
+
+    Parameters
+    ----------
+    worker : distributed.Worker
+        The worker that loads the module (unused).
+    """
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     logging.getLogger("distributed.worker.state_machine").setLevel(logging.ERROR)
@@ -148,7 +167,15 @@ def client_for(scheduler: str | None, workers: int | None):
     """A ``distributed.Client``: on ``scheduler`` (an address, refused with a
     ``ParameterError`` when it cannot be reached within ``CONNECT_TIMEOUT_S``) or on a new
     LocalCluster of ``workers`` single-threaded processes (``WORKER_MEMORY_LIMIT`` each)
-    that ignore Ctrl-C."""
+    that ignore Ctrl-C.
+
+    Parameters
+    ----------
+    scheduler : str | None
+        An existing scheduler's address; None: a new LocalCluster.
+    workers : int | None
+        The LocalCluster's processes, >= 1; None: the machine's CPUs.
+    """
     import dask
     from distributed import Client, LocalCluster
 
@@ -172,7 +199,15 @@ def client_for(scheduler: str | None, workers: int | None):
 @contextmanager
 def dask_client(scheduler: str | None = None, workers: int | None = None):
     """``client_for`` as a context: the client closed (and its LocalCluster with it) on the
-    way out, Dask's shutdown chatter below ERROR."""
+    way out, Dask's shutdown chatter below ERROR.
+
+    Parameters
+    ----------
+    scheduler : str | None
+        An existing scheduler's address; None: a new LocalCluster.
+    workers : int | None
+        The LocalCluster's processes, >= 1; None: the machine's CPUs.
+    """
     client = client_for(scheduler, workers)
     try:
         yield client
@@ -181,7 +216,15 @@ def dask_client(scheduler: str | None = None, workers: int | None = None):
 
 
 def close_client(client, own_cluster: bool) -> None:
-    """Close ``client`` (and the LocalCluster it started) quietly."""
+    """Close ``client`` (and the LocalCluster it started) quietly.
+
+    Parameters
+    ----------
+    client : distributed.Client
+        The client.
+    own_cluster : bool
+        Also close the LocalCluster the client started.
+    """
     with _quiet_dask():
         cluster = getattr(client, "cluster", None)
         client.close()
@@ -217,7 +260,36 @@ def run_samples(fn, tasks, out_dir, scheduler: str | None = None, workers: int |
     its task list); ``total`` is its length where it has none. ``client``: an open
     ``distributed.Client`` to use (else one is made from ``scheduler`` / ``workers``).
     Interrupted (Ctrl-C, SIGTERM, a lost scheduler), it writes the finished rows and raises
-    :class:`~drake_lvdt.validation.Interrupted` saying how many are kept where."""
+    :class:`~drake_lvdt.validation.Interrupted` saying how many are kept where.
+
+    Parameters
+    ----------
+    fn : callable
+        A module-level function, task -> a flat dict of scalars (one row).
+    tasks : iterable of dict
+        The tasks, each with its own ``"sample"`` (unique) and seed.
+    out_dir : str or Path
+        The folder of ``samples.parquet`` and its parts (created if missing).
+    scheduler : str | None
+        An existing scheduler's address; None: a new LocalCluster.
+    workers : int | None
+        The LocalCluster's processes, >= 1; None: the machine's CPUs.
+    progress : bool
+        Show a tqdm bar of samples.
+    retries : int
+        How many times a task that raises is retried.
+    flush_rows : int
+        Rows per part written.
+    flush_s : float
+        The longest time between two parts written, s.
+    desc : str
+        The bar's label (and the tasks' key prefix).
+    total : int | None
+        The number of tasks; None: ``len(tasks)``.
+    client : distributed.Client or None
+        An open client to use; None: one made from ``scheduler`` and ``workers``, closed at the
+        end.
+    """
     out = Path(out_dir)
     (out / PARTS).mkdir(parents=True, exist_ok=True)
     done = {r["sample"] for r in finished_rows(out)}

@@ -103,7 +103,13 @@ def resolve_port_names(diagram):
     """Physical name of every port of the kept subsystems: its own name unless generic, then
     (in order) the exported port's name, the connected port's name, the other side's name for
     a same-signal primitive (saturation, hold, pass-through), or for a (de)multiplexer's
-    vector side the bracketed list of its signals."""
+    vector side the bracketed list of its signals.
+
+    Parameters
+    ----------
+    diagram : Diagram
+        The Drake diagram.
+    """
     systems, edges, exported_in, exported_out = _port_maps(diagram)
     names = {}
     src_of = {(id(b.get_system()), int(b.get_index())): a for a, b in edges}
@@ -171,7 +177,13 @@ def _format_period(t: float) -> str:
 
 
 def rate_of(system) -> tuple[str, str]:
-    """(kind, text): continuous / discrete / mixed / static and a short description."""
+    """(kind, text): continuous / discrete / mixed / static and a short description.
+
+    Parameters
+    ----------
+    system : System
+        A Drake system.
+    """
     nc = system.num_continuous_states()
     groups = system.num_discrete_state_groups()
     period = None
@@ -244,7 +256,17 @@ def _node_label(system, names, connected) -> tuple[str, str]:
 def diagram_to_dot(diagram, title: str, rankdir: str = "LR") -> pydot.Dot:
     """The graphviz graph of one Drake Diagram, one box per kept subsystem; ``rankdir`` "LR"
     (signals flow left to right) or "TB" (top to bottom: a closed loop then reads as a loop,
-    its feedback path beside the forward one)."""
+    its feedback path beside the forward one).
+
+    Parameters
+    ----------
+    diagram : Diagram
+        The Drake diagram.
+    title : str
+        The graph's title.
+    rankdir : str
+        ``"LR"`` (left to right) or ``"TB"`` (top to bottom).
+    """
     systems, edges, names = resolve_port_names(diagram)
     connected = set()
     for a, b in edges:
@@ -371,7 +393,17 @@ def dot_sources() -> dict[str, str]:
 
 
 def write_diagrams(out_dir, render: bool = True, formats=("svg", "png")) -> list[Path]:
-    """Write ``<name>.dot`` (and, with ``render``, ``<name>.svg``/``.png``) for each diagram."""
+    """Write ``<name>.dot`` (and, with ``render``, ``<name>.svg``/``.png``) for each diagram.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        The folder (created if missing).
+    render : bool
+        Also render each graph with graphviz's ``dot``.
+    formats : tuple of str
+        The formats rendered.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
@@ -394,6 +426,13 @@ class Diagram(Study, name="diagram",
     """Graphviz .dot (and .svg/.png) of the loop, the acquisition chain and the actuator."""
 
     def add_arguments(self, p) -> None:
+        """Add the options ``--out`` and ``--no-render``.
+
+        Parameters
+        ----------
+        p : argparse.ArgumentParser
+            The command's parser.
+        """
         p.add_argument("--out", default="diagrams", help="output folder")
         p.add_argument("--no-render", action="store_true",
                        help="write the .dot files only (no graphviz needed)")

@@ -64,7 +64,46 @@ OUTPUT_PORTS = {"surface_angle": "deg", "rod_position": "in", "measured_rod_posi
 
 @dataclass
 class LoopResult:
-    """A run's logged signals on the ``log_period_s`` grid, and its cost."""
+    """A run's logged signals on the ``log_period_s`` grid, and its cost.
+
+    Parameters
+    ----------
+    config : LoopConfig
+        The run's configuration.
+    t : np.ndarray
+        The log grid's times, s.
+    surface_deg : np.ndarray
+        The surface angle on the grid.
+    command_deg : np.ndarray
+        The surface command on the grid.
+    servo_current_ma : np.ndarray
+        The servo current that reaches the actuator.
+    rod_in : np.ndarray
+        The rod position from mid stroke.
+    measured_rod_in : np.ndarray
+        The rod position the controller reads.
+    steps : int
+        Integrator steps taken.
+    events : int
+        Discrete updates, publishes and unrestricted updates of the run.
+    wall_s : float
+        Wall time of the simulation (advancing the simulator only).
+    fault_status : np.ndarray | None
+        The demodulator's final status (``demod.monitors.STATUS_FIELDS``); None without monitors.
+    status_t : np.ndarray | None
+        Times of the logged status, s; None without monitors.
+    status : np.ndarray | None
+        The logged status (``STATUS_SIZE``, samples); None without monitors.
+    channel_rod_in : np.ndarray | None
+        Each channel's measured rod position (channels, samples), in; None for the simplex loop.
+    channel_status : np.ndarray | None
+        Each channel's status (channels x ``STATUS_SIZE``, samples); None for the simplex loop.
+    redundancy_status : np.ndarray | None
+        The cross-channel monitor's state (its size, samples); None for the simplex loop.
+    arbiter_gate_ratios : np.ndarray | None
+        The arbiter's |residual| / gate of each channel (channels, samples); None without an
+        arbiter.
+    """
 
     config: LoopConfig
     t: np.ndarray
@@ -88,7 +127,14 @@ class LoopResult:
     def step_metrics(self, final_value: str = "tail_mean") -> StepMetrics:
         """Metrics of the step (a ``step`` command, or the small step of ``trim_step``
         relative to where the surface held the trim: its mean over the 0.1 s before the
-        step); ``final_value`` as in ``metrics.step_metrics``."""
+        step); ``final_value`` as in ``metrics.step_metrics``.
+
+        Parameters
+        ----------
+        final_value : str
+            How the final value is read: ``"tail_mean"`` or ``"last_sample"``
+            (``metrics.FINAL_VALUES``).
+        """
         c = self.config.command
         if isinstance(c, TrimStepCommand):
             before = (self.t >= c.step_time_s - 0.1) & (self.t < c.step_time_s)
@@ -135,6 +181,29 @@ class LoopLog:
     for the 2 s ideal-sensor step). With ``per_step=False`` (a fixed-step integrator that stops
     at every sample anyway) the rod is logged on the grid instead.
     ``read(context)`` -> {name: (t, rows)} on the grid.
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The loop's builder the loggers are added to.
+    command : CommandSamples | None
+        The surface command's samples; None: an external command, logged with the held signals.
+    held : dict
+        {name: OutputPort} of the signals held between control instants, logged every
+        ``held_period_s``.
+    mechanical_outputs : OutputPort
+        The actuator's mechanical outputs, rod position [in] and velocity [in/s] first.
+    held_period_s : float
+        The control period, where the held signals change.
+    log_period_s : float
+        The period of the log grid.
+    kinematics : KinematicsParams
+        The actuator-to-surface kinematics (the surface angle, eq. 4.6).
+    measured_is_rod : bool
+        The measured position is the true rod position (the ideal sensor).
+    per_step : bool
+        Log the rod at the end of every integrator step and interpolate; False: on the log grid (a
+        fixed-step integrator).
     """
 
     def __init__(self, builder, command: CommandSamples | None, held: dict, mechanical_outputs,
@@ -159,6 +228,13 @@ class LoopLog:
         return name == "command" or any(name == n for n, _ in self._layout)
 
     def read(self, context) -> dict:
+        """The logged signals on the log grid up to the context's time: {name: (t, rows)}.
+
+        Parameters
+        ----------
+        context : Context
+            The loop diagram's context at the end of the run.
+        """
         t_end = context.get_time()
         grid = np.arange(int(np.floor(t_end / self._period + 1e-9)) + 1) * self._period
         log = self._rod.FindLog(context)
@@ -184,7 +260,13 @@ class LoopLog:
 class SurfaceToRodCommand(LeafSystem):
     """Input ``surface_command`` [deg] (the external command); outputs
     ``rod_position_command`` [in] (eq. 4.5 solved for the rod) and ``surface_command`` [deg]
-    (the same input, for the log)."""
+    (the same input, for the log).
+
+    Parameters
+    ----------
+    kinematics : KinematicsParams
+        The actuator-to-surface kinematics (eq. 4.5).
+    """
 
     def __init__(self, kinematics):
         super().__init__()
@@ -203,7 +285,23 @@ class SurfaceToRodCommand(LeafSystem):
 
 @dataclass
 class Loop:
-    """What :func:`build_loop` returns: the diagram and the handles of its parts."""
+    """What :func:`build_loop` returns: the diagram and the handles of its parts.
+
+    Parameters
+    ----------
+    config : LoopConfig
+        The configuration the loop was built from.
+    diagram : Diagram
+        The loop's Drake diagram.
+    log : LoopLog
+        The loop's logs.
+    actuator_state : System
+        The system holding the actuator's mechanical state.
+    chain : Diagram or None
+        The acquisition chain, channel 1's; None: the ideal sensor.
+    channels : RedundantSensing or None
+        The redundant channels' ports and handles; None: the simplex loop.
+    """
 
     config: LoopConfig
     diagram: object
@@ -219,7 +317,15 @@ def build_loop(cfg: LoopConfig = LoopConfig(), splice=None) -> Loop:
     ``splice``: failure cases and monitors put between the controller and the actuator and
     between the sensor and the controller (``monitoring.splice.LoopSplice``: it may build the
     actuator, ``add_actuator``, and replaces the servo current and the measured position
-    before they are connected, ``connect``); None, the default, leaves the loop as it is."""
+    before they are connected, ``connect``); None, the default, leaves the loop as it is.
+
+    Parameters
+    ----------
+    cfg : LoopConfig
+        The loop configuration.
+    splice : LoopSplice or None
+        Failure cases and monitors spliced into the loop; None: none.
+    """
     builder = DiagramBuilder()
     period = cfg.control_period_s
     acq = cfg.acquisition
@@ -349,7 +455,13 @@ def simulator_config(cfg: LoopConfig) -> SimulatorConfig:
     """The integrator for the loop: error-controlled RK3 with steps up to the control period
     (events stop it there anyway) at ``simulation.accuracy`` (converged, see
     ``tests/test_loop.py``), unless the front end needs its own (the continuous one: fixed
-    1 us RK2)."""
+    1 us RK2).
+
+    Parameters
+    ----------
+    cfg : LoopConfig
+        The loop configuration.
+    """
     acq = cfg.acquisition
     if acq is not None:
         own = acq.front_end.integrator(cfg.control_period_s)
@@ -363,7 +475,13 @@ def simulator_config(cfg: LoopConfig) -> SimulatorConfig:
 
 
 def make_simulator(loop: Loop) -> Simulator:
-    """A Simulator of the loop from its default context (the rest state), initialised."""
+    """A Simulator of the loop from its default context (the rest state), initialised.
+
+    Parameters
+    ----------
+    loop : Loop
+        The built loop.
+    """
     simulator = Simulator(loop.diagram)
     ApplySimulatorConfig(simulator_config(loop.config), simulator)
     simulator.Initialize()
@@ -371,7 +489,15 @@ def make_simulator(loop: Loop) -> Simulator:
 
 
 def simulate(cfg: LoopConfig = LoopConfig(), progress: bool = False) -> LoopResult:
-    """Run one closed-loop simulation from rest (rod centred)."""
+    """Run one closed-loop simulation from rest (rod centred).
+
+    Parameters
+    ----------
+    cfg : LoopConfig
+        The loop configuration (not an external command).
+    progress : bool
+        Show a tqdm bar of simulated time.
+    """
     if isinstance(cfg.command, ExternalCommand):
         from drake_lvdt.validation import ParameterError
         raise ParameterError("command", "external", "needs an input: build the loop "
@@ -414,7 +540,23 @@ def advance_with_progress(simulator, t_final: float, progress: bool, desc: str =
     """AdvanceTo in chunks so a progress bar can follow simulated time: ``chunks`` of the
     run, or ``PROGRESS_CHUNK_S`` where that is shorter, each ending on a multiple of
     ``period_s`` (the control period, where the loop's events stop the integrator anyway,
-    so the chunks change no step and no bit)."""
+    so the chunks change no step and no bit).
+
+    Parameters
+    ----------
+    simulator : Simulator
+        The initialised simulator.
+    t_final : float
+        The time to advance to, s.
+    progress : bool
+        Show a tqdm bar of simulated time; False: one ``AdvanceTo``.
+    desc : str
+        The bar's label.
+    chunks : int
+        The parts the run is cut into (more where a part would exceed ``PROGRESS_CHUNK_S``).
+    period_s : float | None
+        The control period, s, each part ending on a multiple of it; None: anywhere.
+    """
     if not progress:
         simulator.AdvanceTo(t_final)
         return

@@ -16,7 +16,30 @@ class StepMetrics:
     value", which it reports whether or not the response settled); ``settled``: the response
     stays within the band of it over the final window; ``steady_state_deg`` and
     ``steady_state_error_pct``: the final value and its error *if* settled, else None (a
-    slewing or oscillating tail is not a steady state)."""
+    slewing or oscillating tail is not a steady state).
+
+    Parameters
+    ----------
+    final_deg : float
+        The final value: the mean over the final window (or the last sample).
+    final_error_pct : float
+        (final - command) / command x 100.
+    settled : bool
+        The response stays within the band of the final value over the final window.
+    settling_time_s : float | None
+        From the step until the response stays within the band; None: never settled within the run.
+    overshoot_pct : float
+        How far the peak passes the final value, in % of it (>= 0).
+    peak_deg : float
+        The response's peak in the step's direction.
+    sensor_error_mean_in : float | None
+        The sensor's mean error over the final window (measured minus true rod position); None: not
+        measured.
+    sensor_error_std_in : float | None
+        Its standard deviation over the final window; None: not measured.
+    final_window_s : float
+        The final window the values were read over.
+    """
 
     final_deg: float
     final_error_pct: float
@@ -41,6 +64,7 @@ class StepMetrics:
         return self.final_error_pct if self.settled else None
 
     def as_dict(self) -> dict:
+        """The fields and the two steady-state properties, by name."""
         d = asdict(self)
         d.update(steady_state_deg=self.steady_state_deg,
                  steady_state_error_pct=self.steady_state_error_pct)
@@ -70,6 +94,24 @@ def step_metrics(t: np.ndarray, y: np.ndarray, command_deg: float, step_time_s: 
       the peak |y|; None when it is still outside the band inside the final window (then the
       response has not settled);
     * overshoot: how far the peak passes y_final, in % of y_final.
+
+    Parameters
+    ----------
+    t : np.ndarray
+        The sample times, s.
+    y : np.ndarray
+        The response, deg.
+    command_deg : float
+        The step's size, non-zero.
+    step_time_s : float
+        The step's instant, before the last sample.
+    final_window_s : float
+        The final window asked for (cut to half of what follows the step where the run is
+        shorter, ``final_window_for``).
+    band : float
+        The settling band, as a fraction of the peak |y| (0.01: 1 %).
+    final_value : str
+        How the final value is read: ``"tail_mean"`` or ``"last_sample"`` (``FINAL_VALUES``).
     """
     t, y = np.asarray(t, float), np.asarray(y, float)
     check_choice("final_value", final_value, FINAL_VALUES)
@@ -103,13 +145,33 @@ def step_metrics(t: np.ndarray, y: np.ndarray, command_deg: float, step_time_s: 
 
 def final_window_for(t_end_s: float, step_time_s: float, window_s: float) -> float:
     """``window_s``, or half of the time after the step where the run leaves less than twice
-    the window after it: a final value is never read over samples from before the step."""
+    the window after it: a final value is never read over samples from before the step.
+
+    Parameters
+    ----------
+    t_end_s : float
+        The run's end.
+    step_time_s : float
+        The step's instant.
+    window_s : float
+        The final window asked for.
+    """
     return min(window_s, 0.5 * (t_end_s - step_time_s))
 
 
 def tail_peak_to_peak(t: np.ndarray, y: np.ndarray, window_s: float = 0.5) -> float:
     """max - min of y over the last ``window_s`` of the run: a residual oscillation (limit
-    cycle) that the step metrics' mean would hide."""
+    cycle) that the step metrics' mean would hide.
+
+    Parameters
+    ----------
+    t : np.ndarray
+        The sample times, s.
+    y : np.ndarray
+        The signal (its unit is the result's).
+    window_s : float
+        The length of the run's tail.
+    """
     t, y = np.asarray(t, float), np.asarray(y, float)
     tail = y[t >= t[-1] - window_s]
     return float(tail.max() - tail.min())

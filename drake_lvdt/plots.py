@@ -17,13 +17,36 @@ IDEAL_COLOR = "k"
 
 def subplots(*args, figsize=None, layout=None, **kwargs):
     """(figure, axes) like ``pyplot.subplots``, without pyplot (``layout``: matplotlib's
-    layout engine, e.g. "constrained" for figures with a shared colour bar)."""
+    layout engine, e.g. "constrained" for figures with a shared colour bar).
+
+    Parameters
+    ----------
+    args : int
+        Rows and columns of the grid, as ``pyplot.subplots`` takes them.
+    figsize : tuple of float or None
+        Width and height, inches; None: matplotlib's default.
+    layout : str or None
+        Matplotlib's layout engine ("constrained", ...); None: none (``save`` lays the figure out
+        tightly).
+    kwargs : object
+        ``Figure.subplots``' other arguments (``sharex``, ...).
+    """
     fig = Figure(figsize=figsize, layout=layout)
     return fig, fig.subplots(*args, **kwargs)
 
 
 def save(fig, path, dpi: int = 120) -> Path:
-    """Lay out and write ``fig`` (the folder must exist or is created)."""
+    """Lay out and write ``fig`` (the folder must exist or is created).
+
+    Parameters
+    ----------
+    fig : Figure
+        The figure.
+    path : str or Path
+        The file; its suffix is the format.
+    dpi : int
+        Resolution, dots per inch.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if fig.get_layout_engine() is None:
@@ -33,7 +56,13 @@ def save(fig, path, dpi: int = 120) -> Path:
 
 
 def sensor_style(cfg) -> tuple[str, str]:
-    """(label, colour) of a run's sensor: the ideal sensor, or its demodulator's entry."""
+    """(label, colour) of a run's sensor: the ideal sensor, or its demodulator's entry.
+
+    Parameters
+    ----------
+    cfg : LoopConfig
+        The run's configuration.
+    """
     if cfg.acquisition is None:
         return "ideal sensor", IDEAL_COLOR
     entry = DEMODULATORS.of(cfg.acquisition.demod)
@@ -41,7 +70,13 @@ def sensor_style(cfg) -> tuple[str, str]:
 
 
 def run_parts(cfg) -> dict:
-    """What tells one run from another, part by part (for titles and legends)."""
+    """What tells one run from another, part by part (for titles and legends).
+
+    Parameters
+    ----------
+    cfg : LoopConfig
+        The run's configuration.
+    """
     from drake_lvdt.actuator.aero import name_of
     from drake_lvdt.control import CONTROLLERS
 
@@ -60,7 +95,13 @@ def run_parts(cfg) -> dict:
 
 def shared_and_own(configs) -> tuple[str, list[str]]:
     """(what every run shares, joined; each run's own parts, joined): a legend names only
-    what differs, the title the rest."""
+    what differs, the title the rest.
+
+    Parameters
+    ----------
+    configs : sequence of LoopConfig
+        The runs' configurations, in the legend's order.
+    """
     parts = [run_parts(c) for c in configs]
     keys = list(dict.fromkeys(k for p in parts for k in p))
     # shared: every run that has the part has the same one (the ideal sensor has no noise)
@@ -85,7 +126,13 @@ def _step_target(command):
 
 
 def command_text(command) -> str:
-    """A command profile in words, with its numbers: ``doublet, 30 deg, 0.5 s hold``."""
+    """A command profile in words, with its numbers: ``doublet, 30 deg, 0.5 s hold``.
+
+    Parameters
+    ----------
+    command : Command
+        A command profile (a variant of ``COMMANDS``).
+    """
     import dataclasses
 
     from drake_lvdt.control import COMMANDS
@@ -106,7 +153,17 @@ def plot_steps(results, path: Path, title: str | None = None):
     zooms on the settling of a step (+-3 % of the step about its target, from the step on)
     or, for a profile without a steady target (ramp, sine, doublet), shows the tracking
     error. The title says what all runs share, the legend (beside the axes, off the
-    traces) what each run is."""
+    traces) what each run is.
+
+    Parameters
+    ----------
+    results : sequence of LoopResult
+        The runs; the first one's command is drawn.
+    path : Path
+        The figure's file.
+    title : str | None
+        The title's first line; None: the command in words.
+    """
     common, own = shared_and_own([r.config for r in results])
     fig, axes = subplots(3, 1, figsize=(11, 9), sharex=True, layout="constrained")
     cmd = results[0]

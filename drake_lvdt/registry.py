@@ -75,7 +75,13 @@ class Registry:
         self._loaded = False
 
     def add(self, cls: type) -> None:
-        """Register ``cls`` under ``cls.name`` (called when the class is defined)."""
+        """Register ``cls`` under ``cls.name`` (called when the class is defined).
+
+        Parameters
+        ----------
+        cls : type
+            The variant's class (registered under its class attribute ``name``).
+        """
         name = cls.name
         if self.dashed and not (isinstance(name, str) and _DASHED.fullmatch(name)):
             raise ParameterError(f"{self.kind} name", name, "is invalid: must be lowercase "
@@ -91,7 +97,13 @@ class Registry:
         self._ordered = None
 
     def remove(self, name: str) -> None:
-        """Remove a variant (for tests that define their own)."""
+        """Remove a variant (for tests that define their own).
+
+        Parameters
+        ----------
+        name : str
+            A registered name.
+        """
         self[name]
         del self._classes[name]
         self._ordered = None
@@ -135,7 +147,13 @@ class Registry:
         return tuple(self._all())
 
     def of(self, params) -> type:
-        """The class of ``params``, checked to be a registered variant of this kind."""
+        """The class of ``params``, checked to be a registered variant of this kind.
+
+        Parameters
+        ----------
+        params : Variant
+            A variant's parameters (an instance).
+        """
         cls = type(params)
         if self._classes.get(getattr(cls, "name", None)) is not cls:
             raise ParameterError(self.kind, cls.__name__, "is not a registered variant: use "
@@ -143,18 +161,36 @@ class Registry:
         return cls
 
     def resolve(self, value):
-        """A variant from its name (its default parameters) or an instance (checked)."""
+        """A variant from its name (its default parameters) or an instance (checked).
+
+        Parameters
+        ----------
+        value : str or Variant
+            A registered name, or a variant's parameters.
+        """
         if isinstance(value, str):
             return self.default(value)
         self.of(value)
         return value
 
     def name_of(self, params) -> str:
-        """The registered name of the variant ``params``."""
+        """The registered name of the variant ``params``.
+
+        Parameters
+        ----------
+        params : Variant
+            A variant's parameters (an instance).
+        """
         return self.of(params).name
 
     def default(self, name: str):
-        """The variant ``name`` with its default parameters."""
+        """The variant ``name`` with its default parameters.
+
+        Parameters
+        ----------
+        name : str
+            A registered name (another is refused).
+        """
         return self[name]()
 
     def param_types(self) -> tuple:

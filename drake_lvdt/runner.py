@@ -18,7 +18,15 @@ from drake_lvdt.validation import check_int_at_least
 
 
 def worker_count(jobs: int, items: int) -> int:
-    """``jobs`` limited to the number of items and of CPUs (at least 1)."""
+    """``jobs`` limited to the number of items and of CPUs (at least 1).
+
+    Parameters
+    ----------
+    jobs : int
+        The worker processes asked for, >= 1.
+    items : int
+        The number of items to run.
+    """
     check_int_at_least("jobs", jobs, 1)
     return max(1, min(jobs, items, os.cpu_count() or 1))
 
@@ -89,7 +97,15 @@ def ignore_interrupt() -> None:
 
 
 def spawn_seeds(seed: int, count: int) -> list[int]:
-    """``count`` independent 32-bit seeds from ``numpy.random.SeedSequence(seed)``."""
+    """``count`` independent 32-bit seeds from ``numpy.random.SeedSequence(seed)``.
+
+    Parameters
+    ----------
+    seed : int
+        The root seed, >= 0.
+    count : int
+        How many seeds.
+    """
     check_int_at_least("seed", seed, 0)
     return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(count)]
 
@@ -97,7 +113,19 @@ def spawn_seeds(seed: int, count: int) -> list[int]:
 def spawn_seed_sets(seed: int, stream: int, groups: int, count: int) -> list[list[int]]:
     """``count`` independent 32-bit seeds for each of ``groups`` runs: seed j of group g from
     ``numpy.random.SeedSequence(seed, spawn_key=(stream, g, j))`` (``stream`` keeps one
-    study's uses of ``seed`` apart; a group's seeds do not depend on ``count``)."""
+    study's uses of ``seed`` apart; a group's seeds do not depend on ``count``).
+
+    Parameters
+    ----------
+    seed : int
+        The root seed, >= 0.
+    stream : int
+        The study's own key (its uses of ``seed`` apart from another study's).
+    groups : int
+        How many runs (groups of seeds).
+    count : int
+        Seeds per run, >= 1.
+    """
     check_int_at_least("seed", seed, 0)
     check_int_at_least("seeds", count, 1)
     return [[int(np.random.SeedSequence(seed, spawn_key=(stream, g, j)).generate_state(1)[0])

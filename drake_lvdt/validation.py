@@ -16,6 +16,17 @@ import numbers
 class ParameterError(ValueError):
     """A parameter with an invalid value.
 
+    Parameters
+    ----------
+    name : str
+        The parameter, as a path in the configuration tree where it is known, else its field name.
+    value : object
+        The value given.
+    rule : str
+        What a valid value is (the message's end).
+    unit : str | None
+        The value's unit; "": read off the name (``unit_of``); None: none.
+
     Attributes
     ----------
     name : str
@@ -38,7 +49,13 @@ class ParameterError(ValueError):
 
     def within(self, prefix: str) -> "ParameterError":
         """The same error with ``prefix.`` in front of the name (the path of the dataclass
-        that holds the field)."""
+        that holds the field).
+
+        Parameters
+        ----------
+        prefix : str
+            The path of the dataclass that holds the field ("": the error unchanged).
+        """
         if not prefix or self.name.startswith(prefix + "."):
             return self
         err = ParameterError(f"{prefix}.{self.name}", self.value, self.rule, self.unit or None)
@@ -60,7 +77,13 @@ SUFFIX_UNITS = (("_vrms", "Vrms"), ("_psi", "psi"), ("_hz", "Hz"), ("_ohm", "ohm
 
 
 def unit_of(name: str) -> str:
-    """The unit a parameter's name ends in (``excitation_hz`` -> Hz), or "" if none."""
+    """The unit a parameter's name ends in (``excitation_hz`` -> Hz), or "" if none.
+
+    Parameters
+    ----------
+    name : str
+        A parameter's name or dotted path (its last part is read).
+    """
     last = name.rpartition(".")[2]
     if "_per_" in last:
         return ""
@@ -84,7 +107,13 @@ def _u(unit: str) -> str:
 
 
 def is_number(value) -> bool:
-    """A real number (Python or numpy), not a bool."""
+    """A real number (Python or numpy), not a bool.
+
+    Parameters
+    ----------
+    value : object
+        The value.
+    """
     # a plain float or int first: the ABC check costs ~1 us, and the per-frame paths (the
     # demodulators' checks) make thousands of these a simulated second
     return type(value) in (float, int) or (isinstance(value, numbers.Real)
@@ -106,7 +135,17 @@ def _require_number(name: str, value, rule: str, unit: str) -> None:
 
 
 def check_finite(name: str, value, unit: str = ""):
-    """Require a finite real number."""
+    """Require a finite real number.
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name (or path), in the message.
+    value : object
+        The value checked.
+    unit : str
+        Its unit, in the message; "": read off the name.
+    """
     if not _finite_number(value):
         _require_number(name, value, "must be a finite number", unit)
         raise ParameterError(name, value, "is invalid: must be a finite number", unit)
@@ -114,7 +153,17 @@ def check_finite(name: str, value, unit: str = ""):
 
 
 def check_positive(name: str, value, unit: str = ""):
-    """Require ``value > 0`` (and finite)."""
+    """Require ``value > 0`` (and finite).
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name (or path), in the message.
+    value : object
+        The value checked.
+    unit : str
+        Its unit, in the message; "": read off the name.
+    """
     if not (_finite_number(value) and value > 0):
         _require_number(name, value, "must be > 0", unit)
         raise ParameterError(name, value, "is invalid: must be > 0", unit)
@@ -122,7 +171,17 @@ def check_positive(name: str, value, unit: str = ""):
 
 
 def check_nonnegative(name: str, value, unit: str = ""):
-    """Require ``value >= 0`` (and finite)."""
+    """Require ``value >= 0`` (and finite).
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name (or path), in the message.
+    value : object
+        The value checked.
+    unit : str
+        Its unit, in the message; "": read off the name.
+    """
     if not (_finite_number(value) and value >= 0):
         _require_number(name, value, "must be >= 0", unit)
         raise ParameterError(name, value, "is invalid: must be >= 0", unit)
@@ -130,7 +189,21 @@ def check_nonnegative(name: str, value, unit: str = ""):
 
 
 def check_range(name: str, value, lo: float, hi: float, unit: str = ""):
-    """Require ``lo <= value <= hi``."""
+    """Require ``lo <= value <= hi``.
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name (or path), in the message.
+    value : object
+        The value checked.
+    lo : float
+        The smallest valid value, in ``unit``.
+    hi : float
+        The largest valid value, in ``unit``.
+    unit : str
+        Its unit, in the message; "": read off the name.
+    """
     if not (_finite_number(value) and lo <= value <= hi):
         _require_number(name, value, f"must be in [{lo:g}, {hi:g}]", unit)
         raise ParameterError(name, value,
@@ -139,7 +212,21 @@ def check_range(name: str, value, lo: float, hi: float, unit: str = ""):
 
 
 def check_open_range(name: str, value, lo: float, hi: float, unit: str = ""):
-    """Require ``lo < value < hi``."""
+    """Require ``lo < value < hi``.
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name (or path), in the message.
+    value : object
+        The value checked.
+    lo : float
+        The bound the value must exceed, in ``unit``.
+    hi : float
+        The bound the value must stay below, in ``unit``.
+    unit : str
+        Its unit, in the message; "": read off the name.
+    """
     if not (_finite_number(value) and lo < value < hi):
         _require_number(name, value, f"must be in ({lo:g}, {hi:g})", unit)
         raise ParameterError(name, value,
@@ -148,7 +235,17 @@ def check_open_range(name: str, value, lo: float, hi: float, unit: str = ""):
 
 
 def check_int_at_least(name: str, value, lo: int):
-    """Require an integer ``value >= lo`` (numpy integers too, not bools)."""
+    """Require an integer ``value >= lo`` (numpy integers too, not bools).
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name (or path), in the message.
+    value : object
+        The value checked.
+    lo : int
+        The smallest valid integer.
+    """
     if not ((type(value) is int or (isinstance(value, numbers.Integral)
                                     and not isinstance(value, bool))) and value >= lo):
         if not is_number(value):
@@ -159,14 +256,32 @@ def check_int_at_least(name: str, value, lo: int):
 
 
 def check_bool(name: str, value):
-    """Require ``True`` or ``False``."""
+    """Require ``True`` or ``False``.
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name (or path), in the message.
+    value : object
+        The value checked.
+    """
     if not isinstance(value, bool):
         raise ParameterError(name, value, "is invalid: must be True or False")
     return value
 
 
 def check_choice(name: str, value, choices):
-    """Require ``value`` to be one of ``choices``."""
+    """Require ``value`` to be one of ``choices``.
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name (or path), in the message.
+    value : object
+        The value checked.
+    choices : iterable
+        The valid values.
+    """
     if value not in tuple(choices):
         raise ParameterError(name, value,
                              f"is unknown: choose one of {', '.join(map(repr, choices))}")
@@ -174,7 +289,19 @@ def check_choice(name: str, value, choices):
 
 
 def check_instance(name: str, value, kinds, allow_none: bool = False):
-    """Require an instance of ``kinds`` (a class or a tuple of classes), or None if allowed."""
+    """Require an instance of ``kinds`` (a class or a tuple of classes), or None if allowed.
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name (or path), in the message.
+    value : object
+        The value checked.
+    kinds : type or tuple of type
+        The valid classes.
+    allow_none : bool
+        None is valid too.
+    """
     if value is None and allow_none:
         return value
     if not isinstance(value, kinds):
@@ -186,7 +313,15 @@ def check_instance(name: str, value, kinds, allow_none: bool = False):
 
 def read_text(path, option: str) -> str:
     """A user's text file (UTF-8; a byte-order mark, as Windows editors write, is dropped),
-    or a ParameterError naming the option and the file: unreadable, or not UTF-8."""
+    or a ParameterError naming the option and the file: unreadable, or not UTF-8.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    option : str
+        The option that named the file (``--config``), in the message.
+    """
     from pathlib import Path
 
     path = Path(path)

@@ -44,7 +44,9 @@ import drake_lvdt
 SCOPE = ("sensor", "adc", "demod", "control", "actuator", "monitoring", "redundancy",
          "tolerance")
 SCOPE_MODULES = ("frontends.block_table", "frontends.continuous_front_end", "frontends.front_end",
-                 "numerics.carrier", "numerics.gls", "numerics.sampling")
+                 "numerics.carrier", "numerics.gls", "numerics.sampling",
+                 "config", "config_io", "loop", "validation", "metrics", "plots", "diagrams",
+                 "registry", "acquisition", "runner", "dask_runner")
 OUT_OF_SCOPE = {"drake_lvdt.demod.study", "drake_lvdt.demod.figures"}
 
 # Objects that cannot reasonably follow the rule, by qualified name, each with its reason (none
