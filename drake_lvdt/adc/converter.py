@@ -701,7 +701,13 @@ def lut_plan(params: AdcParams) -> tuple:
     once per parameter set (a frame's conversion would otherwise recompute them): the
     constants [g2, g3, g4 (eq. 3.32), input_min_v, gain slope, offset [V], internal noise
     [V rms], the level grid's start and 1 / width], the counts per cell and the padded levels
-    (:meth:`LevelIndex.tables`)."""
+    (:meth:`LevelIndex.tables`).
+
+    Parameters
+    ----------
+    params : AdcParams
+        The converter (a transition-level quantizer).
+    """
     start, per_width, before, padded = level_index(params).tables()
     constants = np.array([*params.harmonic_gains, *_gain_offset_args(params),
                           params.internal_noise_lsb_rms * params.lsb_v, start, per_width])

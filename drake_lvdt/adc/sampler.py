@@ -169,7 +169,13 @@ def _codes(frame_voltages, adc, plan, seed, frame_index, stop, start):
 def pair_plan(adc: tuple):
     """What :func:`_pair_codes` reads for the converters ``adc`` (both with a
     transition-level quantizer; None otherwise, for ``convert``'s rounding): which have
-    internal noise, and each one's :func:`~drake_lvdt.adc.converter.lut_plan`."""
+    internal noise, and each one's :func:`~drake_lvdt.adc.converter.lut_plan`.
+
+    Parameters
+    ----------
+    adc : tuple of AdcParams
+        The two converters (A, B).
+    """
     if any(p.quantizer == "round" for p in adc):
         return None
     (c0, b0, p0), (c1, b1, p1) = (lut_plan(p) for p in adc)
