@@ -42,10 +42,8 @@ import drake_lvdt
 # checked. The study code (``studies/``, ``analysis/``, ``demod/study.py``, ``demod/figures.py``)
 # and ``cli.py`` are documented by their commands' ``--help``.
 SCOPE = ("sensor", "adc", "demod", "control", "actuator", "monitoring", "redundancy",
-         "tolerance")
-SCOPE_MODULES = ("frontends.block_table", "frontends.continuous_front_end", "frontends.front_end",
-                 "numerics.carrier", "numerics.gls", "numerics.sampling",
-                 "config", "config_io", "loop", "validation", "metrics", "plots", "diagrams",
+         "tolerance", "frontends", "numerics")
+SCOPE_MODULES = ("config", "config_io", "loop", "validation", "metrics", "plots", "diagrams",
                  "registry", "acquisition", "runner", "dask_runner")
 OUT_OF_SCOPE = {"drake_lvdt.demod.study", "drake_lvdt.demod.figures"}
 

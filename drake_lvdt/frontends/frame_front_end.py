@@ -72,7 +72,14 @@ from drake_lvdt.validation import ParameterError, check_int_at_least
 class FrameFrontEndParams(FrontEnd, name="frame", label="frame-exact (fast)", color="tab:blue",
                           doc="the circuit propagated exactly once per frame"):
     """``blocks_per_frame``: the core position is frozen per block (default 10 x 200 us); it
-    must divide the frame's samples."""
+    must divide the frame's samples.
+
+    Parameters
+    ----------
+    blocks_per_frame : int
+        Blocks per frame, each with the core position frozen at its midpoint, >= 1; must divide the
+        frame's samples.
+    """
 
     blocks_per_frame: int = 10
 
@@ -108,7 +115,14 @@ def state_layout(flt) -> tuple[int, tuple[int, int]]:
     """(circuit state size, indices of the two filter-output voltages) for a filter variant
     of ``TRANSIENT_FILTERS``: z = [i_p, i_a, i_b, node 1 (a, b), node 2 (a, b), ...]; the
     simplified filter has one node (its capacitor), the complete filter two (varistor node,
-    output node)."""
+    output node).
+
+    Parameters
+    ----------
+    flt : TransientFilter
+        The transient filter, any variant of ``TRANSIENT_FILTERS`` (its ``ladder`` gives the node
+        count).
+    """
     _, caps, _ = flt.ladder()
     nc = 3 + 2 * len(caps)
     return nc, (nc - 2, nc - 1)
@@ -135,7 +149,32 @@ def circuit_matrices(x, xdot: float, lvdt: LvdtParams, flt, load: tuple,
     (eqs. 3.21-3.24).
 
     ``template``: :func:`circuit_template` of the same arguments, to skip the part that does
-    not depend on x and xdot (the front end computes it once per wiring)."""
+    not depend on x and xdot (the front end computes it once per wiring).
+
+    Parameters
+    ----------
+    x : float or np.ndarray
+        The frozen core position, normalised (-1..1 over the stroke), or an array of positions (one
+        matrix each).
+    xdot : float
+        The core velocity, normalised, 1/s (a scalar, or an array as long as ``x``).
+    lvdt : LvdtParams
+        The LVDT (coils, coupling law, excitation).
+    flt : TransientFilter
+        The transient filter, any variant of ``TRANSIENT_FILTERS``.
+    load : tuple
+        The range converters' load on the last filter node: one (g, i0) for both channels (g in S,
+        i0 in A) or a pair (A, B) (``channel_loads``).
+    wiring : tuple
+        (primary, channel A, channel B), each ``"ok"``, ``"short"`` or ``"open"``.
+    bias : BiasParams | None
+        The open-wire bias network at both pins; None for no bias network.
+    noise_injection : str
+        How the noise enters (``sensor.noise``): ``"series_voltage"`` in series with each coil, or
+        ``"node_current"`` into each pin node.
+    template : tuple or None
+        :func:`circuit_template` of the same arguments; None computes it here.
+    """
     if template is None:
         template = circuit_template(lvdt, flt, load, wiring, bias, noise_injection)
     a0, b0, drive, drive_n = template
@@ -155,7 +194,25 @@ def circuit_matrices(x, xdot: float, lvdt: LvdtParams, flt, load: tuple,
 def circuit_template(lvdt: LvdtParams, flt, load: tuple, wiring: tuple = OK_WIRING,
                      bias: BiasParams | None = None, noise_injection: str = "series_voltage"):
     """The part of :func:`circuit_matrices` that does not depend on the core: (A without the
-    coil rows, B without them, the coils' terminal drive on the state and on the noise)."""
+    coil rows, B without them, the coils' terminal drive on the state and on the noise).
+
+    Parameters
+    ----------
+    lvdt : LvdtParams
+        The LVDT (coils, coupling law, excitation).
+    flt : TransientFilter
+        The transient filter, any variant of ``TRANSIENT_FILTERS``.
+    load : tuple
+        The range converters' load: one (g, i0) for both channels (g in S, i0 in A) or a pair (A,
+        B).
+    wiring : tuple
+        (primary, channel A, channel B), each ``"ok"``, ``"short"`` or ``"open"``.
+    bias : BiasParams | None
+        The open-wire bias network at both pins; None for no bias network.
+    noise_injection : str
+        ``"series_voltage"`` (a voltage in series with each coil) or ``"node_current"`` (a current
+        into each pin node).
+    """
     loads = channel_loads(load)
     g1, caps, links = flt.ladder()
     nc, _ = state_layout(flt)
@@ -212,7 +269,23 @@ def node_noise_gain(lvdt: LvdtParams, flt, load: tuple, noise: NoiseParams,
     state at the hold instants has the stationary covariance P = Phi P Phi' + Gamma Q Gamma'
     (scipy's discrete Lyapunov solver); tau into a hold the pin u = (G_1 v_first - i_coil +
     n) / (G_1 + G_b) (``circuit_matrices``) is C (Phi(tau) z + Gamma(tau) n) + D n, whose
-    variance is averaged over 32 midpoints of the hold."""
+    variance is averaged over 32 midpoints of the hold.
+
+    Parameters
+    ----------
+    lvdt : LvdtParams
+        The LVDT (coils, coupling law, excitation).
+    flt : TransientFilter
+        The transient filter, any variant of ``TRANSIENT_FILTERS``.
+    load : tuple
+        The range converters' load: one (g, i0) for both channels (g in S, i0 in A) or a pair (A,
+        B).
+    noise : NoiseParams
+        The noise (its hold ``update_period_s`` and ``channels``; its ``rms_v`` is not used: the
+        gain is per 1 A rms).
+    bias : BiasParams | None
+        The open-wire bias network at both pins; None for no bias network.
+    """
     from scipy.linalg import solve_discrete_lyapunov
 
     a, b = circuit_matrices(0.0, 0.0, lvdt, flt, load, bias=bias,
@@ -242,7 +315,16 @@ def adc_noise_state_space(acq, x: float):
     Phi_h z_k + w_k with the stationary covariance P on the noise's hold grid (scipy's
     discrete Lyapunov solver; stationary at every hold instant, so at the samples too),
     Phi_h the transition over one sample, and the noise at the converters C z_k, C the
-    filter-output rows times the range converter's gain in codes per volt."""
+    filter-output rows times the range converter's gain in codes per volt.
+
+    Parameters
+    ----------
+    acq : AcquisitionConfig
+        The acquisition chain (LVDT, filter, noise, range converters, ADCs); the noise's hold must
+        not exceed the ADC sample period (refused otherwise).
+    x : float
+        The frozen core position, normalised, -1..1.
+    """
     from scipy.linalg import solve_discrete_lyapunov
 
     noise = acq.noise
@@ -271,7 +353,17 @@ def adc_noise_covariance(acq, x: float, lags: int):
     """The injected noise as it reaches the converters (``adc_noise_state_space``): its auto-
     and cross-covariances in codes^2 at the ADC sample instants, r[p][q][k] = E[n_p(i + k)
     n_q(i)] for k = 0 .. lags - 1 (p, q = channel A, B), i.e. C_p Phi_h^k P C_q'. The ADC's
-    own noise and quantisation are not in it."""
+    own noise and quantisation are not in it.
+
+    Parameters
+    ----------
+    acq : AcquisitionConfig
+        The acquisition chain (as :func:`adc_noise_state_space`).
+    x : float
+        The frozen core position, normalised, -1..1.
+    lags : int
+        The number of lags k = 0 .. lags - 1, in ADC samples.
+    """
     phi_h, p, c = adc_noise_state_space(acq, x)
     out = np.empty((2, 2, lags))
     power = p.copy()                 # Phi_h^k P
@@ -287,7 +379,31 @@ class BlockCircuit:
     the range converter's load, wiring, bias network, noise injection) and the block's
     sampling (sample period, noise updates per sample, samples per block, with noise or
     not). Hashable, so that ``block_table`` can share one table between the runs and
-    chains of a process that have the same circuit."""
+    chains of a process that have the same circuit.
+
+    Parameters
+    ----------
+    lvdt : LvdtParams
+        The LVDT (coils, coupling law, excitation).
+    flt : TransientFilter
+        The transient filter, any variant of ``TRANSIENT_FILTERS``.
+    load : tuple
+        The range converters' load per channel, ((g, i0) of A, (g, i0) of B), g in S, i0 in A.
+    wiring : tuple
+        (primary, channel A, channel B), each ``"ok"``, ``"short"`` or ``"open"``.
+    bias : BiasParams | None
+        The open-wire bias network at both pins, or None.
+    injection : str
+        The noise injection, ``"series_voltage"`` or ``"node_current"`` (``sensor.noise``).
+    sample_period_s : float
+        The ADC sample period, s.
+    noise_sub : int
+        Noise updates per sample interval (the noise's zero-order-hold sub-intervals), >= 1.
+    block_samples : int
+        Samples per block, m.
+    noisy : bool
+        Whether the noise map G is computed (the noise's rms is above 0).
+    """
 
     lvdt: LvdtParams
     flt: TransientFilter
@@ -311,7 +427,15 @@ class BlockCircuit:
         block), one row per block: the sample transition Phi squared 0 .. K - 1 times
         (Phi^(2^k), for doubling and the scan over a block's m samples), Phi^m, and with
         noise the map G from a sample's noise sub-intervals to the state (columns
-        q*2 + channel)."""
+        q*2 + channel).
+
+        Parameters
+        ----------
+        xs : np.ndarray
+            The blocks' frozen core positions, normalised, -1..1, one per block.
+        xdot : float or np.ndarray
+            The core velocity, normalised, 1/s: a scalar, or one per block.
+        """
         a, b = circuit_matrices(xs, xdot, self.lvdt, self.flt, self.load, self.wiring,
                                 self.bias, self.injection, self.template)
         sub, blocks, m = self.noise_sub, xs.size, self.block_samples
@@ -428,7 +552,13 @@ def block_table(circuit: BlockCircuit) -> BlockTable:
     seven demodulators of a Monte Carlo sample, or the runs of a table, compute each node
     once. Its nodes are computed one at a time, so a shared table gives every run the same
     bits as its own would. Held here, not by the Drake system: pydrake keeps a Python
-    ``LeafSystem`` in a diagram alive for the life of the process."""
+    ``LeafSystem`` in a diagram alive for the life of the process.
+
+    Parameters
+    ----------
+    circuit : BlockCircuit
+        The circuit and block sampling whose transitions are tabulated.
+    """
     return BlockTable(circuit.transitions)
 
 
@@ -454,6 +584,34 @@ class FrameCircuit:
       series noise); the linear propagation resumes from the window's final state;
     * ``analog``: an analog demodulator between the filter and the converter
       (:func:`analog_stage`).
+
+    Parameters
+    ----------
+    lvdt : LvdtParams
+        The LVDT (coils, coupling law, excitation).
+    flt : TransientFilter
+        The transient filter, any variant of ``TRANSIENT_FILTERS``.
+    converter : RangeConverterParams or tuple
+        One range converter for both channels, or a pair (A, B).
+    noise : NoiseParams
+        The injected noise (level, hold, injection, channels).
+    schedule : AdcSchedule
+        The ADC schedule (samples per frame, frame and sample periods).
+    adc : tuple[AdcParams, AdcParams]
+        The two ADCs (A, B) (the mux's crosstalk weights).
+    dummy_channel_v : float
+        The mux's dummy channel level, V.
+    params : FrameFrontEndParams
+        The frame front end's parameters (blocks per frame).
+    fault : FaultParams | None
+        A wiring fault (short, open, intermittent); None for none.
+    bias : BiasParams | None
+        The open-wire bias network at both pins; None for none.
+    injection : InjectionParams | None
+        A DO-160 pin injection (complete filter only); None for none.
+    analog : tuple or None
+        An analog demodulator between the filter and the converter, (stage function, its params,
+        its phase, state size) as :func:`analog_stage` gives; None for none.
     """
 
     def __init__(self, lvdt: LvdtParams = LvdtParams(),
@@ -508,7 +666,13 @@ class FrameCircuit:
         """The circuit of the acquisition configuration ``acq`` (an ``AcquisitionConfig``):
         its LVDT, filter, range converters, noise, schedule, ADCs, dummy-channel level and
         front-end parameters, and its fault, bias network, injection and analog
-        demodulator."""
+        demodulator.
+
+        Parameters
+        ----------
+        acq : AcquisitionConfig
+            The acquisition configuration.
+        """
         return cls(acq.lvdt, acq.transient_filter, acq.range_converters, acq.noise,
                    acq.schedule, acq.adc, acq.dummy_channel_v, acq.front_end,
                    fault=acq.fault, bias=acq.bias_network, injection=acq.injection,
@@ -523,7 +687,17 @@ class FrameCircuit:
     def rest_frames(self, x: float, frames: int, seed: int = 0):
         """Held voltages (2, N) of frames 0 .. ``frames`` - 1, one at a time (:meth:`frame`),
         with the core at rest at ``x`` [-1..1] and the circuit (and the analog stage) at
-        rest at t = 0."""
+        rest at t = 0.
+
+        Parameters
+        ----------
+        x : float
+            The core's rest position, normalised, -1..1.
+        frames : int
+            The number of frames, >= 0.
+        seed : int
+            The run's seed (the noise streams), >= 0.
+        """
         z = np.zeros(self._nc)
         state = None if self.analog is None else np.zeros(self.analog[3])
         for k in range(frames):
@@ -532,7 +706,13 @@ class FrameCircuit:
             yield held
 
     def wiring_at(self, t: float) -> tuple:
-        """(primary, channel A, channel B) wiring states at time t."""
+        """(primary, channel A, channel B) wiring states at time t.
+
+        Parameters
+        ----------
+        t : float
+            The time, s.
+        """
         return wiring_at(self.fault, t)
 
     def _table(self, wiring: tuple) -> BlockTable:
@@ -580,7 +760,24 @@ class FrameCircuit:
         All blocks at once: their transitions (``BlockCircuit.transitions``, tabulated over
         x and xdot by ``BlockTable``) are a stack; the noise's response, the hand-over of the
         state from block to block and the samples by doubling are one compiled call
-        (``_frame_blocks``)."""
+        (``_frame_blocks``).
+
+        Parameters
+        ----------
+        t0 : float
+            The frame's start time, s (it sets the carrier's phase).
+        z0 : np.ndarray
+            The circuit state at the frame's start (``state_size``,): coil currents (A) and filter
+            node voltages (V).
+        x0 : float
+            The core position at the frame's start, normalised, -1..1.
+        xdot : float
+            The core velocity over the frame, normalised, 1/s.
+        frame_index : int
+            The frame's index from the run's start (its noise stream's frame).
+        seed : int
+            The run's seed (the noise streams), >= 0.
+        """
         w = self.lvdt.omega_rad_s
         nc, n, blocks, sub = self._nc, self._n, self._blocks, self._noise_sub
         m = n // blocks
@@ -665,7 +862,24 @@ class FrameCircuit:
         """Frame k = t / T from the circuit state ``z0`` (and the analog stage's state, or
         None): (held voltages (2, N) as ``AdcPairSampler`` holds them, filter-output
         voltages (2, N), the circuit state and the analog stage's state at the frame's
-        end)."""
+        end).
+
+        Parameters
+        ----------
+        t : float
+            The frame's start time t_k, s.
+        z0 : np.ndarray
+            The circuit state at the frame's start (``state_size``,): coil currents (A) and filter
+            node voltages (V).
+        analog_state : np.ndarray or None
+            The analog stage's state at the frame's start, or None without an analog stage.
+        x : float
+            The core position at the frame's start, normalised, -1..1.
+        xdot : float
+            The core velocity over the frame, normalised, 1/s.
+        seed : int
+            The run's seed (the noise streams), >= 0.
+        """
         k = int(round(t / self.schedule.frame_period_s))
         vc, z_end = self.propagate(t, z0, x, xdot, k, seed)
         sensed = vc
@@ -685,6 +899,13 @@ class FrameFrontEnd(LeafSystem):
 
     ``circuit``: the :class:`FrameCircuit` it runs (the dissertation's circuit by default;
     :meth:`from_config` for an acquisition configuration's), ``seed`` the run's.
+
+    Parameters
+    ----------
+    circuit : FrameCircuit | None
+        The circuit it runs; None for the dissertation's circuit (``FrameCircuit()``).
+    seed : int
+        The run's seed (the noise streams), >= 0.
     """
 
     def __init__(self, circuit: FrameCircuit | None = None, seed: int = 0):
@@ -708,11 +929,34 @@ class FrameFrontEnd(LeafSystem):
     @classmethod
     def from_config(cls, acq, seed: int = 0) -> FrameFrontEnd:
         """The frame front end of the acquisition configuration ``acq``
-        (:meth:`FrameCircuit.from_config`) with the run's ``seed``."""
+        (:meth:`FrameCircuit.from_config`) with the run's ``seed``.
+
+        Parameters
+        ----------
+        acq : AcquisitionConfig
+            The acquisition configuration.
+        seed : int
+            The run's seed (the noise streams), >= 0.
+        """
         return cls(FrameCircuit.from_config(acq), seed)
 
     def propagate(self, t0: float, z0: np.ndarray, x0: float, xdot: float, frame_index: int):
-        """:meth:`FrameCircuit.propagate` with this system's seed."""
+        """:meth:`FrameCircuit.propagate` with this system's seed.
+
+        Parameters
+        ----------
+        t0 : float
+            The frame's start time, s.
+        z0 : np.ndarray
+            The circuit state at the frame's start (``state_size``,): coil currents (A) and filter
+            node voltages (V).
+        x0 : float
+            The core position at the frame's start, normalised, -1..1.
+        xdot : float
+            The core velocity over the frame, normalised, 1/s.
+        frame_index : int
+            The frame's index from the run's start (its noise stream's frame).
+        """
         return self.circuit.propagate(t0, z0, x0, xdot, frame_index, self.seed)
 
     def _update(self, context, discrete_state):
@@ -730,7 +974,13 @@ class FrameFrontEnd(LeafSystem):
 
 def analog_stage(acq):
     """(stage, params, phase, state size) of ``acq``'s demodulator if it is analog
-    (``demod.analog``), else None."""
+    (``demod.analog``), else None.
+
+    Parameters
+    ----------
+    acq : AcquisitionConfig
+        The acquisition configuration (its demodulator).
+    """
     d = acq.demod
     if not d.is_analog:
         return None

@@ -30,7 +30,14 @@ def expm(m: np.ndarray) -> np.ndarray:
     squarings: ~1e-14 relative, and about 50x faster than ``scipy.linalg.expm``, whose
     per-call overhead dominates for the small matrices of the frame front end),
     ``scipy.linalg.expm`` above it. A stack is scaled by its largest norm, so one sequence
-    of products serves all its matrices."""
+    of products serves all its matrices.
+
+    Parameters
+    ----------
+    m : np.ndarray
+        The matrix (n, n) or a stack of them (..., n, n), in units of the step's rate times the
+        step (dimensionless: A h).
+    """
     norm = np.abs(m).sum(axis=-2).max()          # the 1-norm (the largest of a stack)
     if norm > TAYLOR_NORM_LIMIT:
         from scipy.linalg import expm as pade_expm
@@ -49,7 +56,18 @@ def expm(m: np.ndarray) -> np.ndarray:
 def zoh(a: np.ndarray, b: np.ndarray, h: float):
     """Exact zero-order-hold discretisation over ``h``: (Phi, Gamma) with
     [Phi Gamma; 0 I] = expm([A B; 0 0] h) (Van Loan 1978); ``a`` and ``b`` may be stacks
-    (..., n, n) and (..., n, m)."""
+    (..., n, n) and (..., n, m).
+
+    Parameters
+    ----------
+    a : np.ndarray
+        The continuous state matrix A (n, n), or a stack (..., n, n), 1/s.
+    b : np.ndarray
+        The continuous input matrix B (n, m), or a stack (..., n, m), state units per input unit
+        per second.
+    h : float
+        The hold interval, s.
+    """
     a, b = np.atleast_2d(a), np.atleast_2d(b)
     n, m = b.shape[-2:]
     block = np.zeros(a.shape[:-2] + (n + m, n + m))
@@ -62,7 +80,17 @@ def zoh_invertible(a: np.ndarray, b: np.ndarray, h: float):
     """Zero-order hold for an invertible A: Phi = e^{A h}, Gamma = A^-1 (Phi - I) B. The same
     discretisation as :func:`zoh` by another route (the exponential of A alone), kept for the
     EHSV first stage, whose loop trajectories it fixes to the last digit of the tables; the
-    two agree to ~1e-11 on that stiff 3 x 3 system."""
+    two agree to ~1e-11 on that stiff 3 x 3 system.
+
+    Parameters
+    ----------
+    a : np.ndarray
+        The continuous state matrix A (n, n), invertible, 1/s.
+    b : np.ndarray
+        The continuous input matrix B (n, m), state units per input unit per second.
+    h : float
+        The hold interval, s.
+    """
     a, b = np.atleast_2d(a), np.atleast_2d(b)
     phi = expm(a * h)
     return phi, np.linalg.solve(a, (phi - np.eye(a.shape[0])) @ b)
@@ -70,7 +98,21 @@ def zoh_invertible(a: np.ndarray, b: np.ndarray, h: float):
 
 def window_average(a, b, c, d, window_s: float):
     """(C_w, D_w) with (1/T_w) int_0^{T_w} y(tau) d tau = C_w x(0) + D_w u for a constant input
-    u: the last block row of expm([[A, B, 0], [0, 0, 0], [C, D, 0]] T_w) / T_w."""
+    u: the last block row of expm([[A, B, 0], [0, 0, 0], [C, D, 0]] T_w) / T_w.
+
+    Parameters
+    ----------
+    a : np.ndarray
+        The continuous state matrix A (n, n), 1/s.
+    b : np.ndarray
+        The input matrix B (n, m), state units per input unit per second.
+    c : np.ndarray
+        The output matrix C (p, n), output units per state unit.
+    d : np.ndarray
+        The feedthrough D (p, m), output units per input unit.
+    window_s : float
+        The averaging window T_w, s, > 0.
+    """
     check_positive("window_s", window_s, "s")
     a, b, c, d = (np.atleast_2d(v) for v in (a, b, c, d))
     n, m, p = a.shape[0], b.shape[1], c.shape[0]
@@ -83,7 +125,23 @@ def window_average(a, b, c, d, window_s: float):
 
 def weighted_samples(a, b, c, d, taus, weights):
     """(C_w, D_w) with sum_i w_i y(tau_i) = C_w x(0) + D_w u for a constant input u (ZOH):
-    y(tau) = C (Phi(tau) x(0) + Gamma(tau) u) + D u, with ``zoh`` at each tau_i."""
+    y(tau) = C (Phi(tau) x(0) + Gamma(tau) u) + D u, with ``zoh`` at each tau_i.
+
+    Parameters
+    ----------
+    a : np.ndarray
+        The continuous state matrix A (n, n), 1/s.
+    b : np.ndarray
+        The input matrix B (n, m), state units per input unit per second.
+    c : np.ndarray
+        The output matrix C (p, n), output units per state unit.
+    d : np.ndarray
+        The feedthrough D (p, m), output units per input unit.
+    taus : array_like
+        The sampling instants tau_i after x(0), s, one per weight.
+    weights : array_like
+        The weights w_i of the samples y(tau_i), dimensionless, one per instant.
+    """
     a, b, c, d = (np.atleast_2d(v) for v in (a, b, c, d))
     weights = np.asarray(weights, dtype=float)
     cw = np.zeros((c.shape[0], a.shape[0]))
@@ -97,7 +155,17 @@ def weighted_samples(a, b, c, d, taus, weights):
 
 def tustin(num, den, dt: float):
     """Bilinear (Tustin) discretisation of num/den in s (highest power first), as MATLAB's
-    ``c2d(sys, dt, 'tustin')``; returns (num_z, den_z) with den_z[0] = 1."""
+    ``c2d(sys, dt, 'tustin')``; returns (num_z, den_z) with den_z[0] = 1.
+
+    Parameters
+    ----------
+    num : array_like
+        The numerator's coefficients in s, highest power first.
+    den : array_like
+        The denominator's coefficients in s, highest power first.
+    dt : float
+        The sampling period, s, > 0.
+    """
     check_positive("dt", dt, "s")
     num_z, den_z, _ = cont2discrete((num, den), dt, method="bilinear")
     num_z = np.atleast_1d(np.squeeze(num_z))
@@ -107,7 +175,15 @@ def tustin(num, den, dt: float):
 
 def matrix_powers(phi: np.ndarray, count: int) -> np.ndarray:
     """[I, Phi, Phi^2, ..., Phi^count] by doubling (log2(count) products): (count + 1, n, n),
-    or (..., count + 1, n, n) for a stack of matrices (..., n, n)."""
+    or (..., count + 1, n, n) for a stack of matrices (..., n, n).
+
+    Parameters
+    ----------
+    phi : np.ndarray
+        The matrix Phi (n, n), or a stack (..., n, n).
+    count : int
+        The highest power, >= 0.
+    """
     phi = phi[..., None, :, :]
     powers = np.broadcast_to(np.eye(phi.shape[-1]), phi.shape)
     square = phi
@@ -118,7 +194,15 @@ def matrix_powers(phi: np.ndarray, count: int) -> np.ndarray:
 
 
 def squarings(phi: np.ndarray, count: int) -> list:
-    """[Phi, Phi^2, Phi^4, ...], the powers 2^k < ``count`` (``phi`` one matrix or a stack)."""
+    """[Phi, Phi^2, Phi^4, ...], the powers 2^k < ``count`` (``phi`` one matrix or a stack).
+
+    Parameters
+    ----------
+    phi : np.ndarray
+        The matrix Phi (n, n), or a stack (..., n, n).
+    count : int
+        The number of powers the squarings must reach (the last is the largest 2^k below it), >= 1.
+    """
     out = [phi]
     while 2 ** len(out) < count:
         out.append(out[-1] @ out[-1])
@@ -126,7 +210,15 @@ def squarings(phi: np.ndarray, count: int) -> list:
 
 
 def power_from_squarings(squares: list, m: int) -> np.ndarray:
-    """Phi^m (0 < m < 2^len(squares)) as the product of the squarings of its binary digits."""
+    """Phi^m (0 < m < 2^len(squares)) as the product of the squarings of its binary digits.
+
+    Parameters
+    ----------
+    squares : list of np.ndarray
+        Phi, Phi^2, Phi^4, ... (:func:`squarings`), each (n, n) or a stack.
+    m : int
+        The power, 0 < m < 2^len(squares).
+    """
     result = None
     for k, square in enumerate(squares):
         if m >> k & 1:
@@ -139,7 +231,16 @@ def scan_forced(squares: list, forced: np.ndarray) -> np.ndarray:
     l < j of Phi^(j-1-l) forced[..., l] for j = 0 .. m (``forced`` (..., n, m), ``squares``
     from :func:`squarings` with 2^len >= m + 1, each (n, n) or a stack like ``forced``'s): a
     Hillis-Steele scan, s[..., k:] += Phi^k s[..., :-k] for k = 1, 2, 4, ..., with no
-    transform and no rounding beyond the products' and sums' (``scan_blocks``)."""
+    transform and no rounding beyond the products' and sums' (``scan_blocks``).
+
+    Parameters
+    ----------
+    squares : list of np.ndarray
+        Phi^(2^k) (:func:`squarings`), 2^len(squares) >= m + 1, each (n, n) or a stack like
+        ``forced``'s leading axes.
+    forced : np.ndarray
+        The forcing terms (..., n, m), column j added to the state at step j, in the state's units.
+    """
     forced = np.asarray(forced, dtype=float)
     lead, (n, m) = forced.shape[:-2], forced.shape[-2:]
     sq = np.stack([np.broadcast_to(q, lead + (n, n)) for q in squares], axis=-3)
@@ -161,7 +262,16 @@ def _fma(typingctx, a, b, c):
 def scan_blocks(squares, forced):
     """:func:`scan_forced` of blocks: ``squares`` (blocks, levels, >= n, >= n), Phi^(2^k) of
     each block (the top-left n x n is used, so a block's squarings of a larger state can be
-    passed as they are), ``forced`` (blocks, n, m), one :func:`scan_block` each."""
+    passed as they are), ``forced`` (blocks, n, m), one :func:`scan_block` each.
+
+    Parameters
+    ----------
+    squares : np.ndarray
+        Phi^(2^k) of each block, (blocks, levels, >= n, >= n), float64 (the top-left n x n is
+        used).
+    forced : np.ndarray
+        The forcing terms (blocks, n, m), float64, in the state's units.
+    """
     blocks, n, m = forced.shape
     s = np.empty((blocks, n, m + 1))
     tmp = np.empty((n, m + 1))
@@ -174,7 +284,19 @@ def scan_blocks(squares, forced):
 def scan_block(squares, forced, s, tmp):
     """One block of :func:`scan_blocks` into ``s`` (n, m + 1), ``squares`` (levels, >= n,
     >= n), ``tmp`` scratch (n, >= m + 1). The products are :func:`fused_product`'s, so the
-    numbers are those of the numpy scan this replaces (``docs/performance.md``)."""
+    numbers are those of the numpy scan this replaces (``docs/performance.md``).
+
+    Parameters
+    ----------
+    squares : np.ndarray
+        Phi^(2^k) of the block, (levels, >= n, >= n), float64.
+    forced : np.ndarray
+        The block's forcing terms (n, m), float64, in the state's units.
+    s : np.ndarray
+        The output (n, m + 1), float64: the zero-state response at steps 0 .. m, written here.
+    tmp : np.ndarray
+        Scratch (n, >= m + 1), float64, overwritten.
+    """
     n, m = forced.shape
     levels = squares.shape[0]
     s[:, 0] = 0.0
@@ -198,7 +320,19 @@ def fused_product(a, x, out, width):
     replace (``docs/performance.md``), so they kept its numbers, and it no longer
     depends on which BLAS kernel a machine picks. Each row is a few vectorised passes over
     j, each taking four terms of the sum (the same operations in the same order as one term
-    per pass, with a quarter of the loads and stores of the partial sums)."""
+    per pass, with a quarter of the loads and stores of the partial sums).
+
+    Parameters
+    ----------
+    a : np.ndarray
+        The left factor (rows, terms), float64.
+    x : np.ndarray
+        The right factor (terms, >= width), float64.
+    out : np.ndarray
+        The product's output (rows, >= width), float64; its first ``width`` columns are written.
+    width : int
+        The number of columns of ``x`` multiplied, >= 0.
+    """
     terms = a.shape[1]
     for i in range(a.shape[0]):
         o = out[i]
@@ -255,7 +389,24 @@ def doubling(squares, n: int, z0, m: int, out, tmp):
     of a table can be passed as it is); ``tmp`` is scratch of at least m / 2 entries.
     Compiled: one call instead of a numpy product per power of two; each product's sum runs
     over l in order, and the loop over columns is the innermost, which the compiler
-    vectorises."""
+    vectorises.
+
+    Parameters
+    ----------
+    squares : np.ndarray
+        Phi^(2^k) of :func:`squarings` flattened, (levels n n,) float64, entry (k, i, l) at (k n +
+        i) n + l; 2^levels >= m.
+    n : int
+        The state's dimension, >= 1.
+    z0 : np.ndarray
+        The initial state (n,), float64.
+    m : int
+        The number of steps (columns of ``out`` written), >= 1.
+    out : np.ndarray
+        The output (n, >= m), float64: column j receives Phi^j z0.
+    tmp : np.ndarray
+        Scratch of at least m / 2 float64 entries, overwritten.
+    """
     out[:, 0] = z0
     width, k = 1, 0
     while width < m:
@@ -273,7 +424,17 @@ def doubling(squares, n: int, z0, m: int, out, tmp):
 
 
 def free_response(squares: list, z0: np.ndarray, m: int) -> np.ndarray:
-    """Phi^j z0 for j = 0 .. m - 1 as columns (n, m) (``z0`` (n,)), by :func:`doubling`."""
+    """Phi^j z0 for j = 0 .. m - 1 as columns (n, m) (``z0`` (n,)), by :func:`doubling`.
+
+    Parameters
+    ----------
+    squares : list of np.ndarray
+        Phi^(2^k) of :func:`squarings`, each (n, n), with 2^len(squares) >= m.
+    z0 : np.ndarray
+        The initial state (n,), in the state's units.
+    m : int
+        The number of steps (columns returned), >= 1.
+    """
     n = z0.size
     out = np.empty((n, m))
     doubling(np.concatenate([np.ravel(q) for q in squares]), n, np.asarray(z0, dtype=float),
@@ -283,7 +444,22 @@ def free_response(squares: list, z0: np.ndarray, m: int) -> np.ndarray:
 
 def propagate(phi: np.ndarray, z0: np.ndarray, m: int, forced=None, rows=(0,)):
     """``z[j+1] = Phi z[j] + forced[:, j]`` for j < m (``forced`` (n, m) or None): the outputs
-    ``z[rows]`` at z[0] .. z[m-1], shape (len(rows), m), and z[m]."""
+    ``z[rows]`` at z[0] .. z[m-1], shape (len(rows), m), and z[m].
+
+    Parameters
+    ----------
+    phi : np.ndarray
+        The one-step transition matrix Phi (n, n).
+    z0 : np.ndarray
+        The initial state z[0] (n,), in the state's units.
+    m : int
+        The number of steps, >= 0 (0 returns no outputs and z0).
+    forced : np.ndarray or None
+        The forcing terms (n, m), column j added at step j, in the state's units; None for the free
+        response.
+    rows : sequence of int
+        The state components returned as outputs.
+    """
     if m == 0:
         return np.empty((len(rows), 0)), z0
     squares = squarings(phi, m + 1)
@@ -296,7 +472,13 @@ def propagate(phi: np.ndarray, z0: np.ndarray, m: int, forced=None, rows=(0,)):
 # --- state-space algebra of discrete loops ---------------------------------------------
 
 def delay(samples: int):
-    """z^-samples as a shift register (samples >= 1): (A, B, C, D)."""
+    """z^-samples as a shift register (samples >= 1): (A, B, C, D).
+
+    Parameters
+    ----------
+    samples : int
+        The delay in samples, >= 1.
+    """
     a = np.eye(samples, k=-1)
     b = np.zeros((samples, 1))
     b[0, 0] = 1.0
@@ -306,7 +488,15 @@ def delay(samples: int):
 
 
 def series(first, second):
-    """``second`` driven by the (single) output of ``first``: states [first, second]."""
+    """``second`` driven by the (single) output of ``first``: states [first, second].
+
+    Parameters
+    ----------
+    first : tuple of np.ndarray
+        The upstream system (A, B, C, D), single output.
+    second : tuple of np.ndarray
+        The downstream system (A, B, C, D), driven by ``first``'s output.
+    """
     a1, b1, c1, d1 = first
     a2, b2, c2, d2 = second
     n1, n2 = a1.shape[0], a2.shape[0]
@@ -317,7 +507,15 @@ def series(first, second):
 
 def append(first, second):
     """``first`` and ``second`` side by side: inputs, outputs and states stacked (block
-    diagonal)."""
+    diagonal).
+
+    Parameters
+    ----------
+    first : tuple of np.ndarray
+        The first system (A, B, C, D): the upper-left blocks.
+    second : tuple of np.ndarray
+        The second system (A, B, C, D): the lower-right blocks.
+    """
     a1, b1, c1, d1 = first
     a2, b2, c2, d2 = second
     return (_block_diag(a1, a2), _block_diag(b1, b2), _block_diag(c1, c2), _block_diag(d1, d2))
@@ -332,7 +530,13 @@ def _block_diag(m1, m2):
 
 
 def gain(k: np.ndarray):
-    """A static gain y = K u as a state-space model with no state."""
+    """A static gain y = K u as a state-space model with no state.
+
+    Parameters
+    ----------
+    k : np.ndarray
+        The gain matrix K (outputs, inputs), or a scalar, output units per input unit.
+    """
     k = np.atleast_2d(np.asarray(k, dtype=float))
     return np.zeros((0, 0)), np.zeros((0, k.shape[1])), np.zeros((k.shape[0], 0)), k
 
@@ -341,7 +545,18 @@ def feedback(plant, controller, n_ref: int):
     """Close u = controller([r; z]) around z = plant(u): ``controller``'s first ``n_ref`` inputs
     are the references r, the rest the plant's outputs z; the plant must not feed through.
     Returns (A, B) of the closed loop on the state [plant, controller] with input r; outputs
-    are the caller's rows on that state."""
+    are the caller's rows on that state.
+
+    Parameters
+    ----------
+    plant : tuple of np.ndarray
+        The discrete plant (A, B, C, D) from u to the measured outputs z; D must be zero (refused
+        otherwise).
+    controller : tuple of np.ndarray
+        The discrete controller (A, B, C, D) from [r; z] to u.
+    n_ref : int
+        The number of reference inputs r (the first inputs of ``controller``), >= 0.
+    """
     ap, bp, cp, dp = plant
     ak, bk, ck, dk = controller
     if np.any(dp != 0.0):
@@ -355,7 +570,23 @@ def feedback(plant, controller, n_ref: int):
 
 
 def frequency_response(a, b, c, d, freq_hz, period_s: float) -> np.ndarray:
-    """H(e^{j 2 pi f T}) of a SISO discrete state-space model."""
+    """H(e^{j 2 pi f T}) of a SISO discrete state-space model.
+
+    Parameters
+    ----------
+    a : np.ndarray
+        The discrete state matrix A (n, n) (n may be 0), per step.
+    b : np.ndarray
+        The input matrix B (n, 1).
+    c : np.ndarray
+        The output matrix C (1, n).
+    d : np.ndarray
+        The feedthrough D (1, 1).
+    freq_hz : float or array_like
+        The frequencies, Hz.
+    period_s : float
+        The sampling period T, s.
+    """
     a, b, c, d = (np.atleast_2d(v) for v in (a, b, c, d))
     n = a.shape[0]
     z = np.exp(2j * np.pi * np.atleast_1d(np.asarray(freq_hz, float)) * period_s)

@@ -50,7 +50,17 @@ _FAST_LIMIT = 1 << 63
 
 
 def frame_rng(seed: int, stream: int, frame_index: int) -> np.random.Generator:
-    """A new generator for one frame of one random stream: the definition of its numbers."""
+    """A new generator for one frame of one random stream: the definition of its numbers.
+
+    Parameters
+    ----------
+    seed : int
+        The run's seed, >= 0 (a larger int than int64 is accepted too).
+    stream : int
+        The random stream's number (series noise 20, converter k's internal noise 10 + k).
+    frame_index : int
+        The frame's index from the run's start (a negative one counts as frame 0).
+    """
     # numpy's default_rng(list), spelled out: the same generator, 14 of 50 us cheaper
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence(
         [int(seed), int(stream), int(max(frame_index, 0))])))
@@ -127,7 +137,22 @@ def frame_normals(seed: int, stream: int, frame_index: int, shape,
     """``scale * frame_rng(seed, stream, frame_index).standard_normal(shape)``, bit for bit
     (``tests/test_streams.py``), without a generator: PCG64's words from its seeded state
     (:func:`_key`), then numpy's ziggurat over them, scaled in the same pass
-    (:func:`key_normals`). Each call owns its buffers, so threads never share a state."""
+    (:func:`key_normals`). Each call owns its buffers, so threads never share a state.
+
+    Parameters
+    ----------
+    seed : int
+        The run's seed, >= 0.
+    stream : int
+        The random stream's number (series noise 20, converter k's internal noise 10 + k).
+    frame_index : int
+        The frame's index from the run's start (a negative one counts as frame 0).
+    shape : tuple of int
+        The shape of the returned array of draws.
+    scale : float
+        The factor each standard normal draw is multiplied by (the noise's standard deviation, in
+        the caller's unit).
+    """
     return key_normals(_stream_key(seed, stream, frame_index), math.prod(shape),
                        float(scale)).reshape(shape)
 
@@ -135,7 +160,17 @@ def frame_normals(seed: int, stream: int, frame_index: int, shape,
 def seed_keys(seed: int, streams, frame_index: int) -> np.ndarray:
     """What a compiled kernel passes to :func:`frame_key` for ``seed``: no rows (the kernel
     seeds each stream itself) while the seed is within the compiled seeding's int64, else the
-    keys of ``streams`` for this frame (numpy's ``SeedSequence``)."""
+    keys of ``streams`` for this frame (numpy's ``SeedSequence``).
+
+    Parameters
+    ----------
+    seed : int
+        The run's seed, >= 0.
+    streams : sequence of int
+        The stream numbers the kernel draws from, one key row each in that order.
+    frame_index : int
+        The frame's index from the run's start (a negative one counts as frame 0).
+    """
     if 0 <= seed < _FAST_LIMIT:
         return NO_KEYS
     return np.stack([_stream_key(seed, s, frame_index) for s in streams])
@@ -149,7 +184,23 @@ NO_KEYS = np.empty((0, 6), np.uint64)
 def frame_key(keys, row, seed, stream, frame_index):
     """For compiled callers: the key of ``frame_rng(seed, stream, frame_index)``, i.e.
     ``keys[row]`` if ``keys`` (:func:`seed_keys`) has rows, else seeded here (``seed``
-    below 2^63)."""
+    below 2^63).
+
+    Parameters
+    ----------
+    keys : numpy.ndarray
+        :func:`seed_keys`'s rows, (len(streams), 6) uint64, or :data:`NO_KEYS` (0 rows) when this
+        function seeds the stream itself.
+    row : int
+        The row of ``keys`` of this stream (its position in the ``streams`` given to
+        :func:`seed_keys`).
+    seed : int
+        The run's seed, 0 <= seed < 2^63 when ``keys`` has no rows.
+    stream : int
+        The random stream's number.
+    frame_index : int
+        The frame's index from the run's start (a negative one counts as frame 0).
+    """
     if keys.shape[0]:
         return keys[row]
     return _key_of_entropy((seed, stream, max(frame_index, 0)))
@@ -159,13 +210,29 @@ def frame_key(keys, row, seed, stream, frame_index):
 def key_normals(key, n, scale):
     """``n`` standard normal draws times ``scale`` of the generator in the state of ``key``
     (:func:`_normals`, with words for the draws and a margin for the ziggurat's
-    rejections)."""
+    rejections).
+
+    Parameters
+    ----------
+    key : numpy.ndarray
+        The generator's state: (6,) uint64, [state, inc, C] each as its high and low 64-bit words.
+    n : int
+        The number of draws, >= 0.
+    scale : float
+        The factor each standard normal draw is multiplied by.
+    """
     return _normals(key, n, scale, n + n // 16 + 64)
 
 
 def pcg64_state(entropy) -> tuple[int, int]:
     """(state, increment) of ``PCG64(SeedSequence(entropy))`` (a sequence of non-negative
-    ints), read off :func:`_key`."""
+    ints), read off :func:`_key`.
+
+    Parameters
+    ----------
+    entropy : sequence of int
+        The SeedSequence's entropy, non-negative ints (a run's is (seed, stream, frame_index)).
+    """
     key = _key(tuple(int(v) for v in entropy)).tolist()
     return key[0] << 64 | key[1], key[2] << 64 | key[3]
 
