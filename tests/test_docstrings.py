@@ -39,10 +39,10 @@ import drake_lvdt
 
 # The packages (``SCOPE``, every module under them) and the single modules (``SCOPE_MODULES``,
 # dotted names: a top-level module, or one module of a package not wholly in scope) whose API is
-# checked. The study code (``studies/``, ``analysis/``, ``demod/study.py``, ``demod/figures.py``)
-# and ``cli.py`` are documented by their commands' ``--help``.
+# checked. The study code (``studies/``, ``demod/study.py``, ``demod/figures.py``) and ``cli.py``
+# are documented by their commands' ``--help``.
 SCOPE = ("sensor", "adc", "demod", "control", "actuator", "monitoring", "redundancy",
-         "tolerance", "frontends", "numerics")
+         "tolerance", "frontends", "numerics", "analysis")
 SCOPE_MODULES = ("config", "config_io", "loop", "validation", "metrics", "plots", "diagrams",
                  "registry", "acquisition", "runner", "dask_runner")
 OUT_OF_SCOPE = {"drake_lvdt.demod.study", "drake_lvdt.demod.figures"}

@@ -27,7 +27,25 @@ from drake_lvdt.validation import check_range
 
 @dataclass(frozen=True)
 class StateSpace:
-    """x' = A x + B u (or x[k+1] with ``dt``), y = C x + D u."""
+    """x' = A x + B u (or x[k+1] with ``dt``), y = C x + D u.
+
+    Parameters
+    ----------
+    A : np.ndarray
+        The state matrix (n, n), 1/s continuous, or per step with ``dt``.
+    B : np.ndarray
+        The input matrix (n, inputs).
+    C : np.ndarray
+        The output matrix (outputs, n).
+    D : np.ndarray
+        The feedthrough (outputs, inputs).
+    dt : float | None
+        The sample period, s; None for continuous time.
+    inputs : tuple
+        The inputs' names, with their units (e.g. ``servo_current_ma``).
+    outputs : tuple
+        The outputs' names, with their units.
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -57,7 +75,19 @@ def linear_models(cfg: LoopConfig = LoopConfig(), trim_deg: float = 0.0,
     trim ``trim_deg``: ``plant`` (continuous), ``plant_zoh`` (discrete at the control
     period), ``controller``, ``open_loop`` (broken at the plant input: the servo current in,
     minus the current the controller returns) and ``closed_loop`` (surface command to surface
-    angle). ``sensor``: the ideal sensor when None (``SensorModel``)."""
+    angle). ``sensor``: the ideal sensor when None (``SensorModel``).
+
+    Parameters
+    ----------
+    cfg : LoopConfig
+        The loop configuration (its actuator, flight condition and controller).
+    trim_deg : float
+        The trim's surface angle, deg, -30..30.
+    sensor : SensorModel | None
+        The sensor model; None for the ideal sensor.
+    friction : str
+        The friction treatment of the linearisation, one of ``linearize.FRICTION_TREATMENTS``.
+    """
     check_range("trim_deg", trim_deg, -30.0, 30.0, "deg")
     sensor = SensorModel("ideal") if sensor is None else sensor
     plant = linearize_actuator(cfg.actuator, trim_deg, friction)

@@ -54,7 +54,22 @@ OUTPUT_NAMES = ("rod_position_in", "surface_angle_deg", "load_pressure_psi")
 
 @dataclass(frozen=True)
 class Trim:
-    """An equilibrium of the actuator at rest under the hinge load."""
+    """An equilibrium of the actuator at rest under the hinge load.
+
+    Parameters
+    ----------
+    surface_deg : float
+        The surface angle of the trim, deg.
+    rod_in : float
+        The rod position of the trim (eq. 4.6 of ``surface_deg``), in.
+    current_ma : float
+        The servo current that holds it, mA.
+    state : np.ndarray
+        The trim state (7,), layout ``hydraulics.STATE_NAMES``, in the continuous formulation's
+        units.
+    max_residual : float
+        The largest |derivative| the solver left, in each state's rate unit (below 1e-6).
+    """
 
     surface_deg: float
     rod_in: float
@@ -70,7 +85,26 @@ class Trim:
 @dataclass(frozen=True)
 class LinearPlant:
     """dx/dt = A dx + B di, [d rod_in, d surface_deg, d load_pressure_psi] = C dx + D di about
-    ``trim`` (outputs ``OUTPUT_NAMES``)."""
+    ``trim`` (outputs ``OUTPUT_NAMES``).
+
+    Parameters
+    ----------
+    A : np.ndarray
+        The state matrix (7, 7), 1/s, on the states of ``hydraulics.STATE_NAMES``.
+    B : np.ndarray
+        The input matrix (7, 1), state rates per mA of servo current.
+    C : np.ndarray
+        The output matrix (3, 7): rod position [in], surface angle [deg], load pressure P1 - P2
+        [psi] per state unit.
+    D : np.ndarray
+        The feedthrough (3, 1), output units per mA (zero for this plant).
+    trim : Trim
+        The equilibrium the model is linearised about.
+    friction : str
+        The friction treatment of the Jacobian, one of ``FRICTION_TREATMENTS``.
+    params : ActuatorParams
+        The actuator's parameters as linearised (the friction treatment applied, no supply ripple).
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -85,7 +119,13 @@ class LinearPlant:
         return self.A, self.B, self.C[:1], self.D[:1]
 
     def frequency_response(self, freq_hz) -> np.ndarray:
-        """G(j 2 pi f), shape (len(f), 3): [rod in/mA, surface deg/mA, load pressure psi/mA]."""
+        """G(j 2 pi f), shape (len(f), 3): [rod in/mA, surface deg/mA, load pressure psi/mA].
+
+        Parameters
+        ----------
+        freq_hz : float or array_like
+            The frequencies, Hz.
+        """
         s = 2j * np.pi * np.atleast_1d(np.asarray(freq_hz, float))
         n = self.A.shape[0]
         return np.array([(self.C @ np.linalg.solve(si * np.eye(n) - self.A, self.B)
@@ -93,7 +133,15 @@ class LinearPlant:
 
 
 def find_trim(p: ActuatorParams = ActuatorParams(), surface_deg: float = 0.0) -> Trim:
-    """Rest equilibrium at ``surface_deg`` with the hinge load (see module docstring)."""
+    """Rest equilibrium at ``surface_deg`` with the hinge load (see module docstring).
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator.
+    surface_deg : float
+        The surface angle of the trim, deg.
+    """
     rod = float(rod_in_from_surface_deg(float(surface_deg), p.kinematics))
     x0 = initial_state(p, rod)
     # Residual scales: accelerations [in/s^2] ~ 1e3, pressure rates [psi/s] ~ 1e5.
@@ -136,7 +184,15 @@ def _treated_params(p: ActuatorParams, friction: str, velocity_amplitude_in_per_
 
 def coulomb_describing_damping(force_lbf: float, velocity_amplitude_in_per_s: float) -> float:
     """Equivalent viscous damping of Coulomb friction F for a sinusoidal velocity of
-    amplitude V: the fundamental of F sign(V sin wt) is 4F/pi, so b_eq = 4 F / (pi V)."""
+    amplitude V: the fundamental of F sign(V sin wt) is 4F/pi, so b_eq = 4 F / (pi V).
+
+    Parameters
+    ----------
+    force_lbf : float
+        The Coulomb friction force F, lbf.
+    velocity_amplitude_in_per_s : float
+        The rod velocity amplitude V, in/s, > 0.
+    """
     return 4.0 * force_lbf / (math.pi * velocity_amplitude_in_per_s)
 
 
@@ -146,7 +202,21 @@ def linearize_actuator(p: ActuatorParams = ActuatorParams(), surface_deg: float 
     """Drake ``Linearize`` of the continuous actuator at the trim ``find_trim(p, surface_deg)``.
 
     The trim is computed with the friction as given (friction is zero at rest anyway); the
-    Jacobian with the friction treatment ``friction`` (module docstring)."""
+    Jacobian with the friction treatment ``friction`` (module docstring).
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator.
+    surface_deg : float
+        The surface angle of the trim, deg.
+    friction : str
+        The friction treatment, one of ``FRICTION_TREATMENTS`` (``"none"``, ``"smoothed"``,
+        ``"describing_function"``).
+    velocity_amplitude_in_per_s : float | None
+        The rod velocity amplitude V, in/s, > 0, for ``"describing_function"``; None otherwise (not
+        used).
+    """
     trim = find_trim(p, surface_deg)
     q = _treated_params(p, friction, velocity_amplitude_in_per_s)
     dynamics = make_dynamics(q)
@@ -163,6 +233,35 @@ def linearize_actuator(p: ActuatorParams = ActuatorParams(), surface_deg: float 
 
 @dataclass(frozen=True)
 class PlantSummary:
+    """The linear plant at one trim point, in numbers (one row of ``trim_table``).
+
+    Parameters
+    ----------
+    surface_deg : float
+        The trim's surface angle, deg.
+    rod_in : float
+        The trim's rod position, in.
+    trim_current_ma : float
+        The servo current at the trim, mA.
+    load_pressure_psi : float
+        The load pressure P1 - P2 at the trim, psi.
+    poles : np.ndarray
+        The plant's poles (7,), complex, rad/s, sorted.
+    dc_gain_rod_in_per_ma : float
+        The DC gain from current to rod position, in/mA (:func:`dc_gain`).
+    dc_gain_surface_deg_per_ma : float
+        The DC gain from current to surface angle, deg/mA.
+    velocity_gain_in_per_s_per_ma : float
+        w |G_rod(jw)| at 1 Hz, (in/s)/mA: the integrator-like gain.
+    hydraulic_natural_hz : float | None
+        The load resonance's natural frequency, Hz; None if the hydraulic mode is overdamped
+        (:func:`hydraulic_mode`).
+    hydraulic_damping : float | None
+        The load resonance's damping ratio; None if it is overdamped.
+    hydraulic_closed_form_hz : float
+        sqrt((K_oil + K_h / r^2) / M) / 2 pi, Hz (:func:`closed_form_hydraulic_hz`).
+    """
+
     surface_deg: float
     rod_in: float
     trim_current_ma: float
@@ -176,6 +275,7 @@ class PlantSummary:
     hydraulic_closed_form_hz: float        # sqrt(K_oil / M) (+ hinge spring), Merritt
 
     def as_dict(self) -> dict:
+        """The fields by name, the poles as [real, imaginary] pairs (rad/s) for JSON."""
         d = {k: getattr(self, k) for k in self.__dataclass_fields__}
         d["poles"] = [[float(z.real), float(z.imag)] for z in self.poles]
         return d
@@ -183,7 +283,13 @@ class PlantSummary:
 
 def dc_gain(plant: LinearPlant) -> np.ndarray:
     """-C A^-1 B + D (finite: leakage against the hinge spring makes the rod's integrator a
-    very slow pole, about -0.02 rad/s at mid-stroke); inf for a pure integrator."""
+    very slow pole, about -0.02 rad/s at mid-stroke); inf for a pure integrator.
+
+    Parameters
+    ----------
+    plant : LinearPlant
+        The linear plant.
+    """
     try:
         return (-plant.C @ np.linalg.solve(plant.A, plant.B) + plant.D)[:, 0]
     except np.linalg.LinAlgError:
@@ -192,7 +298,13 @@ def dc_gain(plant: LinearPlant) -> np.ndarray:
 
 def hydraulic_mode(plant: LinearPlant):
     """(natural frequency Hz, damping ratio) of the load resonance: the complex pole pair
-    nearest the closed form sqrt(K_oil / M); (None, None) if no pole is complex there."""
+    nearest the closed form sqrt(K_oil / M); (None, None) if no pole is complex there.
+
+    Parameters
+    ----------
+    plant : LinearPlant
+        The linear plant.
+    """
     guess = 2 * math.pi * closed_form_hydraulic_hz(plant.params, plant.trim.rod_in)
     pair = [z for z in np.linalg.eigvals(plant.A) if z.imag > 0 and 0.3 * guess < abs(z) < 3 * guess]
     if not pair:
@@ -203,7 +315,15 @@ def hydraulic_mode(plant: LinearPlant):
 
 def closed_form_hydraulic_hz(p: ActuatorParams, rod_in: float) -> float:
     """sqrt((K_oil + K_h / r^2) / M) / 2 pi: the oil spring beta A^2 (1/V1 + 1/V2) plus the
-    hinge spring reflected to the rod, on the rod mass plus reflected surface inertia."""
+    hinge spring reflected to the rod, on the rod mass plus reflected surface inertia.
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator.
+    rod_in : float
+        The rod position, in (it sets the chamber volumes and the moment arm).
+    """
     base = hydraulic_natural_frequency_hz(p, rod_in)
     arm = moment_arm_in(rod_in, p.kinematics)
     a, v0, beta = p.piston_area_in2, p.chamber_volume_in3, p.bulk_modulus_psi
@@ -212,6 +332,14 @@ def closed_form_hydraulic_hz(p: ActuatorParams, rod_in: float) -> float:
 
 
 def summarize(plant: LinearPlant) -> PlantSummary:
+    """The :class:`PlantSummary` of a linear plant: trim, poles, DC and velocity gains, hydraulic
+    mode and its closed form.
+
+    Parameters
+    ----------
+    plant : LinearPlant
+        The linear plant.
+    """
     dc = dc_gain(plant)
     vel = float(2 * math.pi * abs(plant.frequency_response(1.0)[0, 0]))
     fn, zeta = hydraulic_mode(plant)
@@ -223,19 +351,49 @@ def summarize(plant: LinearPlant) -> PlantSummary:
 
 def trim_table(p: ActuatorParams = ActuatorParams(), points_deg=TRIM_POINTS_DEG,
                friction: str = "none", **kw) -> list[PlantSummary]:
-    """``summarize`` at each trim point."""
+    """``summarize`` at each trim point.
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator.
+    points_deg : sequence of float
+        The trim points' surface angles, deg.
+    friction : str
+        The friction treatment, one of ``FRICTION_TREATMENTS``.
+    kw : dict
+        Passed on to :func:`linearize_actuator` (``velocity_amplitude_in_per_s``).
+    """
     return [summarize(linearize_actuator(p, d, friction, **kw)) for d in points_deg]
 
 
 def friction_comparison(p: ActuatorParams = ActuatorParams(), surface_deg: float = 0.0,
                         velocity_amplitude_in_per_s: float = 0.37) -> dict[str, LinearPlant]:
-    """The three friction treatments at one trim (default V: 0.5 deg of surface at 1 Hz)."""
+    """The three friction treatments at one trim (default V: 0.5 deg of surface at 1 Hz).
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator.
+    surface_deg : float
+        The surface angle of the trim, deg.
+    velocity_amplitude_in_per_s : float
+        The rod velocity amplitude of the describing function, in/s, > 0.
+    """
     return {f: linearize_actuator(p, surface_deg, f, velocity_amplitude_in_per_s
                                   if f == "describing_function" else None)
             for f in FRICTION_TREATMENTS}
 
 
 def surface_deg_per_rod_in(p: ActuatorParams, surface_deg: float) -> float:
-    """Slope of eq. 4.6 at the trim: 180 / (pi r) deg/in."""
+    """Slope of eq. 4.6 at the trim: 180 / (pi r) deg/in.
+
+    Parameters
+    ----------
+    p : ActuatorParams
+        The actuator (its kinematics).
+    surface_deg : float
+        The surface angle of the trim, deg.
+    """
     rod = float(rod_in_from_surface_deg(float(surface_deg), p.kinematics))
     return 180.0 / (math.pi * moment_arm_in(rod, p.kinematics))

@@ -74,7 +74,26 @@ class SensorModel:
     """``ideal``: y_k = x_rod(t_k). ``acquisition``: y_k = a weighted mean of x_rod over
     [t_{k-1-latency}, t_{k-1-latency} + window_s] (module docstring, step 2): uniform, or the
     weights of ``demodulator.position_weights`` (a ``Demodulator``, with its parameters) for
-    a carrier of ``carrier_hz``."""
+    a carrier of ``carrier_hz``.
+
+    Parameters
+    ----------
+    kind : str
+        ``"ideal"`` (the rod at t_k) or ``"acquisition"`` (a window average, delayed), of
+        ``SENSOR_MODELS``.
+    latency_frames : int
+        The demodulator's latency in frames, >= 0 (the acquisition's reading is ``latency_frames +
+        1`` samples late).
+    window_s : float
+        The acquisition window T_w, s, > 0.
+    demodulator : Demodulator | None
+        The demodulator whose ``position_weights`` weight the window (with its parameters); None
+        for the uniform window average.
+    carrier_hz : float
+        The LVDT carrier frequency the weights are computed for, Hz, > 0.
+    post_filter : PostFilter
+        The demodulator's post filter (``demod.post_filter``), applied after the delay.
+    """
 
     kind: str = "ideal"
     latency_frames: int = 1
@@ -100,7 +119,19 @@ class SensorModel:
 
     def measurement(self, a, b, c, d):
         """(C_m, D_m): the sensed rod position over the window for a ZOH input (before the
-        delay), from the continuous plant's (A, B) and rod row (C, D)."""
+        delay), from the continuous plant's (A, B) and rod row (C, D).
+
+        Parameters
+        ----------
+        a : np.ndarray
+            The continuous part's state matrix A (n, n), 1/s.
+        b : np.ndarray
+            Its input matrix B (n, 1), state rates per mA of servo current.
+        c : np.ndarray
+            The rod row C (1, n), in per state unit.
+        d : np.ndarray
+            The rod row's feedthrough D (1, 1), in/mA.
+        """
         weights = None if self.demodulator is None else \
             self.demodulator.position_weights(self.carrier_hz, self.window_s)
         if weights is None:
@@ -127,7 +158,16 @@ def acquisition_sensor(acq, demodulator=None) -> SensorModel:
     """The small-signal model of the acquisition chain ``acq`` (a ``config.AcquisitionConfig``):
     its channel-0 window, carrier and post filter, and ``demodulator``'s weights: a
     ``Demodulator``, or a name (the chain's own demodulator if it has that name, else that
-    demodulator's defaults); default: the chain's own demodulator."""
+    demodulator's defaults); default: the chain's own demodulator.
+
+    Parameters
+    ----------
+    acq : AcquisitionConfig
+        The acquisition chain (schedule, ADCs, LVDT carrier, demodulator, post filter).
+    demodulator : Demodulator, str or None
+        The demodulator whose weights are used: an instance, a name (the chain's own if it has that
+        name, else that demodulator's defaults), or None for the chain's own.
+    """
     window = acq.schedule.window_slice(0)
     demod = acq.demod if demodulator in (None, acq.demod.name) else \
         DEMODULATORS.resolve(demodulator)
@@ -140,7 +180,15 @@ def acquisition_sensor(acq, demodulator=None) -> SensorModel:
 
 def pid_transfer(p: PidParams, z):
     """Eq. 3.45 evaluated directly: Kp + Ki Ts/2 (z+1)/(z-1) + Kd N / (1 + N Ts/2 (z+1)/(z-1))
-    (an independent check of the controller's linear model)."""
+    (an independent check of the controller's linear model).
+
+    Parameters
+    ----------
+    p : PidParams
+        The PID (eq. 3.45's gains, period and derivative filter N).
+    z : complex or array_like
+        The points of the z-plane it is evaluated at.
+    """
     z = np.asarray(z, complex)
     ts, n = p.period_s, p.derivative_filter_n
     tustin = ts / 2.0 * (z + 1.0) / (z - 1.0)
@@ -162,7 +210,22 @@ class LoopIo:
     transducers' analog reading [psi] (None: P1 - P2 exactly); ``pressure_gain`` scales the
     reading (calibration error, a gain schedule); ``analog_law``: a continuous (A, B, C, D)
     from that reading to a current [mA] added to the law's (an analog pressure feedback in
-    the servo amplifier), None for none."""
+    the servo amplifier), None for none.
+
+    Parameters
+    ----------
+    computation_delay_s : float
+        The delay d between the law's sampling and its current's change, s, 0 <= d < T (T checked
+        by :func:`build_sampled_loop`).
+    pressure_analog : tuple | None
+        The continuous (A, B, C, D) from P1 - P2 [psi] to the transducers' reading [psi]; None for
+        P1 - P2 exactly.
+    pressure_gain : float
+        The factor on the pressure reading, > 0 (dimensionless).
+    analog_law : tuple | None
+        The continuous (A, B, C, D) from the pressure reading [psi] to a current [mA] added to the
+        law's; None for none.
+    """
 
     computation_delay_s: float = 0.0
     pressure_analog: tuple | None = None
@@ -176,7 +239,15 @@ class LoopIo:
 
 def loop_io(controller, rod_in: float = 0.0) -> LoopIo:
     """The controller's ``LoopIo`` at the rod position ``rod_in`` (its ``io``; the law
-    alone, read at t_k, if it gives None)."""
+    alone, read at t_k, if it gives None).
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller (its ``io``).
+    rod_in : float
+        The rod position at the trim, in.
+    """
     io = controller.io(rod_in)
     return LoopIo() if io is None else io
 
@@ -195,6 +266,39 @@ class SampledDataLoop:
     ``continuous``: (A, B) of the continuous part (plant, transducers, analog law), whose
     states come first in the closed loops' state; ``hinge_input`` the column of an external
     hinge moment [in lbf] on that state (``dynamic_stiffness``).
+
+    Parameters
+    ----------
+    open_loop : tuple
+        L(z), (A, B, C, D): the loop broken at the plant input, servo current in, mA/mA.
+    closed_loop : tuple
+        (A, B, C, D) from the surface command [deg] to the surface angle [deg], command latch
+        included.
+    closed_loop_rod : tuple
+        (A, B, C, D) from the rod command at the controller [in] to the rod position [in].
+    plant_zoh : tuple
+        The ZOH plant (A_d, B_d, C, D) of the continuous part, outputs rod [in], surface [deg],
+        load pressure [psi].
+    period_s : float
+        The control period T, s.
+    sensor : SensorModel
+        The sensor model.
+    controller : Controller
+        The controller, at the plant's flight condition.
+    plant : LinearPlant
+        The linear plant at the trim.
+    io : LoopIo
+        How the controller meets the plant (sampling instant, pressure reading, analog law).
+    continuous : tuple | None
+        (A, B) of the continuous part (plant, transducers, analog law); None if not given.
+    hinge_input : np.ndarray | None
+        The column (n,) of an external hinge moment [in lbf] on the continuous state, state rates
+        per in lbf; None if not given.
+    surface_row : np.ndarray | None
+        The surface angle [deg] as a row on ``closed_loop_rod``'s state; None if not given.
+    registers : tuple
+        (state index, row on the continuous state, taus [s], weights) of each reading held in a
+        register.
     """
 
     open_loop: tuple
@@ -214,22 +318,53 @@ class SampledDataLoop:
     registers: tuple = ()
 
     def L(self, freq_hz):
+        """The open loop L(e^{j 2 pi f T}) at ``freq_hz``.
+
+        Parameters
+        ----------
+        freq_hz : float or array_like
+            The frequencies, Hz.
+        """
         return lti.frequency_response(*self.open_loop, freq_hz, self.period_s)
 
     def T(self, freq_hz):
+        """The complementary sensitivity, surface command to surface angle, at ``freq_hz``.
+
+        Parameters
+        ----------
+        freq_hz : float or array_like
+            The frequencies, Hz.
+        """
         return lti.frequency_response(*self.closed_loop, freq_hz, self.period_s)
 
     def S(self, freq_hz):
+        """The sensitivity 1 / (1 + L) at ``freq_hz``.
+
+        Parameters
+        ----------
+        freq_hz : float or array_like
+            The frequencies, Hz.
+        """
         return 1.0 / (1.0 + self.L(freq_hz))
 
     def closed_loop_poles(self) -> np.ndarray:
+        """The poles (eigenvalues in z) of the closed loop from the surface command."""
         return np.linalg.eigvals(self.closed_loop[0])
 
     def is_stable(self) -> bool:
+        """Whether every closed-loop pole lies inside the unit circle."""
         return bool(np.max(np.abs(self.closed_loop_poles())) < 1.0)
 
     def step_response(self, amplitude_deg: float, n_samples: int):
-        """Surface angle [deg] at t_k for a surface-command step applied at t = 0."""
+        """Surface angle [deg] at t_k for a surface-command step applied at t = 0.
+
+        Parameters
+        ----------
+        amplitude_deg : float
+            The surface-command step, deg.
+        n_samples : int
+            The number of samples t_k returned, from t = 0.
+        """
         A, B, C, D = self.closed_loop
         x = np.zeros(A.shape[0])
         y = np.empty(n_samples)
@@ -245,7 +380,15 @@ def _matrices(lin) -> tuple:
 
 def discretize_plant(plant: LinearPlant, period_s: float):
     """Drake's ``DiscreteTimeApproximation`` (ZOH) of the linear plant (outputs rod, surface,
-    load pressure)."""
+    load pressure).
+
+    Parameters
+    ----------
+    plant : LinearPlant
+        The linear plant.
+    period_s : float
+        The hold period T, s.
+    """
     cont = LinearSystem(plant.A, plant.B, plant.C, plant.D)
     return _matrices(DiscreteTimeApproximation(cont, period_s))
 
@@ -253,7 +396,13 @@ def discretize_plant(plant: LinearPlant, period_s: float):
 def controller_law(controller):
     """The controller's small-signal law: (A, B, C, D) with inputs [rod
     command, measured rod, load pressure] (``discrete_law.INPUTS`` without the saturation
-    excess, which is zero in the small-signal regime)."""
+    excess, which is zero in the small-signal regime).
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller (its ``linear_model``).
+    """
     a, b, c, d = check_law(controller.linear_model())
     return a, b[:, :W], c, d[:, :W]
 
@@ -261,7 +410,15 @@ def controller_law(controller):
 def io_plant(plant: LinearPlant, io: LoopIo):
     """The continuous part the controller's current drives, (A, B, C, D) with outputs [rod
     in, surface deg, pressure reading psi] and states [plant, transducers, analog law]: the
-    plant itself when ``io`` reads P1 - P2 exactly and has no analog law."""
+    plant itself when ``io`` reads P1 - P2 exactly and has no analog law.
+
+    Parameters
+    ----------
+    plant : LinearPlant
+        The linear plant.
+    io : LoopIo
+        The controller's pressure reading and analog law.
+    """
     a, b, c, d = plant.A, plant.B, plant.C, plant.D
     if io.pressure_analog is None and io.analog_law is None:
         if io.pressure_gain == 1.0:
@@ -290,7 +447,15 @@ def hinge_moment_input(plant: LinearPlant, states: int) -> np.ndarray:
     """The column of an external hinge moment H [in lbf] on ``states`` continuous states
     (the plant's first): it reaches the rod as -H / r (eq. 4.6's arm r, like the aerodynamic
     hinge moment), so the rod's acceleration changes by -H / (r M), M the reflected inertia
-    (``hydraulics.reflected_inertia``)."""
+    (``hydraulics.reflected_inertia``).
+
+    Parameters
+    ----------
+    plant : LinearPlant
+        The linear plant (its trim and actuator parameters).
+    states : int
+        The number of continuous states (the plant's 7 first, then transducers and analog law).
+    """
     from drake_lvdt.actuator.hydraulics import ROD_RATE, reflected_inertia
     from drake_lvdt.actuator.kinematics import moment_arm_in
 
@@ -304,7 +469,21 @@ def hinge_moment_input(plant: LinearPlant, states: int) -> np.ndarray:
 def sampled_rows(a, b, c, period_s: float, delay_s: float):
     """(C_s, D_s, extra samples) reading the outputs ``c`` at t_k - ``delay_s``: the rows
     themselves at t_k, or the outputs at t_(k-1) + T - d (``lti.weighted_samples``) one
-    sample later."""
+    sample later.
+
+    Parameters
+    ----------
+    a : np.ndarray
+        The continuous state matrix A (n, n), 1/s.
+    b : np.ndarray
+        The input matrix B (n, 1), state rates per mA.
+    c : np.ndarray
+        The output rows C (p, n) that are read, in their outputs' units per state unit.
+    period_s : float
+        The control period T, s.
+    delay_s : float
+        The computation delay d, s, 0 <= d < T.
+    """
     if delay_s == 0.0:
         return c, np.zeros((c.shape[0], b.shape[1])), 0
     cw, dw = lti.weighted_samples(a, b, c, np.zeros((c.shape[0], b.shape[1])),
@@ -319,7 +498,20 @@ def build_sampled_loop(plant: LinearPlant, controller=PidParams(),
     controller -> plant. States [continuous part, frame delay, controller, (command latch)];
     ``io`` (default: the controller's, :func:`loop_io` at the trim) adds the sampling
     instant, the pressure transducers and an analog law. A law that reads the air data runs
-    at the plant's flight condition (``Controller.at_condition``)."""
+    at the plant's flight condition (``Controller.at_condition``).
+
+    Parameters
+    ----------
+    plant : LinearPlant
+        The linear plant at a trim.
+    controller : Controller
+        The controller (its discrete law, ``io`` and flight condition).
+    sensor : SensorModel
+        The sensor model.
+    io : LoopIo | None
+        How the controller meets the plant; None for the controller's own (:func:`loop_io` at the
+        trim).
+    """
     controller = controller.at_condition(plant.params.condition)
     T = controller.period_s
     io = loop_io(controller, plant.trim.rod_in) if io is None else io
@@ -388,7 +580,15 @@ def dynamic_stiffness(loop: SampledDataLoop, freq_hz) -> np.ndarray:
     per unit of H e^{j w t_k} (Gamma the zero-order-hold integral, by Van Loan's block
     exponential), and a reading held in a register (a delayed sample, the acquisition's
     window) its part of the same integral up to its instants. At 0 Hz the static stiffness
-    (inf with integral action)."""
+    (inf with integral action).
+
+    Parameters
+    ----------
+    loop : SampledDataLoop
+        The sampled-data loop.
+    freq_hz : float or array_like
+        The frequencies of the hinge moment, Hz (0 for the static stiffness).
+    """
     from scipy.linalg import expm
 
     a, _ = loop.continuous
@@ -430,7 +630,19 @@ class ModalLoop:
         z^-m [ sum_j (cV)_j (sum_i w_i e^{lambda_j tau_i}) g_j(T) (V^-1 b)_j / (z - e^{lambda_j T})
                + sum_j (cV)_j (sum_i w_i g_j(tau_i)) (V^-1 b)_j ],   g_j(t) = (e^{lambda_j t} - 1) / lambda_j
 
-    and the closed loop's poles come from its state-space (``stable``)."""
+    and the closed loop's poles come from its state-space (``stable``).
+
+    Parameters
+    ----------
+    plant : LinearPlant
+        The linear plant at a trim.
+    sensor : SensorModel
+        The sensor model.
+    io : LoopIo
+        How the controller meets the plant.
+    period_s : float
+        The control period T, s (above ``io.computation_delay_s``).
+    """
 
     def __init__(self, plant: LinearPlant, sensor: SensorModel, io: LoopIo, period_s: float):
         if not io.computation_delay_s < period_s:
@@ -482,7 +694,13 @@ class ModalLoop:
         return (h + np.sum(cv * gw * self._vb)) * z ** (-m)
 
     def responses(self, freq_hz):
-        """(G_y, G_p): the held current to the measured rod and to the pressure reading."""
+        """(G_y, G_p): the held current to the measured rod and to the pressure reading.
+
+        Parameters
+        ----------
+        freq_hz : float or array_like
+            The frequencies, Hz.
+        """
         gy = self._response(0, self._rod, freq_hz)
         post = post_filter_state_space(self.sensor.post_filter, self.period_s) \
             if self.sensor.kind != "ideal" else None
@@ -492,7 +710,17 @@ class ModalLoop:
 
     def open_loop(self, law, freq_hz, law_response=None) -> np.ndarray:
         """L at ``freq_hz`` for the law (A, B, C, D) of ``controller_law``
-        (``law_response``: its ``law_responses`` at ``freq_hz``, if already computed)."""
+        (``law_response``: its ``law_responses`` at ``freq_hz``, if already computed).
+
+        Parameters
+        ----------
+        law : tuple
+            The controller's law (A, B, C, D) of :func:`controller_law`.
+        freq_hz : float or array_like
+            The frequencies, Hz.
+        law_response : tuple or None
+            :func:`law_responses` of ``law`` at ``freq_hz``; None computes it here.
+        """
         gy, gp = self.responses(freq_hz)
         ky, kp = law_responses(law, freq_hz, self.period_s) if law_response is None \
             else law_response
@@ -519,14 +747,30 @@ class ModalLoop:
         return self._sensed
 
     def stable(self, law) -> bool:
-        """Whether the closed loop's poles are inside the unit circle."""
+        """Whether the closed loop's poles are inside the unit circle.
+
+        Parameters
+        ----------
+        law : tuple
+            The controller's law (A, B, C, D) of :func:`controller_law`.
+        """
         a, _ = lti.feedback(self.sensed(), law, n_ref=1)
         return bool(np.max(np.abs(np.linalg.eigvals(a))) < 1.0)
 
 
 def law_responses(law, freq_hz, period_s: float):
     """The law's responses (K_y, K_p) to the measured rod and the pressure reading at
-    ``freq_hz`` (one batched solve over the frequencies)."""
+    ``freq_hz`` (one batched solve over the frequencies).
+
+    Parameters
+    ----------
+    law : tuple
+        The controller's law (A, B, C, D) of :func:`controller_law`.
+    freq_hz : float or array_like
+        The frequencies, Hz.
+    period_s : float
+        The control period T, s.
+    """
     a, b, c, d = law
     z = np.exp(2j * np.pi * np.asarray(freq_hz, float) * period_s)
     n = a.shape[0]
@@ -541,7 +785,17 @@ def law_responses(law, freq_hz, period_s: float):
 
 def margin_summary(freq_hz, L, stable: bool) -> dict:
     """Gain, phase and disk margins of ``L`` with ``loop_metrics``' sign convention (negative
-    when the closed loop is unstable)."""
+    when the closed loop is unstable).
+
+    Parameters
+    ----------
+    freq_hz : array_like
+        The frequencies of the samples of ``L``, Hz, increasing.
+    L : np.ndarray
+        The open loop's samples, complex, one per frequency.
+    stable : bool
+        Whether the closed loop is stable (the sign of the margins).
+    """
     m = margins(freq_hz, L)
     gm, pm = m["gain_margin_db"], m["phase_margin_deg"]
     if not stable:
@@ -570,7 +824,15 @@ def margins(freq_hz, L) -> dict:
     frequency. Summary: ``phase_margin_deg`` is the smallest phase margin, ``gain_margin_db``
     the one of smallest magnitude (nearest instability), ``crossover_hz`` the lowest gain
     crossover (the one that sets the bandwidth). Whether the closed loop is stable is not
-    decided here (``loop_metrics``)."""
+    decided here (``loop_metrics``).
+
+    Parameters
+    ----------
+    freq_hz : array_like
+        The frequencies of the samples of ``L``, Hz, increasing.
+    L : np.ndarray
+        The open loop's samples, complex, one per frequency.
+    """
     f = np.asarray(freq_hz, float)
     mag = 20.0 * np.log10(np.abs(L))
     ph = np.degrees(np.unwrap(np.angle(L)))
@@ -601,7 +863,15 @@ def margins(freq_hz, L) -> dict:
 
 
 def bandwidth_hz(freq_hz, T) -> float | None:
-    """First frequency where |T| falls 3 dB below its low-frequency value."""
+    """First frequency where |T| falls 3 dB below its low-frequency value.
+
+    Parameters
+    ----------
+    freq_hz : array_like
+        The frequencies of the samples of ``T``, Hz, increasing from a low one.
+    T : np.ndarray
+        The closed loop's samples, complex, one per frequency.
+    """
     f = np.asarray(freq_hz, float)
     mag = 20.0 * np.log10(np.abs(T))
     rel = mag - mag[0] + 3.0
@@ -614,12 +884,28 @@ def bandwidth_hz(freq_hz, T) -> float | None:
 
 def frequency_grid(period_s: float, f_min_hz: float = 0.01, points: int = 6000) -> np.ndarray:
     """Log grid up to the Nyquist frequency 1 / (2T), included: there L(z = -1) is real, and
-    a negative value is a phase crossover (``margins``)."""
+    a negative value is a phase crossover (``margins``).
+
+    Parameters
+    ----------
+    period_s : float
+        The control period T, s.
+    f_min_hz : float
+        The grid's lowest frequency, Hz.
+    points : int
+        The number of frequencies.
+    """
     return np.logspace(math.log10(f_min_hz), math.log10(0.5 / period_s), points)
 
 
 def oscillatory_modes(loop: SampledDataLoop) -> list[dict]:
-    """Complex closed-loop poles as s = ln(z) / T, least damped first."""
+    """Complex closed-loop poles as s = ln(z) / T, least damped first.
+
+    Parameters
+    ----------
+    loop : SampledDataLoop
+        The sampled-data loop.
+    """
     modes = []
     for z in loop.closed_loop_poles():
         if z.imag > 1e-9 and abs(z) > 0.0:
@@ -634,7 +920,13 @@ def disk_margin(L) -> float:
     (1 + L) (Seiler, Packard & Gahinet, "An introduction to disk margins", IEEE Control
     Systems 40(5), 2020). The loop tolerates any simultaneous gain and phase change in the
     disk it defines, e.g. gains in [(2 - alpha) / (2 + alpha), (2 + alpha) / (2 - alpha)] or
-    phases within +-2 atan(alpha / 2)."""
+    phases within +-2 atan(alpha / 2).
+
+    Parameters
+    ----------
+    L : array_like
+        The open loop's samples, complex.
+    """
     return float(1.0 / np.max(np.abs(1.0 / (1.0 + np.asarray(L)) - 0.5)))
 
 
@@ -642,7 +934,15 @@ def loop_metrics(loop: SampledDataLoop, freq_hz=None) -> dict:
     """Margins, disk margin, crossover, closed-loop bandwidth, sensitivity peak and closed-loop
     poles. For an unstable closed loop the margins are reported negative (gain and phase
     margin by their magnitude, disk margin 0): how far it is from stability at its nearest
-    crossing, not a margin it has."""
+    crossing, not a margin it has.
+
+    Parameters
+    ----------
+    loop : SampledDataLoop
+        The sampled-data loop.
+    freq_hz : array_like or None
+        The frequencies, Hz, increasing; None for :func:`frequency_grid` of the loop's period.
+    """
     f = frequency_grid(loop.period_s) if freq_hz is None else np.asarray(freq_hz, float)
     L, T = loop.L(f), loop.T(f)
     S = 1.0 / (1.0 + L)

@@ -33,7 +33,18 @@ def _finite(v):
 
 def curve(loop, label: dict, freqs=FREQS_HZ) -> dict:
     """One loop's |H / theta| at ``freqs``, with ``label``'s keys (controller, condition, ...)
-    and whether the loop is stable."""
+    and whether the loop is stable.
+
+    Parameters
+    ----------
+    loop : SampledDataLoop
+        The sampled-data loop (``sampled_data.build_sampled_loop``).
+    label : dict
+        The row's identifying keys and values (controller, condition, trim_deg, sensor), copied
+        into it.
+    freqs : sequence of float
+        The frequencies, Hz (0 for the static stiffness).
+    """
     k = dynamic_stiffness(loop, freqs)
     return dict(label, stable=bool(loop.is_stable()), freq_hz=list(freqs),
                 stiffness_inlb_per_rad=[_finite(v) for v in k])
@@ -42,7 +53,21 @@ def curve(loop, label: dict, freqs=FREQS_HZ) -> dict:
 def curves(actuator, controllers, conditions, sensor: SensorModel = SensorModel("ideal"),
            trim_deg: float = 0.0) -> list[dict]:
     """Per condition and controller (given by name or as parameters): the curve at
-    ``trim_deg``, the actuator's nominal parameters."""
+    ``trim_deg``, the actuator's nominal parameters.
+
+    Parameters
+    ----------
+    actuator : ActuatorParams
+        The actuator, nominal parameters (its flight condition replaced by each of ``conditions``).
+    controllers : sequence of str or Controller
+        The controllers, by name (their defaults) or as parameters.
+    conditions : sequence of str
+        The flight conditions, names of ``aero.CONDITIONS``.
+    sensor : SensorModel
+        The sensor model of every loop.
+    trim_deg : float
+        The trim's surface angle, deg.
+    """
     out = []
     for condition in conditions:
         plant = linearize_actuator(replace(actuator, condition=CONDITIONS[condition]), trim_deg)
@@ -56,7 +81,16 @@ def curves(actuator, controllers, conditions, sensor: SensorModel = SensorModel(
 
 
 def at(row: dict, f_hz: float) -> float | None:
-    """The curve at ``f_hz`` (log-interpolated between its points; DC as is)."""
+    """The curve at ``f_hz`` (log-interpolated between its points; DC as is).
+
+    Parameters
+    ----------
+    row : dict
+        One curve of :func:`curve` (``freq_hz`` increasing from 0, ``stiffness_inlb_per_rad``).
+    f_hz : float
+        The frequency, Hz, >= 0 (0: the static stiffness as is; else within the curve's nonzero
+        frequencies).
+    """
     f = np.array(row["freq_hz"])
     k = np.array([np.nan if v is None else v for v in row["stiffness_inlb_per_rad"]])
     if f_hz == 0.0:
@@ -67,7 +101,17 @@ def at(row: dict, f_hz: float) -> float | None:
 def ratios(rows: list[dict], reference: str = REFERENCE, band=BAND_HZ) -> list[dict]:
     """Per row: the smallest ratio over ``band`` of its stiffness to ``reference``'s at the
     same condition (None where either loop is unstable: a stiffness of an unstable loop
-    means nothing)."""
+    means nothing).
+
+    Parameters
+    ----------
+    rows : list[dict]
+        The curves of :func:`curves`.
+    reference : str
+        The controller whose curve at the same condition and sensor is the denominator.
+    band : tuple of float
+        The band (low, high) the smallest ratio is taken over, Hz.
+    """
     refs = {(r["condition"], r["sensor"]): r for r in rows if r["controller"] == reference}
     out = []
     for r in rows:
@@ -85,7 +129,15 @@ def ratios(rows: list[dict], reference: str = REFERENCE, band=BAND_HZ) -> list[d
 
 
 def markdown(rows: list[dict], title: str = "Dynamic stiffness") -> str:
-    """A table of |H / theta| at ``TABLE_HZ`` and the 1-10 Hz ratio to ``pid_tuned``."""
+    """A table of |H / theta| at ``TABLE_HZ`` and the 1-10 Hz ratio to ``pid_tuned``.
+
+    Parameters
+    ----------
+    rows : list[dict]
+        The curves of :func:`curves` (the first one's ``trim_deg`` is the table's).
+    title : str
+        The table's heading.
+    """
     ratio = {(r["controller"], r["condition"], r["sensor"]):
              r[f"min_ratio_to_{REFERENCE}_1_10_hz"] for r in ratios(rows)}
     lines = [f"## {title}", "",
@@ -109,7 +161,15 @@ def markdown(rows: list[dict], title: str = "Dynamic stiffness") -> str:
 
 
 def figure(rows: list[dict], path):
-    """|H / theta| against frequency, a panel per condition (dotted: unstable loop)."""
+    """|H / theta| against frequency, a panel per condition (dotted: unstable loop).
+
+    Parameters
+    ----------
+    rows : list[dict]
+        The curves of :func:`curves`.
+    path : str or Path
+        The image file to write (``plots.save``).
+    """
     conditions = list(dict.fromkeys(r["condition"] for r in rows))
     fig, axes = subplots(1, len(conditions), squeeze=False, sharey=True,
                          figsize=(3.4 * len(conditions) + 0.6, 3.4))
