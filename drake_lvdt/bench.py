@@ -88,7 +88,15 @@ CHAPTER4_TABLES = "4.5,4.7,4.8,4.9,4.10,4.11,A.1"
 
 
 def reproduce_wall_s(jobs: int = 2, only: str = CHAPTER4_TABLES) -> float:
-    """Wall time of ``drake-lvdt reproduce --only ONLY --jobs N`` (default: chapter 4)."""
+    """Wall time of ``drake-lvdt reproduce --only ONLY --jobs N`` (default: chapter 4).
+
+    Parameters
+    ----------
+    jobs : int
+        The parallel jobs of ``reproduce`` (its ``--jobs``).
+    only : str
+        The tables to reproduce, comma-separated (its ``--only``).
+    """
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
         subprocess.run([sys.executable, "-m", "drake_lvdt.cli", "reproduce", "--only", only,
@@ -118,7 +126,15 @@ def montecarlo_closed_loop(jobs: int = 2, runs: int = 4) -> dict:
     ``jobs`` workers that has started and run a short loop on each worker (a study pays the
     start-up, some seconds, once, not per run): ``runs_per_min`` (wall time of the client)
     and the median over the runs of the worker's CPU time per run, ``cpu_s_per_run``
-    (``process_time``: steadier than wall time on a shared machine)."""
+    (``process_time``: steadier than wall time on a shared machine).
+
+    Parameters
+    ----------
+    jobs : int
+        The LocalCluster's workers.
+    runs : int
+        The closed-loop runs timed.
+    """
     from drake_lvdt.dask_runner import client_for, run_samples
 
     client = client_for(None, jobs)
@@ -140,7 +156,13 @@ def montecarlo_closed_loop(jobs: int = 2, runs: int = 4) -> dict:
 def montecarlo_open_loop_samples_per_s(samples: int = 3) -> float:
     """Open-loop tolerance samples (every demodulator, ``studies.montecarlo.evaluate``, i.e.
     the batch entry point ``open_loop.static_codes`` at the study's five positions) per
-    second of one process."""
+    second of one process.
+
+    Parameters
+    ----------
+    samples : int
+        The tolerance samples timed.
+    """
     from drake_lvdt.studies.montecarlo import evaluate, make_study, mc_tasks
     from drake_lvdt.tolerance.model import nominal_config
 
@@ -155,6 +177,20 @@ def montecarlo_open_loop_samples_per_s(samples: int = 3) -> float:
 
 def run_bench(repeats: int = 5, with_reproduce: bool = True, scaling: bool = False,
               progress=print) -> dict:
+    """Every measurement of the module docstring in one run: the floor, the loops' medians and
+    their ratios to the floor, the Monte Carlo throughput and the ``reproduce`` wall time.
+
+    Parameters
+    ----------
+    repeats : int
+        The runs each figure is the median of, >= 3.
+    with_reproduce : bool
+        Whether the wall time of ``reproduce`` (chapter 4, 2 jobs) is measured.
+    scaling : bool
+        Whether the cost scaling (:func:`cost_scaling`) is measured too.
+    progress : callable
+        Called with a line of text before each measurement.
+    """
     check_int_at_least("repeats", repeats, 3)
     results = {}
     plan = [
@@ -222,6 +258,13 @@ def cost_scaling() -> dict:
 
 
 def format_table(r: dict) -> str:
+    """The results of :func:`run_bench` as a Markdown table and summary lines.
+
+    Parameters
+    ----------
+    r : dict
+        The results of :func:`run_bench`.
+    """
     lines = ["| case | wall s / sim s | ratio to floor | CPU s / sim s | integrator steps | "
              "events |", "|---|---|---|---|---|---|"]
     for name, d in r["details"].items():
@@ -251,6 +294,13 @@ class Bench(Study, name="bench",
     """The model's cost in wall seconds per simulated second, against Drake's floor."""
 
     def add_arguments(self, p) -> None:
+        """The command's options: ``--json``, ``--repeats``, ``--quick`` and ``--scaling``.
+
+        Parameters
+        ----------
+        p : argparse.ArgumentParser
+            The command's parser.
+        """
         p.add_argument("--json", action="store_true", help="print JSON")
         p.add_argument("--repeats", type=int, default=5,
                        help="median of this many, an integer >= 3")

@@ -44,7 +44,7 @@ import drake_lvdt
 SCOPE = ("sensor", "adc", "demod", "control", "actuator", "monitoring", "redundancy",
          "tolerance", "frontends", "numerics", "analysis")
 SCOPE_MODULES = ("config", "config_io", "loop", "validation", "metrics", "plots", "diagrams",
-                 "registry", "acquisition", "runner", "dask_runner")
+                 "registry", "acquisition", "runner", "dask_runner", "bench")
 OUT_OF_SCOPE = {"drake_lvdt.demod.study", "drake_lvdt.demod.figures"}
 
 # Objects that cannot reasonably follow the rule, by qualified name, each with its reason (none
