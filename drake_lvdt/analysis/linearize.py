@@ -138,9 +138,9 @@ def find_trim(p: ActuatorParams = ActuatorParams(), surface_deg: float = 0.0) ->
     Parameters
     ----------
     p : ActuatorParams
-        The actuator.
+        The actuator (its kinematics, hydraulics and hinge load).
     surface_deg : float
-        The surface angle of the trim, deg.
+        The surface angle held at rest, deg.
     """
     rod = float(rod_in_from_surface_deg(float(surface_deg), p.kinematics))
     x0 = initial_state(p, rod)
@@ -374,9 +374,9 @@ def friction_comparison(p: ActuatorParams = ActuatorParams(), surface_deg: float
     Parameters
     ----------
     p : ActuatorParams
-        The actuator.
+        The actuator, its Coulomb friction F_c as the treatments take it.
     surface_deg : float
-        The surface angle of the trim, deg.
+        The surface angle of the one trim the three share, deg.
     velocity_amplitude_in_per_s : float
         The rod velocity amplitude of the describing function, in/s, > 0.
     """

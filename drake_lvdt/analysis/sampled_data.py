@@ -765,9 +765,10 @@ def law_responses(law, freq_hz, period_s: float):
     Parameters
     ----------
     law : tuple
-        The controller's law (A, B, C, D) of :func:`controller_law`.
+        The discrete law (A, B, C, D) of :func:`controller_law`; its measured-rod and pressure
+        inputs are used.
     freq_hz : float or array_like
-        The frequencies, Hz.
+        The frequencies, Hz, solved for in one batch.
     period_s : float
         The control period T, s.
     """
@@ -829,9 +830,9 @@ def margins(freq_hz, L) -> dict:
     Parameters
     ----------
     freq_hz : array_like
-        The frequencies of the samples of ``L``, Hz, increasing.
+        The frequencies L is sampled at, Hz, increasing (crossovers interpolated in log f).
     L : np.ndarray
-        The open loop's samples, complex, one per frequency.
+        The open loop at those frequencies, complex.
     """
     f = np.asarray(freq_hz, float)
     mag = 20.0 * np.log10(np.abs(L))

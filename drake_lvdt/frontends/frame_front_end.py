@@ -199,16 +199,15 @@ def circuit_template(lvdt: LvdtParams, flt, load: tuple, wiring: tuple = OK_WIRI
     Parameters
     ----------
     lvdt : LvdtParams
-        The LVDT (coils, coupling law, excitation).
+        The LVDT: its excitation drives the primary, at the carrier's angular frequency.
     flt : TransientFilter
-        The transient filter, any variant of ``TRANSIENT_FILTERS``.
+        The filter whose ladder (G_1, node capacitances, links) gives the node rows.
     load : tuple
-        The range converters' load: one (g, i0) for both channels (g in S, i0 in A) or a pair (A,
-        B).
+        The converters' (g, i0) on the last node, g in S, i0 in A: one for both or a pair (A, B).
     wiring : tuple
-        (primary, channel A, channel B), each ``"ok"``, ``"short"`` or ``"open"``.
+        (primary, channel A, channel B) as in :func:`circuit_matrices`: "ok", "short" or "open".
     bias : BiasParams | None
-        The open-wire bias network at both pins; None for no bias network.
+        The bias network, R_b to V_b at each pin; None for none.
     noise_injection : str
         ``"series_voltage"`` (a voltage in series with each coil) or ``"node_current"`` (a current
         into each pin node).
@@ -274,12 +273,11 @@ def node_noise_gain(lvdt: LvdtParams, flt, load: tuple, noise: NoiseParams,
     Parameters
     ----------
     lvdt : LvdtParams
-        The LVDT (coils, coupling law, excitation).
+        The LVDT, its core at mid-stroke.
     flt : TransientFilter
-        The transient filter, any variant of ``TRANSIENT_FILTERS``.
+        The transient filter between the pin node and the converter (``TRANSIENT_FILTERS``).
     load : tuple
-        The range converters' load: one (g, i0) for both channels (g in S, i0 in A) or a pair (A,
-        B).
+        The converters' (g, i0) on the filter's last node (g in S, i0 in A), one or a pair.
     noise : NoiseParams
         The noise (its hold ``update_period_s`` and ``channels``; its ``rms_v`` is not used: the
         gain is per 1 A rms).
@@ -384,9 +382,9 @@ class BlockCircuit:
     Parameters
     ----------
     lvdt : LvdtParams
-        The LVDT (coils, coupling law, excitation).
+        The circuit's LVDT.
     flt : TransientFilter
-        The transient filter, any variant of ``TRANSIENT_FILTERS``.
+        The circuit's transient filter (``TRANSIENT_FILTERS``).
     load : tuple
         The range converters' load per channel, ((g, i0) of A, (g, i0) of B), g in S, i0 in A.
     wiring : tuple
@@ -946,16 +944,15 @@ class FrameFrontEnd(LeafSystem):
         Parameters
         ----------
         t0 : float
-            The frame's start time, s.
+            The frame's start time t_k, s.
         z0 : np.ndarray
-            The circuit state at the frame's start (``state_size``,): coil currents (A) and filter
-            node voltages (V).
+            The circuit state at t_k (``circuit.state_size``,), in A and V.
         x0 : float
-            The core position at the frame's start, normalised, -1..1.
+            The core position at t_k, normalised (-1..1 over the stroke).
         xdot : float
-            The core velocity over the frame, normalised, 1/s.
+            The core velocity held over the frame, normalised, 1/s.
         frame_index : int
-            The frame's index from the run's start (its noise stream's frame).
+            The frame's index: its noise streams' frame, drawn with this system's seed.
         """
         return self.circuit.propagate(t0, z0, x0, xdot, frame_index, self.seed)
 

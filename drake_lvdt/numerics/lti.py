@@ -129,14 +129,9 @@ def weighted_samples(a, b, c, d, taus, weights):
 
     Parameters
     ----------
-    a : np.ndarray
-        The continuous state matrix A (n, n), 1/s.
-    b : np.ndarray
-        The input matrix B (n, m), state units per input unit per second.
-    c : np.ndarray
-        The output matrix C (p, n), output units per state unit.
-    d : np.ndarray
-        The feedthrough D (p, m), output units per input unit.
+    a, b, c, d : np.ndarray
+        The continuous system sampled, as in :func:`window_average`: A (n, n) in 1/s, B (n, m),
+        C (p, n), D (p, m).
     taus : array_like
         The sampling instants tau_i after x(0), s, one per weight.
     weights : array_like
