@@ -36,7 +36,19 @@ START_UP_FRAMES = 1        # the first frame starts from rest: dropped
 def chain_codes(acq, rod, frames: int, seed: int = 0):
     """(codes (frames, 2, window), read times t_k [s]) of the chain ``acq`` (an
     ``AcquisitionConfig``) with the rod at ``rod``: a position [in] or a
-    ``PiecewisePolynomial`` of it (its derivative drives the core velocity)."""
+    ``PiecewisePolynomial`` of it (its derivative drives the core velocity).
+
+    Parameters
+    ----------
+    acq : AcquisitionConfig
+        The chain.
+    rod : float or PiecewisePolynomial
+        The rod position, in: a constant, or a trajectory of it over time.
+    frames : int
+        Frames read after the start-up frame (at least 1).
+    seed : int
+        The run's seed (the noise streams).
+    """
     check_int_at_least("frames", frames, 1)
     builder = DiagramBuilder()
     chain = builder.AddSystem(make_acquisition_chain(acq, seed))
@@ -67,7 +79,19 @@ def static_codes(acq, positions_in, frames: int, seeds) -> np.ndarray:
     """Codes (positions, frames, 2, window) of the chain ``acq`` (frame front end) with the
     rod at rest at each of ``positions_in`` [in], position p with seed ``seeds[p]``: frame k
     (k = 1 .. frames, after the start-up frame) as ``chain_codes`` reads it at
-    t = (k + 1) T."""
+    t = (k + 1) T.
+
+    Parameters
+    ----------
+    acq : AcquisitionConfig
+        The chain (its front end must be the frame front end).
+    positions_in : sequence of float
+        Rod positions at rest, in.
+    frames : int
+        Frames per position after the start-up frame (at least 1).
+    seeds : sequence of int
+        One seed per position.
+    """
     from drake_lvdt.adc.sampler import frame_codes
     from drake_lvdt.frontends import FRONT_ENDS
     from drake_lvdt.frontends.frame_front_end import FrameCircuit
@@ -93,7 +117,15 @@ def static_codes(acq, positions_in, frames: int, seeds) -> np.ndarray:
 def estimator_chains(acq, estimators: dict) -> list:
     """[(acquisition, {name: params})] for the estimators {name: params}: the digital ones
     read the same codes, those of ``acq``'s chain; an analog one (``demod.analog``) is part
-    of the front end, so it reads its own chain's, ``acq`` with it as the demodulator."""
+    of the front end, so it reads its own chain's, ``acq`` with it as the demodulator.
+
+    Parameters
+    ----------
+    acq : AcquisitionConfig
+        The chain the digital estimators read.
+    estimators : dict
+        {name: demodulator instance}.
+    """
     from dataclasses import replace
 
     from drake_lvdt.demod import is_analog
@@ -106,7 +138,21 @@ def estimator_chains(acq, estimators: dict) -> list:
 def estimates_at_rest(acq, positions_in, frames: int, seeds, estimators: dict) -> dict:
     """{name: positions [in] (positions, frames)} of the estimators {name: params} with the
     rod at rest at each of ``positions_in`` (seeds as ``static_codes``); a tracking
-    estimator starts each position locked on it."""
+    estimator starts each position locked on it.
+
+    Parameters
+    ----------
+    acq : AcquisitionConfig
+        The chain.
+    positions_in : sequence of float
+        Rod positions at rest, in.
+    frames : int
+        Frames per position after the start-up frame.
+    seeds : sequence of int
+        One seed per position (as ``static_codes``).
+    estimators : dict
+        {name: demodulator instance}.
+    """
     from drake_lvdt.demod.frame import demodulate_frames
 
     out = {}
@@ -121,7 +167,15 @@ def estimates_at_rest(acq, positions_in, frames: int, seeds, estimators: dict) -
 
 def window_times(acq, read_time_s: float) -> np.ndarray:
     """Sample instants of the channel-0 window read at ``read_time_s`` (it started a frame
-    earlier)."""
+    earlier).
+
+    Parameters
+    ----------
+    acq : AcquisitionConfig
+        The chain (its schedule and sample rate).
+    read_time_s : float
+        The instant the window is read.
+    """
     window = acq.schedule.window_slice(0)
     start = read_time_s - acq.frame_period_s
     return start + np.arange(window.start, window.stop) / acq.adc[0].sample_rate_hz
@@ -131,7 +185,15 @@ def saturation_warning(cfg, frames: int = 3) -> float:
     """Warn (stderr) when the configured noise makes the converters clip: the fraction of
     samples at code 0 or full scale over ``frames`` open-loop frames at full stroke (the
     frame front end's chain; 0 below the dissertation's largest noise, 1.12 Vrms, which
-    clips none). Returns the fraction."""
+    clips none). Returns the fraction.
+
+    Parameters
+    ----------
+    cfg : LoopConfig
+        The loop (its acquisition chain, its stroke and its seed).
+    frames : int
+        Open-loop frames converted with the rod at its stroke end.
+    """
     acq = cfg.acquisition
     if acq is None or acq.noise.rms_v <= 1.12 or acq.front_end.name != "frame":
         return 0.0

@@ -39,13 +39,12 @@ import drake_lvdt
 
 # The packages (``SCOPE``, every module under them) and the single modules (``SCOPE_MODULES``,
 # dotted names: a top-level module, or one module of a package not wholly in scope) whose API is
-# checked. The study code (``studies/``, ``demod/study.py``, ``demod/figures.py``) and ``cli.py``
-# are documented by their commands' ``--help``.
+# checked. The study code (``studies/``) and ``cli.py`` are documented by their commands'
+# ``--help``.
 SCOPE = ("sensor", "adc", "demod", "control", "actuator", "monitoring", "redundancy",
          "tolerance", "frontends", "numerics", "analysis")
 SCOPE_MODULES = ("config", "config_io", "loop", "validation", "metrics", "plots", "diagrams",
-                 "registry", "acquisition", "runner", "dask_runner", "bench")
-OUT_OF_SCOPE = {"drake_lvdt.demod.study", "drake_lvdt.demod.figures"}
+                 "registry", "acquisition", "runner", "dask_runner", "bench", "open_loop")
 
 # Objects that cannot reasonably follow the rule, by qualified name, each with its reason (none
 # so far: a numba-compiled function is checked through its Python function, ``py_func``).
@@ -61,8 +60,7 @@ def _modules(prefixes=None, singles=()):
         parts = info.name.split(".")[1:]
         if any(p.startswith("_") for p in parts):
             continue
-        if prefixes is not None and (info.name in OUT_OF_SCOPE or not (
-                parts[0] in prefixes or ".".join(parts) in singles)):
+        if prefixes is not None and not (parts[0] in prefixes or ".".join(parts) in singles):
             continue
         found.append(info.name)
     return found
