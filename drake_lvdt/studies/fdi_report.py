@@ -179,7 +179,8 @@ def report_markdown(result, calibration, validation, healthy, detection) -> str:
                          "frames (binned at 2 mil).")
     lines += ["", "## Throughput", ""] + _throughput(calibration, validation, healthy,
                                                       detection, result)
-    lines += ["", f"Campaign wall time: {result['wall_s']:.0f} s.", ""]
+    lines += ["", f"Wall time of this invocation: {result['wall_s']:.0f} s (a resumed campaign "
+              "counts only the runs it computed).", ""]
     return "\n".join(lines)
 
 
